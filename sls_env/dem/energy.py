@@ -2,6 +2,12 @@
 
 import numpy as np
 
+FLOW_EFFECTS = ("wall_conduction", "convection", "radiation", "laser")
+"""The boundary effects, in the row order of :attr:`EnergyLedger.flow_book_j` (the
+compiled kernels add their heat straight into those rows)."""
+
+_FLOW_ROW = {effect: row for row, effect in enumerate(FLOW_EFFECTS)}
+
 
 class EnergyLedger:
     """Heat that each effect has put into the bed so far, in J, one entry per batch member.
@@ -13,18 +19,39 @@ class EnergyLedger:
 
     def __init__(self, batch_size, heat_capacity_j_k, initial_temperature_k):
         self._capacity = heat_capacity_j_k
-        self.entries_j = {}
         self._batch_size = batch_size
+        self.flow_book_j = np.zeros((len(FLOW_EFFECTS), batch_size))
+        self._flow_booked = [False] * len(FLOW_EFFECTS)
+        self._other_j = {}
         self._initial_heat_j = self.stored_heat_j(initial_temperature_k)
 
+    @property
+    def entries_j(self):
+        """``{effect: heat in J per member}`` for every effect booked so far (views)."""
+        entries = {effect: self.flow_book_j[row] for row, effect in enumerate(FLOW_EFFECTS) if self._flow_booked[row]}
+        entries.update(self._other_j)
+        return entries
+
     def add(self, effect, heat_j):
-        if effect not in self.entries_j:
-            self.entries_j[effect] = np.zeros(self._batch_size)
-        self.entries_j[effect] += heat_j
+        row = _FLOW_ROW.get(effect)
+        if row is not None:
+            self.flow_book_j[row] += heat_j
+            self._flow_booked[row] = True
+            return
+        if effect not in self._other_j:
+            self._other_j[effect] = np.zeros(self._batch_size)
+        self._other_j[effect] += heat_j
+
+    def open_flow_rows(self, rows):
+        """Marks the :data:`FLOW_EFFECTS` rows a kernel is about to add heat to as booked,
+        and returns the book they are rows of."""
+        for row in rows:
+            self._flow_booked[row] = True
+        return self.flow_book_j
 
     def total_j(self):
-        total = np.zeros(self._batch_size)
-        for heat in self.entries_j.values():
+        total = self.flow_book_j.sum(axis=0)
+        for heat in self._other_j.values():
             total = total + heat
         return total
 
@@ -38,6 +65,7 @@ class EnergyLedger:
 
     def reset(self, members, temperature_k):
         """Start the books afresh for the batch members in ``members`` (a boolean mask)."""
-        for heat in self.entries_j.values():
+        self.flow_book_j[:, members] = 0.0
+        for heat in self._other_j.values():
             heat[members] = 0.0
         self._initial_heat_j[members] = self.stored_heat_j(temperature_k)[members]

@@ -9,6 +9,11 @@
 All linear terms are folded into one sparse matrix and one constant vector at set-up,
 so a step of a static bed is one sparse product plus the terms that are switched on.
 Temperatures are ``(N, B)``: B batch members share the bed and its operator.
+
+Two backends evaluate it: ``"compiled"`` (the default) hands the explicit schemes the
+packed arrays of :meth:`HeatModel.kernel_arguments` for the kernels of
+:mod:`sls_env.dem.kernels`; ``"numpy"`` keeps every scheme on the array expressions
+below, the reference the kernels are tested against.
 """
 
 from dataclasses import dataclass
@@ -17,7 +22,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from .constants import STEFAN_BOLTZMANN_W_M2K4
-from .validation import require_non_negative, require_positive
+from .laser import LaserDeposit
+from .validation import require_choice, require_non_negative, require_positive
+
+BACKENDS = ("compiled", "numpy")
+"""How the explicit schemes evaluate a heat model: numba kernels, or numpy expressions."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +62,11 @@ class HeatModel:
         convection=False,
         radiation=False,
         emissivity=0.0,
+        backend="compiled",
     ):
+        self.backend = require_choice("backend", backend, BACKENDS)
+        self._kernel_arguments = None
+        self._booked_rows = None
         self.heat_capacity_j_k = np.asarray(heat_capacity_j_k, dtype=float)
         count = self.heat_capacity_j_k.shape[0]
         boundary = np.zeros(count)  # heat-transfer coefficients to fixed temperatures, W/K
@@ -115,7 +128,9 @@ class HeatModel:
         if self._constant is not None:
             where, values = self._constant
             rate[where] += values
-        if laser_w is not None:
+        if isinstance(laser_w, LaserDeposit):
+            laser_w.add_to(rate)
+        elif laser_w is not None:
             rate += laser_w
         if self._radiation is not None:
             where, coefficient, ambient_fourth = self._radiation
@@ -186,11 +201,87 @@ class HeatModel:
             return sp.csr_matrix((count, count))
         return self._matrix
 
+    @property
+    def compiled(self):
+        """Whether the explicit schemes run this model through the compiled kernels."""
+        return self.backend == "compiled"
+
+    def kernel_arguments(self):
+        """The model as the arrays :mod:`sls_env.dem.kernels` takes (its docstring lists
+        them), packed once. Terms that are off have zero coefficients or empty sets."""
+        if self._kernel_arguments is None:
+            self._kernel_arguments = self._pack()
+        return self._kernel_arguments
+
+    def _pack(self):
+        count = self.heat_capacity_j_k.shape[0]
+
+        def dense(where, values):
+            full = np.zeros(count)
+            full[where] = values
+            return full
+
+        wall = dense(*self._wall[:2]) if self._wall else np.zeros(count)
+        convection = dense(*self._convection[:2]) if self._convection else np.zeros(count)
+        if self._radiation is not None:
+            where, coefficient, ambient_fourth = self._radiation
+            radiation = dense(where, coefficient[:, 0])
+            radiation_index = np.arange(count, dtype=np.int64)[where]
+            stability_rates = np.stack([self._surface_diagonal, self._surface_four_coefficient]) / self._surface_capacity
+        else:
+            radiation, ambient_fourth = np.zeros(count), 0.0
+            radiation_index, stability_rates = np.empty(0, dtype=np.int64), np.empty((2, 0))
+        boundary = np.flatnonzero((wall > 0) | (convection > 0) | (radiation > 0))
+        boundary_slot = np.full(count, -1, dtype=np.int32)
+        boundary_slot[boundary] = np.arange(len(boundary), dtype=np.int32)
+        scalars = np.array([
+            self._wall[2] if self._wall else 0.0,
+            self._convection[2] if self._convection else (self._radiation[2] ** 0.25 if self._radiation else 0.0),
+            ambient_fourth,
+            self._linear_limit_s,
+            self._off_surface_limit_s if self._radiation is not None else self._linear_limit_s,
+            1.0 if self._radiation is not None else 0.0,
+        ], dtype=float)
+        return (
+            *padded_rows(self._matrix, count),
+            np.ascontiguousarray(self._inverse_capacity[:, 0]),
+            boundary_slot,
+            np.ascontiguousarray(np.stack([wall[boundary], convection[boundary], radiation[boundary]])),
+            radiation_index,
+            np.ascontiguousarray(stability_rates),
+            scalars,
+        )
+
+    @property
+    def booked_rows(self):
+        """Rows of :data:`~sls_env.dem.energy.FLOW_EFFECTS` that this model's boundary
+        terms book heat into (the laser's row is the source's, not the model's)."""
+        if self._booked_rows is None:
+            terms = (self._wall, self._convection, self._radiation)
+            self._booked_rows = tuple(row for row, term in enumerate(terms) if term is not None)
+        return self._booked_rows
+
     def _monotone_limit(self, diagonal):
         active = diagonal > 0
         if not np.any(active):
             return np.inf
         return float(np.min(self.heat_capacity_j_k[active] / diagonal[active]))
+
+
+def padded_rows(matrix, count):
+    """A CSR matrix as equal-width rows (ELL): ``(column, value)`` arrays ``(N, W)``, W the
+    longest row; shorter rows are padded with their own index and weight 0."""
+    if matrix is None or matrix.nnz == 0:
+        return np.arange(count, dtype=np.int32)[:, None], np.zeros((count, 1))
+    lengths = np.diff(matrix.indptr)
+    width = int(lengths.max())
+    rows = np.repeat(np.arange(count), lengths)
+    slot = np.arange(matrix.nnz) - np.repeat(matrix.indptr[:-1], lengths)
+    column = np.repeat(np.arange(count, dtype=np.int32)[:, None], width, axis=1)
+    value = np.zeros((count, width))
+    column[rows, slot] = matrix.indices
+    value[rows, slot] = matrix.data
+    return column, value
 
 
 def _index_of(mask):

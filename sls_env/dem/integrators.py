@@ -28,6 +28,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import kernels
+from .energy import FLOW_EFFECTS
+from .laser import LaserDeposit
+
 STABILITY_SAFETY = 0.9
 """Share of the monotone forward-Euler bound that substeps use (dimensionless): margin for
 round-off and for a radiative stiffness that grows within a substep."""
@@ -60,7 +64,46 @@ class ExplicitEuler:
                 f"{limit:.3e} s (Gershgorin, min C_i / Σ G_ij); use a shorter step or the "
                 f"'substepped_euler' integrator"
             )
-        return forward_euler_step(model, temperature_k, duration_s, laser_w, ledger, laser_total_w)
+        if model.compiled:
+            return _compiled_euler(model, temperature_k, float(duration_s), np.inf, 0.0, laser_w, ledger)[0]
+        return forward_euler_step(model, temperature_k, duration_s, laser_w, ledger, _laser_total(laser_w, laser_total_w))
+
+
+_NO_LASER = (np.empty((2, 0), dtype=np.int64), np.empty(0))
+
+
+def _laser_arrays(laser_w, members):
+    """A laser source as the kernels' three arrays (none: empty, zero power)."""
+    if laser_w is None:
+        return (*_NO_LASER, np.zeros(members))
+    if not isinstance(laser_w, LaserDeposit):
+        laser_w = LaserDeposit.from_dense(laser_w)
+    return laser_w.rows, laser_w.share, laser_w.power_w
+
+
+def _laser_total(laser_w, laser_total_w):
+    """The absorbed power per member the numpy paths book, from the deposit if not given."""
+    if laser_total_w is None and isinstance(laser_w, LaserDeposit):
+        return laser_w.total_w
+    return laser_total_w
+
+
+def _ledger_rows(model, ledger, laser_w):
+    """The ledger's flow book, with the rows this model and source add to opened."""
+    rows = model.booked_rows + ((3,) if laser_w is not None else ())
+    return ledger.open_flow_rows(rows)
+
+
+def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_w, ledger):
+    """Forward Euler through :func:`kernels.euler_advance`: ``(temperatures, substeps)``."""
+    if not temperature_k.flags.c_contiguous:
+        temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
+    out = np.empty_like(temperature_k)
+    scratch = np.empty_like(temperature_k)
+    taken = kernels.euler_advance(*model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]),
+                                  temperature_k, duration_s, max_step_s, safety, out, scratch,
+                                  _ledger_rows(model, ledger, laser_w))
+    return out, taken
 
 
 class SubsteppedEuler:
@@ -76,6 +119,12 @@ class SubsteppedEuler:
         self.substeps_taken = 0
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+        if model.compiled:
+            temperature_k, taken = _compiled_euler(model, temperature_k, float(duration_s), float(self.max_step_s),
+                                                   float(self.safety), laser_w, ledger)
+            self.substeps_taken += taken
+            return temperature_k
+        laser_total_w = _laser_total(laser_w, laser_total_w)
         remaining = duration_s
         while remaining > 0.0:
             limit = min(self.safety * model.stability_limit_s(temperature_k), self.max_step_s)
@@ -158,9 +207,13 @@ class RKL2:
         self.safety = safety
         self.stages = stages
         self.stages_taken = 0
+        self._work = None  # the compiled path's stage buffers, kept between calls
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         count, step = equal_steps(duration_s, self.max_step_s)
+        if model.compiled:
+            return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
+        laser_total_w = _laser_total(laser_w, laser_total_w)
         for _ in range(count):
             limit = self.safety * model.stability_limit_s(temperature_k)
             stages = rkl2_stages(step / limit) if math.isfinite(limit) else 2
@@ -168,6 +221,20 @@ class RKL2:
             temperature_k = self._step(model, temperature_k, step, stages, laser_w, ledger, laser_total_w)
             self.stages_taken += stages
         return temperature_k
+
+    def _compiled_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
+        if not temperature_k.flags.c_contiguous:
+            temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
+        members = temperature_k.shape[1]
+        if self._work is None or self._work.shape[1:] != temperature_k.shape:
+            self._work = np.empty((5, *temperature_k.shape))
+            self._stage_flows = np.empty((4, len(FLOW_EFFECTS), members))
+        out = np.empty_like(temperature_k)
+        self.stages_taken += kernels.rkl2_advance(
+            *model.kernel_arguments(), *_laser_arrays(laser_w, members), temperature_k, count, float(step_s),
+            self.safety, self.stages or 0, out, self._work, _ledger_rows(model, ledger, laser_w), self._stage_flows,
+        )
+        return out
 
     @staticmethod
     def _step(model, temperature_k, step_s, stages, laser_w, ledger, laser_total_w):
@@ -293,6 +360,7 @@ class ThetaMethod:
         return factor
 
     def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
+        laser_total_w = _laser_total(laser_w, laser_total_w)
         theta = self.theta
         factor = self._factorisation(model, step_s, temperature_k)
         rate_w = model.heat_rate_w(temperature_k, laser_w)
@@ -422,6 +490,7 @@ class Exponential:
         return temperature_k
 
     def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
+        laser_total_w = _laser_total(laser_w, laser_total_w)
         pattern = self._pattern
         count, members = temperature_k.shape
         source = model.heat_rate_w(temperature_k, laser_w) * pattern.inverse_capacity[:, None]
@@ -465,8 +534,9 @@ def make_integrator(name_or_instance, **options):
     return INTEGRATORS[name_or_instance](**options)
 
 
-def finite_or_raise(temperature_k):
+def finite_or_raise(temperature_k, compiled=False):
     """A non-finite temperature is a bug in the physics, never a value to pass on."""
-    if not np.all(np.isfinite(temperature_k)):
+    finite = kernels.all_finite(temperature_k) if compiled else np.all(np.isfinite(temperature_k))
+    if not finite:
         raise FloatingPointError("temperature became non-finite; this is a bug, please report the scene")
     return temperature_k

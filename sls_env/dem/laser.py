@@ -109,3 +109,37 @@ class BeamFootprint:
         """The surface particle closest to the beam centre: where the paper reads its temperature."""
         _, local = self._tree.query(np.asarray(center_m, dtype=float))
         return int(self._surface[local])
+
+
+class LaserDeposit:
+    """The absorbed laser heat of a batch for one interval, kept sparse: batch member
+    ``member[k]`` puts ``share[k] · power_w[member[k]]`` W into particle ``particle[k]``.
+    A beam covers a few dozen particles, so this is what the kernels take instead of
+    a dense ``(N, B)`` array."""
+
+    def __init__(self, particle, member, share, power_w):
+        self.rows = np.ascontiguousarray(np.stack([particle, member]), dtype=np.int64)
+        self.particle, self.member = self.rows
+        self.share = np.ascontiguousarray(share, dtype=float)
+        self.power_w = np.ascontiguousarray(power_w, dtype=float)
+
+    @classmethod
+    def from_dense(cls, heat_w):
+        """The deposit of a dense ``(N, B)`` array of absorbed heat, W."""
+        heat_w = np.asarray(heat_w, dtype=float)
+        particle, member = np.nonzero(heat_w)
+        return cls(particle, member, heat_w[particle, member], np.ones(heat_w.shape[1]))
+
+    @property
+    def total_w(self):
+        """Absorbed power per batch member, W."""
+        return np.bincount(self.member, weights=self.share, minlength=len(self.power_w)) * self.power_w
+
+    def add_to(self, rate_w):
+        """Adds the deposit to a ``(N, B)`` heat rate in place (the rows are distinct)."""
+        rate_w[self.particle, self.member] += self.share * self.power_w[self.member]
+
+    def dense(self, count):
+        heat = np.zeros((count, len(self.power_w)))
+        self.add_to(heat)
+        return heat

@@ -19,11 +19,11 @@ from .conductance import conduction_laplacian
 from .effects import HEAT_EFFECTS, KNOWN_EFFECTS, MECHANICAL_EFFECTS
 from .energy import EnergyLedger
 from .geometry import visible_fraction_from_above
-from .heat import HeatModel
+from .heat import BACKENDS, HeatModel
 from .integrators import finite_or_raise, make_integrator
-from .laser import BeamFootprint
+from .laser import BeamFootprint, LaserDeposit
 from .units import kelvin_to_celsius
-from .validation import require_positive
+from .validation import require_choice, require_positive
 
 VERLET_SKIN_FRACTION = 0.3
 """Verlet-list skin as a share of the smallest radius (dimensionless): candidate pairs
@@ -33,12 +33,15 @@ are re-searched only after some particle has moved half of it."""
 class Simulator:
     """Advances one scene. ``integrator`` names the temperature scheme of a static bed
     (see :mod:`sls_env.dem.integrators`); ``mechanical_step_s`` defaults to the contact
-    laws' safe step and may not exceed their critical step."""
+    laws' safe step and may not exceed their critical step. ``backend`` picks how the
+    explicit schemes evaluate the heat rate (see :data:`sls_env.dem.heat.BACKENDS`)."""
 
-    def __init__(self, scene, integrator="substepped_euler", batch_size=None, mechanical_step_s=None):
+    def __init__(self, scene, integrator="substepped_euler", batch_size=None, mechanical_step_s=None,
+                 backend="compiled"):
         if batch_size is not None and (int(batch_size) != batch_size or batch_size < 1):
             raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
         self.scene = scene
+        self.backend = require_choice("backend", backend, BACKENDS)
         self.effects = scene.effects
         self.batch_size = batch_size
         self._members = 1 if batch_size is None else int(batch_size)
@@ -83,6 +86,13 @@ class Simulator:
         if self.batch_size is None:
             return self._temperature_k[:, 0].copy()
         return self._temperature_k.T.copy()
+
+    def temperatures_k_view(self):
+        """The ``(N, B)`` temperature array itself, K (B = 1 without a batch): a read-only
+        view for per-step bookkeeping that must not pay for a copy."""
+        view = self._temperature_k.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def temperature_c(self):
@@ -154,7 +164,8 @@ class Simulator:
         """Set the laser power (W; scalar or one per batch member) and beam centre (x, y in m)."""
         if power_w is not None:
             power = np.broadcast_to(np.asarray(power_w, dtype=float), (self._members,))
-            if not np.all(np.isfinite(power)) or np.any(power < 0.0):
+            lowest, highest = power.min(), power.max()
+            if not (lowest >= 0.0 and highest < np.inf):  # NaN fails both comparisons
                 raise ValueError(f"laser power_w must be finite and non-negative W, got {power_w!r}")
             self._laser_power_w = power.copy()
         if beam_center_m is not None:
@@ -176,7 +187,7 @@ class Simulator:
             self._temperature_k = self.integrator.advance(
                 self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, laser_total_w
             )
-        finite_or_raise(self._temperature_k)
+        finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         # compensated summation: 10⁵ steps of 10 µs summed naively lose 2e-12 s; with the
         # carry the clock stays within one rounding of the exact sum
         increment = duration_s - self._time_carry_s
@@ -235,20 +246,22 @@ class Simulator:
             convection="convection" in self.effects,
             radiation="radiation" in self.effects,
             emissivity=scene.material.emissivity,
+            backend=self.backend,
         )
 
     def _laser_deposit_w(self):
-        """Absorbed laser heat ``(N, B)`` and its total per member, or ``(None, None)``."""
+        """Absorbed laser heat (a sparse :class:`LaserDeposit`, kept while the beams stay
+        put) and ``None`` for its total, which the integrators take from it; or
+        ``(None, None)`` without a laser."""
         if self.footprint is None:
             return None, None
         key = self._beam_center_m.tobytes()
         if self._deposit_cache is None or self._deposit_cache[0] != key:
-            self._deposit_cache = (key, self._footprint_table())
-        _, (particle, member, share) = self._deposit_cache
-        deposit = np.zeros((self.particles.count, self._members))
-        deposit[particle, member] = share * self._laser_power_w[member]
-        total = np.bincount(member, weights=share, minlength=self._members) * self._laser_power_w
-        return deposit, total
+            particle, member, share = self._footprint_table()
+            self._deposit_cache = (key, LaserDeposit(particle, member, share, self._laser_power_w))
+        deposit = self._deposit_cache[1]
+        deposit.power_w = self._laser_power_w
+        return deposit, None
 
     def _footprint_table(self):
         """``(particle, member, share)`` rows for every batch member's beam position, from

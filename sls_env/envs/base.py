@@ -1,6 +1,8 @@
 """Gymnasium shells around :class:`~sls_env.envs.core.EpisodeBatch`: a single env and a
 natively batched vector env that share every line of episode logic."""
 
+import math
+
 import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
@@ -16,6 +18,11 @@ RENDER_MODES = ("rgb_array",)
 def action_to_power_w(action, max_power_w, batch_size):
     """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1]; a NaN or infinite action
     is refused before anything changes."""
+    if batch_size == 1 and isinstance(action, np.ndarray) and action.size == 1:
+        value = float(action.flat[0])  # the single env's path: plain floats are cheaper
+        if not math.isfinite(value):
+            raise ValueError(f"action must be finite (a value in [-1, 1]), got {action!r}")
+        return np.array([max_power_w * (min(max(value, -1.0), 1.0) + 1.0) / 2.0])
     array = np.asarray(action, dtype=np.float64)
     if array.size != batch_size:
         raise ValueError(f"action must hold {batch_size} value(s), one per env, got shape {array.shape}")
@@ -46,11 +53,6 @@ def _build_batch(env, batch_size, max_power_w, control_dt, episode_time, preheat
 def _single_observation_space(task):
     low, high = observation_bounds(task)
     return spaces.Box(low, high, dtype=np.float32)
-
-
-def _member_info(info, index):
-    return {key: ({k: float(v[index]) for k, v in value.items()} if isinstance(value, dict) else float(value[index]))
-            for key, value in info.items()}
 
 
 class _BatchBacked:
@@ -96,17 +98,15 @@ class SinterEnv(_BatchBacked, gym.Env):
         super().reset(seed=seed)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
-        info = _member_info(self._batch.info({}), 0)
-        info["reward_terms"] = {}
-        return observation, info
+        return observation, self._batch.member_info(0, with_terms=False)
 
     def step(self, action):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = action_to_power_w(action, self._batch.max_power_w, 1)
-        reward, terms, truncated = self._batch.step(power)
+        reward, truncated = self._batch.step(power)
         observation = self._batch.observation()[0]
-        info = _member_info(self._batch.info(terms), 0)
+        info = self._batch.member_info(0)
         if truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
             self._needs_reset = True
@@ -165,9 +165,9 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
-        reward, terms, truncated = self._batch.step(power)
+        reward, truncated = self._batch.step(power)
         observation = self._batch.observation()
-        info = self._batch.info(terms)
+        info = self._batch.info(self._batch.reward_terms())
         terminated = np.zeros(self.num_envs, dtype=bool)
         if np.any(truncated):
             final_info = dict(info)

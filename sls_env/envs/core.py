@@ -2,7 +2,8 @@
 
 A single env is this core with one member, so both give the same numbers by
 construction. Every per-member quantity is an array over the batch; nothing on the
-step path loops over members or particles in Python.
+step path loops over members or particles in Python: the window tracking, the target
+summary, the reward and the observation are compiled passes (:mod:`.tracking`).
 """
 
 import math
@@ -14,7 +15,8 @@ from ..dem.integrators import SubsteppedEuler
 from ..dem.simulator import Simulator
 from ..dem.units import celsius_to_kelvin
 from ..dem.validation import require_in_range, require_positive
-from ..tasks.reward import SINTERING_WINDOW_C, RewardWeights, reward_terms
+from ..tasks.reward import SINTERING_WINDOW_C, RewardWeights
+from .tracking import REWARD_TERMS, STAT_NAMES, summarise, track_window
 
 PATCH_SIZE = 7
 """The thermal-camera patch is PATCH_SIZE × PATCH_SIZE samples around the beam."""
@@ -103,7 +105,19 @@ class EpisodeBatch:
         self.substeps = task.beam_substeps(self.control_dt)
         self._patch_cache = None
         self._targets_key = None
-        self._summary = None
+
+        self._every_member = np.ones(batch_size, dtype=bool)
+        self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
+        self._theta_range = np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
+        self._weights = np.array([getattr(self.weights, name) for name in REWARD_TERMS])
+        width = len(observation_names(task))
+        self._path_columns = slice(width - len(task.path_feature_names), width)
+        self._observation_full = np.zeros((batch_size, width), dtype=np.float32)
+        self._observation = self._observation_full
+        self._stats = np.zeros((batch_size, len(STAT_NAMES)))
+        self._terms = np.zeros((batch_size, len(REWARD_TERMS)))
+        self._reward_full = np.zeros(batch_size)
+        self._reward = self._reward_full.copy()
 
         self.step_count = np.zeros(batch_size, dtype=np.int64)
         self.power_w = np.zeros(batch_size)
@@ -112,7 +126,6 @@ class EpisodeBatch:
         self.exceeded = np.zeros((batch_size, self.count), dtype=bool)
         self.targets = np.zeros((batch_size, self.count), dtype=bool)
         self.active = np.zeros((batch_size, self.count), dtype=bool)
-        self.temperature_c = np.empty((batch_size, self.count))
 
     # ------------------------------------------------------------------ episode
     def reset(self, members, generators):
@@ -136,62 +149,73 @@ class EpisodeBatch:
         self.reached[mask] = False
         self.exceeded[mask] = False
         self.targets[mask] = False
-        self.temperature_c = self.simulator.temperature_c.reshape(self.size, self.count)
-        self._summary = None
         self._targets_key = None  # the reset members' targets were just cleared
         centers = self.task.beam_center_m(np.zeros(self.size))
         self._mark_targets(centers, mask)
+        self._summarise()
         return self.observation()
 
     def step(self, power_w):
         """Advance every member by one control interval at its own power."""
         self.power_w = power_w
-        start = self.step_count * self.control_dt
-        piece = self.control_dt / self.substeps
-        for k in range(self.substeps):
-            centers = self.task.beam_center_m(start + (k + 0.5) * piece)
-            self.simulator.advance(piece, laser_power_w=power_w, beam_center_m=centers)
-            self.temperature_c = self.simulator.temperature_c.reshape(self.size, self.count)
-            self._mark_targets(centers, np.ones(self.size, dtype=bool))
-            self.reached |= self.temperature_c >= SINTERING_WINDOW_C[0]
-            self.exceeded |= self.temperature_c > SINTERING_WINDOW_C[1]
+        every = self._every_member
+        if self.task.beam_moves:
+            start = self.step_count * self.control_dt
+            piece = self.control_dt / self.substeps
+            for k in range(self.substeps):
+                centers = self.task.beam_center_m(start + (k + 0.5) * piece)
+                self.simulator.advance(piece, laser_power_w=power_w, beam_center_m=centers)
+                self._mark_targets(centers, every)
+                track_window(self.simulator.temperatures_k_view(), *SINTERING_WINDOW_C, self.reached, self.exceeded)
+        else:
+            for _ in range(self.substeps):
+                self.simulator.advance(self.control_dt / self.substeps, laser_power_w=power_w)
+                track_window(self.simulator.temperatures_k_view(), *SINTERING_WINDOW_C, self.reached, self.exceeded)
         self.energy_j += power_w * self.control_dt
         self.step_count += 1
-        self._summary = None
-        reward, terms = self._reward()
+        self._summarise()
         truncated = self.step_count >= self.steps_per_episode
-        return reward, terms, truncated
+        return self._reward, truncated
 
     # ------------------------------------------------------------------ observations
+    @property
+    def temperature_c(self):
+        """Every member's particle temperatures, °C, ``(B, N)`` (a copy)."""
+        return self.simulator.temperature_c.reshape(self.size, self.count)
+
     def beam_centers(self):
         return self.task.beam_center_m(self.step_count * self.control_dt)
 
     def observation(self):
-        nearest = self._patch_particles(self.beam_centers())
-        patch = theta(np.take_along_axis(self.temperature_c, nearest, axis=1))
-        window, unsintered, max_target = self._target_summary()
-        scalars = np.stack(
-            [
-                self.power_w / self.max_power_w,
-                1.0 - self.step_count / self.steps_per_episode,
-                window,
-                unsintered,
-                theta(max_target),
-            ],
-            axis=1,
-        )
-        path = self.task.path_features(self.step_count * self.control_dt)
-        return np.concatenate([patch, np.clip(scalars, -1.0, THETA_HIGH), path], axis=1).astype(np.float32)
+        """The observations of the last reset or step, ``(B, D)`` float32 (a copy)."""
+        return self._observation.copy()
+
+    def reward_terms(self):
+        """Each signed reward term of the last step, per member (views of one copy)."""
+        terms = self._terms.copy()
+        return {name: terms[:, column] for column, name in enumerate(REWARD_TERMS)}
 
     def info(self, terms):
-        center_particle = self._patch_particles(self.beam_centers())[:, len(self._patch_offsets) // 2]
-        window, _, _ = self._target_summary()
         return {
             "time_s": self.step_count * self.control_dt,
             "laser_power_w": self.power_w.copy(),
-            "center_temperature_c": self.temperature_c[np.arange(self.size), center_particle],
-            "max_temperature_c": self.temperature_c.max(axis=1),
-            "window_fraction": window,
+            "center_temperature_c": self._stats[:, 5].copy(),
+            "max_temperature_c": self._stats[:, 4].copy(),
+            "window_fraction": self._stats[:, 0].copy(),
+            "reward_terms": terms,
+        }
+
+    def member_info(self, member, with_terms=True):
+        """:meth:`info` of one member with plain floats: what a single env returns."""
+        time_s = float(self.step_count[member]) * self.control_dt
+        _, _, _, _, hottest, center = self._stats[member].tolist()
+        terms = dict(zip(REWARD_TERMS, self._terms[member].tolist())) if with_terms else {}
+        return {
+            "time_s": time_s,
+            "laser_power_w": float(self.power_w[member]),
+            "center_temperature_c": center,
+            "max_temperature_c": hottest,
+            "window_fraction": float(self._stats[member, 0]),
             "reward_terms": terms,
         }
 
@@ -231,28 +255,20 @@ class EpisodeBatch:
         else:
             self.targets = np.where(members[:, None], active, self.targets)
 
-    def _target_summary(self):
-        """(window share, unsintered share, hottest target) per member, computed once per
-        step and reused by the observation, the info and the reward."""
-        if self._summary is None:
-            self._summary = self._summarise_targets()
-        return self._summary
-
-    def _summarise_targets(self):
-        low, high = SINTERING_WINDOW_C
-        active = np.maximum(self.active.sum(axis=1), 1)
-        in_window = (self.active & (self.temperature_c >= low) & (self.temperature_c <= high)).sum(axis=1) / active
-        targets = np.maximum(self.targets.sum(axis=1), 1)
-        unsintered = (self.targets & ~self.reached).sum(axis=1) / targets
-        max_target = np.where(self.targets, self.temperature_c, -np.inf).max(axis=1)
-        max_target = np.where(np.isfinite(max_target), max_target, self.preheat_c)
-        return in_window, unsintered, max_target
-
-    def _reward(self):
-        window, unsintered, _ = self._target_summary()
-        active = np.maximum(self.active.sum(axis=1), 1)
-        overheat = (self.active & (self.temperature_c > SINTERING_WINDOW_C[1])).sum(axis=1) / active
-        return reward_terms(window, overheat, unsintered, self.power_w / self.max_power_w, self.weights)
+    def _summarise(self):
+        """Target summary, reward and observation of every member, in one compiled pass."""
+        elapsed = self.step_count * self.control_dt
+        centers = self.beam_centers() if self.task.beam_moves else self._static_centers
+        summarise(
+            self.simulator.temperatures_k_view(), self.active, self.targets, self.reached,
+            SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self._patch_particles(centers),
+            self._theta_range, self.power_w / self.max_power_w, 1.0 - self.step_count / self.steps_per_episode,
+            self._weights, self._observation_full, self._stats, self._terms, self._reward_full,
+        )
+        if self.task.path_feature_names:
+            self._observation_full[:, self._path_columns] = self.task.path_features(elapsed)
+        self._observation = self._observation_full
+        self._reward = self._reward_full.copy()
 
     @property
     def render_fps(self):

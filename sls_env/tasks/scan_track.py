@@ -51,6 +51,7 @@ class ScanTrackTask:
     default_control_dt_s = 1e-3
     default_max_power_w = 2.0
     beam_radius_m = SCAN_BEAM_RADIUS_M
+    beam_moves = True
     targets_accumulate = True
     path_feature_names = ("path_progress", "direction_x", "to_next_corner")
 

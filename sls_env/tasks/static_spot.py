@@ -15,6 +15,7 @@ class StaticSpotTask:
     default_max_power_w = 2.0
     default_preheat_c = 170.0
     beam_radius_m = PAPER_BEAM_RADIUS_M
+    beam_moves = False
     targets_accumulate = False
     path_feature_names = ()
 

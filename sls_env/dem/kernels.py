@@ -1,0 +1,273 @@
+"""Compiled (numba) kernels for the explicit temperature schemes of a static bed.
+
+The numpy evaluation of a heat rate makes a dozen passes over the ``(N, B)`` array,
+each with its own call overhead: on the paper's 1200 particles the overhead is most of
+the cost, and on a 10⁶-particle bed the extra passes are. Here one heat-rate
+evaluation is one pass over the rows (conduction, walls, convection and radiation of
+each particle together) plus a scatter of the few laser-lit particles, and a whole
+forward-Euler advance or RKL2 step is one call. The kernels compute what
+:class:`~sls_env.dem.heat.HeatModel` computes, to round-off, and book the same heat per
+effect. ``sls-bench`` prints their speed-up over the numpy path, measured in the same run.
+
+The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments`:
+
+- ``neighbour_index``, ``neighbour_w_k``: M in equal-width rows (ELL), ``(N, W)``;
+- ``inverse_capacity``: 1/C_i, 1/(J/K);
+- ``boundary_slot``: for each particle its column in ``boundary_coefficient`` or −1;
+- ``boundary_coefficient``: ``(3, K)`` rows g_i (W/K), h·A_i (W/K), ζσA_i (W/K⁴);
+- ``radiation_index``, ``stability_rates``: the radiating particles and, for the
+  stability bound, their (D_i/C_i, 4ζσA_i/C_i) in 1/s and 1/(s·K³);
+- ``scalars``: see ``SCALAR_NAMES``.
+
+Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
+:data:`~sls_env.dem.energy.FLOW_EFFECTS`: the energy ledger's own array.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .energy import FLOW_EFFECTS  # noqa: F401  (the rows ``flows`` arguments book into)
+
+SCALAR_NAMES = ("wall_temperature_k", "ambient_temperature_k", "ambient_fourth_k4",
+                "linear_limit_s", "off_surface_limit_s", "radiates")
+"""The entries of the ``scalars`` array, in order (``radiates`` is 1.0 or 0.0)."""
+
+WALL_K, AMBIENT_K, AMBIENT_FOURTH, LINEAR_LIMIT, OFF_SURFACE_LIMIT, RADIATES = range(len(SCALAR_NAMES))
+
+_compile = njit(cache=True, nogil=True)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def stability_limit_s(temperature, radiation_index, stability_rates, scalars):
+    """The forward-Euler bound of :meth:`HeatModel.stability_limit_s`, the same
+    reduction: T³ at the hottest radiating particle (or the ambient) bounds every
+    particle's radiative stiffness. Taken as 1 / max_i (D_i + 4ζσA_i T³) / C_i, a maximum
+    of products (exact in any order, so ``fastmath`` may vectorise it)."""
+    if scalars[RADIATES] == 0.0:
+        return scalars[LINEAR_LIMIT]
+    # one running maximum per member (and eight for the rates): a single one would chain
+    # every comparison through the last
+    members = temperature.shape[1]
+    if members == 1:
+        hottest_of = np.full(8, scalars[AMBIENT_FOURTH] ** 0.25)
+        for k in range(radiation_index.shape[0]):
+            lane = k & 7
+            hottest_of[lane] = max(hottest_of[lane], temperature[radiation_index[k], 0])
+    else:
+        hottest_of = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
+        for k in range(radiation_index.shape[0]):
+            row = radiation_index[k]
+            for b in range(members):
+                hottest_of[b] = max(hottest_of[b], temperature[row, b])
+    hottest = hottest_of.max()
+    cube = hottest * hottest * hottest
+    lanes = np.zeros(8)
+    count = stability_rates.shape[1]
+    for k in range(count):
+        lane = k & 7
+        lanes[lane] = max(lanes[lane], stability_rates[0, k] + stability_rates[1, k] * cube)
+    fastest = lanes.max()
+    limit = scalars[OFF_SURFACE_LIMIT]
+    return min(1.0 / fastest, limit) if fastest > 0.0 else limit
+
+
+@_compile
+def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+               laser_rows, laser_share, laser_power_w, source, scale, add_source, out, flows, book_scale):
+    """out = [source +] scale·C⁻¹·q(source), q the whole heat rate (W), and book_scale ×
+    each effect's heat flow added to ``flows``.
+
+    Rows of equal width keep the inner loop free of data-dependent exits (they cost more
+    than the padding). Walls and convection add only their constants g·T_w + hA·T_a here:
+    their T-proportional parts are in M's diagonal. A bed without radiation has
+    ``radiates`` 0 and never forms T⁴. Flows are summed in locals: summing into
+    ``flows`` would chain every term through a store and a reload."""
+    rows, members = source.shape
+    width = neighbour_index.shape[1]
+    wall_k, ambient_k, ambient_fourth = scalars[WALL_K], scalars[AMBIENT_K], scalars[AMBIENT_FOURTH]
+    radiates = scalars[RADIATES] != 0.0
+    if members == 1:
+        wall, convection, radiation = 0.0, 0.0, 0.0
+        for i in range(rows):
+            total = 0.0
+            for k in range(width):
+                total += neighbour_w_k[i, k] * source[neighbour_index[i, k], 0]
+            slot = boundary_slot[i]
+            value = source[i, 0]
+            if slot >= 0:
+                g, h = boundary_coefficient[0, slot], boundary_coefficient[1, slot]
+                total += g * wall_k + h * ambient_k
+                wall += g * (wall_k - value)
+                convection += h * (ambient_k - value)
+                if radiates:
+                    square = value * value
+                    heat = boundary_coefficient[2, slot] * (ambient_fourth - square * square)
+                    total += heat
+                    radiation += heat
+            out[i, 0] = (value if add_source else 0.0) + scale * inverse_capacity[i] * total
+        flows[0, 0] += book_scale * wall
+        flows[1, 0] += book_scale * convection
+        flows[2, 0] += book_scale * radiation
+    else:
+        wall = np.zeros(members)
+        convection = np.zeros(members)
+        radiation = np.zeros(members)
+        total = np.empty(members)
+        for i in range(rows):
+            j = neighbour_index[i, 0]
+            weight = neighbour_w_k[i, 0]
+            for b in range(members):
+                total[b] = weight * source[j, b]
+            for k in range(1, width):
+                j = neighbour_index[i, k]
+                weight = neighbour_w_k[i, k]
+                for b in range(members):
+                    total[b] += weight * source[j, b]
+            slot = boundary_slot[i]
+            if slot >= 0:
+                g, h, c = boundary_coefficient[0, slot], boundary_coefficient[1, slot], boundary_coefficient[2, slot]
+                constant = g * wall_k + h * ambient_k
+                for b in range(members):
+                    value = source[i, b]
+                    total[b] += constant
+                    wall[b] += g * (wall_k - value)
+                    convection[b] += h * (ambient_k - value)
+                if radiates:
+                    for b in range(members):
+                        value = source[i, b]
+                        square = value * value
+                        heat = c * (ambient_fourth - square * square)
+                        total[b] += heat
+                        radiation[b] += heat
+            factor = scale * inverse_capacity[i]
+            if add_source:
+                for b in range(members):
+                    out[i, b] = source[i, b] + factor * total[b]
+            else:
+                for b in range(members):
+                    out[i, b] = factor * total[b]
+        for b in range(members):
+            flows[0, b] += book_scale * wall[b]
+            flows[1, b] += book_scale * convection[b]
+            flows[2, b] += book_scale * radiation[b]
+    for k in range(laser_share.shape[0]):
+        row, member = laser_rows[0, k], laser_rows[1, k]
+        heat = laser_share[k] * laser_power_w[member]
+        out[row, member] += scale * inverse_capacity[row] * heat
+        flows[3, member] += book_scale * heat
+
+
+@_compile
+def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                  radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
+                  temperature, duration_s, max_step_s, safety, out, scratch, flows):
+    """Forward Euler over ``duration_s`` in equal substeps of at most min(safety × bound,
+    max_step_s), the bound re-evaluated every substep (as ``SubsteppedEuler``); a
+    non-positive ``safety`` takes the whole duration as one step (``ExplicitEuler``,
+    which checks the bound itself). ``temperature`` is left untouched; the result is
+    written to ``out``. Returns the number of substeps."""
+    remaining = duration_s
+    source = temperature
+    taken = 0
+    while remaining > 0.0:
+        if safety > 0.0:
+            limit = min(safety * stability_limit_s(source, radiation_index, stability_rates, scalars), max_step_s)
+            pieces = max(1, math.ceil(remaining / limit - 1e-12)) if math.isfinite(limit) else 1
+        else:
+            pieces = 1
+        step = remaining / pieces
+        target = out if taken % 2 == 0 else scratch
+        _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+                   laser_rows, laser_share, laser_power_w, source, step, True, target, flows, step)
+        source = target
+        taken += 1
+        remaining = 0.0 if pieces == 1 else remaining - step
+    if taken % 2 == 0:
+        out[:, :] = scratch
+    return taken
+
+
+@_compile
+def _rkl2_stage_count(ratio, minimum):
+    """As :func:`sls_env.dem.integrators.rkl2_stages`, at least ``minimum``."""
+    stages = math.ceil((math.sqrt(9.0 + 16.0 * max(ratio, 0.0)) - 1.0) / 2.0 - 1e-12)
+    return max(2, stages, minimum)
+
+
+@_compile
+def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                 radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
+                 temperature, count, step_s, safety, minimum_stages, out, work, flows, stage_flows):
+    """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20), each
+    of the fewest stages its stability needs: the recursion of :class:`RKL2`, with the
+    per-effect heat following the same affine recursion so the ledger stays exact.
+
+    ``work`` is ``(5, N, B)`` scratch (the step's start, two earlier stages, the next one
+    and the start's rate); ``stage_flows`` is ``(4, 4, B)`` scratch for the books.
+    Returns the stages taken."""
+    base, previous, current, following, rate0 = work[0], work[1], work[2], work[3], work[4]
+    flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
+    rows, members = temperature.shape
+    effects = flows.shape[0]
+    base[:, :] = temperature
+    stages_taken = 0
+    for _ in range(count):
+        limit = safety * stability_limit_s(base, radiation_index, stability_rates, scalars)
+        stages = _rkl2_stage_count(step_s / limit, minimum_stages) if math.isfinite(limit) else max(2, minimum_stages)
+        stages_taken += stages
+        w1 = 4.0 / (stages * stages + stages - 2.0)
+        flows0[:, :] = 0.0
+        _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+                   laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0)
+        mu1 = w1 / 3.0
+        for i in range(rows):
+            for b in range(members):
+                previous[i, b] = base[i, b]
+                current[i, b] = base[i, b] + mu1 * step_s * rate0[i, b]
+        previous_book[:, :] = 0.0
+        for e in range(effects):
+            for b in range(members):
+                current_book[e, b] = mu1 * step_s * flows0[e, b]
+        b_before, b_last = 1.0 / 3.0, 1.0 / 3.0  # b_{j-2}, b_{j-1}
+        for j in range(2, stages + 1):
+            b_j = 1.0 / 3.0 if j == 2 else (j * j + j - 2.0) / (2.0 * j * (j + 1.0))
+            mu = (2.0 * j - 1.0) / j * b_j / b_last
+            nu = -(j - 1.0) / j * b_j / b_before
+            mu_tilde = mu * w1
+            gamma_tilde = -(1.0 - b_last) * mu_tilde
+            rest = 1.0 - mu - nu
+            # ``following`` first holds C⁻¹q(current), then the combination, in place
+            following_book[:, :] = 0.0
+            _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+                       laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0)
+            for i in range(rows):
+                for b in range(members):
+                    following[i, b] = (mu * current[i, b] + nu * previous[i, b] + rest * base[i, b]
+                                       + mu_tilde * step_s * following[i, b] + gamma_tilde * step_s * rate0[i, b])
+            for e in range(effects):
+                for b in range(members):
+                    following_book[e, b] = (mu * current_book[e, b] + nu * previous_book[e, b]
+                                            + mu_tilde * step_s * following_book[e, b]
+                                            + gamma_tilde * step_s * flows0[e, b])
+            previous, current, following = current, following, previous
+            previous_book, current_book, following_book = current_book, following_book, previous_book
+            b_before, b_last = b_last, b_j
+        for e in range(effects):
+            for b in range(members):
+                flows[e, b] += current_book[e, b]
+        base[:, :] = current
+    out[:, :] = base
+    return stages_taken
+
+
+@njit(cache=True, nogil=True)
+def all_finite(values):
+    """Whether every entry of a 2-D array is finite: x·0 is 0 for a finite x and NaN
+    otherwise, so the sum of those (in eight lanes, to vectorise) says it in one pass."""
+    flat = values.copy().reshape(-1) if not values.flags.c_contiguous else values.reshape(-1)
+    lanes = np.zeros(8)
+    for k in range(flat.shape[0]):
+        lanes[k & 7] += flat[k] * 0.0
+    return math.isfinite(lanes.sum())
