@@ -7,7 +7,7 @@ import pytest
 import sls_env  # noqa: F401 (registers the envs)
 from sls_env.cli import study
 from sls_env.dem.fidelity import FIDELITY_PRESETS, fidelity_preset
-from sls_env.dem.integrators import SubsteppedEuler
+from sls_env.dem.integrators import RKL2, SubsteppedEuler
 from sls_env.dem.paper import paper_scene
 
 SHORT_EPISODE_S = 5e-3
@@ -35,8 +35,11 @@ def test_a_bad_fidelity_is_refused_with_the_keyword_value_and_choices(env_id):
         fidelity_preset(3)
 
 
-def test_no_fidelity_keeps_the_envs_original_solver():
+def test_the_envs_default_to_the_fast_preset_and_none_keeps_their_first_solver():
     env = gym.make("sls_env/StaticSpot-v0")
+    integrator = env.unwrapped._batch.simulator.integrator
+    assert isinstance(integrator, RKL2) and integrator.max_step_s == np.inf
+    env = gym.make("sls_env/StaticSpot-v0", fidelity=None)
     integrator = env.unwrapped._batch.simulator.integrator
     assert isinstance(integrator, SubsteppedEuler) and integrator.max_step_s == 2.5e-4
     env = gym.make("sls_env/StaticSpot-v0", fidelity="balanced", integration_step_s=1e-4)

@@ -113,13 +113,14 @@ def env_rollout(env, actions, seed=0):
 
 
 # ---------------------------------------------------------------------- thermal cases
-@pytest.mark.parametrize("integration_step_s", [None, 1.0])
-def test_fifty_watts_on_static_spot(integration_step_s):
-    # None: the env's accuracy cap (2.5e-4 s) sets the substeps; 1.0: the cap is off and
-    # only the Gershgorin bound, whose radiative 4ζσA·T³ term grows as the spot heats to
-    # thousands of kelvin, decides them.
+@pytest.mark.parametrize("fidelity, integration_step_s", [("fast", None), (None, None), (None, 1.0)])
+def test_fifty_watts_on_static_spot(fidelity, integration_step_s):
+    # "fast": RKL2 takes as many stages as the Gershgorin bound, whose radiative 4ζσA·T³
+    # term grows as the spot heats to thousands of kelvin, asks for. Substepped Euler:
+    # None keeps its accuracy cap (2.5e-4 s); 1.0 turns the cap off, so that only the
+    # bound decides the substeps.
     kwargs = {} if integration_step_s is None else {"integration_step_s": integration_step_s}
-    env = gym.make("sls_env/StaticSpot-v0", max_power_w=50.0, **kwargs)
+    env = gym.make("sls_env/StaticSpot-v0", max_power_w=50.0, fidelity=fidelity, **kwargs)
     steps = env_rollout(env, np.ones(1000))
     simulator = env.unwrapped._batch.simulator
     assert steps == 50
@@ -129,8 +130,12 @@ def test_fifty_watts_on_static_spot(integration_step_s):
     # radiation is the main loss at these temperatures, and it is booked
     entries = simulator.ledger.entries_j
     assert -entries["radiation"][0] > 0.5 * entries["laser"][0]
-    if integration_step_s is not None:
-        # the bound at the hottest state is below the 1 ms control step: substeps needed
+    if fidelity == "fast":
+        # the bound at the hottest state is below the 1 ms control step: more than the
+        # two stages a cool bed needs
+        assert simulator.stability_limit_s() < 1e-3
+        assert simulator.integrator.stages_taken > 2 * steps
+    elif integration_step_s is not None:
         assert simulator.stability_limit_s() < 1e-3
         assert simulator.integrator.substeps_taken > steps
 

@@ -131,7 +131,7 @@ def grounded_scene_3d(layers=GROUNDED_LAYERS):
 def run_env(power_w, exposure_s, control_dt_s, integration_step_s, name):
     """The fixed-power agent through the public env, reset with :data:`ENV_SEED`."""
     env = gym.make(ENV_ID, max_power_w=ENV_MAX_POWER_W, control_dt=control_dt_s,
-                   integration_step_s=integration_step_s, episode_time=exposure_s)
+                   integration_step_s=integration_step_s, episode_time=exposure_s, fidelity=None)
     agent = FixedPowerAgent.from_env(env, power_w)
     observation, info = env.reset(seed=ENV_SEED)
     times, temperatures = [info["time_s"]], [info["center_temperature_c"]]

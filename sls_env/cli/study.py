@@ -405,19 +405,27 @@ def mechanics_comparison(window_s=MECHANICS_WINDOW_S):
                                on_wall, off_wall)
 
 
-def env_steps_per_s(env_id, fidelity, steps, action=0.0):
-    """Env steps per second of one episode's first ``steps`` steps at a constant action."""
+def env_steps_per_s(env_id, fidelity, steps, action=0.0, repeats=3):
+    """Env steps per second at a constant action: the best of ``repeats`` runs of
+    ``steps`` steps, after a few untimed ones (first calls load compiled kernels)."""
     env = gym.make(env_id, fidelity=fidelity)
     env.reset(seed=0)
     act = np.array([action], dtype=np.float32)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, _, truncated, _ = env.step(act)
-        if truncated:
-            env.reset()
-    elapsed = time.perf_counter() - start
+
+    def run(count):
+        for _ in range(count):
+            _, _, _, truncated, _ = env.step(act)
+            if truncated:
+                env.reset()
+
+    run(3)
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run(steps)
+        best = min(best, time.perf_counter() - start)
     env.close()
-    return steps / elapsed
+    return steps / best
 
 
 # ---------------------------------------------------------------------- outputs
@@ -523,7 +531,7 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
         errors = " | ".join(f"{presets[s.scenario.name][name].error_k:.3g}" for s in studies)
         lines.append(f"| `{name}` | {preset.summary} | {errors} | {throughput['StaticSpot'][name]:.0f} | "
                      f"{throughput['ScanTrack'][name]:.0f} | {preset.error_bound_k:g} |")
-    lines.append(f"| default (`fidelity=None`) | substepped Euler, Δt ≤ 0.25 ms (the envs' original solver) | "
+    lines.append(f"| `fidelity=None` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
                  + " | ".join(f"{s.default_run.error_k:.3g}" for s in studies)
                  + f" | {throughput['StaticSpot'][None]:.0f} | {throughput['ScanTrack'][None]:.0f} | – |")
     lines += ["", "## Targets", ""]
@@ -591,9 +599,10 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
     model_knobs = [r.error_k for s in studies for r in s.runs if r.setting.family == "knob" and not r.setting.same_physics]
     integrator_errors = [r.error_k for s in studies for r in s.runs if r.setting.same_physics]
     lines += [
-        f"Train and evaluate controllers with `fidelity=\"balanced\"`: at most {worst_balanced:.2g} K from the "
-        f"reference here. Use `\"fast\"` (at most {worst_fast:.2g} K) for smoke tests and hyper-parameter sweeps, "
-        "and `\"reference\"` only to check a result. Do not use explicit Euler at the paper's 1 ms step for anything "
+        f"The envs default to `fidelity=\"fast\"` (at most {worst_fast:.2g} K from the reference here), well inside "
+        "the 120 K window a controller works in: train with it. Evaluate a controller whose margins are a few kelvin "
+        f"with `\"balanced\"` (at most {worst_balanced:.2g} K), and use `\"reference\"` only to check a result. "
+        "Do not use explicit Euler at the paper's 1 ms step for anything "
         f"quantitative: on {first.scenario.name} it is {paper.error_k:.2g} K off, while \"fast\" costs "
         f"{fast.median_wall_s / paper.median_wall_s:.1f}× as much and is {paper.error_k / fast.error_k:.0f}× closer."
         + (" Keep the exact footprint, the constant conductance and the paper's bed unless the physics is the "
@@ -648,7 +657,7 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     mechanics = mechanics_comparison(MECHANICS_WINDOW_S / (10 if quick else 1))
     bar.update()
     throughput = {}
-    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v0", 50), ("ScanTrack", "sls_env/ScanTrack-v0", 50)):
+    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v0", 200), ("ScanTrack", "sls_env/ScanTrack-v0", 100)):
         throughput[task] = {}
         for name in list(FIDELITY_PRESETS) + [None]:
             bar.set_postfix_str(f"env steps/s: {task} {name}")

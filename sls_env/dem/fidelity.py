@@ -49,10 +49,10 @@ FIDELITY_PRESETS = {
         ),
         FidelityPreset(
             "balanced",
-            "crank_nicolson",
+            "rkl2",
             2.5e-4,
             error_bound_k=0.05,
-            summary="Crank–Nicolson with a reused sparse factorisation, steps of at most 0.25 ms",
+            summary="RKL2 super-time-stepping with steps of at most 0.25 ms",
         ),
         FidelityPreset(
             "reference",
@@ -64,12 +64,15 @@ FIDELITY_PRESETS = {
     )
 }
 """The presets by name, chosen from ``sls-study accuracy`` (docs/accuracy.md has the
-measured errors and throughput). "fast": the cheapest setting within 1 K of the reference
-on every scenario (explicit Euler at the paper's step is cheaper but 1.4–4.6 K off).
-"balanced": the cheapest setting at least 10× faster than explicit Euler tuned to the same
-error on every scenario (measured 0.008–0.02 K). "reference": the exponential scheme the
-study measures against, at twice the study's own reference step. Each bound is the largest
-measured error over the three scenarios, rounded up with margin for other schedules."""
+measured errors and throughput). "fast", the envs' default: the cheapest setting within
+1 K of the reference on every scenario (explicit Euler at the paper's step costs about
+the same and is 1.4–4.6 K off). "balanced": RKL2 at a quarter of the control step, the
+cheapest setting within 0.05 K on every scenario (measured 0.019–0.038 K, 3.5–10× faster
+than explicit Euler tuned to the same error; Crank–Nicolson reaches that error too, but
+its sparse solves cost more than RKL2's compiled stages). "reference": the exponential
+scheme the study measures against, at twice the study's own reference step. Each bound
+is the largest measured error over the three scenarios, rounded up with margin for
+other schedules."""
 
 
 def fidelity_preset(name):

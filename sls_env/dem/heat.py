@@ -157,6 +157,20 @@ class HeatModel:
         surface_limit = float(np.min(self._surface_capacity / stiffness)) if stiffness.size else np.inf
         return min(surface_limit, self._off_surface_limit_s)
 
+    def member_stability_limits_s(self, temperature_k):
+        """:meth:`stability_limit_s` of each batch member on its own, ``(B,)``: what a
+        scheme that sizes its steps per member (RKL2's stage count) needs, so that a
+        member's trajectory does not depend on the others in its batch."""
+        members = temperature_k.shape[1]
+        if self._radiation is None:
+            return np.full(members, self._linear_limit_s)
+        where, _, ambient_fourth = self._radiation
+        hottest = np.maximum(np.max(temperature_k[where], axis=0), ambient_fourth**0.25)
+        if not self._surface_diagonal.size:
+            return np.full(members, self._off_surface_limit_s)
+        rates = (self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
+        return np.minimum(1.0 / np.max(rates, axis=0), self._off_surface_limit_s)
+
     def boundary_heat_w(self, temperature_k):
         """Heat entering the bed through each boundary effect, W per batch member."""
         flows = self.linear_boundary_heat_w(temperature_k)
@@ -234,19 +248,24 @@ class HeatModel:
         boundary = np.flatnonzero((wall > 0) | (convection > 0) | (radiation > 0))
         boundary_slot = np.full(count, -1, dtype=np.int32)
         boundary_slot[boundary] = np.arange(len(boundary), dtype=np.int32)
+        wall_k = float(self._wall[2]) if self._wall else 0.0
+        ambient_k = float(self._convection[2]) if self._convection else (self._radiation[2] ** 0.25 if self._radiation else 0.0)
         scalars = np.array([
-            self._wall[2] if self._wall else 0.0,
-            self._convection[2] if self._convection else (self._radiation[2] ** 0.25 if self._radiation else 0.0),
+            wall_k,
+            ambient_k,
             ambient_fourth,
             self._linear_limit_s,
             self._off_surface_limit_s if self._radiation is not None else self._linear_limit_s,
             1.0 if self._radiation is not None else 0.0,
+            wall[boundary].sum(),
+            convection[boundary].sum(),
         ], dtype=float)
+        constant = wall[boundary] * wall_k + convection[boundary] * ambient_k
         return (
             *padded_rows(self._matrix, count),
             np.ascontiguousarray(self._inverse_capacity[:, 0]),
             boundary_slot,
-            np.ascontiguousarray(np.stack([wall[boundary], convection[boundary], radiation[boundary]])),
+            np.ascontiguousarray(np.stack([constant, wall[boundary], convection[boundary], radiation[boundary]], axis=1)),
             radiation_index,
             np.ascontiguousarray(stability_rates),
             scalars,

@@ -94,6 +94,10 @@ def _ledger_rows(model, ledger, laser_w):
     return ledger.open_flow_rows(rows)
 
 
+def _threaded(temperature_k):
+    return temperature_k.size >= kernels.THREADED_MIN_ENTRIES
+
+
 def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_w, ledger):
     """Forward Euler through :func:`kernels.euler_advance`: ``(temperatures, substeps)``."""
     if not temperature_k.flags.c_contiguous:
@@ -102,7 +106,7 @@ def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_
     scratch = np.empty_like(temperature_k)
     taken = kernels.euler_advance(*model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]),
                                   temperature_k, duration_s, max_step_s, safety, out, scratch,
-                                  _ledger_rows(model, ledger, laser_w))
+                                  _ledger_rows(model, ledger, laser_w), _threaded(temperature_k))
     return out, taken
 
 
@@ -180,10 +184,11 @@ def rkl2_coefficients(stages):
 
 
 def _combine(books, weights):
-    """Σ weight·book over dicts of per-effect heat (J per member), zero weights skipped."""
+    """Σ weight·book over dicts of per-effect heat (J per member), zero weights skipped;
+    a weight is a number or one per member."""
     total = {}
     for book, weight in zip(books, weights):
-        if weight == 0.0:
+        if np.all(np.asarray(weight) == 0.0):
             continue
         for effect, heat in book.items():
             total[effect] = total.get(effect, 0.0) + weight * heat
@@ -215,11 +220,10 @@ class RKL2:
             return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
         laser_total_w = _laser_total(laser_w, laser_total_w)
         for _ in range(count):
-            limit = self.safety * model.stability_limit_s(temperature_k)
-            stages = rkl2_stages(step / limit) if math.isfinite(limit) else 2
-            stages = max(stages, self.stages or 0)
+            limits = self.safety * model.member_stability_limits_s(temperature_k)
+            stages = [max(rkl2_stages(step / limit) if math.isfinite(limit) else 2, self.stages or 0) for limit in limits]
             temperature_k = self._step(model, temperature_k, step, stages, laser_w, ledger, laser_total_w)
-            self.stages_taken += stages
+            self.stages_taken += max(stages)
         return temperature_k
 
     def _compiled_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
@@ -233,11 +237,25 @@ class RKL2:
         self.stages_taken += kernels.rkl2_advance(
             *model.kernel_arguments(), *_laser_arrays(laser_w, members), temperature_k, count, float(step_s),
             self.safety, self.stages or 0, out, self._work, _ledger_rows(model, ledger, laser_w), self._stage_flows,
+            _threaded(temperature_k),
         )
         return out
 
     @staticmethod
-    def _step(model, temperature_k, step_s, stages, laser_w, ledger, laser_total_w):
+    def _member_coefficients(stages):
+        """(μ̃₁, [(μ, ν, μ̃, γ̃) per stage]) with one entry per member in each: a member
+        whose stages are done is carried through with (1, 0, 0, 0)."""
+        tables = [rkl2_coefficients(count) for count in stages]
+        mu1 = np.array([first for first, _ in tables])
+        carried = (1.0, 0.0, 0.0, 0.0)
+        rows = []
+        for stage in range(max(stages) - 1):
+            entries = [table[stage] if stage < len(table) else carried for _, table in tables]
+            rows.append(tuple(np.array(column) for column in zip(*entries)))
+        return mu1, rows
+
+    @classmethod
+    def _step(cls, model, temperature_k, step_s, stages, laser_w, ledger, laser_total_w):
         inverse_capacity = 1.0 / model.heat_capacity_j_k[:, None]
 
         def rate_and_flows(state):
@@ -247,7 +265,7 @@ class RKL2:
                 flows["laser"] = laser_total_w
             return rate, flows
 
-        mu1, rows = rkl2_coefficients(stages)
+        mu1, rows = cls._member_coefficients(stages)
         rate0, flows0 = rate_and_flows(temperature_k)
         base = temperature_k
         # Y_j and the heat booked so far B_j obey the same affine recursion, so that

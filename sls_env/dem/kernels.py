@@ -13,8 +13,9 @@ The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments
 
 - ``neighbour_index``, ``neighbour_w_k``: M in equal-width rows (ELL), ``(N, W)``;
 - ``inverse_capacity``: 1/C_i, 1/(J/K);
-- ``boundary_slot``: for each particle its column in ``boundary_coefficient`` or −1;
-- ``boundary_coefficient``: ``(3, K)`` rows g_i (W/K), h·A_i (W/K), ζσA_i (W/K⁴);
+- ``boundary_slot``: for each particle its row in ``boundary_coefficient`` or −1;
+- ``boundary_coefficient``: ``(K, 4)``, per boundary particle g_i·T_w + hA_i·T_a (W),
+  g_i (W/K), h·A_i (W/K) and ζσA_i (W/K⁴), side by side so that one cache line holds them;
 - ``radiation_index``, ``stability_rates``: the radiating particles and, for the
   stability bound, their (D_i/C_i, 4ζσA_i/C_i) in 1/s and 1/(s·K³);
 - ``scalars``: see ``SCALAR_NAMES``.
@@ -26,17 +27,28 @@ Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .energy import FLOW_EFFECTS  # noqa: F401  (the rows ``flows`` arguments book into)
 
 SCALAR_NAMES = ("wall_temperature_k", "ambient_temperature_k", "ambient_fourth_k4",
-                "linear_limit_s", "off_surface_limit_s", "radiates")
-"""The entries of the ``scalars`` array, in order (``radiates`` is 1.0 or 0.0)."""
+                "linear_limit_s", "off_surface_limit_s", "radiates", "wall_sum_w_k", "convection_sum_w_k")
+"""The entries of the ``scalars`` array, in order (``radiates`` is 1.0 or 0.0; the sums
+are Σg and Σ hA over the bed)."""
 
-WALL_K, AMBIENT_K, AMBIENT_FOURTH, LINEAR_LIMIT, OFF_SURFACE_LIMIT, RADIATES = range(len(SCALAR_NAMES))
+(WALL_K, AMBIENT_K, AMBIENT_FOURTH, LINEAR_LIMIT, OFF_SURFACE_LIMIT, RADIATES,
+ WALL_SUM, CONVECTION_SUM) = range(len(SCALAR_NAMES))
 
 _compile = njit(cache=True, nogil=True)
+
+THREAD_BLOCKS = 16
+"""Row blocks a threaded pass is cut into (a few per thread, so that a slow thread
+does not hold up the rest)."""
+
+THREADED_MIN_ENTRIES = 65536
+"""Temperatures (N × B) from which a pass is shared among threads: below, starting the
+threads costs more than they save (measured by ``sls-bench``: 1200 × 64 gains, 1200 × 8
+does not)."""
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -73,85 +85,150 @@ def stability_limit_s(temperature, radiation_index, stability_rates, scalars):
     return min(1.0 / fastest, limit) if fastest > 0.0 else limit
 
 
+@njit(cache=True, nogil=True, fastmath=True)
+def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits):
+    """:func:`stability_limit_s` of each batch member on its own, into ``limits`` ``(B,)``."""
+    members = temperature.shape[1]
+    if scalars[RADIATES] == 0.0:
+        limits[:] = scalars[LINEAR_LIMIT]
+        return
+    if members == 1:
+        limits[0] = stability_limit_s(temperature, radiation_index, stability_rates, scalars)
+        return
+    hottest = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
+    for k in range(radiation_index.shape[0]):
+        row = radiation_index[k]
+        for b in range(members):
+            hottest[b] = max(hottest[b], temperature[row, b])
+    for b in range(members):
+        cube = hottest[b] * hottest[b] * hottest[b]
+        fastest = 0.0
+        for k in range(stability_rates.shape[1]):
+            fastest = max(fastest, stability_rates[0, k] + stability_rates[1, k] * cube)
+        limit = scalars[OFF_SURFACE_LIMIT]
+        limits[b] = min(1.0 / fastest, limit) if fastest > 0.0 else limit
+
+
 @_compile
-def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-               laser_rows, laser_share, laser_power_w, source, scale, add_source, out, flows, book_scale):
-    """out = [source +] scale·C⁻¹·q(source), q the whole heat rate (W), and book_scale ×
-    each effect's heat flow added to ``flows``.
+def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+               source, scale, add_source, out, first, last, sums):
+    """Rows ``first:last`` of out = [source +] scale·C⁻¹·(heat rate at ``source`` without
+    the laser), and the sums Σg·T, ΣhA·T and the radiated heat over those rows added to
+    ``sums`` ``(3, B)``.
 
     Rows of equal width keep the inner loop free of data-dependent exits (they cost more
-    than the padding). Walls and convection add only their constants g·T_w + hA·T_a here:
-    their T-proportional parts are in M's diagonal. A bed without radiation has
-    ``radiates`` 0 and never forms T⁴. Flows are summed in locals: summing into
-    ``flows`` would chain every term through a store and a reload."""
-    rows, members = source.shape
+    than the padding). Walls and convection add only their constant g·T_w + hA·T_a here,
+    their T-proportional parts being in M's diagonal. A bed without radiation has
+    ``radiates`` 0 and never forms T⁴. Sums are kept in locals: summing into ``sums``
+    would chain every term through a store and a reload."""
+    members = source.shape[1]
     width = neighbour_index.shape[1]
-    wall_k, ambient_k, ambient_fourth = scalars[WALL_K], scalars[AMBIENT_K], scalars[AMBIENT_FOURTH]
+    ambient_fourth = scalars[AMBIENT_FOURTH]
     radiates = scalars[RADIATES] != 0.0
     if members == 1:
         wall, convection, radiation = 0.0, 0.0, 0.0
-        for i in range(rows):
+        for i in range(first, last):
             total = 0.0
             for k in range(width):
                 total += neighbour_w_k[i, k] * source[neighbour_index[i, k], 0]
             slot = boundary_slot[i]
             value = source[i, 0]
             if slot >= 0:
-                g, h = boundary_coefficient[0, slot], boundary_coefficient[1, slot]
-                total += g * wall_k + h * ambient_k
-                wall += g * (wall_k - value)
-                convection += h * (ambient_k - value)
+                total += boundary_coefficient[slot, 0]
+                wall += boundary_coefficient[slot, 1] * value
+                convection += boundary_coefficient[slot, 2] * value
                 if radiates:
                     square = value * value
-                    heat = boundary_coefficient[2, slot] * (ambient_fourth - square * square)
+                    heat = boundary_coefficient[slot, 3] * (ambient_fourth - square * square)
                     total += heat
                     radiation += heat
             out[i, 0] = (value if add_source else 0.0) + scale * inverse_capacity[i] * total
-        flows[0, 0] += book_scale * wall
-        flows[1, 0] += book_scale * convection
-        flows[2, 0] += book_scale * radiation
-    else:
-        wall = np.zeros(members)
-        convection = np.zeros(members)
-        radiation = np.zeros(members)
-        total = np.empty(members)
-        for i in range(rows):
-            j = neighbour_index[i, 0]
-            weight = neighbour_w_k[i, 0]
+        sums[0, 0] += wall
+        sums[1, 0] += convection
+        sums[2, 0] += radiation
+        return
+    wall = np.zeros(members)
+    convection = np.zeros(members)
+    radiation = np.zeros(members)
+    total = np.empty(members)
+    for i in range(first, last):
+        j = neighbour_index[i, 0]
+        weight = neighbour_w_k[i, 0]
+        for b in range(members):
+            total[b] = weight * source[j, b]
+        for k in range(1, width):
+            j = neighbour_index[i, k]
+            weight = neighbour_w_k[i, k]
             for b in range(members):
-                total[b] = weight * source[j, b]
-            for k in range(1, width):
-                j = neighbour_index[i, k]
-                weight = neighbour_w_k[i, k]
-                for b in range(members):
-                    total[b] += weight * source[j, b]
-            slot = boundary_slot[i]
-            if slot >= 0:
-                g, h, c = boundary_coefficient[0, slot], boundary_coefficient[1, slot], boundary_coefficient[2, slot]
-                constant = g * wall_k + h * ambient_k
+                total[b] += weight * source[j, b]
+        slot = boundary_slot[i]
+        if slot >= 0:
+            constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
+            for b in range(members):
+                value = source[i, b]
+                total[b] += constant
+                wall[b] += g * value
+                convection[b] += h * value
+            if radiates:
+                c = boundary_coefficient[slot, 3]
                 for b in range(members):
                     value = source[i, b]
-                    total[b] += constant
-                    wall[b] += g * (wall_k - value)
-                    convection[b] += h * (ambient_k - value)
-                if radiates:
-                    for b in range(members):
-                        value = source[i, b]
-                        square = value * value
-                        heat = c * (ambient_fourth - square * square)
-                        total[b] += heat
-                        radiation[b] += heat
-            factor = scale * inverse_capacity[i]
-            if add_source:
-                for b in range(members):
-                    out[i, b] = source[i, b] + factor * total[b]
-            else:
-                for b in range(members):
-                    out[i, b] = factor * total[b]
-        for b in range(members):
-            flows[0, b] += book_scale * wall[b]
-            flows[1, b] += book_scale * convection[b]
-            flows[2, b] += book_scale * radiation[b]
+                    square = value * value
+                    heat = c * (ambient_fourth - square * square)
+                    total[b] += heat
+                    radiation[b] += heat
+        factor = scale * inverse_capacity[i]
+        if add_source:
+            for b in range(members):
+                out[i, b] = source[i, b] + factor * total[b]
+        else:
+            for b in range(members):
+                out[i, b] = factor * total[b]
+    for b in range(members):
+        sums[0, b] += wall[b]
+        sums[1, b] += convection[b]
+        sums[2, b] += radiation[b]
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                        scalars, source, scale, add_source, out, sums):
+    """:func:`_heat_rows` over all rows in ``THREAD_BLOCKS`` blocks shared by the threads,
+    each block summing into its own slice of the sums."""
+    rows, members = source.shape
+    partial = np.zeros((THREAD_BLOCKS, 3, members))
+    for block in prange(THREAD_BLOCKS):
+        first = rows * block // THREAD_BLOCKS
+        last = rows * (block + 1) // THREAD_BLOCKS
+        _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+                   source, scale, add_source, out, first, last, partial[block])
+    for block in range(THREAD_BLOCKS):
+        for e in range(3):
+            for b in range(members):
+                sums[e, b] += partial[block, e, b]
+
+
+@_compile
+def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+               laser_rows, laser_share, laser_power_w, source, scale, add_source, out, flows, book_scale, threaded):
+    """out = [source +] scale·C⁻¹·q(source), q the whole heat rate (W), and book_scale ×
+    each effect's heat flow added to ``flows``: the walls' T_w·Σg − Σg·T (convection
+    likewise), the radiated heat, and the laser's, which a scatter over the lit
+    particles adds last. ``threaded`` shares the rows among numba's threads."""
+    rows, members = source.shape
+    sums = np.zeros((3, members))
+    if threaded:
+        _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                            scalars, source, scale, add_source, out, sums)
+    else:
+        _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
+                   source, scale, add_source, out, 0, rows, sums)
+    wall_total = scalars[WALL_K] * scalars[WALL_SUM]
+    convection_total = scalars[AMBIENT_K] * scalars[CONVECTION_SUM]
+    for b in range(members):
+        flows[0, b] += book_scale * (wall_total - sums[0, b])
+        flows[1, b] += book_scale * (convection_total - sums[1, b])
+        flows[2, b] += book_scale * sums[2, b]
     for k in range(laser_share.shape[0]):
         row, member = laser_rows[0, k], laser_rows[1, k]
         heat = laser_share[k] * laser_power_w[member]
@@ -162,7 +239,7 @@ def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
 @_compile
 def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                   radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                  temperature, duration_s, max_step_s, safety, out, scratch, flows):
+                  temperature, duration_s, max_step_s, safety, out, scratch, flows, threaded):
     """Forward Euler over ``duration_s`` in equal substeps of at most min(safety × bound,
     max_step_s), the bound re-evaluated every substep (as ``SubsteppedEuler``); a
     non-positive ``safety`` takes the whole duration as one step (``ExplicitEuler``,
@@ -180,7 +257,7 @@ def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slo
         step = remaining / pieces
         target = out if taken % 2 == 0 else scratch
         _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   laser_rows, laser_share, laser_power_w, source, step, True, target, flows, step)
+                   laser_rows, laser_share, laser_power_w, source, step, True, target, flows, step, threaded)
         source = target
         taken += 1
         remaining = 0.0 if pieces == 1 else remaining - step
@@ -199,58 +276,75 @@ def _rkl2_stage_count(ratio, minimum):
 @_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                  radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                 temperature, count, step_s, safety, minimum_stages, out, work, flows, stage_flows):
-    """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20), each
-    of the fewest stages its stability needs: the recursion of :class:`RKL2`, with the
-    per-effect heat following the same affine recursion so the ledger stays exact.
+                 temperature, count, step_s, safety, minimum_stages, out, work, flows, stage_flows, threaded):
+    """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20): the
+    recursion of :class:`RKL2`, each member with the fewest stages its own stability
+    bound needs. The members share every heat-rate pass (as many as the most any member
+    needs); a member that has taken its stages is carried through the rest unchanged
+    (coefficients 1, 0, 0, 0, 0, exact in floating point). The per-effect heat follows
+    the same affine recursion, so the ledger stays exact.
 
     ``work`` is ``(5, N, B)`` scratch (the step's start, two earlier stages, the next one
     and the start's rate); ``stage_flows`` is ``(4, 4, B)`` scratch for the books.
-    Returns the stages taken."""
+    Returns the heat-rate passes taken."""
     base, previous, current, following, rate0 = work[0], work[1], work[2], work[3], work[4]
     flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
     rows, members = temperature.shape
     effects = flows.shape[0]
+    limits = np.empty(members)
+    stages = np.empty(members, dtype=np.int64)
+    w1 = np.empty(members)
+    mu, nu, rest = np.empty(members), np.empty(members), np.empty(members)
+    mu_tilde, gamma_tilde = np.empty(members), np.empty(members)
     base[:, :] = temperature
-    stages_taken = 0
+    passes = 0
     for _ in range(count):
-        limit = safety * stability_limit_s(base, radiation_index, stability_rates, scalars)
-        stages = _rkl2_stage_count(step_s / limit, minimum_stages) if math.isfinite(limit) else max(2, minimum_stages)
-        stages_taken += stages
-        w1 = 4.0 / (stages * stages + stages - 2.0)
+        member_stability_limits_s(base, radiation_index, stability_rates, scalars, limits)
+        most = 2
+        for b in range(members):
+            limit = safety * limits[b]
+            stages[b] = _rkl2_stage_count(step_s / limit, minimum_stages) if math.isfinite(limit) else max(2, minimum_stages)
+            w1[b] = 4.0 / (stages[b] * stages[b] + stages[b] - 2.0)
+            most = max(most, stages[b])
+        passes += most
         flows0[:, :] = 0.0
         _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0)
-        mu1 = w1 / 3.0
+                   laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0, threaded)
+        for b in range(members):
+            mu_tilde[b] = w1[b] / 3.0 * step_s  # μ̃₁·Δt
         for i in range(rows):
             for b in range(members):
                 previous[i, b] = base[i, b]
-                current[i, b] = base[i, b] + mu1 * step_s * rate0[i, b]
+                current[i, b] = base[i, b] + mu_tilde[b] * rate0[i, b]
         previous_book[:, :] = 0.0
         for e in range(effects):
             for b in range(members):
-                current_book[e, b] = mu1 * step_s * flows0[e, b]
+                current_book[e, b] = mu_tilde[b] * flows0[e, b]
         b_before, b_last = 1.0 / 3.0, 1.0 / 3.0  # b_{j-2}, b_{j-1}
-        for j in range(2, stages + 1):
+        for j in range(2, most + 1):
             b_j = 1.0 / 3.0 if j == 2 else (j * j + j - 2.0) / (2.0 * j * (j + 1.0))
-            mu = (2.0 * j - 1.0) / j * b_j / b_last
-            nu = -(j - 1.0) / j * b_j / b_before
-            mu_tilde = mu * w1
-            gamma_tilde = -(1.0 - b_last) * mu_tilde
-            rest = 1.0 - mu - nu
+            mu_j = (2.0 * j - 1.0) / j * b_j / b_last
+            nu_j = -(j - 1.0) / j * b_j / b_before
+            for b in range(members):
+                if j <= stages[b]:
+                    mu[b], nu[b], rest[b] = mu_j, nu_j, 1.0 - mu_j - nu_j
+                    mu_tilde[b] = mu_j * w1[b] * step_s  # μ̃_j·Δt
+                    gamma_tilde[b] = -(1.0 - b_last) * mu_j * w1[b] * step_s  # γ̃_j·Δt
+                else:
+                    mu[b], nu[b], rest[b], mu_tilde[b], gamma_tilde[b] = 1.0, 0.0, 0.0, 0.0, 0.0
             # ``following`` first holds C⁻¹q(current), then the combination, in place
             following_book[:, :] = 0.0
             _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                       laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0)
+                       laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0,
+                       threaded)
             for i in range(rows):
                 for b in range(members):
-                    following[i, b] = (mu * current[i, b] + nu * previous[i, b] + rest * base[i, b]
-                                       + mu_tilde * step_s * following[i, b] + gamma_tilde * step_s * rate0[i, b])
+                    following[i, b] = (mu[b] * current[i, b] + nu[b] * previous[i, b] + rest[b] * base[i, b]
+                                       + mu_tilde[b] * following[i, b] + gamma_tilde[b] * rate0[i, b])
             for e in range(effects):
                 for b in range(members):
-                    following_book[e, b] = (mu * current_book[e, b] + nu * previous_book[e, b]
-                                            + mu_tilde * step_s * following_book[e, b]
-                                            + gamma_tilde * step_s * flows0[e, b])
+                    following_book[e, b] = (mu[b] * current_book[e, b] + nu[b] * previous_book[e, b]
+                                            + mu_tilde[b] * following_book[e, b] + gamma_tilde[b] * flows0[e, b])
             previous, current, following = current, following, previous
             previous_book, current_book, following_book = current_book, following_book, previous_book
             b_before, b_last = b_last, b_j
@@ -259,7 +353,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
                 flows[e, b] += current_book[e, b]
         base[:, :] = current
     out[:, :] = base
-    return stages_taken
+    return passes
 
 
 @njit(cache=True, nogil=True)

@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import EpisodeBatch, observation_bounds
+from .core import DEFAULT_FIDELITY, EpisodeBatch, observation_bounds
 
 RENDER_MODES = ("rgb_array",)
 
@@ -37,7 +37,7 @@ def _check_render_mode(render_mode):
 
 
 def _build_batch(env, batch_size, max_power_w, control_dt, episode_time, preheat_c, render_mode,
-                 reward_weights, integration_step_s, max_episode_steps, fidelity=None):
+                 reward_weights, integration_step_s, max_episode_steps, fidelity=DEFAULT_FIDELITY):
     """Validate the shared keywords and set the task, render mode and metadata on ``env``."""
     _check_render_mode(render_mode)
     env.task = env.task_class()
@@ -86,7 +86,7 @@ class SinterEnv(_BatchBacked, gym.Env):
 
     def __init__(self, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
                  render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=None):
+                 fidelity=DEFAULT_FIDELITY):
         self._batch = _build_batch(self, 1, max_power_w, control_dt, episode_time, preheat_c, render_mode,
                                    reward_weights, integration_step_s, max_episode_steps, fidelity)
         self.observation_space = _single_observation_space(self.task)
@@ -135,7 +135,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
 
     def __init__(self, num_envs=1, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
                  render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=None):
+                 fidelity=DEFAULT_FIDELITY):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)

@@ -38,9 +38,13 @@ PREHEAT_JITTER_K = 2.0
 
 PARTICLE_NOISE_K = 0.5
 
+DEFAULT_FIDELITY = "fast"
+"""The envs' temperature solve: one RKL2 super-step per control interval (or beam
+substep), within 0.6 K of the reference over an episode (docs/accuracy.md)."""
+
 DEFAULT_INTEGRATION_STEP_S = 2.5e-4
-"""Longest temperature substep inside a control step, s: the env's default accuracy
-(≈ 0.1 K from the converged 6 ms reading of the paper scene)."""
+"""With ``fidelity=None``, the longest substep of the substepped forward Euler the envs
+used before the presets existed, s (0.7–1.4 K from the reference over an episode)."""
 
 
 def observation_bounds(task):
@@ -67,14 +71,14 @@ class EpisodeBatch:
 
     def __init__(self, task, batch_size, max_power_w=None, control_dt=None, episode_time=None,
                  preheat_c=170.0, integration_step_s=None, reward_weights=None,
-                 max_episode_steps=None, fidelity=None):
+                 max_episode_steps=None, fidelity=DEFAULT_FIDELITY):
         self.task = task
         self.max_power_w = require_positive("max_power_w", task.default_max_power_w if max_power_w is None else max_power_w, "W")
         self.control_dt = require_positive("control_dt", task.default_control_dt_s if control_dt is None else control_dt, "s")
         self.episode_time = require_positive("episode_time", task.default_episode_time_s if episode_time is None else episode_time, "s")
         self.preheat_c = require_in_range("preheat_c", preheat_c, *PREHEAT_RANGE_C, "°C")
-        # fidelity None keeps the env's original solver (substepped Euler at the default
-        # step); a preset picks the integrator, and integration_step_s, if given, its step
+        # a preset picks the integrator, and integration_step_s, if given, its step;
+        # fidelity None is the envs' first solver (substepped Euler), kept for old results
         self.fidelity = None if fidelity is None else fidelity_preset(fidelity)
         if integration_step_s is not None:
             integration_step_s = require_positive("integration_step_s", integration_step_s, "s")

@@ -47,10 +47,11 @@ _DOC = """
     - `max_power_w` (2.0 W), `control_dt` (1e-3 s of physical time per step),
       `episode_time` (50e-3 s), `preheat_c` (170 °C, allowed 20–179 °C),
       `render_mode` (None or "rgb_array"), `reward_weights` (dict or RewardWeights),
-      `integration_step_s` (2.5e-4 s, the longest temperature substep),
-      `max_episode_steps` (overrides `episode_time`), `fidelity` (None: substepped
-      Euler with steps ≤ `integration_step_s`; "fast", "balanced", "reference": the
-      presets of docs/accuracy.md).
+      `max_episode_steps` (overrides `episode_time`), `fidelity` ("fast", the
+      default: one RKL2 super-step per control step; "balanced", "reference": the
+      presets of docs/accuracy.md; None: the first versions' substepped Euler),
+      `integration_step_s` (the longest temperature step; by default the preset's,
+      2.5e-4 s with `fidelity=None`).
     Every `info` holds `time_s`, `laser_power_w`, `center_temperature_c`,
     `max_temperature_c`, `window_fraction` and `reward_terms`.
 

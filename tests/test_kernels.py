@@ -1,0 +1,152 @@
+"""The compiled kernels compute what the numpy expressions compute, and book the same heat."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sls_env.dem import kernels
+from sls_env.dem.heat import padded_rows
+from sls_env.dem.integrators import RKL2, ExplicitEuler, SubsteppedEuler
+from sls_env.dem.laser import LaserDeposit
+from sls_env.dem.paper import paper_scene
+from sls_env.dem.simulator import Simulator
+
+SCHEMES = {
+    "explicit_euler": (ExplicitEuler, 5e-4),
+    "substepped_euler": (lambda: SubsteppedEuler(max_step_s=2.5e-4), 1e-3),
+    "rkl2": (RKL2, 1e-3),
+}
+
+
+def twin_runs(scheme, batch_size, steps=12, scene=None):
+    make, interval = SCHEMES[scheme]
+    scene = paper_scene() if scene is None else scene
+    runs = {backend: Simulator(scene, integrator=make(), batch_size=batch_size, backend=backend)
+            for backend in ("compiled", "numpy")}
+    powers = 1.7 if batch_size is None else np.linspace(0.0, 2.0, batch_size)
+    for simulator in runs.values():
+        for _ in range(steps):
+            simulator.advance(interval, laser_power_w=powers)
+    return runs["compiled"], runs["numpy"]
+
+
+# 64 members of the paper's 1200 particles pass THREADED_MIN_ENTRIES: the threaded pass
+@pytest.mark.parametrize("batch_size", [None, 3, 64])
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
+def test_compiled_and_numpy_backends_agree_to_round_off(scheme, batch_size):
+    compiled, reference = twin_runs(scheme, batch_size)
+    heated = np.max(reference.temperature_k) - 443.15
+    assert heated > 10.0  # the laser did heat the bed, so the comparison means something
+    np.testing.assert_allclose(compiled.temperature_k, reference.temperature_k, rtol=0, atol=1e-9)
+    assert_same_books(compiled, reference)
+
+
+def assert_same_books(compiled, reference):
+    """Same effects booked, each within round-off of the stored heat Σ C T (the scale the
+    energy checks judge round-off against: the kernels sum the wall and convection
+    flows as T_w·Σg − Σg·T, a different rounding of the same number)."""
+    stored = np.max(reference.ledger.stored_heat_j(reference._temperature_k))
+    assert sorted(compiled.ledger.entries_j) == sorted(reference.ledger.entries_j)
+    for effect, heat in reference.ledger.entries_j.items():
+        np.testing.assert_allclose(compiled.ledger.entries_j[effect], heat, rtol=1e-9, atol=1e-14 * stored)
+    assert np.max(np.abs(compiled.energy_balance_error_j())) < 1e-13 * stored
+
+
+def test_the_threaded_pass_is_taken_where_the_batch_is_large():
+    assert 1200 * 64 >= kernels.THREADED_MIN_ENTRIES > 1200 * 8
+
+
+def test_substep_counts_match_between_backends():
+    compiled, reference = twin_runs("substepped_euler", None, steps=5)
+    assert compiled.integrator.substeps_taken == reference.integrator.substeps_taken == 20
+    compiled, reference = twin_runs("rkl2", 2, steps=5)
+    assert compiled.integrator.stages_taken == reference.integrator.stages_taken
+
+
+def test_a_scene_without_radiation_packs_no_radiating_particle():
+    simulator = Simulator(paper_scene(effects=("conduction", "laser", "convection")))
+    arguments = simulator.heat_model.kernel_arguments()
+    scalars = arguments[7]
+    assert scalars[kernels.RADIATES] == 0.0 and arguments[5].size == 0 and np.all(arguments[4][:, 3] == 0.0)
+    simulator.advance(1e-3, laser_power_w=1.7)
+    assert "radiation" not in simulator.ledger.entries_j and "wall_conduction" not in simulator.ledger.entries_j
+
+
+def test_a_dense_laser_array_and_the_sparse_deposit_heat_alike():
+    sparse = Simulator(paper_scene())
+    dense = Simulator(paper_scene())
+    sparse.advance(1e-3, laser_power_w=1.2)
+    deposit, _ = dense._laser_deposit_w()
+    deposit.power_w = np.array([1.2])
+    as_array = deposit.dense(dense.particles.count)
+    dense._temperature_k = dense.integrator.advance(dense.heat_model, dense._temperature_k, 1e-3, as_array, dense.ledger)
+    np.testing.assert_allclose(dense._temperature_k[:, 0], sparse.temperature_k, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(LaserDeposit.from_dense(as_array).total_w, deposit.total_w, rtol=1e-14)
+
+
+def test_equal_width_rows_reproduce_the_sparse_product():
+    simulator = Simulator(paper_scene())
+    matrix = simulator.heat_model.linear_operator_w_k()
+    column, value = padded_rows(matrix, matrix.shape[0])
+    rows_lengths = np.diff(matrix.indptr)
+    assert column.shape == (matrix.shape[0], rows_lengths.max())
+    x = np.random.default_rng(0).uniform(400, 600, matrix.shape[0])
+    np.testing.assert_allclose((value * x[column]).sum(axis=1), matrix @ x, rtol=1e-13)
+
+
+def test_all_finite_finds_any_nan_or_infinity():
+    values = np.full((50, 3), 443.15)
+    assert kernels.all_finite(values)
+    for bad in (np.nan, np.inf, -np.inf):
+        broken = values.copy()
+        broken[17, 2] = bad
+        assert not kernels.all_finite(broken)
+        assert not kernels.all_finite(np.asfortranarray(broken))
+
+
+def test_unknown_backend_names_the_choices():
+    with pytest.raises(ValueError) as error:
+        Simulator(paper_scene(), backend="fortran")
+    assert "backend" in str(error.value) and "'fortran'" in str(error.value) and "'compiled'" in str(error.value)
+
+
+def test_backends_agree_on_a_3d_bed_with_walls_on_every_side():
+    from sls_env.dem.beds import regular_bed_3d
+    from sls_env.dem.material import PA12
+
+    base = paper_scene()
+    particles, box = regular_bed_3d(PA12.density_kg_m3, 12, 8, 4)
+    scene = replace(base, particles=particles, box=box,
+                    laser=replace(base.laser, center_m=(0.3e-3, 0.2e-3), radius_m=100e-6))
+    compiled, reference = twin_runs("substepped_euler", 2, steps=6, scene=scene)
+    assert np.count_nonzero(compiled.wall_conductance_w_k) < particles.count  # walls touch only some
+    np.testing.assert_allclose(compiled.temperature_k, reference.temperature_k, rtol=0, atol=1e-9)
+    assert_same_books(compiled, reference)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_an_rkl2_member_takes_its_own_stages_whatever_its_batch(backend):
+    # a 60 W member heats to thousands of kelvin, where radiation shortens the bound and
+    # RKL2 needs more stages; its 0.5 W neighbour must not take them too
+    scene = paper_scene()
+    batch = Simulator(scene, integrator=RKL2(), batch_size=2, backend=backend)
+    alone = Simulator(scene, integrator=RKL2(), backend=backend)
+    for _ in range(30):
+        batch.advance(1e-3, laser_power_w=[60.0, 0.5])
+        alone.advance(1e-3, laser_power_w=0.5)
+    assert batch.temperature_k[0].max() > 2000.0
+    assert batch.integrator.stages_taken > alone.integrator.stages_taken == 60
+    np.testing.assert_allclose(batch.temperature_k[1], alone.temperature_k, rtol=0, atol=1e-10)
+
+
+def test_backends_agree_when_members_need_different_stage_counts():
+    scene = paper_scene()
+    runs = {backend: Simulator(scene, integrator=RKL2(), batch_size=3, backend=backend) for backend in ("compiled", "numpy")}
+    for simulator in runs.values():
+        for _ in range(20):
+            simulator.advance(1e-3, laser_power_w=[60.0, 0.5, 10.0])
+    compiled, reference = runs["compiled"], runs["numpy"]
+    assert compiled.integrator.stages_taken == reference.integrator.stages_taken > 40
+    np.testing.assert_allclose(compiled.temperature_k, reference.temperature_k, rtol=1e-12, atol=1e-9)
+    assert_same_books(compiled, reference)
