@@ -31,7 +31,6 @@ def twin_runs(scheme, batch_size, steps=12, scene=None):
     return runs["compiled"], runs["numpy"]
 
 
-# 64 members of the paper's 1200 particles pass THREADED_MIN_ENTRIES: the threaded pass
 @pytest.mark.parametrize("batch_size", [None, 3, 64])
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))
 def test_compiled_and_numpy_backends_agree_to_round_off(scheme, batch_size):
@@ -53,8 +52,27 @@ def assert_same_books(compiled, reference):
     assert np.max(np.abs(compiled.energy_balance_error_j())) < 1e-13 * stored
 
 
-def test_the_threaded_pass_is_taken_where_the_batch_is_large():
-    assert 1200 * 64 >= kernels.THREADED_MIN_ENTRIES > 1200 * 8
+@pytest.mark.parametrize("threaded", [False, True])
+def test_the_threaded_pass_computes_what_the_serial_one_does(threaded):
+    from sls_env.dem.integrators import _laser_arrays
+
+    simulator = Simulator(paper_scene(), batch_size=5)
+    simulator.advance(1e-3, laser_power_w=np.linspace(0.5, 2.0, 5))
+    arguments = simulator.heat_model.kernel_arguments()
+    deposit, _ = simulator._laser_deposit_w()
+    laser = _laser_arrays(deposit, 5)
+    source = simulator._temperature_k
+    results = []
+    for mode in (False, threaded):
+        out, flows = np.empty_like(source), np.zeros((4, 5))
+        kernels._heat_pass(*arguments[:5], arguments[7], *laser, source, 1e-4, True, out, flows, 1e-4, mode)
+        results.append((out, flows))
+    np.testing.assert_allclose(results[1][0], results[0][0], rtol=0, atol=1e-11)
+    # the wall flows here are T_w·Σg − Σg·T of a bed at the wall temperature: zero up to
+    # the rounding of the gross term, which the threads' summation order changes
+    scalars = arguments[7]
+    gross_j = 1e-4 * scalars[kernels.WALL_K] * scalars[kernels.WALL_SUM]
+    np.testing.assert_allclose(results[1][1], results[0][1], rtol=1e-12, atol=1e-13 * gross_j)
 
 
 def test_substep_counts_match_between_backends():

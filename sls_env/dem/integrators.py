@@ -29,7 +29,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import kernels
-from .energy import FLOW_EFFECTS
 from .laser import LaserDeposit
 
 STABILITY_SAFETY = 0.9
@@ -95,7 +94,7 @@ def _ledger_rows(model, ledger, laser_w):
 
 
 def _threaded(temperature_k):
-    return temperature_k.size >= kernels.THREADED_MIN_ENTRIES
+    return temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS
 
 
 def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_w, ledger):
@@ -212,7 +211,6 @@ class RKL2:
         self.safety = safety
         self.stages = stages
         self.stages_taken = 0
-        self._work = None  # the compiled path's stage buffers, kept between calls
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         count, step = equal_steps(duration_s, self.max_step_s)
@@ -229,14 +227,10 @@ class RKL2:
     def _compiled_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
         if not temperature_k.flags.c_contiguous:
             temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
-        members = temperature_k.shape[1]
-        if self._work is None or self._work.shape[1:] != temperature_k.shape:
-            self._work = np.empty((5, *temperature_k.shape))
-            self._stage_flows = np.empty((4, len(FLOW_EFFECTS), members))
         out = np.empty_like(temperature_k)
         self.stages_taken += kernels.rkl2_advance(
-            *model.kernel_arguments(), *_laser_arrays(laser_w, members), temperature_k, count, float(step_s),
-            self.safety, self.stages or 0, out, self._work, _ledger_rows(model, ledger, laser_w), self._stage_flows,
+            *model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]), temperature_k, count,
+            float(step_s), self.safety, self.stages or 0, out, _ledger_rows(model, ledger, laser_w),
             _threaded(temperature_k),
         )
         return out

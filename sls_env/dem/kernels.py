@@ -45,10 +45,11 @@ THREAD_BLOCKS = 16
 """Row blocks a threaded pass is cut into (a few per thread, so that a slow thread
 does not hold up the rest)."""
 
-THREADED_MIN_ENTRIES = 65536
-"""Temperatures (N × B) from which a pass is shared among threads: below, starting the
-threads costs more than they save (measured by ``sls-bench``: 1200 × 64 gains, 1200 × 8
-does not)."""
+THREADED_MIN_ROWS = 16384
+"""Particles from which a pass is shared among threads. Measured on two cores: a
+10⁵-particle bed's pass 0.39 ms threaded against 0.62 ms, 10⁶ particles 7.1 against
+11.2 ms; the paper's 1200 particles gain nothing at any batch size (a 64-member RKL2
+step: 0.61 ms threaded, 0.54 ms not)."""
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -100,13 +101,15 @@ def member_stability_limits_s(temperature, radiation_index, stability_rates, sca
         row = radiation_index[k]
         for b in range(members):
             hottest[b] = max(hottest[b], temperature[row, b])
+    cube = hottest * hottest * hottest
+    fastest = np.zeros(members)
+    for k in range(stability_rates.shape[1]):  # members innermost: independent maxima
+        rate, four_rate = stability_rates[0, k], stability_rates[1, k]
+        for b in range(members):
+            fastest[b] = max(fastest[b], rate + four_rate * cube[b])
     for b in range(members):
-        cube = hottest[b] * hottest[b] * hottest[b]
-        fastest = 0.0
-        for k in range(stability_rates.shape[1]):
-            fastest = max(fastest, stability_rates[0, k] + stability_rates[1, k] * cube)
         limit = scalars[OFF_SURFACE_LIMIT]
-        limits[b] = min(1.0 / fastest, limit) if fastest > 0.0 else limit
+        limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
 
 
 @_compile
@@ -274,23 +277,40 @@ def _rkl2_stage_count(ratio, minimum):
 
 
 @_compile
+def _axpy(out, x, a, y):
+    """out = x + a·y over whole (contiguous) arrays, as one flat loop."""
+    flat_out, flat_x, flat_y = out.reshape(-1), x.reshape(-1), y.reshape(-1)
+    for k in range(flat_out.shape[0]):
+        flat_out[k] = flat_x[k] + a * flat_y[k]
+
+
+@_compile
+def _combine_stage(following, current, previous, base, rate0, mu, nu, rest, mu_tilde, gamma_tilde):
+    """following = μ·current + ν·previous + (1−μ−ν)·base + μ̃Δt·following + γ̃Δt·rate0,
+    with one set of coefficients for every member, as one flat loop."""
+    out, now, before, start, first = (following.reshape(-1), current.reshape(-1), previous.reshape(-1),
+                                      base.reshape(-1), rate0.reshape(-1))
+    for k in range(out.shape[0]):
+        out[k] = mu * now[k] + nu * before[k] + rest * start[k] + mu_tilde * out[k] + gamma_tilde * first[k]
+
+
+@_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                  radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                 temperature, count, step_s, safety, minimum_stages, out, work, flows, stage_flows, threaded):
+                 temperature, count, step_s, safety, minimum_stages, out, flows, threaded):
     """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20): the
     recursion of :class:`RKL2`, each member with the fewest stages its own stability
     bound needs. The members share every heat-rate pass (as many as the most any member
     needs); a member that has taken its stages is carried through the rest unchanged
     (coefficients 1, 0, 0, 0, 0, exact in floating point). The per-effect heat follows
-    the same affine recursion, so the ledger stays exact.
-
-    ``work`` is ``(5, N, B)`` scratch (the step's start, two earlier stages, the next one
-    and the start's rate); ``stage_flows`` is ``(4, 4, B)`` scratch for the books.
-    Returns the heat-rate passes taken."""
-    base, previous, current, following, rate0 = work[0], work[1], work[2], work[3], work[4]
-    flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
+    the same affine recursion, so the ledger stays exact. ``temperature`` is left
+    untouched; the result is written to ``out``. Returns the passes taken."""
     rows, members = temperature.shape
     effects = flows.shape[0]
+    work = np.empty((5, rows, members))
+    stage_flows = np.empty((4, effects, members))
+    base, previous, current, following, rate0 = work[0], work[1], work[2], work[3], work[4]
+    flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
     limits = np.empty(members)
     stages = np.empty(members, dtype=np.int64)
     w1 = np.empty(members)
@@ -312,10 +332,14 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
                    laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0, threaded)
         for b in range(members):
             mu_tilde[b] = w1[b] / 3.0 * step_s  # μ̃₁·Δt
-        for i in range(rows):
-            for b in range(members):
-                previous[i, b] = base[i, b]
-                current[i, b] = base[i, b] + mu_tilde[b] * rate0[i, b]
+        uniform = stages.min() == most  # every member takes the same stages: scalar coefficients
+        previous[:, :] = base
+        if uniform:
+            _axpy(current, base, mu_tilde[0], rate0)
+        else:
+            for i in range(rows):
+                for b in range(members):
+                    current[i, b] = base[i, b] + mu_tilde[b] * rate0[i, b]
         previous_book[:, :] = 0.0
         for e in range(effects):
             for b in range(members):
@@ -337,10 +361,14 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
             _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
                        laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0,
                        threaded)
-            for i in range(rows):
-                for b in range(members):
-                    following[i, b] = (mu[b] * current[i, b] + nu[b] * previous[i, b] + rest[b] * base[i, b]
-                                       + mu_tilde[b] * following[i, b] + gamma_tilde[b] * rate0[i, b])
+            if uniform:
+                _combine_stage(following, current, previous, base, rate0,
+                               mu[0], nu[0], rest[0], mu_tilde[0], gamma_tilde[0])
+            else:
+                for i in range(rows):
+                    for b in range(members):
+                        following[i, b] = (mu[b] * current[i, b] + nu[b] * previous[i, b] + rest[b] * base[i, b]
+                                           + mu_tilde[b] * following[i, b] + gamma_tilde[b] * rate0[i, b])
             for e in range(effects):
                 for b in range(members):
                     following_book[e, b] = (mu[b] * current_book[e, b] + nu[b] * previous_book[e, b]

@@ -126,10 +126,11 @@ class EpisodeBatch:
         self.step_count = np.zeros(batch_size, dtype=np.int64)
         self.power_w = np.zeros(batch_size)
         self.energy_j = np.zeros(batch_size)
-        self.reached = np.zeros((batch_size, self.count), dtype=bool)
-        self.exceeded = np.zeros((batch_size, self.count), dtype=bool)
-        self.targets = np.zeros((batch_size, self.count), dtype=bool)
-        self.active = np.zeros((batch_size, self.count), dtype=bool)
+        # per-particle masks are (N, B), the layout of the temperatures they track
+        self.reached = np.zeros((self.count, batch_size), dtype=bool)
+        self.exceeded = np.zeros((self.count, batch_size), dtype=bool)
+        self.targets = np.zeros((self.count, batch_size), dtype=bool)
+        self.active = np.zeros((self.count, batch_size), dtype=bool)
 
     # ------------------------------------------------------------------ episode
     def reset(self, members, generators):
@@ -150,9 +151,9 @@ class EpisodeBatch:
         self.step_count[mask] = 0
         self.power_w[mask] = 0.0
         self.energy_j[mask] = 0.0
-        self.reached[mask] = False
-        self.exceeded[mask] = False
-        self.targets[mask] = False
+        self.reached[:, mask] = False
+        self.exceeded[:, mask] = False
+        self.targets[:, mask] = False
         self._targets_key = None  # the reset members' targets were just cleared
         centers = self.task.beam_center_m(np.zeros(self.size))
         self._mark_targets(centers, mask)
@@ -225,11 +226,11 @@ class EpisodeBatch:
 
     def episode_summary(self):
         """Share of targets sintered without degradation, and the energy delivered."""
-        targets = np.maximum(self.targets.sum(axis=1), 1)
-        good = (self.targets & self.reached & ~self.exceeded).sum(axis=1)
+        targets = np.maximum(self.targets.sum(axis=0), 1)
+        good = (self.targets & self.reached & ~self.exceeded).sum(axis=0)
         return {
             "sintered_without_degradation": good / targets,
-            "degraded_fraction": (self.targets & self.exceeded).sum(axis=1) / targets,
+            "degraded_fraction": (self.targets & self.exceeded).sum(axis=0) / targets,
             "energy_delivered_j": self.energy_j.copy(),
         }
 
@@ -251,13 +252,13 @@ class EpisodeBatch:
         self._targets_key = key
         particle, beam = self._footprint.particles_within(centers, self.task.beam_radius_m)
         keep = members[beam]
-        active = np.zeros((self.size, self.count), dtype=bool)
-        active[beam[keep], particle[keep]] = True
-        self.active = np.where(members[:, None], active, self.active)
+        active = np.zeros((self.count, self.size), dtype=bool)
+        active[particle[keep], beam[keep]] = True
+        self.active = np.where(members[None, :], active, self.active)
         if self.task.targets_accumulate:
             self.targets |= active
         else:
-            self.targets = np.where(members[:, None], active, self.targets)
+            self.targets = np.where(members[None, :], active, self.targets)
 
     def _summarise(self):
         """Target summary, reward and observation of every member, in one compiled pass."""

@@ -88,12 +88,18 @@ def split_batched_info(
             continue
         own_mask = batched_info.get(f"_{key}")
         reported_by = present_in if own_mask is None else present_in & np.asarray(own_mask, dtype=bool)
+        reporters = range(num_envs) if reported_by.all() else np.flatnonzero(reported_by).tolist()
         if isinstance(value, Mapping):
             nested_per_env = split_batched_info(value, num_envs, reported_by)
-            for env_index in np.flatnonzero(reported_by):
+            for env_index in reporters:
                 per_env[env_index][key] = nested_per_env[env_index]
+        elif isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
+            # one conversion for the whole row: the per-env entries become Python scalars
+            entries = value.tolist()
+            for env_index in reporters:
+                per_env[env_index][key] = entries[env_index]
         else:
-            for env_index in np.flatnonzero(reported_by):
+            for env_index in reporters:
                 per_env[env_index][key] = _entry_for_env(value, env_index, num_envs)
     return per_env
 

@@ -3,10 +3,11 @@ window, the per-step target summary, the reward and the observation, for all bat
 members in one pass each.
 
 In numpy these are some twenty array expressions per step, whose call overheads cost
-more than the physics on the paper's 1200 particles. The numpy expressions they
-replace are kept in :mod:`sls_env.envs.core` as the reference the tests compare with.
+more than the physics on the paper's 1200 particles; tests/test_tracking.py checks the
+kernels against those expressions.
 """
 
+import numpy as np
 from numba import njit
 
 from ..dem.units import ZERO_CELSIUS_K
@@ -23,21 +24,56 @@ REWARD_TERMS = ("window", "overheat", "unsintered", "energy")
 
 @_compile
 def track_window(temperature_k, low_c, high_c, reached, exceeded):
-    """reached |= T ≥ low, exceeded |= T > high, for ``(N, B)`` temperatures and
-    ``(B, N)`` masks."""
+    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)`` arrays."""
     rows, members = temperature_k.shape
     for i in range(rows):
         for b in range(members):
             celsius = temperature_k[i, b] - ZERO_CELSIUS_K
-            if celsius >= low_c:
-                reached[b, i] = True
-            if celsius > high_c:
-                exceeded[b, i] = True
+            reached[i, b] |= celsius >= low_c
+            exceeded[i, b] |= celsius > high_c
 
 
 @_compile
 def _theta(celsius, center_c, scale_k, low, high):
     return min(max((celsius - center_c) / scale_k, low), high)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _hottest_k(temperature_k, hottest):
+    """Each member's hottest particle, K (a maximum is exact in any order, so
+    ``fastmath`` may vectorise it)."""
+    rows, members = temperature_k.shape
+    hottest[:] = -np.inf
+    for i in range(rows):
+        for b in range(members):
+            hottest[b] = max(hottest[b], temperature_k[i, b])
+
+
+@_compile
+def _count_targets(temperature_k, active, targets, reached, low_c, high_c, counts, hottest_target):
+    """Per member: active targets, those in the window, those above it, targets, those
+    not yet sintered (``counts`` ``(5, B)``), and the hottest target, °C. Targets are few,
+    so the loop only tests the masks for the rest."""
+    rows, members = temperature_k.shape
+    counts[:, :] = 0
+    hottest_target[:] = -np.inf
+    for i in range(rows):
+        for b in range(members):
+            is_active, is_target = active[i, b], targets[i, b]
+            if not (is_active or is_target):
+                continue
+            celsius = temperature_k[i, b] - ZERO_CELSIUS_K
+            if is_active:
+                counts[0, b] += 1
+                if celsius >= low_c and celsius <= high_c:
+                    counts[1, b] += 1
+                if celsius > high_c:
+                    counts[2, b] += 1
+            if is_target:
+                counts[3, b] += 1
+                if not reached[i, b]:
+                    counts[4, b] += 1
+                hottest_target[b] = max(hottest_target[b], celsius)
 
 
 @_compile
@@ -46,40 +82,28 @@ def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c,
     """Fills, per member b: ``stats[b]`` (columns ``STAT_NAMES``), ``terms[b]`` and
     ``reward[b]`` (the weighted reward terms and their sum) and ``observation[b]``'s
     first P + 5 entries (the θ patch at ``patch_index[b]``, then power share, time left,
-    window share, unsintered share and θ of the hottest target).
+    window share, unsintered share and θ of the hottest target). Masks are ``(N, B)``.
 
     ``theta_range`` is (centre °C, scale K, low, high); the scalars of the observation
     are clipped to [−1, high]. The centre particle is the patch's middle sample."""
     rows, members = temperature_k.shape
     center_c, scale_k, theta_low, theta_high = theta_range[0], theta_range[1], theta_range[2], theta_range[3]
     samples = patch_index.shape[1]
+    counts = np.empty((5, members), dtype=np.int64)
+    hottest_target = np.empty(members)
+    hottest = np.empty(members)
+    _count_targets(temperature_k, active, targets, reached, low_c, high_c, counts, hottest_target)
+    _hottest_k(temperature_k, hottest)
     for b in range(members):
-        active_count, in_window, overheated = 0, 0, 0
-        target_count, unsintered = 0, 0
-        hottest_target, hottest = -1e300, -1e300
-        for i in range(rows):
-            celsius = temperature_k[i, b] - ZERO_CELSIUS_K
-            hottest = max(hottest, celsius)
-            if active[b, i]:
-                active_count += 1
-                if celsius >= low_c and celsius <= high_c:
-                    in_window += 1
-                if celsius > high_c:
-                    overheated += 1
-            if targets[b, i]:
-                target_count += 1
-                hottest_target = max(hottest_target, celsius)
-                if not reached[b, i]:
-                    unsintered += 1
-        window = in_window / max(active_count, 1)
-        overheat = overheated / max(active_count, 1)
-        unsintered_share = unsintered / max(target_count, 1)
-        max_target = hottest_target if target_count > 0 else preheat_c
+        window = counts[1, b] / max(counts[0, b], 1)
+        overheat = counts[2, b] / max(counts[0, b], 1)
+        unsintered_share = counts[4, b] / max(counts[3, b], 1)
+        max_target = hottest_target[b] if counts[3, b] > 0 else preheat_c
         stats[b, 0] = window
         stats[b, 1] = overheat
         stats[b, 2] = unsintered_share
         stats[b, 3] = max_target
-        stats[b, 4] = hottest
+        stats[b, 4] = hottest[b] - ZERO_CELSIUS_K
         stats[b, 5] = temperature_k[patch_index[b, samples // 2], b] - ZERO_CELSIUS_K
         terms[b, 0] = weights[0] * window
         terms[b, 1] = -weights[1] * overheat

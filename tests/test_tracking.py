@@ -1,0 +1,76 @@
+"""The compiled episode bookkeeping equals the numpy expressions it replaces."""
+
+import numpy as np
+import pytest
+
+from sls_env.dem.units import ZERO_CELSIUS_K
+from sls_env.envs.core import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
+from sls_env.envs.tracking import REWARD_TERMS, STAT_NAMES, summarise, track_window
+from sls_env.tasks.reward import SINTERING_WINDOW_C, RewardWeights
+
+LOW_C, HIGH_C = SINTERING_WINDOW_C
+
+
+def random_state(members, seed, rows=300, patch=9):
+    rng = np.random.default_rng(seed)
+    temperature_k = ZERO_CELSIUS_K + rng.uniform(100.0, 450.0, (rows, members))
+    active = rng.random((rows, members)) < 0.1
+    targets = active | (rng.random((rows, members)) < 0.05)
+    reached = rng.random((rows, members)) < 0.5
+    if members > 1:
+        active[:, -1] = targets[:, -1] = False  # a member with no targets at all
+    patch_index = rng.integers(0, rows, (members, patch))
+    return temperature_k, active, targets, reached, patch_index, rng
+
+
+@pytest.mark.parametrize("members", [1, 4])
+def test_track_window_marks_reached_and_exceeded_particles(members):
+    temperature_k, _, _, reached, _, _ = random_state(members, 0)
+    exceeded = np.zeros_like(reached)
+    expected_reached = reached | (temperature_k - ZERO_CELSIUS_K >= LOW_C)
+    expected_exceeded = temperature_k - ZERO_CELSIUS_K > HIGH_C
+    track_window(temperature_k, LOW_C, HIGH_C, reached, exceeded)
+    np.testing.assert_array_equal(reached, expected_reached)
+    np.testing.assert_array_equal(exceeded, expected_exceeded)
+
+
+@pytest.mark.parametrize("members", [1, 4])
+def test_summarise_equals_the_numpy_expressions(members):
+    temperature_k, active, targets, reached, patch_index, rng = random_state(members, 1)
+    weights = RewardWeights(window=1.0, overheat=2.0, unsintered=0.5, energy=0.05)
+    weight_array = np.array([getattr(weights, name) for name in REWARD_TERMS])
+    power_share = rng.uniform(0, 1, members)
+    time_left = rng.uniform(0, 1, members)
+    preheat_c = 170.0
+    samples = patch_index.shape[1]
+    observation = np.zeros((members, samples + 5), dtype=np.float32)
+    stats = np.zeros((members, len(STAT_NAMES)))
+    terms = np.zeros((members, len(REWARD_TERMS)))
+    reward = np.zeros(members)
+    summarise(temperature_k, active, targets, reached, LOW_C, HIGH_C, preheat_c, patch_index,
+              np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH]), power_share, time_left,
+              weight_array, observation, stats, terms, reward)
+
+    celsius = (temperature_k - ZERO_CELSIUS_K).T  # (B, N), the layout the numpy form reads
+    active_t, targets_t, reached_t = active.T, targets.T, reached.T
+    active_count = np.maximum(active_t.sum(axis=1), 1)
+    window = (active_t & (celsius >= LOW_C) & (celsius <= HIGH_C)).sum(axis=1) / active_count
+    overheat = (active_t & (celsius > HIGH_C)).sum(axis=1) / active_count
+    unsintered = (targets_t & ~reached_t).sum(axis=1) / np.maximum(targets_t.sum(axis=1), 1)
+    max_target = np.where(targets_t, celsius, -np.inf).max(axis=1)
+    max_target = np.where(np.isfinite(max_target), max_target, preheat_c)
+    np.testing.assert_allclose(stats[:, 0], window, rtol=1e-15)
+    np.testing.assert_allclose(stats[:, 1], overheat, rtol=1e-15)
+    np.testing.assert_allclose(stats[:, 2], unsintered, rtol=1e-15)
+    np.testing.assert_allclose(stats[:, 3], max_target, rtol=1e-15)
+    np.testing.assert_allclose(stats[:, 4], celsius.max(axis=1), rtol=1e-15)
+    np.testing.assert_allclose(stats[:, 5], np.take_along_axis(celsius, patch_index[:, samples // 2:samples // 2 + 1], axis=1)[:, 0])
+    expected_terms = np.stack([weights.window * window, -weights.overheat * overheat,
+                               -weights.unsintered * unsintered, -weights.energy * power_share], axis=1)
+    np.testing.assert_allclose(terms, expected_terms, rtol=1e-15, atol=1e-17)
+    np.testing.assert_allclose(reward, expected_terms.sum(axis=1), rtol=1e-14, atol=1e-15)
+    patch = theta(np.take_along_axis(celsius, patch_index, axis=1))
+    scalars = np.clip(np.stack([power_share, time_left, window, unsintered, theta(max_target)], axis=1), -1.0, THETA_HIGH)
+    np.testing.assert_array_equal(observation, np.concatenate([patch, scalars], axis=1).astype(np.float32))
+    if members > 1:
+        assert stats[-1, 3] == preheat_c and stats[-1, 0] == 0.0 and terms[-1, 0] == 0.0
