@@ -10,6 +10,10 @@ c. the engine ÷ a paper-style implementation (all-pairs contact test every step
 d. one thermal step on 3D beds of 10⁴–10⁶ particles ÷ the memory-bandwidth floor of the
    bytes it must move (bandwidth measured in the same run), and the bed's resident memory;
 e. SB3 PPO training steps/s on StaticSpot-v0 ÷ on Pendulum-v1 with the same settings.
+
+Two more rows measure design choices, with no target: a bed in cell order against the
+same bed numbered at random ("order"), and the compiled kernels against the numpy path
+("kernels"), which is what justifies numba as a dependency.
 """
 
 import argparse
@@ -201,15 +205,26 @@ def _paper_style_trace(scene, step, power):
 
 # ---------------------------------------------------------------------------- d: large beds
 def memory_bandwidth_bytes_per_s(size_bytes=256 * 2**20, repeats=5):
-    """Read + write bandwidth of a large numpy copy (the floor's denominator)."""
+    """Read + write bandwidth of a large copy (the floor's denominator): the faster of
+    numpy's single-threaded copy and a copy shared by numba's threads, so that a
+    threaded kernel is not judged against a one-core floor."""
+    from numba import njit, prange
+
+    @njit(parallel=True, cache=False)
+    def threaded_copy(source, target):
+        for k in prange(source.shape[0]):
+            target[k] = source[k]
+
     source = np.ones(size_bytes // 8)
     target = np.empty_like(source)
-    times = []
+    threaded_copy(source, target)
+    best = np.inf
     for _ in range(repeats):
-        started = time.perf_counter()
-        np.copyto(target, source)
-        times.append(time.perf_counter() - started)
-    return 2 * source.nbytes / min(times)
+        for copy in (np.copyto, lambda a, b: threaded_copy(b, a)):
+            started = time.perf_counter()
+            copy(target, source)
+            best = min(best, time.perf_counter() - started)
+    return 2 * source.nbytes / best
 
 
 def resident_bytes():
@@ -217,32 +232,45 @@ def resident_bytes():
         return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def large_bed_step(side_columns, layers, repeats, bandwidth):
-    """Time of one thermal step on a regular 3D bed, against the bytes it must move."""
+def large_bed_scene(side_columns, layers, shuffled=False, seed=0):
+    """A regular 3D bed under the laser; ``shuffled`` numbers its particles at random
+    (what a bed from a generator that ignores locality looks like)."""
     from sls_env.dem.beds import regular_bed_3d
     from sls_env.dem.heat import ThermalSurroundings
-    from sls_env.dem.integrators import ExplicitEuler
     from sls_env.dem.laser import Laser
     from sls_env.dem.material import PA12
+    from sls_env.dem.particles import Particles
     from sls_env.dem.scene import Scene
-    from sls_env.dem.simulator import Simulator
 
-    before = resident_bytes()
     particles, box = regular_bed_3d(PA12.density_kg_m3, side_columns, side_columns, layers)
+    if shuffled:
+        order = np.random.default_rng(seed).permutation(particles.count)
+        particles = Particles(particles.positions_m[order], particles.velocities_m_s[order],
+                              particles.radii_m[order], particles.masses_kg[order])
     center = tuple(np.asarray(box.size_m[:2]) / 2)
-    scene = Scene(
+    return Scene(
         particles=particles, box=box, material=PA12,
         surroundings=ThermalSurroundings(443.15, 443.15), initial_temperature_k=443.15,
         effects=("conduction", "wall_conduction", "convection", "radiation", "laser"),
         laser=Laser(radius_m=200e-6, center_m=center, power_w=1.0, absorbed_fraction=0.95),
         name=f"{particles.count} particles",
     )
-    simulator = Simulator(scene, integrator=ExplicitEuler())
+
+
+def large_bed_step(side_columns, layers, repeats, bandwidth, scene=None, backend="compiled"):
+    """Time of one thermal step on a 3D bed, against the bytes it must move."""
+    from sls_env.dem.integrators import ExplicitEuler
+    from sls_env.dem.simulator import Simulator
+
+    before = resident_bytes()
+    scene = large_bed_scene(side_columns, layers) if scene is None else scene
+    simulator = Simulator(scene, integrator=ExplicitEuler(), backend=backend)
     resident = resident_bytes() - before
     step = 0.9 * simulator.stability_limit_s()
     model = simulator.heat_model
     laser_w, laser_total = simulator._laser_deposit_w()
     temperature = simulator._temperature_k
+    temperature = simulator.integrator.advance(model, temperature, step, laser_w, simulator.ledger, laser_total)
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
@@ -253,8 +281,53 @@ def large_bed_step(side_columns, layers, repeats, bandwidth):
     # the heat capacities read
     floor_bytes = matrix.data.nbytes + matrix.indices.nbytes + matrix.indptr.nbytes + 3 * temperature.nbytes
     floor_s = floor_bytes / bandwidth
-    return {"particles": particles.count, "step_s": median(times), "floor_s": floor_s,
+    return {"particles": scene.particles.count, "step_s": median(times), "floor_s": floor_s,
             "ratio": median(times) / floor_s, "resident_bytes": resident}
+
+
+def particle_order_effect(side_columns, layers, repeats):
+    """One thermal step of a bed numbered at random ÷ the same bed in cell order, and
+    the share of contact pairs within 64 entries in each."""
+    from sls_env.dem.ordering import near_pair_share, sort_by_cell
+    from dataclasses import replace
+
+    shuffled = large_bed_scene(side_columns, layers, shuffled=True)
+    ordered_particles, _ = sort_by_cell(shuffled.particles)
+    ordered = replace(shuffled, particles=ordered_particles)
+    results = {}
+    for name, scene in (("shuffled", shuffled), ("cell order", ordered)):
+        from sls_env.dem.simulator import Simulator
+
+        pairs = Simulator(scene).contact_pairs
+        results[name] = (large_bed_step(side_columns, layers, repeats, 1.0, scene=scene)["step_s"], near_pair_share(pairs))
+    return results
+
+
+def backend_speedups(repeats):
+    """Compiled kernels ÷ the numpy path: a paper-scene RKL2 control step (one env, and 64)
+    and one explicit step of a 10⁵-particle bed, timed in turns."""
+    from sls_env.dem.integrators import RKL2
+    from sls_env.dem.paper import paper_scene
+    from sls_env.dem.simulator import Simulator
+
+    rows = []
+    for members in (None, 64):
+        engines = {backend: Simulator(paper_scene(), integrator=RKL2(), batch_size=members, backend=backend)
+                   for backend in ("compiled", "numpy")}
+        steps = 200 if members is None else 20
+
+        def work(simulator, steps=steps):
+            def run():
+                for _ in range(steps):
+                    simulator.advance(1e-3, laser_power_w=1.0)
+                return steps
+            run()
+            return run
+
+        rates = interleaved_rates({name: work(engine) for name, engine in engines.items()}, repeats)
+        rows.append(("kernels", f"compiled kernels: paper scene RKL2 control steps/s, {members or 1} member(s)",
+                     rates["compiled"] * (members or 1), rates["numpy"] * (members or 1), "numpy path"))
+    return rows
 
 
 # ---------------------------------------------------------------------------- e: PPO
@@ -303,6 +376,13 @@ def run(quick=False, repeats=5):
         rows.append(("d", f"3D bed, {bed['particles']:.0e} particles: step {bed['step_s'] * 1e3:.2f} ms, "
                      f"floor {bed['floor_s'] * 1e3:.2f} ms at {bandwidth / 1e9:.1f} GB/s, resident "
                      f"{bed['resident_bytes'] / 2**20:.0f} MiB", bed["step_s"], bed["floor_s"], "bandwidth floor"))
+    columns, layers = (10, 10) if quick else (50, 40)
+    order = particle_order_effect(columns, layers, repeats)
+    (shuffled_s, shuffled_near), (ordered_s, ordered_near) = order["shuffled"], order["cell order"]
+    rows.append(("order", f"3D bed, {columns * columns * layers:.0e} particles, one step: cell order "
+                 f"({ordered_near:.0%} of contacts within 64 entries) vs numbered at random ({shuffled_near:.0%})",
+                 1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
+    rows += backend_speedups(1 if quick else repeats)
     rates = ppo_steps_per_s(1 if quick else max(2, repeats // 2), 256 if quick else 4096)
     rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v0"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows
@@ -312,10 +392,13 @@ def format_rows(rows):
     lines = ["| | measurement | ours | baseline | ratio | target |", "|---|---|---|---|---|---|"]
     for key, what, ours, baseline, baseline_name in rows:
         ratio = ours / baseline
-        target = TARGETS[key]
-        met = ratio <= target if key == "d" else ratio >= target
-        bound = f"≤ {target:g}" if key == "d" else f"≥ {target:g}"
-        lines.append(f"| {key} | {what} | {ours:.4g} | {baseline:.4g} ({baseline_name}) | {ratio:.3g} | {bound} {'✓' if met else '✗'} |")
+        target = TARGETS.get(key)
+        if target is None:  # a measurement behind a design choice, with no target of its own
+            bound = "(speed-up)"
+        else:
+            met = ratio <= target if key == "d" else ratio >= target
+            bound = f"{'≤' if key == 'd' else '≥'} {target:g} {'✓' if met else '✗'}"
+        lines.append(f"| {key} | {what} | {ours:.4g} | {baseline:.4g} ({baseline_name}) | {ratio:.3g} | {bound} |")
     return "\n".join(lines)
 
 

@@ -10,6 +10,7 @@ from .contacts import neighbour_candidates, overlaps_m
 from .domain import Box
 from .heat import ThermalSurroundings
 from .mechanics import ContactMechanics
+from .ordering import sort_by_cell
 from .particles import Particles
 from .scene import Scene
 from .simulator import Simulator
@@ -57,8 +58,9 @@ def packed_bed_3d(
     ``polydisperse`` draws log-normal radii (``geometric_std``, PA12's by default)
     truncated to r_max / r_min ≤ ``max_ratio``; the stiffness and the step then follow
     the smallest particle, so a wide ratio settles in proportionally more steps.
-    Returns ``(particles, box, report)``, particles ordered from largest to smallest;
-    velocities are zeroed in the returned bed.
+    Returns ``(particles, box, report)``, particles in cell order (see
+    :mod:`sls_env.dem.ordering`: touching particles sit close in memory); velocities are
+    zeroed in the returned bed.
     """
     count = int(columns) * int(rows) * int(layers)
     if count < 1:
@@ -135,7 +137,8 @@ def packed_bed_3d(
             settled = True
             break
     steps = int(round(simulator.time_s / simulator.mechanical_step_s))
-    settled_particles = simulator.particles.copy()
+    settled_particles, _ = sort_by_cell(simulator.particles)
+    radii = settled_particles.radii_m
     kinetic = settled_particles.kinetic_energy_j()
     settled_particles.velocities_m_s[:] = 0.0
     pairs = neighbour_candidates(settled_particles.positions_m, radii)
