@@ -39,8 +39,11 @@ def test_summarise_equals_the_numpy_expressions(members):
     temperature_k, active, targets, reached, patch_index, rng = random_state(members, 1)
     weights = RewardWeights(window=1.0, overheat=2.0, unsintered=0.5, energy=0.05)
     weight_array = np.array([getattr(weights, name) for name in REWARD_TERMS])
-    power_share = rng.uniform(0, 1, members)
-    time_left = rng.uniform(0, 1, members)
+    max_power_w, steps_per_episode = 2.0, 50
+    power_w = rng.uniform(0, max_power_w, members)
+    step_count = rng.integers(0, steps_per_episode + 1, members)
+    power_share = power_w / max_power_w
+    time_left = 1.0 - step_count / steps_per_episode
     preheat_c = 170.0
     samples = patch_index.shape[1]
     observation = np.zeros((members, samples + 5), dtype=np.float32)
@@ -48,8 +51,8 @@ def test_summarise_equals_the_numpy_expressions(members):
     terms = np.zeros((members, len(REWARD_TERMS)))
     reward = np.zeros(members)
     summarise(temperature_k, active, targets, reached, LOW_C, HIGH_C, preheat_c, patch_index,
-              np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH]), power_share, time_left,
-              weight_array, observation, stats, terms, reward)
+              np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH]), power_w, max_power_w, step_count,
+              steps_per_episode, weight_array, observation, stats, terms, reward)
 
     celsius = (temperature_k - ZERO_CELSIUS_K).T  # (B, N), the layout the numpy form reads
     active_t, targets_t, reached_t = active.T, targets.T, reached.T

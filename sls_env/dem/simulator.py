@@ -88,11 +88,9 @@ class Simulator:
         return self._temperature_k.T.copy()
 
     def temperatures_k_view(self):
-        """The ``(N, B)`` temperature array itself, K (B = 1 without a batch): a read-only
-        view for per-step bookkeeping that must not pay for a copy."""
-        view = self._temperature_k.view()
-        view.flags.writeable = False
-        return view
+        """The ``(N, B)`` temperature array itself, K (B = 1 without a batch), for
+        per-step bookkeeping that must not pay for a copy: read it, never write it."""
+        return self._temperature_k
 
     @property
     def temperature_c(self):
@@ -190,6 +188,22 @@ class Simulator:
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         # compensated summation: 10⁵ steps of 10 µs summed naively lose 2e-12 s; with the
         # carry the clock stays within one rounding of the exact sum
+        increment = duration_s - self._time_carry_s
+        total = self.time_s + increment
+        self._time_carry_s = (total - self.time_s) - increment
+        self.time_s = total
+
+    def advance_checked_power(self, duration_s, laser_power_w):
+        """:meth:`advance` for a caller that has already checked its arguments (the envs):
+        ``duration_s`` a positive float, ``laser_power_w`` a float array with one finite,
+        non-negative power per member; the beams stay where they are. It skips only the
+        argument checks; the temperatures are checked for finiteness as ever."""
+        self._laser_power_w = laser_power_w
+        laser_w, _ = self._laser_deposit_w()
+        self._temperature_k = self.integrator.advance(
+            self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, None
+        )
+        finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         increment = duration_s - self._time_carry_s
         total = self.time_s + increment
         self._time_carry_s = (total - self.time_s) - increment

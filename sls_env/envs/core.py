@@ -16,7 +16,7 @@ from ..dem.simulator import Simulator
 from ..dem.units import celsius_to_kelvin
 from ..dem.validation import require_in_range, require_positive
 from ..tasks.reward import SINTERING_WINDOW_C, RewardWeights
-from .tracking import REWARD_TERMS, STAT_NAMES, summarise, track_window
+from .tracking import REWARD_TERMS, STAT_NAMES, close_step, summarise, track_window
 
 PATCH_SIZE = 7
 """The thermal-camera patch is PATCH_SIZE × PATCH_SIZE samples around the beam."""
@@ -107,8 +107,11 @@ class EpisodeBatch:
         self._patch_offsets = np.stack(np.meshgrid(grid, grid[::-1], indexing="xy"), axis=-1).reshape(-1, 2)
         self._footprint = footprint
         self.substeps = task.beam_substeps(self.control_dt)
+        self._substep_s = float(self.control_dt / self.substeps)
+        self._trusted_advance = not self.simulator.moves and self.simulator.footprint is not None
         self._patch_cache = None
         self._targets_key = None
+        self._within_cache = None  # (beam centres, the particles within the beam of each)
 
         self._every_member = np.ones(batch_size, dtype=bool)
         self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
@@ -117,11 +120,9 @@ class EpisodeBatch:
         width = len(observation_names(task))
         self._path_columns = slice(width - len(task.path_feature_names), width)
         self._observation_full = np.zeros((batch_size, width), dtype=np.float32)
-        self._observation = self._observation_full
         self._stats = np.zeros((batch_size, len(STAT_NAMES)))
         self._terms = np.zeros((batch_size, len(REWARD_TERMS)))
         self._reward_full = np.zeros(batch_size)
-        self._reward = self._reward_full.copy()
 
         self.step_count = np.zeros(batch_size, dtype=np.int64)
         self.power_w = np.zeros(batch_size)
@@ -163,24 +164,34 @@ class EpisodeBatch:
     def step(self, power_w):
         """Advance every member by one control interval at its own power."""
         self.power_w = power_w
-        every = self._every_member
+        simulator = self.simulator
+        low_c, high_c = SINTERING_WINDOW_C
         if self.task.beam_moves:
             start = self.step_count * self.control_dt
-            piece = self.control_dt / self.substeps
             for k in range(self.substeps):
-                centers = self.task.beam_center_m(start + (k + 0.5) * piece)
-                self.simulator.advance(piece, laser_power_w=power_w, beam_center_m=centers)
-                self._mark_targets(centers, every)
-                track_window(self.simulator.temperatures_k_view(), *SINTERING_WINDOW_C, self.reached, self.exceeded)
+                centers = self.task.beam_center_m(start + (k + 0.5) * self._substep_s)
+                simulator.advance(self._substep_s, laser_power_w=power_w, beam_center_m=centers)
+                self._mark_targets(centers, self._every_member)
+                if k < self.substeps - 1:  # the last substep is tracked by close_step
+                    track_window(simulator.temperatures_k_view(), low_c, high_c, self.reached, self.exceeded)
         else:
-            for _ in range(self.substeps):
-                self.simulator.advance(self.control_dt / self.substeps, laser_power_w=power_w)
-                track_window(self.simulator.temperatures_k_view(), *SINTERING_WINDOW_C, self.reached, self.exceeded)
-        self.energy_j += power_w * self.control_dt
-        self.step_count += 1
-        self._summarise()
-        truncated = self.step_count >= self.steps_per_episode
-        return self._reward, truncated
+            # a static beam: the power was checked by the shell
+            advance = simulator.advance_checked_power if self._trusted_advance else simulator.advance
+            for k in range(self.substeps):
+                advance(self._substep_s, power_w)
+                if k < self.substeps - 1:
+                    track_window(simulator.temperatures_k_view(), low_c, high_c, self.reached, self.exceeded)
+        truncated = np.empty(self.size, dtype=bool)
+        close_step(
+            simulator.temperatures_k_view(), self.active, self.targets, self.reached, self.exceeded, low_c, high_c,
+            self.preheat_c, self._patch_particles(self.beam_centers() if self.task.beam_moves else self._static_centers),
+            self._theta_range, power_w, self.max_power_w, self.control_dt, self.energy_j, self.step_count,
+            self.steps_per_episode, truncated, self._weights, self._observation_full, self._stats, self._terms,
+            self._reward_full,
+        )
+        if self.task.beam_moves:
+            self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
+        return self._reward_full.copy(), truncated
 
     # ------------------------------------------------------------------ observations
     @property
@@ -193,7 +204,7 @@ class EpisodeBatch:
 
     def observation(self):
         """The observations of the last reset or step, ``(B, D)`` float32 (a copy)."""
-        return self._observation.copy()
+        return self._observation_full.copy()
 
     def reward_terms(self):
         """Each signed reward term of the last step, per member (views of one copy)."""
@@ -250,7 +261,9 @@ class EpisodeBatch:
         if key == self._targets_key:
             return
         self._targets_key = key
-        particle, beam = self._footprint.particles_within(centers, self.task.beam_radius_m)
+        if self._within_cache is None or self._within_cache[0] != key[0]:
+            self._within_cache = (key[0], self._footprint.particles_within(centers, self.task.beam_radius_m))
+        particle, beam = self._within_cache[1]
         keep = members[beam]
         active = np.zeros((self.count, self.size), dtype=bool)
         active[particle[keep], beam[keep]] = True
@@ -262,18 +275,16 @@ class EpisodeBatch:
 
     def _summarise(self):
         """Target summary, reward and observation of every member, in one compiled pass."""
-        elapsed = self.step_count * self.control_dt
-        centers = self.beam_centers() if self.task.beam_moves else self._static_centers
+        moves = self.task.beam_moves
+        centers = self.beam_centers() if moves else self._static_centers
         summarise(
             self.simulator.temperatures_k_view(), self.active, self.targets, self.reached,
             SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self._patch_particles(centers),
-            self._theta_range, self.power_w / self.max_power_w, 1.0 - self.step_count / self.steps_per_episode,
+            self._theta_range, self.power_w, self.max_power_w, self.step_count, self.steps_per_episode,
             self._weights, self._observation_full, self._stats, self._terms, self._reward_full,
         )
-        if self.task.path_feature_names:
-            self._observation_full[:, self._path_columns] = self.task.path_features(elapsed)
-        self._observation = self._observation_full
-        self._reward = self._reward_full.copy()
+        if moves:
+            self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
 
     @property
     def render_fps(self):

@@ -78,11 +78,13 @@ def _count_targets(temperature_k, active, targets, reached, low_c, high_c, count
 
 @_compile
 def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c, patch_index,
-              theta_range, power_share, time_left_share, weights, observation, stats, terms, reward):
+              theta_range, power_w, max_power_w, step_count, steps_per_episode, weights, observation, stats, terms,
+              reward):
     """Fills, per member b: ``stats[b]`` (columns ``STAT_NAMES``), ``terms[b]`` and
     ``reward[b]`` (the weighted reward terms and their sum) and ``observation[b]``'s
     first P + 5 entries (the θ patch at ``patch_index[b]``, then power share, time left,
-    window share, unsintered share and θ of the hottest target). Masks are ``(N, B)``.
+    window share, unsintered share and θ of the hottest target). Masks are ``(N, B)``;
+    the power share is P / max_power_w, the time left 1 − steps / steps_per_episode.
 
     ``theta_range`` is (centre °C, scale K, low, high); the scalars of the observation
     are clipped to [−1, high]. The centre particle is the patch's middle sample."""
@@ -95,6 +97,8 @@ def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c,
     _count_targets(temperature_k, active, targets, reached, low_c, high_c, counts, hottest_target)
     _hottest_k(temperature_k, hottest)
     for b in range(members):
+        power_share = power_w[b] / max_power_w
+        time_left_share = 1.0 - step_count[b] / steps_per_episode
         window = counts[1, b] / max(counts[0, b], 1)
         overheat = counts[2, b] / max(counts[0, b], 1)
         unsintered_share = counts[4, b] / max(counts[3, b], 1)
@@ -108,13 +112,29 @@ def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c,
         terms[b, 0] = weights[0] * window
         terms[b, 1] = -weights[1] * overheat
         terms[b, 2] = -weights[2] * unsintered_share
-        terms[b, 3] = -weights[3] * power_share[b]
+        terms[b, 3] = -weights[3] * power_share
         reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 3]
         for p in range(samples):
             celsius = temperature_k[patch_index[b, p], b] - ZERO_CELSIUS_K
             observation[b, p] = _theta(celsius, center_c, scale_k, theta_low, theta_high)
-        observation[b, samples] = min(max(power_share[b], -1.0), theta_high)
-        observation[b, samples + 1] = min(max(time_left_share[b], -1.0), theta_high)
+        observation[b, samples] = min(max(power_share, -1.0), theta_high)
+        observation[b, samples + 1] = min(max(time_left_share, -1.0), theta_high)
         observation[b, samples + 2] = min(max(window, -1.0), theta_high)
         observation[b, samples + 3] = min(max(unsintered_share, -1.0), theta_high)
         observation[b, samples + 4] = max(_theta(max_target, center_c, scale_k, theta_low, theta_high), -1.0)
+
+
+@_compile
+def close_step(temperature_k, active, targets, reached, exceeded, low_c, high_c, preheat_c, patch_index,
+               theta_range, power_w, max_power_w, control_dt_s, energy_j, step_count, steps_per_episode, truncated,
+               weights, observation, stats, terms, reward):
+    """The end of a control step for every member: the window tracking of its last
+    substep, the energy delivered, the step count and the truncation flag, then
+    :func:`summarise`; one call instead of four."""
+    track_window(temperature_k, low_c, high_c, reached, exceeded)
+    for b in range(power_w.shape[0]):
+        energy_j[b] += power_w[b] * control_dt_s
+        step_count[b] += 1
+        truncated[b] = step_count[b] >= steps_per_episode
+    summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c, patch_index, theta_range,
+              power_w, max_power_w, step_count, steps_per_episode, weights, observation, stats, terms, reward)
