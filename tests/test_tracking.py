@@ -77,3 +77,20 @@ def test_summarise_equals_the_numpy_expressions(members):
     np.testing.assert_array_equal(observation, np.concatenate([patch, scalars], axis=1).astype(np.float32))
     if members > 1:
         assert stats[-1, 3] == preheat_c and stats[-1, 0] == 0.0 and terms[-1, 0] == 0.0
+
+
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+def test_a_non_finite_temperature_raises_instead_of_reaching_an_observation(env_id):
+    import gymnasium as gym
+
+    import sls_env  # noqa: F401
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    simulator = env.unwrapped._batch.simulator
+    simulator._temperature_k[7, 0] = np.nan  # what a physics bug would leave behind
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        env.step(np.zeros(1, np.float32))
+    simulator._temperature_k[7, 0] = np.inf
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        simulator.advance(1e-3)

@@ -131,7 +131,7 @@ class SubsteppedEuler:
         remaining = duration_s
         while remaining > 0.0:
             limit = min(self.safety * model.stability_limit_s(temperature_k), self.max_step_s)
-            pieces = max(1, math.ceil(remaining / limit - 1e-12)) if math.isfinite(limit) else 1
+            pieces = max(1, math.ceil(remaining / limit - 1e-12)) if 0.0 < limit < math.inf else 1
             step = remaining / pieces
             temperature_k = forward_euler_step(model, temperature_k, step, laser_w, ledger, laser_total_w)
             self.substeps_taken += 1
@@ -219,7 +219,7 @@ class RKL2:
         laser_total_w = _laser_total(laser_w, laser_total_w)
         for _ in range(count):
             limits = self.safety * model.member_stability_limits_s(temperature_k)
-            stages = [max(rkl2_stages(step / limit) if math.isfinite(limit) else 2, self.stages or 0) for limit in limits]
+            stages = [max(rkl2_stages(step / limit) if 0.0 < limit < math.inf else 2, self.stages or 0) for limit in limits]
             temperature_k = self._step(model, temperature_k, step, stages, laser_w, ledger, laser_total_w)
             self.stages_taken += max(stages)
         return temperature_k
@@ -546,9 +546,12 @@ def make_integrator(name_or_instance, **options):
     return INTEGRATORS[name_or_instance](**options)
 
 
+NON_FINITE_TEMPERATURE = "temperature became non-finite; this is a bug, please report the scene"
+
+
 def finite_or_raise(temperature_k, compiled=False):
     """A non-finite temperature is a bug in the physics, never a value to pass on."""
     finite = kernels.all_finite(temperature_k) if compiled else np.all(np.isfinite(temperature_k))
     if not finite:
-        raise FloatingPointError("temperature became non-finite; this is a bug, please report the scene")
+        raise FloatingPointError(NON_FINITE_TEMPERATURE)
     return temperature_k

@@ -254,7 +254,8 @@ def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slo
     while remaining > 0.0:
         if safety > 0.0:
             limit = min(safety * stability_limit_s(source, radiation_index, stability_rates, scalars), max_step_s)
-            pieces = max(1, math.ceil(remaining / limit - 1e-12)) if math.isfinite(limit) else 1
+            usable = limit > 0.0 and math.isfinite(limit)  # not so for a non-finite state
+            pieces = max(1, math.ceil(remaining / limit - 1e-12)) if usable else 1
         else:
             pieces = 1
         step = remaining / pieces
@@ -309,21 +310,26 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
     effects = flows.shape[0]
     work = np.empty((5, rows, members))
     stage_flows = np.empty((4, effects, members))
-    base, previous, current, following, rate0 = work[0], work[1], work[2], work[3], work[4]
+    # the step starts from ``temperature`` itself (read only); stages rotate through
+    # three buffers, and a later step starts from a copy of the last stage
+    base, rate0 = temperature, work[4]
     flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
     limits = np.empty(members)
     stages = np.empty(members, dtype=np.int64)
     w1 = np.empty(members)
     mu, nu, rest = np.empty(members), np.empty(members), np.empty(members)
     mu_tilde, gamma_tilde = np.empty(members), np.empty(members)
-    base[:, :] = temperature
     passes = 0
-    for _ in range(count):
+    for step in range(count):
+        current, following, spare = work[1], work[2], work[3]
         member_stability_limits_s(base, radiation_index, stability_rates, scalars, limits)
         most = 2
         for b in range(members):
             limit = safety * limits[b]
-            stages[b] = _rkl2_stage_count(step_s / limit, minimum_stages) if math.isfinite(limit) else max(2, minimum_stages)
+            # a non-finite state has no positive finite bound: take the fewest stages and
+            # let the finiteness check that follows every step report it
+            usable = limit > 0.0 and math.isfinite(limit)
+            stages[b] = _rkl2_stage_count(step_s / limit, minimum_stages) if usable else max(2, minimum_stages)
             w1[b] = 4.0 / (stages[b] * stages[b] + stages[b] - 2.0)
             most = max(most, stages[b])
         passes += most
@@ -333,7 +339,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
         for b in range(members):
             mu_tilde[b] = w1[b] / 3.0 * step_s  # μ̃₁·Δt
         uniform = stages.min() == most  # every member takes the same stages: scalar coefficients
-        previous[:, :] = base
+        previous = base  # Y₀, never written: the first rotation swaps in the spare buffer
         if uniform:
             _axpy(current, base, mu_tilde[0], rate0)
         else:
@@ -373,14 +379,16 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
                 for b in range(members):
                     following_book[e, b] = (mu[b] * current_book[e, b] + nu[b] * previous_book[e, b]
                                             + mu_tilde[b] * following_book[e, b] + gamma_tilde[b] * flows0[e, b])
-            previous, current, following = current, following, previous
+            previous, current, following = current, following, (spare if j == 2 else previous)
             previous_book, current_book, following_book = current_book, following_book, previous_book
             b_before, b_last = b_last, b_j
         for e in range(effects):
             for b in range(members):
                 flows[e, b] += current_book[e, b]
-        base[:, :] = current
-    out[:, :] = base
+        if step < count - 1:
+            work[0, :, :] = current
+            base = work[0]
+    out[:, :] = current
     return passes
 
 

@@ -194,16 +194,15 @@ class Simulator:
         self.time_s = total
 
     def advance_checked_power(self, duration_s, laser_power_w):
-        """:meth:`advance` for a caller that has already checked its arguments (the envs):
-        ``duration_s`` a positive float, ``laser_power_w`` a float array with one finite,
-        non-negative power per member; the beams stay where they are. It skips only the
-        argument checks; the temperatures are checked for finiteness as ever."""
+        """:meth:`advance` for a caller that checks its arguments and the result itself
+        (the envs, which test the temperatures for finiteness in the same compiled pass
+        as their bookkeeping): ``duration_s`` a positive float, ``laser_power_w`` a float
+        array with one finite, non-negative power per member; the beams stay put."""
         self._laser_power_w = laser_power_w
         laser_w, _ = self._laser_deposit_w()
         self._temperature_k = self.integrator.advance(
             self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, None
         )
-        finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         increment = duration_s - self._time_carry_s
         total = self.time_s + increment
         self._time_carry_s = (total - self.time_s) - increment

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ..dem.fidelity import fidelity_preset
-from ..dem.integrators import SubsteppedEuler
+from ..dem.integrators import NON_FINITE_TEMPERATURE, SubsteppedEuler
 from ..dem.simulator import Simulator
 from ..dem.units import celsius_to_kelvin
 from ..dem.validation import require_in_range, require_positive
@@ -182,13 +182,15 @@ class EpisodeBatch:
                 if k < self.substeps - 1:
                     track_window(simulator.temperatures_k_view(), low_c, high_c, self.reached, self.exceeded)
         truncated = np.empty(self.size, dtype=bool)
-        close_step(
+        finite = close_step(
             simulator.temperatures_k_view(), self.active, self.targets, self.reached, self.exceeded, low_c, high_c,
             self.preheat_c, self._patch_particles(self.beam_centers() if self.task.beam_moves else self._static_centers),
             self._theta_range, power_w, self.max_power_w, self.control_dt, self.energy_j, self.step_count,
             self.steps_per_episode, truncated, self._weights, self._observation_full, self._stats, self._terms,
             self._reward_full,
         )
+        if not finite:
+            raise FloatingPointError(NON_FINITE_TEMPERATURE)
         if self.task.beam_moves:
             self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
         return self._reward_full.copy(), truncated

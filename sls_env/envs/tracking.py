@@ -10,6 +10,7 @@ kernels against those expressions.
 import numpy as np
 from numba import njit
 
+from ..dem.kernels import all_finite
 from ..dem.units import ZERO_CELSIUS_K
 
 _compile = njit(cache=True, nogil=True)
@@ -130,7 +131,10 @@ def close_step(temperature_k, active, targets, reached, exceeded, low_c, high_c,
                weights, observation, stats, terms, reward):
     """The end of a control step for every member: the window tracking of its last
     substep, the energy delivered, the step count and the truncation flag, then
-    :func:`summarise`; one call instead of four."""
+    :func:`summarise`; one call instead of four. Returns whether every temperature is
+    finite (checked first: nothing is summarised from a non-finite one)."""
+    if not all_finite(temperature_k):
+        return False
     track_window(temperature_k, low_c, high_c, reached, exceeded)
     for b in range(power_w.shape[0]):
         energy_j[b] += power_w[b] * control_dt_s
@@ -138,3 +142,4 @@ def close_step(temperature_k, active, targets, reached, exceeded, low_c, high_c,
         truncated[b] = step_count[b] >= steps_per_episode
     summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c, patch_index, theta_range,
               power_w, max_power_w, step_count, steps_per_episode, weights, observation, stats, terms, reward)
+    return True
