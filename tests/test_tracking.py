@@ -5,7 +5,7 @@ import pytest
 
 from sls_env.dem.units import ZERO_CELSIUS_K
 from sls_env.envs.core import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
-from sls_env.envs.tracking import REWARD_TERMS, STAT_NAMES, summarise, track_window
+from sls_env.envs.tracking import REWARD_TERMS, SETTING_NAMES, STAT_NAMES, summarise, track_window
 from sls_env.tasks.reward import SINTERING_WINDOW_C, RewardWeights
 
 LOW_C, HIGH_C = SINTERING_WINDOW_C
@@ -25,13 +25,13 @@ def random_state(members, seed, rows=300, patch=9):
 
 @pytest.mark.parametrize("members", [1, 4])
 def test_track_window_marks_reached_and_exceeded_particles(members):
-    temperature_k, _, _, reached, _, _ = random_state(members, 0)
-    exceeded = np.zeros_like(reached)
+    temperature_k, active, targets, reached, _, _ = random_state(members, 0)
+    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
     expected_reached = reached | (temperature_k - ZERO_CELSIUS_K >= LOW_C)
     expected_exceeded = temperature_k - ZERO_CELSIUS_K > HIGH_C
-    track_window(temperature_k, LOW_C, HIGH_C, reached, exceeded)
-    np.testing.assert_array_equal(reached, expected_reached)
-    np.testing.assert_array_equal(exceeded, expected_exceeded)
+    track_window(temperature_k, masks, LOW_C, HIGH_C)
+    np.testing.assert_array_equal(masks[2], expected_reached)
+    np.testing.assert_array_equal(masks[3], expected_exceeded)
 
 
 @pytest.mark.parametrize("members", [1, 4])
@@ -50,9 +50,12 @@ def test_summarise_equals_the_numpy_expressions(members):
     stats = np.zeros((members, len(STAT_NAMES)))
     terms = np.zeros((members, len(REWARD_TERMS)))
     reward = np.zeros(members)
-    summarise(temperature_k, active, targets, reached, LOW_C, HIGH_C, preheat_c, patch_index,
-              np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH]), power_w, max_power_w, step_count,
-              steps_per_episode, weight_array, observation, stats, terms, reward)
+    settings = dict(window_low_c=LOW_C, window_high_c=HIGH_C, preheat_c=preheat_c, max_power_w=max_power_w,
+                    control_dt_s=1e-3, steps_per_episode=steps_per_episode, theta_center_c=THETA_CENTER_C,
+                    theta_scale_k=THETA_SCALE_K, theta_low=THETA_LOW, theta_high=THETA_HIGH)
+    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
+    summarise(temperature_k, masks, patch_index, np.array([settings[name] for name in SETTING_NAMES]),
+              weight_array, power_w, step_count, observation, stats, terms, reward, False)
 
     celsius = (temperature_k - ZERO_CELSIUS_K).T  # (B, N), the layout the numpy form reads
     active_t, targets_t, reached_t = active.T, targets.T, reached.T
@@ -94,3 +97,22 @@ def test_a_non_finite_temperature_raises_instead_of_reaching_an_observation(env_
     simulator._temperature_k[7, 0] = np.inf
     with pytest.raises(FloatingPointError, match="non-finite"):
         simulator.advance(1e-3)
+
+
+@pytest.mark.parametrize("members", [1, 3])
+def test_summarise_with_tracking_equals_tracking_then_summarising(members):
+    temperature_k, active, targets, reached, patch_index, _ = random_state(members, 2)
+    settings = np.array([LOW_C, HIGH_C, 170.0, 2.0, 1e-3, 50, THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
+    weights = np.array([1.0, 2.0, 0.5, 0.05])
+    results = []
+    for fused in (True, False):
+        masks = np.stack([active, targets, reached, np.zeros_like(reached)])
+        outputs = (np.zeros((members, patch_index.shape[1] + 5), np.float32), np.zeros((members, 6)),
+                   np.zeros((members, 4)), np.zeros(members))
+        if not fused:
+            track_window(temperature_k, masks, LOW_C, HIGH_C)
+        summarise(temperature_k, masks, patch_index, settings, weights, np.full(members, 1.0),
+                  np.zeros(members, np.int64), *outputs, fused)
+        results.append((masks, *outputs))
+    for fused, separate in zip(*results):
+        np.testing.assert_array_equal(fused, separate)

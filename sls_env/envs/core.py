@@ -16,7 +16,7 @@ from ..dem.simulator import Simulator
 from ..dem.units import celsius_to_kelvin
 from ..dem.validation import require_in_range, require_positive
 from ..tasks.reward import SINTERING_WINDOW_C, RewardWeights
-from .tracking import REWARD_TERMS, STAT_NAMES, close_step, summarise, track_window
+from .tracking import MASK_NAMES, REWARD_TERMS, STAT_NAMES, close_step, summarise, track_window
 
 PATCH_SIZE = 7
 """The thermal-camera patch is PATCH_SIZE × PATCH_SIZE samples around the beam."""
@@ -115,7 +115,9 @@ class EpisodeBatch:
 
         self._every_member = np.ones(batch_size, dtype=bool)
         self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
-        self._theta_range = np.array([THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
+        self._settings = np.array([SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self.max_power_w,
+                                   self.control_dt, self.steps_per_episode, THETA_CENTER_C, THETA_SCALE_K,
+                                   THETA_LOW, THETA_HIGH], dtype=float)
         self._weights = np.array([getattr(self.weights, name) for name in REWARD_TERMS])
         width = len(observation_names(task))
         self._path_columns = slice(width - len(task.path_feature_names), width)
@@ -128,10 +130,8 @@ class EpisodeBatch:
         self.power_w = np.zeros(batch_size)
         self.energy_j = np.zeros(batch_size)
         # per-particle masks are (N, B), the layout of the temperatures they track
-        self.reached = np.zeros((self.count, batch_size), dtype=bool)
-        self.exceeded = np.zeros((self.count, batch_size), dtype=bool)
-        self.targets = np.zeros((self.count, batch_size), dtype=bool)
-        self.active = np.zeros((self.count, batch_size), dtype=bool)
+        self._masks = np.zeros((len(MASK_NAMES), self.count, batch_size), dtype=bool)
+        self.active, self.targets, self.reached, self.exceeded = self._masks  # views, written in place
 
     # ------------------------------------------------------------------ episode
     def reset(self, members, generators):
@@ -173,21 +173,20 @@ class EpisodeBatch:
                 simulator.advance(self._substep_s, laser_power_w=power_w, beam_center_m=centers)
                 self._mark_targets(centers, self._every_member)
                 if k < self.substeps - 1:  # the last substep is tracked by close_step
-                    track_window(simulator.temperatures_k_view(), low_c, high_c, self.reached, self.exceeded)
+                    track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
         else:
             # a static beam: the power was checked by the shell
             advance = simulator.advance_checked_power if self._trusted_advance else simulator.advance
             for k in range(self.substeps):
                 advance(self._substep_s, power_w)
                 if k < self.substeps - 1:
-                    track_window(simulator.temperatures_k_view(), low_c, high_c, self.reached, self.exceeded)
+                    track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
         truncated = np.empty(self.size, dtype=bool)
         finite = close_step(
-            simulator.temperatures_k_view(), self.active, self.targets, self.reached, self.exceeded, low_c, high_c,
-            self.preheat_c, self._patch_particles(self.beam_centers() if self.task.beam_moves else self._static_centers),
-            self._theta_range, power_w, self.max_power_w, self.control_dt, self.energy_j, self.step_count,
-            self.steps_per_episode, truncated, self._weights, self._observation_full, self._stats, self._terms,
-            self._reward_full,
+            simulator.temperatures_k_view(), self._masks,
+            self._patch_particles(self.beam_centers() if self.task.beam_moves else self._static_centers),
+            self._settings, self._weights, power_w, self.energy_j, self.step_count, truncated,
+            self._observation_full, self._stats, self._terms, self._reward_full,
         )
         if not finite:
             raise FloatingPointError(NON_FINITE_TEMPERATURE)
@@ -269,21 +268,20 @@ class EpisodeBatch:
         keep = members[beam]
         active = np.zeros((self.count, self.size), dtype=bool)
         active[particle[keep], beam[keep]] = True
-        self.active = np.where(members[None, :], active, self.active)
+        self.active[:, members] = active[:, members]
         if self.task.targets_accumulate:
             self.targets |= active
         else:
-            self.targets = np.where(members[None, :], active, self.targets)
+            self.targets[:, members] = active[:, members]
 
     def _summarise(self):
         """Target summary, reward and observation of every member, in one compiled pass."""
         moves = self.task.beam_moves
         centers = self.beam_centers() if moves else self._static_centers
         summarise(
-            self.simulator.temperatures_k_view(), self.active, self.targets, self.reached,
-            SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self._patch_particles(centers),
-            self._theta_range, self.power_w, self.max_power_w, self.step_count, self.steps_per_episode,
-            self._weights, self._observation_full, self._stats, self._terms, self._reward_full,
+            self.simulator.temperatures_k_view(), self._masks, self._patch_particles(centers), self._settings,
+            self._weights, self.power_w, self.step_count, self._observation_full, self._stats, self._terms,
+            self._reward_full, False,
         )
         if moves:
             self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)

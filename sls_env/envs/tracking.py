@@ -1,10 +1,17 @@
 """Compiled (numba) episode bookkeeping: which particles reached or left the sintering
 window, the per-step target summary, the reward and the observation, for all batch
-members in one pass each.
+members, in one call per control step.
 
 In numpy these are some twenty array expressions per step, whose call overheads cost
 more than the physics on the paper's 1200 particles; tests/test_tracking.py checks the
 kernels against those expressions.
+
+Arrays shared with :class:`~sls_env.envs.core.EpisodeBatch`:
+
+- ``masks``: ``(4, N, B)`` bool, rows ``MASK_NAMES`` (the layout of the temperatures);
+- ``settings``: float array, entries ``SETTING_NAMES``;
+- outputs ``observation`` ``(B, D)`` float32, ``stats`` ``(B, 6)`` (``STAT_NAMES``),
+  ``terms`` ``(B, 4)`` (``REWARD_TERMS``) and ``reward`` ``(B,)``.
 """
 
 import numpy as np
@@ -15,18 +22,30 @@ from ..dem.units import ZERO_CELSIUS_K
 
 _compile = njit(cache=True, nogil=True)
 
+MASK_NAMES = ("active", "targets", "reached", "exceeded")
+"""Rows of ``masks``: particles under the beam now, targets of the episode, particles
+that reached the sintering temperature, particles that exceeded the window."""
+ACTIVE, TARGETS, REACHED, EXCEEDED = range(len(MASK_NAMES))
+
+SETTING_NAMES = ("window_low_c", "window_high_c", "preheat_c", "max_power_w", "control_dt_s",
+                 "steps_per_episode", "theta_center_c", "theta_scale_k", "theta_low", "theta_high")
+"""Entries of ``settings``, in order."""
+(LOW_C, HIGH_C, PREHEAT_C, MAX_POWER_W, CONTROL_DT_S, STEPS_PER_EPISODE,
+ THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH) = range(len(SETTING_NAMES))
+
 STAT_NAMES = ("window_share", "overheat_share", "unsintered_share", "max_target_c",
               "max_temperature_c", "center_temperature_c")
-"""Columns of the ``stats`` array :func:`summarise` fills."""
+"""Columns of ``stats``."""
 
 REWARD_TERMS = ("window", "overheat", "unsintered", "energy")
-"""Columns of the ``terms`` array, in the order of :class:`~sls_env.tasks.reward.RewardWeights`."""
+"""Columns of ``terms``, in the order of :class:`~sls_env.tasks.reward.RewardWeights`."""
 
 
 @_compile
-def track_window(temperature_k, low_c, high_c, reached, exceeded):
-    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)`` arrays."""
+def track_window(temperature_k, masks, low_c, high_c):
+    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)``."""
     rows, members = temperature_k.shape
+    reached, exceeded = masks[REACHED], masks[EXCEEDED]
     for i in range(rows):
         for b in range(members):
             celsius = temperature_k[i, b] - ZERO_CELSIUS_K
@@ -35,27 +54,57 @@ def track_window(temperature_k, low_c, high_c, reached, exceeded):
 
 
 @_compile
-def _theta(celsius, center_c, scale_k, low, high):
-    return min(max((celsius - center_c) / scale_k, low), high)
+def _theta(celsius, settings):
+    value = (celsius - settings[THETA_CENTER_C]) / settings[THETA_SCALE_K]
+    return min(max(value, settings[THETA_LOW]), settings[THETA_HIGH])
+
+
+@_compile
+def _count_single(temperature_k, masks, low_c, high_c, track, counts, hottest_target, hottest):
+    """One member in one pass: optionally the window tracking, then the counts of
+    :func:`_count_batch` and the hottest particle. Branches are taken only at targets."""
+    active, targets, reached, exceeded = masks[ACTIVE], masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    active_count, in_window, overheated, target_count, unsintered = 0, 0, 0, 0, 0
+    top_target, top = -np.inf, -np.inf
+    for i in range(temperature_k.shape[0]):
+        celsius = temperature_k[i, 0] - ZERO_CELSIUS_K
+        if track:
+            reached[i, 0] |= celsius >= low_c
+            exceeded[i, 0] |= celsius > high_c
+        top = max(top, celsius)
+        if active[i, 0]:
+            active_count += 1
+            in_window += (celsius >= low_c) & (celsius <= high_c)
+            overheated += celsius > high_c
+        if targets[i, 0]:
+            target_count += 1
+            unsintered += not reached[i, 0]
+            top_target = max(top_target, celsius)
+    counts[0, 0], counts[1, 0], counts[2, 0], counts[3, 0], counts[4, 0] = (
+        active_count, in_window, overheated, target_count, unsintered)
+    hottest_target[0], hottest[0] = top_target, top
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _hottest_k(temperature_k, hottest):
-    """Each member's hottest particle, K (a maximum is exact in any order, so
-    ``fastmath`` may vectorise it)."""
+def _hottest_c(temperature_k, hottest):
+    """Each member's hottest particle, °C (a maximum is exact in any order, so
+    ``fastmath`` may vectorise it; the temperatures were checked finite first)."""
     rows, members = temperature_k.shape
     hottest[:] = -np.inf
     for i in range(rows):
         for b in range(members):
             hottest[b] = max(hottest[b], temperature_k[i, b])
+    for b in range(members):
+        hottest[b] -= ZERO_CELSIUS_K
 
 
 @_compile
-def _count_targets(temperature_k, active, targets, reached, low_c, high_c, counts, hottest_target):
+def _count_batch(temperature_k, masks, low_c, high_c, counts, hottest_target):
     """Per member: active targets, those in the window, those above it, targets, those
     not yet sintered (``counts`` ``(5, B)``), and the hottest target, °C. Targets are few,
     so the loop only tests the masks for the rest."""
     rows, members = temperature_k.shape
+    active, targets, reached = masks[ACTIVE], masks[TARGETS], masks[REACHED]
     counts[:, :] = 0
     hottest_target[:] = -np.inf
     for i in range(rows):
@@ -78,37 +127,39 @@ def _count_targets(temperature_k, active, targets, reached, low_c, high_c, count
 
 
 @_compile
-def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c, patch_index,
-              theta_range, power_w, max_power_w, step_count, steps_per_episode, weights, observation, stats, terms,
-              reward):
-    """Fills, per member b: ``stats[b]`` (columns ``STAT_NAMES``), ``terms[b]`` and
-    ``reward[b]`` (the weighted reward terms and their sum) and ``observation[b]``'s
-    first P + 5 entries (the θ patch at ``patch_index[b]``, then power share, time left,
-    window share, unsintered share and θ of the hottest target). Masks are ``(N, B)``;
-    the power share is P / max_power_w, the time left 1 − steps / steps_per_episode.
-
-    ``theta_range`` is (centre °C, scale K, low, high); the scalars of the observation
-    are clipped to [−1, high]. The centre particle is the patch's middle sample."""
+def summarise(temperature_k, masks, patch_index, settings, weights, power_w, step_count,
+              observation, stats, terms, reward, track):
+    """Fills, per member b: ``stats[b]``, ``terms[b]`` and ``reward[b]`` (the weighted
+    reward terms and their sum) and ``observation[b]``'s first P + 5 entries (the θ patch
+    at ``patch_index[b]``, then power share, time left, window share, unsintered share and
+    θ of the hottest target; the last five clipped to [−1, θ_high]). ``track`` first does
+    :func:`track_window`. The centre particle is the patch's middle sample."""
     rows, members = temperature_k.shape
-    center_c, scale_k, theta_low, theta_high = theta_range[0], theta_range[1], theta_range[2], theta_range[3]
+    low_c, high_c = settings[LOW_C], settings[HIGH_C]
     samples = patch_index.shape[1]
     counts = np.empty((5, members), dtype=np.int64)
     hottest_target = np.empty(members)
     hottest = np.empty(members)
-    _count_targets(temperature_k, active, targets, reached, low_c, high_c, counts, hottest_target)
-    _hottest_k(temperature_k, hottest)
+    if members == 1:
+        _count_single(temperature_k, masks, low_c, high_c, track, counts, hottest_target, hottest)
+    else:
+        if track:
+            track_window(temperature_k, masks, low_c, high_c)
+        _count_batch(temperature_k, masks, low_c, high_c, counts, hottest_target)
+        _hottest_c(temperature_k, hottest)
+    high = settings[THETA_HIGH]
     for b in range(members):
-        power_share = power_w[b] / max_power_w
-        time_left_share = 1.0 - step_count[b] / steps_per_episode
+        power_share = power_w[b] / settings[MAX_POWER_W]
+        time_left_share = 1.0 - step_count[b] / settings[STEPS_PER_EPISODE]
         window = counts[1, b] / max(counts[0, b], 1)
         overheat = counts[2, b] / max(counts[0, b], 1)
         unsintered_share = counts[4, b] / max(counts[3, b], 1)
-        max_target = hottest_target[b] if counts[3, b] > 0 else preheat_c
+        max_target = hottest_target[b] if counts[3, b] > 0 else settings[PREHEAT_C]
         stats[b, 0] = window
         stats[b, 1] = overheat
         stats[b, 2] = unsintered_share
         stats[b, 3] = max_target
-        stats[b, 4] = hottest[b] - ZERO_CELSIUS_K
+        stats[b, 4] = hottest[b]
         stats[b, 5] = temperature_k[patch_index[b, samples // 2], b] - ZERO_CELSIUS_K
         terms[b, 0] = weights[0] * window
         terms[b, 1] = -weights[1] * overheat
@@ -116,30 +167,27 @@ def summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c,
         terms[b, 3] = -weights[3] * power_share
         reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 3]
         for p in range(samples):
-            celsius = temperature_k[patch_index[b, p], b] - ZERO_CELSIUS_K
-            observation[b, p] = _theta(celsius, center_c, scale_k, theta_low, theta_high)
-        observation[b, samples] = min(max(power_share, -1.0), theta_high)
-        observation[b, samples + 1] = min(max(time_left_share, -1.0), theta_high)
-        observation[b, samples + 2] = min(max(window, -1.0), theta_high)
-        observation[b, samples + 3] = min(max(unsintered_share, -1.0), theta_high)
-        observation[b, samples + 4] = max(_theta(max_target, center_c, scale_k, theta_low, theta_high), -1.0)
+            observation[b, p] = _theta(temperature_k[patch_index[b, p], b] - ZERO_CELSIUS_K, settings)
+        observation[b, samples] = min(max(power_share, -1.0), high)
+        observation[b, samples + 1] = min(max(time_left_share, -1.0), high)
+        observation[b, samples + 2] = min(max(window, -1.0), high)
+        observation[b, samples + 3] = min(max(unsintered_share, -1.0), high)
+        observation[b, samples + 4] = max(_theta(max_target, settings), -1.0)
 
 
 @_compile
-def close_step(temperature_k, active, targets, reached, exceeded, low_c, high_c, preheat_c, patch_index,
-               theta_range, power_w, max_power_w, control_dt_s, energy_j, step_count, steps_per_episode, truncated,
-               weights, observation, stats, terms, reward):
+def close_step(temperature_k, masks, patch_index, settings, weights, power_w, energy_j, step_count, truncated,
+               observation, stats, terms, reward):
     """The end of a control step for every member: the window tracking of its last
     substep, the energy delivered, the step count and the truncation flag, then
-    :func:`summarise`; one call instead of four. Returns whether every temperature is
-    finite (checked first: nothing is summarised from a non-finite one)."""
+    :func:`summarise`; one call. Returns whether every temperature is finite (checked
+    first: nothing is summarised from a non-finite one)."""
     if not all_finite(temperature_k):
         return False
-    track_window(temperature_k, low_c, high_c, reached, exceeded)
     for b in range(power_w.shape[0]):
-        energy_j[b] += power_w[b] * control_dt_s
+        energy_j[b] += power_w[b] * settings[CONTROL_DT_S]
         step_count[b] += 1
-        truncated[b] = step_count[b] >= steps_per_episode
-    summarise(temperature_k, active, targets, reached, low_c, high_c, preheat_c, patch_index, theta_range,
-              power_w, max_power_w, step_count, steps_per_episode, weights, observation, stats, terms, reward)
+        truncated[b] = step_count[b] >= settings[STEPS_PER_EPISODE]
+    summarise(temperature_k, masks, patch_index, settings, weights, power_w, step_count,
+              observation, stats, terms, reward, True)
     return True
