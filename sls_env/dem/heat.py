@@ -240,14 +240,14 @@ class HeatModel:
         if self._radiation is not None:
             where, coefficient, ambient_fourth = self._radiation
             radiation = dense(where, coefficient[:, 0])
-            radiation_index = np.arange(count, dtype=np.int64)[where]
+            radiation_index = np.arange(count, dtype=np.uint32)[where]
             stability_rates = np.stack([self._surface_diagonal, self._surface_four_coefficient]) / self._surface_capacity
         else:
             radiation, ambient_fourth = np.zeros(count), 0.0
-            radiation_index, stability_rates = np.empty(0, dtype=np.int64), np.empty((2, 0))
+            radiation_index, stability_rates = np.empty(0, dtype=np.uint32), np.empty((2, 0))
         boundary = np.flatnonzero((wall > 0) | (convection > 0) | (radiation > 0))
-        boundary_slot = np.full(count, -1, dtype=np.int32)
-        boundary_slot[boundary] = np.arange(len(boundary), dtype=np.int32)
+        boundary_slot = np.full(count, NO_BOUNDARY_SLOT, dtype=np.uint32)
+        boundary_slot[boundary] = np.arange(len(boundary), dtype=np.uint32)
         wall_k = float(self._wall[2]) if self._wall else 0.0
         ambient_k = float(self._convection[2]) if self._convection else (self._radiation[2] ** 0.25 if self._radiation else 0.0)
         scalars = np.array([
@@ -287,16 +287,21 @@ class HeatModel:
         return float(np.min(self.heat_capacity_j_k[active] / diagonal[active]))
 
 
+NO_BOUNDARY_SLOT = np.iinfo(np.uint32).max
+"""``boundary_slot`` of a particle with no boundary term."""
+
+
 def padded_rows(matrix, count):
     """A CSR matrix as equal-width rows (ELL): ``(column, value)`` arrays ``(N, W)``, W the
     longest row; shorter rows are padded with their own index and weight 0."""
     if matrix is None or matrix.nnz == 0:
-        return np.arange(count, dtype=np.int32)[:, None], np.zeros((count, 1))
+        return np.arange(count, dtype=np.uint32)[:, None], np.zeros((count, 1))
     lengths = np.diff(matrix.indptr)
     width = int(lengths.max())
     rows = np.repeat(np.arange(count), lengths)
     slot = np.arange(matrix.nnz) - np.repeat(matrix.indptr[:-1], lengths)
-    column = np.repeat(np.arange(count, dtype=np.int32)[:, None], width, axis=1)
+    # unsigned: an index that cannot be negative spares the kernels numba's wraparound test
+    column = np.repeat(np.arange(count, dtype=np.uint32)[:, None], width, axis=1)
     value = np.zeros((count, width))
     column[rows, slot] = matrix.indices
     value[rows, slot] = matrix.data

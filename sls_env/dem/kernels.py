@@ -13,7 +13,8 @@ The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments
 
 - ``neighbour_index``, ``neighbour_w_k``: M in equal-width rows (ELL), ``(N, W)``;
 - ``inverse_capacity``: 1/C_i, 1/(J/K);
-- ``boundary_slot``: for each particle its row in ``boundary_coefficient`` or −1;
+- ``boundary_slot``: for each particle its row in ``boundary_coefficient``, or
+  ``NO_BOUNDARY_SLOT`` (indices are unsigned: numba then skips its negative-index test);
 - ``boundary_coefficient``: ``(K, 4)``, per boundary particle g_i·T_w + hA_i·T_a (W),
   g_i (W/K), h·A_i (W/K) and ζσA_i (W/K⁴), side by side so that one cache line holds them;
 - ``radiation_index``, ``stability_rates``: the radiating particles and, for the
@@ -30,6 +31,9 @@ import numpy as np
 from numba import njit, prange
 
 from .energy import FLOW_EFFECTS  # noqa: F401  (the rows ``flows`` arguments book into)
+
+NO_BOUNDARY_SLOT = np.uint32(np.iinfo(np.uint32).max)
+"""``boundary_slot`` of a particle with no boundary term (as in :mod:`sls_env.dem.heat`)."""
 
 SCALAR_NAMES = ("wall_temperature_k", "ambient_temperature_k", "ambient_fourth_k4",
                 "linear_limit_s", "off_surface_limit_s", "radiates", "wall_sum_w_k", "convection_sum_w_k")
@@ -136,7 +140,7 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
                 total += neighbour_w_k[i, k] * source[neighbour_index[i, k], 0]
             slot = boundary_slot[i]
             value = source[i, 0]
-            if slot >= 0:
+            if slot != NO_BOUNDARY_SLOT:
                 total += boundary_coefficient[slot, 0]
                 wall += boundary_coefficient[slot, 1] * value
                 convection += boundary_coefficient[slot, 2] * value
@@ -165,7 +169,7 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
             for b in range(members):
                 total[b] += weight * source[j, b]
         slot = boundary_slot[i]
-        if slot >= 0:
+        if slot != NO_BOUNDARY_SLOT:
             constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
             for b in range(members):
                 value = source[i, b]
