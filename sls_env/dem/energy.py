@@ -22,6 +22,7 @@ class EnergyLedger:
         self._batch_size = batch_size
         self.flow_book_j = np.zeros((len(FLOW_EFFECTS), batch_size))
         self._flow_booked = [False] * len(FLOW_EFFECTS)
+        self._last_opened = None
         self._other_j = {}
         self._initial_heat_j = self.stored_heat_j(initial_temperature_k)
 
@@ -44,9 +45,12 @@ class EnergyLedger:
 
     def open_flow_rows(self, rows):
         """Marks the :data:`FLOW_EFFECTS` rows a kernel is about to add heat to as booked,
-        and returns the book they are rows of."""
-        for row in rows:
-            self._flow_booked[row] = True
+        and returns the book they are rows of. Rows stay open once opened, so a repeated
+        call with the same rows (every step of a run) only compares a tuple."""
+        if rows != self._last_opened:
+            for row in rows:
+                self._flow_booked[row] = True
+            self._last_opened = rows
         return self.flow_book_j
 
     def total_j(self):

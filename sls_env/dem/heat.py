@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .constants import STEFAN_BOLTZMANN_W_M2K4
+from .energy import FLOW_EFFECTS
 from .laser import LaserDeposit
 from .validation import require_choice, require_non_negative, require_positive
 
@@ -66,7 +67,6 @@ class HeatModel:
     ):
         self.backend = require_choice("backend", backend, BACKENDS)
         self._kernel_arguments = None
-        self._booked_rows = None
         self.heat_capacity_j_k = np.asarray(heat_capacity_j_k, dtype=float)
         count = self.heat_capacity_j_k.shape[0]
         boundary = np.zeros(count)  # heat-transfer coefficients to fixed temperatures, W/K
@@ -112,6 +112,7 @@ class HeatModel:
             self._surface_diagonal = diagonal[radiating]
             self._surface_four_coefficient = 4.0 * emissivity * STEFAN_BOLTZMANN_W_M2K4 * exposed_area_m2[radiating]
             self._surface_capacity = self.heat_capacity_j_k[radiating]
+        self._set_booked_rows()
 
     @property
     def radiates(self):
@@ -271,14 +272,13 @@ class HeatModel:
             scalars,
         )
 
-    @property
-    def booked_rows(self):
-        """Rows of :data:`~sls_env.dem.energy.FLOW_EFFECTS` that this model's boundary
-        terms book heat into (the laser's row is the source's, not the model's)."""
-        if self._booked_rows is None:
-            terms = (self._wall, self._convection, self._radiation)
-            self._booked_rows = tuple(row for row, term in enumerate(terms) if term is not None)
-        return self._booked_rows
+    def _set_booked_rows(self):
+        """``booked_rows``: the rows of :data:`~sls_env.dem.energy.FLOW_EFFECTS` this
+        model's boundary terms book heat into; ``booked_rows_with_laser`` adds the
+        laser's, which belongs to the source, not the model."""
+        terms = {"wall_conduction": self._wall, "convection": self._convection, "radiation": self._radiation}
+        self.booked_rows = tuple(FLOW_EFFECTS.index(name) for name, term in terms.items() if term is not None)
+        self.booked_rows_with_laser = self.booked_rows + (FLOW_EFFECTS.index("laser"),)
 
     def _monotone_limit(self, diagonal):
         active = diagonal > 0

@@ -89,8 +89,7 @@ def _laser_total(laser_w, laser_total_w):
 
 def _ledger_rows(model, ledger, laser_w):
     """The ledger's flow book, with the rows this model and source add to opened."""
-    rows = model.booked_rows + ((3,) if laser_w is not None else ())
-    return ledger.open_flow_rows(rows)
+    return ledger.open_flow_rows(model.booked_rows_with_laser if laser_w is not None else model.booked_rows)
 
 
 def _threaded(temperature_k):

@@ -105,7 +105,7 @@ class SinterEnv(_BatchBacked, gym.Env):
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = action_to_power_w(action, self._batch.max_power_w, 1)
         reward, truncated = self._batch.step(power)
-        observation = self._batch.observation()[0]
+        observation = self._batch.observation(0)
         info = self._batch.member_info(0)
         if truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})

@@ -115,6 +115,7 @@ class EpisodeBatch:
 
         self._every_member = np.ones(batch_size, dtype=bool)
         self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
+        self._static_patch = None if task.beam_moves else self._patch_particles(self._static_centers)
         self._settings = np.array([SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self.max_power_w,
                                    self.control_dt, self.steps_per_episode, THETA_CENTER_C, THETA_SCALE_K,
                                    THETA_LOW, THETA_HIGH], dtype=float)
@@ -184,7 +185,7 @@ class EpisodeBatch:
         truncated = np.empty(self.size, dtype=bool)
         finite = close_step(
             simulator.temperatures_k_view(), self._masks,
-            self._patch_particles(self.beam_centers() if self.task.beam_moves else self._static_centers),
+            self._patch_particles(self.beam_centers()) if self.task.beam_moves else self._static_patch,
             self._settings, self._weights, power_w, self.energy_j, self.step_count, truncated,
             self._observation_full, self._stats, self._terms, self._reward_full,
         )
@@ -203,9 +204,10 @@ class EpisodeBatch:
     def beam_centers(self):
         return self.task.beam_center_m(self.step_count * self.control_dt)
 
-    def observation(self):
-        """The observations of the last reset or step, ``(B, D)`` float32 (a copy)."""
-        return self._observation_full.copy()
+    def observation(self, member=None):
+        """The observations of the last reset or step, ``(B, D)`` float32, or one member's
+        ``(D,)`` (a copy)."""
+        return self._observation_full.copy() if member is None else self._observation_full[member].copy()
 
     def reward_terms(self):
         """Each signed reward term of the last step, per member (views of one copy)."""
