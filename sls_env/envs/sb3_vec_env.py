@@ -82,26 +82,52 @@ def split_batched_info(
     """
     if present_in is None:
         present_in = np.ones(num_envs, dtype=bool)
-    per_env: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    everyone = range(num_envs)
+    present_everywhere = bool(present_in.all())
+    if present_everywhere and not any(_is_presence_mask(key, batched_info) for key in batched_info):
+        return _split_unmasked(batched_info, num_envs)
+    per_env: list[dict[str, Any]] = [{} for _ in everyone]
     for key, value in batched_info.items():
         if _is_presence_mask(key, batched_info):
             continue
         own_mask = batched_info.get(f"_{key}")
-        reported_by = present_in if own_mask is None else present_in & np.asarray(own_mask, dtype=bool)
-        reporters = range(num_envs) if reported_by.all() else np.flatnonzero(reported_by).tolist()
-        if isinstance(value, Mapping):
-            nested_per_env = split_batched_info(value, num_envs, reported_by)
-            for env_index in reporters:
-                per_env[env_index][key] = nested_per_env[env_index]
-        elif isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
+        if own_mask is None:
+            reported_by, all_report = present_in, present_everywhere
+        else:
+            reported_by = present_in & np.asarray(own_mask, dtype=bool)
+            all_report = bool(reported_by.all())
+        reporters = everyone if all_report else np.flatnonzero(reported_by).tolist()
+        # arrays first: an isinstance test against Mapping (an ABC) is the slow one
+        if isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
             # one conversion for the whole row: the per-env entries become Python scalars
             entries = value.tolist()
             for env_index in reporters:
                 per_env[env_index][key] = entries[env_index]
+        elif isinstance(value, Mapping):
+            nested_per_env = split_batched_info(value, num_envs, reported_by)
+            for env_index in reporters:
+                per_env[env_index][key] = nested_per_env[env_index]
         else:
             for env_index in reporters:
                 per_env[env_index][key] = _entry_for_env(value, env_index, num_envs)
     return per_env
+
+
+def _split_unmasked(batched_info: Mapping[str, Any], num_envs: int) -> list[dict[str, Any]]:
+    """:func:`split_batched_info` when every env reports every key (the common step):
+    one column per key, then one dict per env built from a row of the columns."""
+    names, columns = [], []
+    for key, value in batched_info.items():
+        names.append(key)
+        if isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
+            columns.append(value.tolist())
+        elif isinstance(value, Mapping):
+            columns.append(split_batched_info(value, num_envs))
+        else:
+            columns.append([_entry_for_env(value, env_index, num_envs) for env_index in range(num_envs)])
+    if not names:
+        return [{} for _ in range(num_envs)]
+    return [dict(zip(names, row)) for row in zip(*columns)]
 
 
 def _is_presence_mask(key: str, batched_info: Mapping[str, Any]) -> bool:
