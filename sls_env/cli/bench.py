@@ -303,9 +303,9 @@ def particle_order_effect(side_columns, layers, repeats):
     return results
 
 
-def backend_speedups(repeats):
-    """Compiled kernels ÷ the numpy path: a paper-scene RKL2 control step (one env, and 64)
-    and one explicit step of a 10⁵-particle bed, timed in turns."""
+def backend_speedups(repeats, large_bed=(50, 40)):
+    """Compiled kernels ÷ the numpy path: a paper-scene RKL2 control step (one env, and 64,
+    timed in turns) and one explicit step of a large 3D bed (10⁵ particles by default)."""
     from sls_env.dem.integrators import RKL2
     from sls_env.dem.paper import paper_scene
     from sls_env.dem.simulator import Simulator
@@ -327,6 +327,10 @@ def backend_speedups(repeats):
         rates = interleaved_rates({name: work(engine) for name, engine in engines.items()}, repeats)
         rows.append(("kernels", f"compiled kernels: paper scene RKL2 control steps/s, {members or 1} member(s)",
                      rates["compiled"] * (members or 1), rates["numpy"] * (members or 1), "numpy path"))
+    columns, layers = large_bed
+    steps = {backend: large_bed_step(columns, layers, repeats, 1.0, backend=backend)["step_s"] for backend in ("compiled", "numpy")}
+    rows.append(("kernels", f"compiled kernels: explicit steps/s of a {columns * columns * layers:.0e}-particle 3D bed",
+                 1.0 / steps["compiled"], 1.0 / steps["numpy"], "numpy path"))
     return rows
 
 
@@ -382,7 +386,7 @@ def run(quick=False, repeats=5):
     rows.append(("order", f"3D bed, {columns * columns * layers:.0e} particles, one step: cell order "
                  f"({ordered_near:.0%} of contacts within 64 entries) vs numbered at random ({shuffled_near:.0%})",
                  1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
-    rows += backend_speedups(1 if quick else repeats)
+    rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
     rates = ppo_steps_per_s(1 if quick else max(2, repeats // 2), 256 if quick else 4096)
     rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v0"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows
