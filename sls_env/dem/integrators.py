@@ -92,6 +92,26 @@ def _ledger_rows(model, ledger, laser_w):
     return ledger.open_flow_rows(model.booked_rows_with_laser if laser_w is not None else model.booked_rows)
 
 
+class _KernelArguments:
+    """The arguments a kernel call shares with the previous one, kept while the model,
+    the laser source and the ledger are the same objects (references are held, so that
+    an object cannot be replaced by another at the same address): the packed model, the
+    laser arrays and the ledger's flow book."""
+
+    def __init__(self):
+        self._for = None
+        self.arguments = None
+        self.flows = None
+
+    def update(self, model, laser_w, ledger, members):
+        key = (model, laser_w, ledger, members)
+        if self._for is None or any(new is not old for new, old in zip(key, self._for)):
+            self._for = key
+            self.arguments = (*model.kernel_arguments(), *_laser_arrays(laser_w, members))
+            self.flows = _ledger_rows(model, ledger, laser_w)
+        return self
+
+
 def _threaded(temperature_k):
     return temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS
 
@@ -102,9 +122,10 @@ def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_
         temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
     out = np.empty_like(temperature_k)
     scratch = np.empty_like(temperature_k)
+    flows = _ledger_rows(model, ledger, laser_w)
     taken = kernels.euler_advance(*model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]),
-                                  temperature_k, duration_s, max_step_s, safety, out, scratch,
-                                  _ledger_rows(model, ledger, laser_w), _threaded(temperature_k))
+                                  temperature_k, duration_s, max_step_s, safety, out, scratch, flows,
+                                  _threaded(temperature_k))
     return out, taken
 
 
@@ -210,6 +231,7 @@ class RKL2:
         self.safety = safety
         self.stages = stages
         self.stages_taken = 0
+        self._shared = _KernelArguments()
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         count, step = equal_steps(duration_s, self.max_step_s)
@@ -227,10 +249,10 @@ class RKL2:
         if not temperature_k.flags.c_contiguous:
             temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
         out = np.empty_like(temperature_k)
+        shared = self._shared.update(model, laser_w, ledger, temperature_k.shape[1])
         self.stages_taken += kernels.rkl2_advance(
-            *model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]), temperature_k, count,
-            float(step_s), self.safety, self.stages or 0, out, _ledger_rows(model, ledger, laser_w),
-            _threaded(temperature_k),
+            *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
+            shared.flows, _threaded(temperature_k),
         )
         return out
 

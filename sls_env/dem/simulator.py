@@ -271,9 +271,11 @@ class Simulator:
         key = self._beam_center_m.tobytes()
         if self._deposit_cache is None or self._deposit_cache[0] != key:
             particle, member, share = self._footprint_table()
-            self._deposit_cache = (key, LaserDeposit(particle, member, share, self._laser_power_w))
+            self._deposit_cache = (key, LaserDeposit(particle, member, share, self._laser_power_w.copy()))
         deposit = self._deposit_cache[1]
-        deposit.power_w = self._laser_power_w
+        # in place: the deposit's arrays stay the same objects while the beams stay put,
+        # so an integrator may keep them packed between calls
+        deposit.power_w[...] = self._laser_power_w
         return deposit, None
 
     def _footprint_table(self):
