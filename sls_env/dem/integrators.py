@@ -104,9 +104,9 @@ class _KernelArguments:
         self.flows = None
 
     def update(self, model, laser_w, ledger, members):
-        key = (model, laser_w, ledger, members)
-        if self._for is None or any(new is not old for new, old in zip(key, self._for)):
-            self._for = key
+        known = self._for
+        if known is None or not (model is known[0] and laser_w is known[1] and ledger is known[2] and members == known[3]):
+            self._for = (model, laser_w, ledger, members)
             self.arguments = (*model.kernel_arguments(), *_laser_arrays(laser_w, members))
             self.flows = _ledger_rows(model, ledger, laser_w)
         return self
@@ -234,7 +234,7 @@ class RKL2:
         self._shared = _KernelArguments()
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
-        count, step = equal_steps(duration_s, self.max_step_s)
+        count, step = (1, duration_s) if self.max_step_s == math.inf else equal_steps(duration_s, self.max_step_s)
         if model.compiled:
             return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
         laser_total_w = _laser_total(laser_w, laser_total_w)
@@ -252,7 +252,7 @@ class RKL2:
         shared = self._shared.update(model, laser_w, ledger, temperature_k.shape[1])
         self.stages_taken += kernels.rkl2_advance(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            shared.flows, _threaded(temperature_k),
+            shared.flows, temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS,
         )
         return out
 

@@ -226,16 +226,14 @@ class EpisodeBatch:
 
     def member_info(self, member, with_terms=True):
         """:meth:`info` of one member with plain floats: what a single env returns."""
-        time_s = float(self.step_count[member]) * self.control_dt
-        _, _, _, _, hottest, center = self._stats[member].tolist()
-        terms = dict(zip(REWARD_TERMS, self._terms[member].tolist())) if with_terms else {}
+        window, _, _, _, hottest, center = self._stats[member].tolist()
         return {
-            "time_s": time_s,
-            "laser_power_w": float(self.power_w[member]),
+            "time_s": self.step_count[member].item() * self.control_dt,
+            "laser_power_w": self.power_w[member].item(),
             "center_temperature_c": center,
             "max_temperature_c": hottest,
-            "window_fraction": float(self._stats[member, 0]),
-            "reward_terms": terms,
+            "window_fraction": window,
+            "reward_terms": dict(zip(REWARD_TERMS, self._terms[member].tolist())) if with_terms else {},
         }
 
     def episode_summary(self):
