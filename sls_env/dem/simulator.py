@@ -22,6 +22,7 @@ from .geometry import visible_fraction_from_above
 from .heat import BACKENDS, HeatModel
 from .integrators import finite_or_raise, make_integrator
 from .laser import BeamFootprint, LaserDeposit
+from .memo import ArrayMemo
 from .units import kelvin_to_celsius
 from .validation import require_choice, require_positive
 
@@ -69,7 +70,7 @@ class Simulator:
             self._build_heat_model()
 
         self.footprint = None
-        self._deposit_cache = None
+        self._deposits = ArrayMemo()  # one deposit per set of beam positions seen
         if "laser" in self.effects:
             self.footprint = BeamFootprint(scene.laser, self.particles.positions_m, self.particles.radii_m, self._visible_fraction)
             self._beam_center_m = np.tile(np.asarray(scene.laser.center_m, dtype=float), (self._members, 1))
@@ -263,18 +264,17 @@ class Simulator:
         )
 
     def _laser_deposit_w(self):
-        """Absorbed laser heat (a sparse :class:`LaserDeposit`, kept while the beams stay
-        put) and ``None`` for its total, which the integrators take from it; or
-        ``(None, None)`` without a laser."""
+        """Absorbed laser heat (a sparse :class:`LaserDeposit`, made once per set of beam
+        positions: a beam on a fixed path finds it made the next time round) and ``None``
+        for its total, which the integrators take from it; or ``(None, None)`` without a
+        laser."""
         if self.footprint is None:
             return None, None
-        key = self._beam_center_m.tobytes()
-        if self._deposit_cache is None or self._deposit_cache[0] != key:
-            particle, member, share = self._footprint_table()
-            self._deposit_cache = (key, LaserDeposit(particle, member, share, self._laser_power_w.copy()))
-        deposit = self._deposit_cache[1]
-        # in place: the deposit's arrays stay the same objects while the beams stay put,
-        # so an integrator may keep them packed between calls
+        deposit = self._deposits.get(
+            self._beam_center_m, lambda: LaserDeposit(*self._footprint_table(), self._laser_power_w.copy())
+        )
+        # in place: a deposit's arrays stay the same objects, so an integrator may keep
+        # them packed between calls
         deposit.power_w[...] = self._laser_power_w
         return deposit, None
 

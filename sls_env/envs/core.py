@@ -12,6 +12,7 @@ import numpy as np
 
 from ..dem.fidelity import fidelity_preset
 from ..dem.integrators import NON_FINITE_TEMPERATURE, SubsteppedEuler
+from ..dem.memo import ArrayMemo
 from ..dem.simulator import Simulator
 from ..dem.units import celsius_to_kelvin
 from ..dem.validation import require_in_range, require_positive
@@ -109,9 +110,10 @@ class EpisodeBatch:
         self.substeps = task.beam_substeps(self.control_dt)
         self._substep_s = float(self.control_dt / self.substeps)
         self._trusted_advance = not self.simulator.moves and self.simulator.footprint is not None
-        self._patch_cache = None
+        # lookups per set of beam positions, kept: a beam on a fixed path repeats them
+        self._patches = ArrayMemo()
+        self._within = ArrayMemo()
         self._targets_key = None
-        self._within_cache = None  # (beam centres, the particles within the beam of each)
 
         self._every_member = np.ones(batch_size, dtype=bool)
         self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
@@ -249,12 +251,12 @@ class EpisodeBatch:
     # ------------------------------------------------------------------ internals
     def _patch_particles(self, centers):
         """Particles nearest each patch sample, ``(B, PATCH_SIZE²)``; the middle sample is
-        the beam centre. A beam that has not moved reuses the last lookup."""
-        key = centers.tobytes()
-        if self._patch_cache is None or self._patch_cache[0] != key:
+        the beam centre. Beam positions seen before reuse their lookup."""
+        def lookup():
             samples = (centers[:, None, :] + self._patch_offsets[None, :, :]).reshape(-1, 2)
-            self._patch_cache = (key, self._footprint.nearest_particles(samples).reshape(self.size, -1))
-        return self._patch_cache[1]
+            return self._footprint.nearest_particles(samples).reshape(self.size, -1)
+
+        return self._patches.get(centers, lookup)
 
     def _mark_targets(self, centers, members):
         # a beam that has not moved over the same members marks the same particles again
@@ -262,9 +264,7 @@ class EpisodeBatch:
         if key == self._targets_key:
             return
         self._targets_key = key
-        if self._within_cache is None or self._within_cache[0] != key[0]:
-            self._within_cache = (key[0], self._footprint.particles_within(centers, self.task.beam_radius_m))
-        particle, beam = self._within_cache[1]
+        particle, beam = self._within.get(centers, lambda: self._footprint.particles_within(centers, self.task.beam_radius_m))
         keep = members[beam]
         active = np.zeros((self.count, self.size), dtype=bool)
         active[particle[keep], beam[keep]] = True

@@ -4,6 +4,7 @@ later lines, so that no constant power keeps every scanned particle in the windo
 import numpy as np
 
 from ..dem.beds import PAPER_PARTICLE_RADIUS_M
+from ..dem.memo import ArrayMemo
 from ..dem.paper import paper_scene
 
 SCAN_SPEED_M_S = 0.1
@@ -62,6 +63,7 @@ class ScanTrackTask:
         self._cumulative = np.concatenate([[0.0], np.cumsum(self._segment_lengths)])
         self.path_length_m = float(self._cumulative[-1])
         self._time_grid_s, self._distance_grid_m = self._speed_schedule()
+        self._centers, self._features = ArrayMemo(), ArrayMemo()
         self.default_episode_time_s = float(self._time_grid_s[-1])
 
     def _speed_schedule(self):
@@ -86,6 +88,12 @@ class ScanTrackTask:
         return distance, segment
 
     def beam_center_m(self, elapsed_s):
+        """Beam centres at the given times, ``(B, 2)`` m (the same times every episode:
+        memoised; do not write to the result)."""
+        elapsed_s = np.asarray(elapsed_s, dtype=float)
+        return self._centers.get(elapsed_s, lambda: self._beam_center_m(elapsed_s))
+
+    def _beam_center_m(self, elapsed_s):
         distance, segment = self._segment(elapsed_s)
         along = (distance - self._cumulative[segment]) / self._segment_lengths[segment]
         start, end = self.waypoints_m[segment], self.waypoints_m[segment + 1]
@@ -95,6 +103,11 @@ class ScanTrackTask:
         return max(1, int(np.ceil(SCAN_SPEED_M_S * control_dt_s / PAPER_PARTICLE_RADIUS_M)))
 
     def path_features(self, elapsed_s):
+        """Progress, direction and distance to the next corner at the given times (memoised)."""
+        elapsed_s = np.asarray(elapsed_s, dtype=float)
+        return self._features.get(elapsed_s, lambda: self._path_features(elapsed_s))
+
+    def _path_features(self, elapsed_s):
         distance, segment = self._segment(elapsed_s)
         direction = np.sign(self.waypoints_m[segment + 1, 0] - self.waypoints_m[segment, 0])
         to_corner = (self._cumulative[segment + 1] - distance) / np.max(self._segment_lengths)

@@ -1,0 +1,28 @@
+"""A bounded memo for values that depend only on a few small arrays (beam positions,
+times): a beam that retraces a fixed path finds every lookup it needs already made."""
+
+DEFAULT_ENTRIES = 4096
+"""Entries kept before the memo starts afresh: a ScanTrack episode visits about 400 beam
+positions, so several episodes' worth fit, while a beam that never returns cannot grow
+it without bound."""
+
+
+class ArrayMemo:
+    """``memo.get(array, compute)``: ``compute()`` once per distinct content of the key
+    array (compared byte for byte, with its shape), then the stored value."""
+
+    def __init__(self, entries=DEFAULT_ENTRIES):
+        self.entries = int(entries)
+        self._values = {}
+
+    def get(self, array, compute):
+        key = (array.shape, array.tobytes())
+        value = self._values.get(key)
+        if value is None:
+            if len(self._values) >= self.entries:
+                self._values.clear()
+            value = self._values[key] = compute()
+        return value
+
+    def clear(self):
+        self._values.clear()
