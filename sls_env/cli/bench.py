@@ -407,8 +407,14 @@ def format_rows(rows):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="sls-bench", description=__doc__.split("\n\n")[0] + " Prints ratios a–e "
-                                     "(see the module docstring) with the raw figures behind them.")
+    summary, *rows = __doc__.split("\n\n")
+    parser = argparse.ArgumentParser(
+        prog="sls-bench",
+        description=summary.replace("``sls-bench``: s", "S") + ", printed as a Markdown table (about "
+        "2 minutes; docs/performance.md explains each row).",
+        epilog="\n\n".join(rows),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--quick", action="store_true", help="tiny sizes, one repeat: checks that it runs")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved repeats per figure (default: %(default)s)")
     args = parser.parse_args(argv)
