@@ -410,7 +410,7 @@ def main(argv=None):
     summary, *rows = __doc__.split("\n\n")
     parser = argparse.ArgumentParser(
         prog="sls-bench",
-        description=summary.replace("``sls-bench``: s", "S") + ", printed as a Markdown table (about "
+        description=summary.replace("``sls-bench``: s", "S").rstrip(".") + ", printed as a Markdown table (about "
         "2 minutes; docs/performance.md explains each row).",
         epilog="\n\n".join(rows),
         formatter_class=argparse.RawDescriptionHelpFormatter,
