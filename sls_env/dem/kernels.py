@@ -43,7 +43,10 @@ are Σg and Σ hA over the bed)."""
 (WALL_K, AMBIENT_K, AMBIENT_FOURTH, LINEAR_LIMIT, OFF_SURFACE_LIMIT, RADIATES,
  WALL_SUM, CONVECTION_SUM) = range(len(SCALAR_NAMES))
 
-_compile = njit(cache=True, nogil=True)
+_compile = njit(cache=True, nogil=True, fastmath={"contract"})
+"""Kernels compile with fused multiply-adds allowed (one rounding instead of two; the
+paper scene's pass: 7.3 µs against 7.7 µs) and nothing else of fastmath: no assumption
+of finite values, no reassociation."""
 
 THREAD_BLOCKS = 16
 """Row blocks a threaded pass is cut into (a few per thread, so that a slow thread
@@ -197,7 +200,7 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
         sums[2, b] += radiation[b]
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, fastmath={"contract"})
 def _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                         scalars, source, scale, add_source, out, sums):
     """:func:`_heat_rows` over all rows in ``THREAD_BLOCKS`` blocks shared by the threads,
