@@ -11,7 +11,6 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 
 from .best_fixed import best_fixed_power_agent
 from .fixed_power import FixedPowerAgent

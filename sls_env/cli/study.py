@@ -531,7 +531,7 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
         errors = " | ".join(f"{presets[s.scenario.name][name].error_k:.3g}" for s in studies)
         lines.append(f"| `{name}` | {preset.summary} | {errors} | {throughput['StaticSpot'][name]:.0f} | "
                      f"{throughput['ScanTrack'][name]:.0f} | {preset.error_bound_k:g} |")
-    lines.append(f"| `fidelity=None` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
+    lines.append("| `fidelity=None` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
                  + " | ".join(f"{s.default_run.error_k:.3g}" for s in studies)
                  + f" | {throughput['StaticSpot'][None]:.0f} | {throughput['ScanTrack'][None]:.0f} | – |")
     lines += ["", "## Targets", ""]

@@ -30,8 +30,6 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .energy import FLOW_EFFECTS  # noqa: F401  (the rows ``flows`` arguments book into)
-
 NO_BOUNDARY_SLOT = np.uint32(np.iinfo(np.uint32).max)
 """``boundary_slot`` of a particle with no boundary term (as in :mod:`sls_env.dem.heat`)."""
 
