@@ -146,17 +146,9 @@ class HeatModel:
     def stability_limit_s(self, temperature_k):
         """Largest forward-Euler step that keeps every update a convex combination
         (Gershgorin, Δt ≤ min_i C_i / (Σ_j G_ij + g_i + h A_i + 4ζσA_i T_i³)): stable,
-        and no new extrema (the discrete maximum principle)."""
-        if self._radiation is None:
-            return self._linear_limit_s
-        where, coefficient, ambient_fourth = self._radiation
-        # T³ at the hottest surface particle, or the ambient if that is hotter, bounds the
-        # radiative stiffness of every particle, above and below ambient: one reduction
-        # instead of a per-particle one, at the price of a slightly shorter step
-        hottest = max(float(np.max(temperature_k[where])), ambient_fourth**0.25)
-        stiffness = self._surface_diagonal + self._surface_four_coefficient * hottest**3
-        surface_limit = float(np.min(self._surface_capacity / stiffness)) if stiffness.size else np.inf
-        return min(surface_limit, self._off_surface_limit_s)
+        and no new extrema (the discrete maximum principle). For a batch, the smallest
+        of :meth:`member_stability_limits_s`."""
+        return float(np.min(self.member_stability_limits_s(temperature_k)))
 
     def member_stability_limits_s(self, temperature_k):
         """:meth:`stability_limit_s` of each batch member on its own, ``(B,)``: what a
@@ -165,10 +157,13 @@ class HeatModel:
         members = temperature_k.shape[1]
         if self._radiation is None:
             return np.full(members, self._linear_limit_s)
-        where, _, ambient_fourth = self._radiation
-        hottest = np.maximum(np.max(temperature_k[where], axis=0), ambient_fourth**0.25)
         if not self._surface_diagonal.size:
             return np.full(members, self._off_surface_limit_s)
+        where, _, ambient_fourth = self._radiation
+        # T³ at the member's hottest surface particle, or the ambient if that is hotter,
+        # bounds the radiative stiffness of every particle, above and below ambient: one
+        # reduction instead of a per-particle one, at the price of a slightly shorter step
+        hottest = np.maximum(np.max(temperature_k[where], axis=0), ambient_fourth**0.25)
         rates = (self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
         return np.minimum(1.0 / np.max(rates, axis=0), self._off_surface_limit_s)
 

@@ -58,63 +58,53 @@ step: 0.61 ms threaded, 0.54 ms not)."""
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def stability_limit_s(temperature, radiation_index, stability_rates, scalars):
-    """The forward-Euler bound of :meth:`HeatModel.stability_limit_s`, the same
-    reduction: T³ at the hottest radiating particle (or the ambient) bounds every
-    particle's radiative stiffness. Taken as 1 / max_i (D_i + 4ζσA_i T³) / C_i, a maximum
-    of products (exact in any order, so ``fastmath`` may vectorise it)."""
-    if scalars[RADIATES] == 0.0:
-        return scalars[LINEAR_LIMIT]
-    # one running maximum per member (and eight for the rates): a single one would chain
-    # every comparison through the last
-    members = temperature.shape[1]
-    if members == 1:
-        hottest_of = np.full(8, scalars[AMBIENT_FOURTH] ** 0.25)
-        for k in range(radiation_index.shape[0]):
-            lane = k & 7
-            hottest_of[lane] = max(hottest_of[lane], temperature[radiation_index[k], 0])
-    else:
-        hottest_of = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
-        for k in range(radiation_index.shape[0]):
-            row = radiation_index[k]
-            for b in range(members):
-                hottest_of[b] = max(hottest_of[b], temperature[row, b])
-    hottest = hottest_of.max()
-    cube = hottest * hottest * hottest
-    lanes = np.zeros(8)
-    count = stability_rates.shape[1]
-    for k in range(count):
-        lane = k & 7
-        lanes[lane] = max(lanes[lane], stability_rates[0, k] + stability_rates[1, k] * cube)
-    fastest = lanes.max()
-    limit = scalars[OFF_SURFACE_LIMIT]
-    return min(1.0 / fastest, limit) if fastest > 0.0 else limit
-
-
-@njit(cache=True, nogil=True, fastmath=True)
 def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits):
-    """:func:`stability_limit_s` of each batch member on its own, into ``limits`` ``(B,)``."""
+    """The forward-Euler bound of :meth:`HeatModel.member_stability_limits_s` for each
+    batch member, into ``limits`` ``(B,)``: T³ at the member's hottest radiating particle
+    (or the ambient) bounds its every particle's radiative stiffness. Taken as
+    1 / max_i (D_i + 4ζσA_i T³) / C_i, a maximum of products (exact in any order, so
+    ``fastmath`` may vectorise it). Running maxima are kept per member, and in eight
+    lanes for a single one: one would chain every comparison through the last."""
     members = temperature.shape[1]
     if scalars[RADIATES] == 0.0:
         limits[:] = scalars[LINEAR_LIMIT]
         return
+    lanes = 8 if members == 1 else members
+    hottest = np.full(lanes, scalars[AMBIENT_FOURTH] ** 0.25)
+    fastest = np.zeros(lanes)
     if members == 1:
-        limits[0] = stability_limit_s(temperature, radiation_index, stability_rates, scalars)
-        return
-    hottest = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
-    for k in range(radiation_index.shape[0]):
-        row = radiation_index[k]
-        for b in range(members):
-            hottest[b] = max(hottest[b], temperature[row, b])
-    cube = hottest * hottest * hottest
-    fastest = np.zeros(members)
-    for k in range(stability_rates.shape[1]):  # members innermost: independent maxima
-        rate, four_rate = stability_rates[0, k], stability_rates[1, k]
-        for b in range(members):
-            fastest[b] = max(fastest[b], rate + four_rate * cube[b])
+        for k in range(radiation_index.shape[0]):
+            lane = k & 7
+            hottest[lane] = max(hottest[lane], temperature[radiation_index[k], 0])
+        hottest[:] = hottest.max()
+        cube = hottest[0] * hottest[0] * hottest[0]
+        for k in range(stability_rates.shape[1]):
+            lane = k & 7
+            fastest[lane] = max(fastest[lane], stability_rates[0, k] + stability_rates[1, k] * cube)
+        fastest[:] = fastest.max()
+    else:
+        for k in range(radiation_index.shape[0]):
+            row = radiation_index[k]
+            for b in range(members):
+                hottest[b] = max(hottest[b], temperature[row, b])
+        cube = hottest * hottest * hottest
+        for k in range(stability_rates.shape[1]):  # members innermost: independent maxima
+            rate, four_rate = stability_rates[0, k], stability_rates[1, k]
+            for b in range(members):
+                fastest[b] = max(fastest[b], rate + four_rate * cube[b])
+    limit = scalars[OFF_SURFACE_LIMIT]
     for b in range(members):
-        limit = scalars[OFF_SURFACE_LIMIT]
         limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
+
+
+@_compile
+def stability_limit_s(temperature, radiation_index, stability_rates, scalars):
+    """The bound of the whole batch, :meth:`HeatModel.stability_limit_s`: the smallest
+    member's (the bound falls as the hottest temperature rises, so this is the bound at
+    the batch's hottest particle)."""
+    limits = np.empty(temperature.shape[1])
+    member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits)
+    return limits.min()
 
 
 @_compile

@@ -23,6 +23,3 @@ class ArrayMemo:
                 self._values.clear()
             value = self._values[key] = compute()
         return value
-
-    def clear(self):
-        self._values.clear()

@@ -187,12 +187,7 @@ class Simulator:
                 self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, laser_total_w
             )
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
-        # compensated summation: 10⁵ steps of 10 µs summed naively lose 2e-12 s; with the
-        # carry the clock stays within one rounding of the exact sum
-        increment = duration_s - self._time_carry_s
-        total = self.time_s + increment
-        self._time_carry_s = (total - self.time_s) - increment
-        self.time_s = total
+        self._tick(duration_s)
 
     def advance_checked_power(self, duration_s, laser_power_w):
         """:meth:`advance` for a caller that checks its arguments and the result itself
@@ -204,6 +199,11 @@ class Simulator:
         self._temperature_k = self.integrator.advance(
             self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, None
         )
+        self._tick(duration_s)
+
+    def _tick(self, duration_s):
+        # compensated summation: 10⁵ steps of 10 µs summed naively lose 2e-12 s; with the
+        # carry the clock stays within one rounding of the exact sum
         increment = duration_s - self._time_carry_s
         total = self.time_s + increment
         self._time_carry_s = (total - self.time_s) - increment
