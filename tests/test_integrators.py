@@ -24,7 +24,7 @@ STEP_COUNTS = (16, 32, 64, 128)  # steps of 1.25 ms down to 0.16 ms, all below E
 
 
 def chain_exact_k(time_s):
-    """Fixed-end chain: each sine mode decays at (4G/C)·sin²(kπ/(2(n+1))) (REFERENCE §4)."""
+    """Fixed-end chain: each sine mode decays at (4G/C)·sin²(kπ/(2(n+1))), the eigenvalues of a fixed-end path-graph Laplacian."""
     index = np.arange(1, CHAIN_COUNT + 1)
     capacity = heat_capacity_j_k()
     total = np.full(CHAIN_COUNT, WALL_K)
@@ -106,7 +106,8 @@ RADIATION_T0_K, RADIATION_AMBIENT_K, RADIATION_END_K = 2000.0, 400.0, 800.0
 
 
 def radiative_elapsed_s(temperature_k):
-    """Closed-form cooling time of a lumped radiating sphere (REFERENCE §4)."""
+    """Closed-form cooling time of a lumped radiating sphere (C dT/dt = −ζσA(T⁴ − T_a⁴),
+    integrated by partial fractions)."""
     t0, ambient = RADIATION_T0_K, RADIATION_AMBIENT_K
     k = PA12.emissivity * STEFAN_BOLTZMANN_W_M2K4 * np.pi * RADIUS_M**2 / heat_capacity_j_k()
     return (
@@ -137,7 +138,7 @@ def test_newton_linearised_radiation_keeps_each_scheme_s_order(name):
 @pytest.mark.parametrize("name", ["backward_euler", "crank_nicolson"])
 def test_implicit_radiation_is_stable_at_a_step_that_breaks_explicit_euler(name):
     # from 3000 K the radiative stiffness 4ζσA·T³/C is ≈ 100 /s: steps of 0.1 s are ten
-    # times explicit Euler's bound, which at such steps went to −508 K (REFERENCE §4)
+    # times explicit Euler's bound, which at such steps goes to −508 K
     scene = chain_scene(1, 3000.0, effects=("radiation",), ambient_temperature_k=RADIATION_AMBIENT_K)
     simulator = Simulator(scene, integrator=name)
     assert simulator.stability_limit_s() < 0.1 / 5

@@ -43,7 +43,8 @@ def rebound_ratio(integrator, restitution=1.0, step_fraction=0.1, normal_model="
 
 
 def test_forward_euler_gains_energy_on_a_spring_contact_semi_implicit_does_not():
-    # ω·Δt = 0.1·√2 (the reduced mass is m/2): REFERENCE §4 measured 1.17 vs 1.0012 at 0.1
+    # ω·Δt = 0.1·√2 (the reduced mass is m/2): at such steps forward Euler rebounds at
+    # about 1.17 of the impact speed and semi-implicit Euler at about 1.0012
     forward = rebound_ratio("forward_euler")
     symplectic = rebound_ratio("semi_implicit_euler")
     assert forward > 1.1
@@ -70,7 +71,7 @@ def test_mechanical_step_is_bounded_by_spring_and_rayleigh_steps():
     hertz = Simulator(collision_scene("semi_implicit_euler", normal_model="hertz"))
     rayleigh = mechanics.rayleigh_step_s(PA12, scene.particles.radii_m)
     assert hertz.mechanical_step_s <= 0.2 * rayleigh * (1 + 1e-12)
-    # PA12's Rayleigh step at r = 25 µm is of order 10⁻⁷ s (REFERENCE §4)
+    # PA12's Rayleigh step π·r·√(ρ/G)/(0.1631ν + 0.8766) at r = 25 µm is of order 10⁻⁷ s
     assert 5e-8 < rayleigh < 2e-7
 
 

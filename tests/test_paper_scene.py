@@ -45,6 +45,7 @@ def test_papers_own_numerics_stay_within_one_kelvin_of_the_converged_run():
 
 def test_lower_powers_are_predictions_with_the_same_parameters():
     assert centre_at_6_ms(0.9)[1][-1] == pytest.approx(250.0, abs=15.0)
-    # a linear model predicts ≈ 222 °C at 0.6 W after 6 ms, not the paper's 200 °C
-    # (REFERENCE §1); the paper's 200 °C belongs to a shorter exposure
+    # a linear model predicts ≈ 222 °C at 0.6 W after 6 ms, not the paper's 200 °C (the
+    # rise scales with the power: 146 K × 0.6/1.7 + 170 °C ≈ 222 °C); the paper's 200 °C
+    # belongs to a shorter exposure
     assert centre_at_6_ms(0.6)[1][-1] == pytest.approx(221.5, abs=1.0)

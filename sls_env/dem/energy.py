@@ -13,7 +13,8 @@ class EnergyLedger:
     """Heat that each effect has put into the bed so far, in J, one entry per batch member.
 
     Losses are negative entries. With antisymmetric pair fluxes the stored heat
-    Σ C_i T_i changes by exactly the sum of the entries, to round-off (REFERENCE §4);
+    Σ C_i T_i changes by exactly the sum of the entries, to round-off (the pair flows
+    cancel in the sum);
     ``balance_error_j`` measures how far a run is from that.
     """
 

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 
 from .constants import STEFAN_BOLTZMANN_W_M2K4
 from .energy import FLOW_EFFECTS
+from .kernels import NO_BOUNDARY_SLOT
 from .laser import LaserDeposit
 from .validation import require_choice, require_non_negative, require_positive
 
@@ -93,7 +94,6 @@ class HeatModel:
             coefficient = emissivity * STEFAN_BOLTZMANN_W_M2K4 * exposed_area_m2
             self._radiation = (surface, coefficient[surface][:, None], surroundings.ambient_temperature_k**4)
         diagonal = boundary + (laplacian.diagonal() if laplacian is not None else 0.0)
-        self._linear_diagonal = diagonal
         matrix = -sp.diags(boundary)
         if laplacian is not None:
             matrix = matrix - laplacian
@@ -280,10 +280,6 @@ class HeatModel:
         if not np.any(active):
             return np.inf
         return float(np.min(self.heat_capacity_j_k[active] / diagonal[active]))
-
-
-NO_BOUNDARY_SLOT = np.iinfo(np.uint32).max
-"""``boundary_slot`` of a particle with no boundary term."""
 
 
 def padded_rows(matrix, count):

@@ -81,9 +81,12 @@ def _laser_arrays(laser_w, members):
 
 
 def _laser_total(laser_w, laser_total_w):
-    """The absorbed power per member the numpy paths book, from the deposit if not given."""
+    """The absorbed power per member the numpy paths book, from the source if not given
+    (a sparse deposit or a dense ``(N, B)`` array of absorbed heat)."""
     if laser_total_w is None and isinstance(laser_w, LaserDeposit):
         return laser_w.total_w
+    if laser_total_w is None and laser_w is not None:
+        return np.asarray(laser_w, dtype=float).sum(axis=0)
     return laser_total_w
 
 
@@ -137,8 +140,10 @@ class SubsteppedEuler:
     name = "substepped_euler"
 
     def __init__(self, safety=STABILITY_SAFETY, max_step_s=np.inf):
-        self.safety = safety
-        self.max_step_s = max_step_s
+        if not (0.0 < safety <= 1.0):
+            raise ValueError(f"substepped_euler safety must be a share of the stability bound in (0, 1], got {safety!r}")
+        self.safety = float(safety)
+        self.max_step_s = _require_step("substepped_euler", max_step_s)
         self.substeps_taken = 0
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
@@ -179,10 +184,8 @@ def _require_step(name, max_step_s):
 def rkl2_stages(step_over_forward_euler_limit):
     """Fewest RKL2 stages s ≥ 2 stable for a step of the given multiple of the forward-Euler
     limit: s(s + 1) − 2 ≥ 4·ratio (Meyer, Balsara & Aslam, J. Comput. Phys. 257 (2014) 594,
-    eq. 20)."""
-    ratio = max(float(step_over_forward_euler_limit), 0.0)
-    stages = math.ceil((math.sqrt(9.0 + 16.0 * ratio) - 1.0) / 2.0 - 1e-12)
-    return max(2, stages)
+    eq. 20); the kernels' own count, so that both backends take the same stages."""
+    return int(kernels.rkl2_stage_count(float(step_over_forward_euler_limit), 0))
 
 
 def rkl2_coefficients(stages):
@@ -234,7 +237,7 @@ class RKL2:
         self._shared = _KernelArguments()
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
-        count, step = (1, duration_s) if self.max_step_s == math.inf else equal_steps(duration_s, self.max_step_s)
+        count, step = equal_steps(duration_s, self.max_step_s)
         if model.compiled:
             return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
         laser_total_w = _laser_total(laser_w, laser_total_w)
@@ -252,7 +255,7 @@ class RKL2:
         shared = self._shared.update(model, laser_w, ledger, temperature_k.shape[1])
         self.stages_taken += kernels.rkl2_advance(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            shared.flows, temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS,
+            shared.flows, _threaded(temperature_k),
         )
         return out
 
@@ -364,7 +367,6 @@ class ThetaMethod:
         self.max_step_s = _require_step(self.name, max_step_s)
         self._factors = []
         self.factorisations = 0
-        self.solves = 0
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         count, step = equal_steps(duration_s, self.max_step_s)
@@ -416,8 +418,8 @@ class ThetaMethod:
             ledger.add("laser", step_s * laser_total_w)
         return temperature_k + increment
 
-    def _solve(self, factor, rhs_w):
-        self.solves += 1
+    @staticmethod
+    def _solve(factor, rhs_w):
         return factor.lu.solve(np.ascontiguousarray(rhs_w))
 
 

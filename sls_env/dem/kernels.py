@@ -44,7 +44,10 @@ are Σg and Σ hA over the bed)."""
 _compile = njit(cache=True, nogil=True, fastmath={"contract"})
 """Kernels compile with fused multiply-adds allowed (one rounding instead of two; the
 paper scene's pass: 7.3 µs against 7.7 µs) and nothing else of fastmath: no assumption
-of finite values, no reassociation."""
+of finite values, no reassociation. The exception is the stability bound, a maximum (exact
+in any order) compiled with full fastmath: for a non-finite state it may return any
+value, which the callers' test for a positive finite bound and the finiteness check that
+follows every step make harmless."""
 
 THREAD_BLOCKS = 16
 """Row blocks a threaded pass is cut into (a few per thread, so that a slow thread
@@ -266,8 +269,9 @@ def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slo
 
 
 @_compile
-def _rkl2_stage_count(ratio, minimum):
-    """As :func:`sls_env.dem.integrators.rkl2_stages`, at least ``minimum``."""
+def rkl2_stage_count(ratio, minimum):
+    """Fewest RKL2 stages s ≥ 2, and at least ``minimum``, stable for a step ``ratio`` times
+    the forward-Euler limit: s(s + 1) − 2 ≥ 4·ratio (Meyer, Balsara & Aslam 2014, eq. 20)."""
     stages = math.ceil((math.sqrt(9.0 + 16.0 * max(ratio, 0.0)) - 1.0) / 2.0 - 1e-12)
     return max(2, stages, minimum)
 
@@ -324,7 +328,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
             # a non-finite state has no positive finite bound: take the fewest stages and
             # let the finiteness check that follows every step report it
             usable = limit > 0.0 and math.isfinite(limit)
-            stages[b] = _rkl2_stage_count(step_s / limit, minimum_stages) if usable else max(2, minimum_stages)
+            stages[b] = rkl2_stage_count(step_s / limit, minimum_stages) if usable else max(2, minimum_stages)
             w1[b] = 4.0 / (stages[b] * stages[b] + stages[b] - 2.0)
             most = max(most, stages[b])
         passes += most

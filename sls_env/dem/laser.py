@@ -74,11 +74,7 @@ class BeamFootprint:
         i absorbs ``share · P_k`` W from beam k carrying P_k W. One tree query serves all
         beams."""
         centers = np.atleast_2d(np.asarray(centers_m, dtype=float))
-        found = self._tree.query_ball_point(centers, self._reach_m)
-        lengths = np.fromiter((len(hits) for hits in found), dtype=np.int64, count=len(found))
-        beam = np.repeat(np.arange(len(centers)), lengths)
-        local = np.concatenate([np.asarray(hits, dtype=np.int64) for hits in found]) if lengths.sum() else np.empty(0, np.int64)
-        particle = self._surface[local]
+        particle, beam = self._within(centers, self._reach_m)
         radii = self._radii_m[particle]
         distance = np.linalg.norm(self._xy_m[particle] - centers[beam], axis=1)
         if self.laser.footprint == "exact":
@@ -92,7 +88,10 @@ class BeamFootprint:
     def particles_within(self, centers_m, radius_m):
         """``(particle, beam)`` rows: surface particles whose centres lie within ``radius_m``
         of each beam centre."""
-        centers = np.atleast_2d(np.asarray(centers_m, dtype=float))
+        return self._within(np.atleast_2d(np.asarray(centers_m, dtype=float)), radius_m)
+
+    def _within(self, centers, radius_m):
+        """``(particle, beam)`` rows of one tree query over all beam centres ``(K, 2)``."""
         found = self._tree.query_ball_point(centers, radius_m)
         lengths = np.fromiter((len(hits) for hits in found), dtype=np.int64, count=len(found))
         if lengths.sum() == 0:
@@ -104,11 +103,6 @@ class BeamFootprint:
         """Surface particles closest to each beam centre, ``(K,)``."""
         _, local = self._tree.query(np.atleast_2d(np.asarray(centers_m, dtype=float)))
         return self._surface[local]
-
-    def nearest_particle(self, center_m):
-        """The surface particle closest to the beam centre: where the paper reads its temperature."""
-        _, local = self._tree.query(np.asarray(center_m, dtype=float))
-        return int(self._surface[local])
 
 
 class LaserDeposit:

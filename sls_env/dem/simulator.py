@@ -9,7 +9,6 @@ Temperatures carry an optional batch dimension: ``batch_size=B`` runs B independ
 thermal histories (each with its own laser power and beam position) on one shared bed.
 """
 
-import math
 
 import numpy as np
 
@@ -20,7 +19,7 @@ from .effects import HEAT_EFFECTS, KNOWN_EFFECTS, MECHANICAL_EFFECTS
 from .energy import EnergyLedger
 from .geometry import visible_fraction_from_above
 from .heat import BACKENDS, HeatModel
-from .integrators import finite_or_raise, make_integrator
+from .integrators import equal_steps, finite_or_raise, make_integrator
 from .laser import BeamFootprint, LaserDeposit
 from .memo import ArrayMemo
 from .units import kelvin_to_celsius
@@ -271,17 +270,14 @@ class Simulator:
         if self.footprint is None:
             return None, None
         deposit = self._deposits.get(
-            self._beam_center_m, lambda: LaserDeposit(*self._footprint_table(), self._laser_power_w.copy())
+            # one tree query serves every member's beam
+            self._beam_center_m,
+            lambda: LaserDeposit(*self.footprint.absorbed_share(self._beam_center_m), self._laser_power_w.copy()),
         )
         # in place: a deposit's arrays stay the same objects, so an integrator may keep
         # them packed between calls
         deposit.power_w[...] = self._laser_power_w
         return deposit, None
-
-    def _footprint_table(self):
-        """``(particle, member, share)`` rows for every batch member's beam position, from
-        one tree query over all members' beams."""
-        return self.footprint.absorbed_share(self._beam_center_m)
 
     # ------------------------------------------------------------------ mechanics
     def _set_up_mechanics(self, mechanical_step_s):
@@ -320,8 +316,7 @@ class Simulator:
 
     def _advance_moving(self, duration_s, laser_w, laser_total_w):
         scene = self.scene
-        steps = max(1, math.ceil(duration_s / self.mechanical_step_s - 1e-9))
-        step = duration_s / steps
+        steps, step = equal_steps(duration_s, self.mechanical_step_s)
         gravity = np.asarray(scene.gravity_m_s2, dtype=float)
         for _ in range(steps):
             pairs = self._current_contacts()
