@@ -23,6 +23,11 @@ The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments
 
 Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
 :data:`~sls_env.dem.energy.FLOW_EFFECTS`: the energy ledger's own array.
+
+The compiled code is cached in ``__pycache__``. numba checks a cached function against
+its own file only, not against the files of the functions it calls
+(``sls_env.envs.tracking`` calls :func:`all_finite`): after editing this module, delete
+the caches if a kernel in another module misbehaves.
 """
 
 import math

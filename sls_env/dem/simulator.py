@@ -188,12 +188,15 @@ class Simulator:
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         self._tick(duration_s)
 
-    def advance_checked_power(self, duration_s, laser_power_w):
+    def advance_checked_power(self, duration_s, laser_power_w, beam_center_m=None):
         """:meth:`advance` for a caller that checks its arguments and the result itself
         (the envs, which test the temperatures for finiteness in the same compiled pass
         as their bookkeeping): ``duration_s`` a positive float, ``laser_power_w`` a float
-        array with one finite, non-negative power per member; the beams stay put."""
+        array with one finite, non-negative power per member, ``beam_center_m`` None (the
+        beams stay put) or finite ``(B, 2)`` centres, which must not be written to later."""
         self._laser_power_w = laser_power_w
+        if beam_center_m is not None:
+            self._beam_center_m = beam_center_m
         laser_w, _ = self._laser_deposit_w()
         self._temperature_k = self.integrator.advance(
             self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, None

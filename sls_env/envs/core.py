@@ -116,8 +116,8 @@ class EpisodeBatch:
         self._targets_key = None
 
         self._every_member = np.ones(batch_size, dtype=bool)
-        self._static_centers = None if task.beam_moves else np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size)))
-        self._static_patch = None if task.beam_moves else self._patch_particles(self._static_centers)
+        self._static_patch = None if task.beam_moves else self._patch_particles(
+            np.ascontiguousarray(task.beam_center_m(np.zeros(batch_size))))
         self._settings = np.array([SINTERING_WINDOW_C[0], SINTERING_WINDOW_C[1], self.preheat_c, self.max_power_w,
                                    self.control_dt, self.steps_per_episode, THETA_CENTER_C, THETA_SCALE_K,
                                    THETA_LOW, THETA_HIGH], dtype=float)
@@ -169,32 +169,27 @@ class EpisodeBatch:
         self.power_w = power_w
         simulator = self.simulator
         low_c, high_c = SINTERING_WINDOW_C
-        if self.task.beam_moves:
-            start = self.step_count * self.control_dt
-            for k in range(self.substeps):
+        # the shell has checked the power; close_step checks the temperatures
+        advance = simulator.advance_checked_power if self._trusted_advance else simulator.advance
+        start = self.step_count * self.control_dt if self.task.beam_moves else None
+        for k in range(self.substeps):
+            if self.task.beam_moves:
                 centers = self.task.beam_center_m(start + (k + 0.5) * self._substep_s)
-                simulator.advance(self._substep_s, laser_power_w=power_w, beam_center_m=centers)
+                advance(self._substep_s, power_w, centers)
                 self._mark_targets(centers, self._every_member)
-                if k < self.substeps - 1:  # the last substep is tracked by close_step
-                    track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
-        else:
-            # a static beam: the power was checked by the shell
-            advance = simulator.advance_checked_power if self._trusted_advance else simulator.advance
-            for k in range(self.substeps):
+            else:
                 advance(self._substep_s, power_w)
-                if k < self.substeps - 1:
-                    track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
+            if k < self.substeps - 1:  # the last substep is tracked by close_step
+                track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
         truncated = np.empty(self.size, dtype=bool)
         finite = close_step(
-            simulator.temperatures_k_view(), self._masks,
-            self._patch_particles(self.beam_centers()) if self.task.beam_moves else self._static_patch,
-            self._settings, self._weights, power_w, self.energy_j, self.step_count, truncated,
+            simulator.temperatures_k_view(), self._masks, self._current_patch(), self._settings, self._weights,
+            power_w, self.energy_j, self.step_count, truncated,
             self._observation_full, self._stats, self._terms, self._reward_full,
         )
         if not finite:
             raise FloatingPointError(NON_FINITE_TEMPERATURE)
-        if self.task.beam_moves:
-            self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
+        self._write_path_features()
         return self._reward_full.copy(), truncated
 
     # ------------------------------------------------------------------ observations
@@ -265,6 +260,14 @@ class EpisodeBatch:
             return
         self._targets_key = key
         particle, beam = self._within.get(centers, lambda: self._footprint.particles_within(centers, self.task.beam_radius_m))
+        if members is self._every_member:  # the step path: no mask to apply
+            self.active[...] = False
+            self.active[particle, beam] = True
+            if self.task.targets_accumulate:
+                self.targets[particle, beam] = True
+            else:
+                self.targets[...] = self.active
+            return
         keep = members[beam]
         active = np.zeros((self.count, self.size), dtype=bool)
         active[particle[keep], beam[keep]] = True
@@ -274,17 +277,22 @@ class EpisodeBatch:
         else:
             self.targets[:, members] = active[:, members]
 
+    def _current_patch(self):
+        """The camera patch's particles for the beams' present positions."""
+        return self._patch_particles(self.beam_centers()) if self.task.beam_moves else self._static_patch
+
+    def _write_path_features(self):
+        if self.task.beam_moves:
+            self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
+
     def _summarise(self):
         """Target summary, reward and observation of every member, in one compiled pass."""
-        moves = self.task.beam_moves
-        centers = self.beam_centers() if moves else self._static_centers
         summarise(
-            self.simulator.temperatures_k_view(), self._masks, self._patch_particles(centers), self._settings,
+            self.simulator.temperatures_k_view(), self._masks, self._current_patch(), self._settings,
             self._weights, self.power_w, self.step_count, self._observation_full, self._stats, self._terms,
             self._reward_full, False,
         )
-        if moves:
-            self._observation_full[:, self._path_columns] = self.task.path_features(self.step_count * self.control_dt)
+        self._write_path_features()
 
     @property
     def render_fps(self):
