@@ -136,8 +136,9 @@ def train(args):
     eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE)
 
     if args.resume_from:
+        # the spaces first, so that a model for another task gets that plain message
+        check_matches(load_model(args.resume_from), venv, args.resume_from)
         model = load_model(args.resume_from, env=venv)
-        check_matches(model, venv, args.resume_from)
         model.tensorboard_log = str(out / "tensorboard")
     else:
         layers = [int(size) for size in args.net_arch.split(",") if size.strip()]

@@ -282,7 +282,7 @@ def large_bed_step(side_columns, layers, repeats, bandwidth, scene=None, backend
     floor_bytes = matrix.data.nbytes + matrix.indices.nbytes + matrix.indptr.nbytes + 3 * temperature.nbytes
     floor_s = floor_bytes / bandwidth
     return {"particles": scene.particles.count, "step_s": median(times), "floor_s": floor_s,
-            "ratio": median(times) / floor_s, "resident_bytes": resident}
+            "ratio": median(times) / floor_s, "resident_bytes": resident, "contact_pairs": simulator.contact_pairs}
 
 
 def particle_order_effect(side_columns, layers, repeats):
@@ -296,10 +296,8 @@ def particle_order_effect(side_columns, layers, repeats):
     ordered = replace(shuffled, particles=ordered_particles)
     results = {}
     for name, scene in (("shuffled", shuffled), ("cell order", ordered)):
-        from sls_env.dem.simulator import Simulator
-
-        pairs = Simulator(scene).contact_pairs
-        results[name] = (large_bed_step(side_columns, layers, repeats, 1.0, scene=scene)["step_s"], near_pair_share(pairs))
+        bed = large_bed_step(side_columns, layers, repeats, 1.0, scene=scene)
+        results[name] = (bed["step_s"], near_pair_share(bed["contact_pairs"]))
     return results
 
 

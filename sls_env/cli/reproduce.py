@@ -5,7 +5,7 @@ Every number it writes comes from one of four kinds of run, each named in the CS
 
 - ``calibrated_env_paper_step``: :class:`~sls_agents.fixed_power.FixedPowerAgent`
   through ``gym.make("sls_env/StaticSpot-v0", max_power_w=2.0, control_dt=1e-3,
-  integration_step_s=1e-3)``: one explicit-Euler step of the paper's Δτ = 1 ms per
+  integration_step_s=1e-3, fidelity=None)``: one explicit-Euler step of the paper's Δτ = 1 ms per
   action, the paper's own numerics;
 - ``calibrated_env_converged``: the same agent and env at control_dt = 0.1 ms and
   integration_step_s = 1e-5 s (converged);

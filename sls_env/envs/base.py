@@ -157,9 +157,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             self._generators = [seeding.np_random(s)[0] for s in seeds]
         observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
         self._needs_reset = False
-        info = self._batch.info({})
-        info["reward_terms"] = {}
-        return observation, info
+        return observation, self._batch.info({})
 
     def step(self, actions):
         if self._needs_reset:
@@ -170,16 +168,14 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         info = self._batch.info(self._batch.reward_terms())
         terminated = np.zeros(self.num_envs, dtype=bool)
         if np.any(truncated):
-            final_info = dict(info)
-            final_info.update(self._batch.episode_summary())
-            info = dict(info)
+            final_info = {**info, **self._batch.episode_summary()}
             info["final_obs"] = np.where(truncated[:, None], observation, 0.0).astype(np.float32)
             info["_final_obs"] = truncated.copy()
             info["final_info"] = final_info
             info["_final_info"] = truncated.copy()
             fresh = self._batch.reset(truncated, self._generators)
             observation = np.where(truncated[:, None], fresh, observation)
-        return observation, reward.astype(np.float64), terminated, truncated, info
+        return observation, reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

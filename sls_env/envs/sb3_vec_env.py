@@ -2,7 +2,7 @@
 
 Why this exists: SB3 only vectorises single environments itself (``DummyVecEnv``,
 ``SubprocVecEnv``), stepping each copy separately. Our DEM sintering model steps all
-of its copies in one batched NumPy computation, exposed as a
+of its copies in one batched computation (compiled kernels over a shared bed), exposed as a
 :class:`gymnasium.vector.VectorEnv`. Wrapping each copy in its own ``gym.Env`` would
 throw that batching away, so instead this module translates the Gymnasium vector API
 into SB3's :class:`~stable_baselines3.common.vec_env.VecEnv` API directly.

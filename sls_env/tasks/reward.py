@@ -2,8 +2,6 @@
 
 from dataclasses import dataclass, fields
 
-import numpy as np
-
 from ..dem.validation import require_non_negative
 
 SINTERING_WINDOW_C = (180.0, 300.0)
@@ -26,8 +24,8 @@ class RewardWeights:
     energy: float = 0.05
 
     def __post_init__(self):
-        for name in ("window", "overheat", "unsintered", "energy"):
-            require_non_negative(f"reward weight {name}", getattr(self, name))
+        for spec in fields(self):
+            require_non_negative(f"reward weight {spec.name}", getattr(self, spec.name))
 
     @classmethod
     def from_mapping(cls, weights):
@@ -45,15 +43,3 @@ class RewardWeights:
     @property
     def bounds(self):
         return -(self.overheat + self.unsintered + self.energy), self.window
-
-
-def reward_terms(window_share, overheat_share, unsintered_share, power_share, weights):
-    """``(reward, terms)`` per batch member; ``terms`` maps each name to its signed part."""
-    terms = {
-        "window": weights.window * window_share,
-        "overheat": -weights.overheat * overheat_share,
-        "unsintered": -weights.unsintered * unsintered_share,
-        "energy": -weights.energy * power_share,
-    }
-    reward = np.sum(np.stack(list(terms.values())), axis=0)
-    return reward, terms
