@@ -108,9 +108,9 @@ def test_equal_width_rows_reproduce_the_sparse_product():
     matrix = simulator.heat_model.linear_operator_w_k()
     column, value = padded_rows(matrix, matrix.shape[0])
     rows_lengths = np.diff(matrix.indptr)
-    assert column.shape == (matrix.shape[0], rows_lengths.max())
+    assert column.shape == (rows_lengths.max(), matrix.shape[0])
     x = np.random.default_rng(0).uniform(400, 600, matrix.shape[0])
-    np.testing.assert_allclose((value * x[column]).sum(axis=1), matrix @ x, rtol=1e-13)
+    np.testing.assert_allclose((value * x[column]).sum(axis=0), matrix @ x, rtol=1e-13)
 
 
 def test_all_finite_finds_any_nan_or_infinity():

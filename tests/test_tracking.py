@@ -23,6 +23,11 @@ def random_state(members, seed, rows=300, patch=9):
     return temperature_k, active, targets, reached, patch_index, rng
 
 
+def watched_rows(masks):
+    """The particles active or a target for some member: all the counts may read."""
+    return np.flatnonzero((masks[0] | masks[1]).any(axis=1))
+
+
 @pytest.mark.parametrize("members", [1, 4])
 def test_track_window_marks_reached_and_exceeded_particles(members):
     temperature_k, active, targets, reached, _, _ = random_state(members, 0)
@@ -54,8 +59,10 @@ def test_summarise_equals_the_numpy_expressions(members):
                     control_dt_s=1e-3, steps_per_episode=steps_per_episode, theta_center_c=THETA_CENTER_C,
                     theta_scale_k=THETA_SCALE_K, theta_low=THETA_LOW, theta_high=THETA_HIGH)
     masks = np.stack([active, targets, reached, np.zeros_like(reached)])
-    summarise(temperature_k, masks, patch_index, np.array([settings[name] for name in SETTING_NAMES]),
-              weight_array, power_w, step_count, observation, stats, terms, reward, False)
+    finite = summarise(temperature_k, masks, watched_rows(masks), patch_index,
+                       np.array([settings[name] for name in SETTING_NAMES]),
+                       weight_array, power_w, step_count, observation, stats, terms, reward, False)
+    assert finite
 
     celsius = (temperature_k - ZERO_CELSIUS_K).T  # (B, N), the layout the numpy form reads
     active_t, targets_t, reached_t = active.T, targets.T, reached.T
@@ -111,8 +118,37 @@ def test_summarise_with_tracking_equals_tracking_then_summarising(members):
                    np.zeros((members, 4)), np.zeros(members))
         if not fused:
             track_window(temperature_k, masks, LOW_C, HIGH_C)
-        summarise(temperature_k, masks, patch_index, settings, weights, np.full(members, 1.0),
+        summarise(temperature_k, masks, watched_rows(masks), patch_index, settings, weights, np.full(members, 1.0),
                   np.zeros(members, np.int64), *outputs, fused)
         results.append((masks, *outputs))
     for fused, separate in zip(*results):
         np.testing.assert_array_equal(fused, separate)
+
+
+@pytest.mark.parametrize("members", [1, 5])
+def test_summarise_refuses_a_non_finite_temperature_and_fills_nothing(members):
+    temperature_k, active, targets, reached, patch_index, _ = random_state(members, 3)
+    temperature_k[17, members - 1] = np.nan
+    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
+    outputs = (np.zeros((members, patch_index.shape[1] + 5), np.float32), np.zeros((members, 6)),
+               np.zeros((members, 4)), np.zeros(members))
+    settings = np.array([LOW_C, HIGH_C, 170.0, 2.0, 1e-3, 50, THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
+    assert not summarise(temperature_k, masks, watched_rows(masks), patch_index, settings, np.ones(4),
+                         np.ones(members), np.zeros(members, np.int64), *outputs, True)
+    assert all(not output.any() for output in outputs)
+
+
+@pytest.mark.parametrize("env_id, num_envs", [("sls_env/StaticSpot-v0", 3), ("sls_env/ScanTrack-v0", 2)])
+def test_the_watched_rows_are_every_particle_active_or_a_target(env_id, num_envs):
+    import gymnasium as gym
+
+    import sls_env  # noqa: F401
+
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    batch = env.unwrapped._batch
+    actions = np.full((num_envs, 1), 0.2, np.float32)
+    for _ in range(120):  # past an episode's end, so through the autoreset too
+        env.step(actions)
+        expected = np.flatnonzero((batch.active | batch.targets).any(axis=1))
+        np.testing.assert_array_equal(batch._watched_rows, expected)

@@ -283,19 +283,22 @@ class HeatModel:
 
 
 def padded_rows(matrix, count):
-    """A CSR matrix as equal-width rows (ELL): ``(column, value)`` arrays ``(N, W)``, W the
-    longest row; shorter rows are padded with their own index and weight 0."""
+    """A CSR matrix as equal-width rows (ELL), stored slot by slot: ``(column, value)``
+    arrays ``(W, N)``, W the longest row, entry ``[k, i]`` row i's k-th entry; shorter
+    rows are padded with their own index and weight 0. Slot by slot, one member's pass
+    runs W independent multiply-adds down the rows (5.5 µs for the paper's bed, against
+    7.5 µs row by row, where each row's sum is one chain)."""
     if matrix is None or matrix.nnz == 0:
-        return np.arange(count, dtype=np.uint32)[:, None], np.zeros((count, 1))
+        return np.arange(count, dtype=np.uint32)[None, :], np.zeros((1, count))
     lengths = np.diff(matrix.indptr)
     width = int(lengths.max())
     rows = np.repeat(np.arange(count), lengths)
     slot = np.arange(matrix.nnz) - np.repeat(matrix.indptr[:-1], lengths)
     # unsigned: an index that cannot be negative spares the kernels numba's wraparound test
-    column = np.repeat(np.arange(count, dtype=np.uint32)[:, None], width, axis=1)
-    value = np.zeros((count, width))
-    column[rows, slot] = matrix.indices
-    value[rows, slot] = matrix.data
+    column = np.repeat(np.arange(count, dtype=np.uint32)[None, :], width, axis=0)
+    value = np.zeros((width, count))
+    column[slot, rows] = matrix.indices
+    value[slot, rows] = matrix.data
     return column, value
 
 

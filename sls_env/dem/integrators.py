@@ -235,6 +235,7 @@ class RKL2:
         self.stages = stages
         self.stages_taken = 0
         self._shared = _KernelArguments()
+        self._work = None  # the kernel's stage buffers, kept between calls
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         count, step = equal_steps(duration_s, self.max_step_s)
@@ -253,9 +254,11 @@ class RKL2:
             temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
         out = np.empty_like(temperature_k)
         shared = self._shared.update(model, laser_w, ledger, temperature_k.shape[1])
+        if self._work is None or self._work.shape[1:] != temperature_k.shape:
+            self._work = np.empty((5, *temperature_k.shape))
         self.stages_taken += kernels.rkl2_advance(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            shared.flows, _threaded(temperature_k),
+            self._work, shared.flows, _threaded(temperature_k),
         )
         return out
 

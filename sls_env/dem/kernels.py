@@ -11,7 +11,8 @@ effect. ``sls-bench`` prints their speed-up over the numpy path, measured in the
 
 The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments`:
 
-- ``neighbour_index``, ``neighbour_w_k``: M in equal-width rows (ELL), ``(N, W)``;
+- ``neighbour_index``, ``neighbour_w_k``: M in equal-width rows (ELL) stored slot by
+  slot, ``(W, N)``;
 - ``inverse_capacity``: 1/C_i, 1/(J/K);
 - ``boundary_slot``: for each particle its row in ``boundary_coefficient``, or
   ``NO_BOUNDARY_SLOT`` (indices are unsigned: numba then skips its negative-index test);
@@ -25,9 +26,9 @@ Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
 :data:`~sls_env.dem.energy.FLOW_EFFECTS`: the energy ledger's own array.
 
 The compiled code is cached in ``__pycache__``. numba checks a cached function against
-its own file only, not against the files of the functions it calls
-(``sls_env.envs.tracking`` calls :func:`all_finite`): after editing this module, delete
-the caches if a kernel in another module misbehaves.
+its own file only, not against the files of the functions it calls: after editing this
+module, delete the caches if a kernel in another module that calls one of these
+misbehaves.
 """
 
 import math
@@ -128,15 +129,22 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
     ``radiates`` 0 and never forms T⁴. Sums are kept in locals: summing into ``sums``
     would chain every term through a store and a reload."""
     members = source.shape[1]
-    width = neighbour_index.shape[1]
+    width = neighbour_index.shape[0]
     ambient_fourth = scalars[AMBIENT_FOURTH]
     radiates = scalars[RADIATES] != 0.0
     if members == 1:
+        # slot by slot into ``out``: W independent multiply-adds per row instead of one
+        # chain (``out`` is never ``source``), then the boundary terms row by row
+        index, weight = neighbour_index[0], neighbour_w_k[0]
+        for i in range(first, last):
+            out[i, 0] = weight[i] * source[index[i], 0]
+        for k in range(1, width):
+            index, weight = neighbour_index[k], neighbour_w_k[k]
+            for i in range(first, last):
+                out[i, 0] += weight[i] * source[index[i], 0]
         wall, convection, radiation = 0.0, 0.0, 0.0
         for i in range(first, last):
-            total = 0.0
-            for k in range(width):
-                total += neighbour_w_k[i, k] * source[neighbour_index[i, k], 0]
+            total = out[i, 0]
             slot = boundary_slot[i]
             value = source[i, 0]
             if slot != NO_BOUNDARY_SLOT:
@@ -158,13 +166,13 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
     radiation = np.zeros(members)
     total = np.empty(members)
     for i in range(first, last):
-        j = neighbour_index[i, 0]
-        weight = neighbour_w_k[i, 0]
+        j = neighbour_index[0, i]
+        weight = neighbour_w_k[0, i]
         for b in range(members):
             total[b] = weight * source[j, b]
         for k in range(1, width):
-            j = neighbour_index[i, k]
-            weight = neighbour_w_k[i, k]
+            j = neighbour_index[k, i]
+            weight = neighbour_w_k[k, i]
             for b in range(members):
                 total[b] += weight * source[j, b]
         slot = boundary_slot[i]
@@ -302,17 +310,18 @@ def _combine_stage(following, current, previous, base, rate0, mu, nu, rest, mu_t
 @_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                  radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                 temperature, count, step_s, safety, minimum_stages, out, flows, threaded):
+                 temperature, count, step_s, safety, minimum_stages, out, work, flows, threaded):
     """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20): the
     recursion of :class:`RKL2`, each member with the fewest stages its own stability
     bound needs. The members share every heat-rate pass (as many as the most any member
     needs); a member that has taken its stages is carried through the rest unchanged
     (coefficients 1, 0, 0, 0, 0, exact in floating point). The per-effect heat follows
     the same affine recursion, so the ledger stays exact. ``temperature`` is left
-    untouched; the result is written to ``out``. Returns the passes taken."""
+    untouched; the result is written to ``out``; ``work`` ``(5, N, B)`` is scratch (kept
+    by the caller: a fresh 3 MB array per call costs a 64-member paper scene 15 % of its
+    step). Returns the passes taken."""
     rows, members = temperature.shape
     effects = flows.shape[0]
-    work = np.empty((5, rows, members))
     stage_flows = np.empty((4, effects, members))
     # the step starts from ``temperature`` itself (read only); stages rotate through
     # three buffers, and a later step starts from a copy of the last stage

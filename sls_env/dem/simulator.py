@@ -217,7 +217,10 @@ class Simulator:
         mask = np.ones(self._members, dtype=bool) if members is None else np.asarray(members, dtype=bool)
         value = self._initial_temperature_k if temperature_k is None else temperature_k
         value = np.broadcast_to(np.asarray(value, dtype=float), (self._members, self.particles.count))
-        self._temperature_k[:, mask] = value[mask].T
+        if mask.all():
+            self._temperature_k[...] = value.T
+        else:
+            self._temperature_k[:, mask] = value[mask].T
         self.ledger.reset(mask, self._temperature_k)
 
     # ------------------------------------------------------------------ set-up

@@ -135,32 +135,37 @@ class EpisodeBatch:
         # per-particle masks are (N, B), the layout of the temperatures they track
         self._masks = np.zeros((len(MASK_NAMES), self.count, batch_size), dtype=bool)
         self.active, self.targets, self.reached, self.exceeded = self._masks  # views, written in place
+        self._watched = np.zeros(self.count, dtype=bool)  # any member's active or target particles
+        self._watched_rows = np.empty(0, dtype=np.int64)
 
     # ------------------------------------------------------------------ episode
     def reset(self, members, generators):
         """Start fresh episodes for the masked members, each drawing from its own generator."""
-        members = np.flatnonzero(members)
-        start_k = np.empty((len(members), self.count))
-        for row, member in enumerate(members):
+        mask = np.asarray(members, dtype=bool)
+        every = bool(mask.all())
+        chosen = np.flatnonzero(mask)
+        start_k = np.full((self.size, self.count), celsius_to_kelvin(self.preheat_c))
+        for member in chosen:
             rng = generators[member]
             offset = rng.uniform(-PREHEAT_JITTER_K, PREHEAT_JITTER_K)
-            start_k[row] = celsius_to_kelvin(self.preheat_c) + offset + np.clip(
-                rng.normal(0.0, PARTICLE_NOISE_K, self.count), -3 * PARTICLE_NOISE_K, 3 * PARTICLE_NOISE_K
-            )
-        mask = np.zeros(self.size, dtype=bool)
-        mask[members] = True
-        full = np.broadcast_to(celsius_to_kelvin(self.preheat_c), (self.size, self.count)).copy()
-        full[mask] = start_k
-        self.simulator.reset_temperatures(mask, full)
+            noise = rng.normal(0.0, PARTICLE_NOISE_K, self.count)
+            np.clip(noise, -3 * PARTICLE_NOISE_K, 3 * PARTICLE_NOISE_K, out=noise)
+            start_k[member] += offset
+            start_k[member] += noise
+        self.simulator.reset_temperatures(mask, start_k)
         self.step_count[mask] = 0
         self.power_w[mask] = 0.0
         self.energy_j[mask] = 0.0
-        self.reached[:, mask] = False
-        self.exceeded[:, mask] = False
-        self.targets[:, mask] = False
+        if every:  # the common case (all episodes end together): whole-array writes
+            self._masks[1:] = False
+            self._watched[:] = False
+        else:
+            self.reached[:, mask] = False
+            self.exceeded[:, mask] = False
+            self.targets[:, mask] = False
         self._targets_key = None  # the reset members' targets were just cleared
         centers = self.task.beam_center_m(np.zeros(self.size))
-        self._mark_targets(centers, mask)
+        self._mark_targets(centers, self._every_member if every else mask)
         self._summarise()
         return self.observation()
 
@@ -183,7 +188,8 @@ class EpisodeBatch:
                 track_window(simulator.temperatures_k_view(), self._masks, low_c, high_c)
         truncated = np.empty(self.size, dtype=bool)
         finite = close_step(
-            simulator.temperatures_k_view(), self._masks, self._current_patch(), self._settings, self._weights,
+            simulator.temperatures_k_view(), self._masks, self._watched_rows, self._current_patch(), self._settings,
+            self._weights,
             power_w, self.energy_j, self.step_count, truncated,
             self._observation_full, self._stats, self._terms, self._reward_full,
         )
@@ -265,8 +271,10 @@ class EpisodeBatch:
             self.active[particle, beam] = True
             if self.task.targets_accumulate:
                 self.targets[particle, beam] = True
+                self._watch(particle, grow=True)
             else:
                 self.targets[...] = self.active
+                self._watch(particle, grow=False)
             return
         keep = members[beam]
         active = np.zeros((self.count, self.size), dtype=bool)
@@ -276,6 +284,19 @@ class EpisodeBatch:
             self.targets |= active
         else:
             self.targets[:, members] = active[:, members]
+        self._watched[:] = (self.active | self.targets).any(axis=1)
+        self._watched_rows = np.flatnonzero(self._watched)
+
+    def _watch(self, particles, grow):
+        """Keep ``_watched_rows`` the particles active or a target for some member, after
+        the step path marked ``particles`` (and, unless ``grow``, only those) active."""
+        if grow:
+            if self._watched[particles].all():
+                return
+        else:
+            self._watched[:] = False
+        self._watched[particles] = True
+        self._watched_rows = np.flatnonzero(self._watched)
 
     def _current_patch(self):
         """The camera patch's particles for the beams' present positions."""
@@ -287,11 +308,13 @@ class EpisodeBatch:
 
     def _summarise(self):
         """Target summary, reward and observation of every member, in one compiled pass."""
-        summarise(
-            self.simulator.temperatures_k_view(), self._masks, self._current_patch(), self._settings,
-            self._weights, self.power_w, self.step_count, self._observation_full, self._stats, self._terms,
-            self._reward_full, False,
+        finite = summarise(
+            self.simulator.temperatures_k_view(), self._masks, self._watched_rows, self._current_patch(),
+            self._settings, self._weights, self.power_w, self.step_count, self._observation_full, self._stats,
+            self._terms, self._reward_full, False,
         )
+        if not finite:
+            raise FloatingPointError(NON_FINITE_TEMPERATURE)
         self._write_path_features()
 
     @property

@@ -121,6 +121,8 @@ def _split_unmasked(batched_info: Mapping[str, Any], num_envs: int) -> list[dict
         names.append(key)
         if isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
             columns.append(value.tolist())
+        elif isinstance(value, dict) and not any(_is_presence_mask(inner, value) for inner in value):
+            columns.append(_split_unmasked(value, num_envs))  # a nested dict every env reports
         elif isinstance(value, Mapping):
             columns.append(split_batched_info(value, num_envs))
         else:

@@ -9,6 +9,8 @@ kernels against those expressions.
 Arrays shared with :class:`~sls_env.envs.core.EpisodeBatch`:
 
 - ``masks``: ``(4, N, B)`` bool, rows ``MASK_NAMES`` (the layout of the temperatures);
+- ``watched_rows``: the particles active or a target for some member, the only rows
+  the counts read (a beam covers a few dozen of the bed's particles);
 - ``settings``: float array, entries ``SETTING_NAMES``;
 - outputs ``observation`` ``(B, D)`` float32, ``stats`` ``(B, 6)`` (``STAT_NAMES``),
   ``terms`` ``(B, 4)`` (``REWARD_TERMS``) and ``reward`` ``(B,)``.
@@ -17,7 +19,6 @@ Arrays shared with :class:`~sls_env.envs.core.EpisodeBatch`:
 import numpy as np
 from numba import njit
 
-from ..dem.kernels import all_finite
 from ..dem.units import ZERO_CELSIUS_K
 
 _compile = njit(cache=True, nogil=True)
@@ -60,54 +61,72 @@ def _theta(celsius, settings):
 
 
 @_compile
-def _count_single(temperature_k, masks, low_c, high_c, track, counts, hottest_target, hottest):
-    """One member in one pass: optionally the window tracking, then the counts of
-    :func:`_count_batch` and the hottest particle. Branches are taken only at targets."""
-    active, targets, reached, exceeded = masks[ACTIVE], masks[TARGETS], masks[REACHED], masks[EXCEEDED]
-    active_count, in_window, overheated, target_count, unsintered = 0, 0, 0, 0, 0
-    top_target, top = -np.inf, -np.inf
-    for i in range(temperature_k.shape[0]):
-        celsius = temperature_k[i, 0] - ZERO_CELSIUS_K
-        if track:
-            reached[i, 0] |= celsius >= low_c
-            exceeded[i, 0] |= celsius > high_c
-        top = max(top, celsius)
-        if active[i, 0]:
-            active_count += 1
-            in_window += (celsius >= low_c) & (celsius <= high_c)
-            overheated += celsius > high_c
-        if targets[i, 0]:
-            target_count += 1
-            unsintered += not reached[i, 0]
-            top_target = max(top_target, celsius)
-    counts[0, 0], counts[1, 0], counts[2, 0], counts[3, 0], counts[4, 0] = (
-        active_count, in_window, overheated, target_count, unsintered)
-    hottest_target[0], hottest[0] = top_target, top
-
-
-@njit(cache=True, nogil=True, fastmath=True)
-def _hottest_c(temperature_k, hottest):
-    """Each member's hottest particle, °C (a maximum is exact in any order, so
-    ``fastmath`` may vectorise it; the temperatures were checked finite first)."""
-    rows, members = temperature_k.shape
-    hottest[:] = -np.inf
-    for i in range(rows):
-        for b in range(members):
-            hottest[b] = max(hottest[b], temperature_k[i, b])
-    for b in range(members):
-        hottest[b] -= ZERO_CELSIUS_K
+def _scan(temperature_k, masks, low_c, high_c, track, hottest):
+    """One pass over ``(N, B)``: optionally the window tracking of :func:`track_window`,
+    each member's hottest particle (°C, into ``hottest``), and whether every temperature
+    is finite (returned; x·0 is 0 for a finite x and NaN otherwise, so a sum of those
+    says it)."""
+    if temperature_k.shape[1] == 1:
+        return _scan_single(temperature_k, masks, low_c, high_c, track, hottest)
+    return _scan_batch(temperature_k, masks, low_c, high_c, track, hottest)
 
 
 @_compile
-def _count_batch(temperature_k, masks, low_c, high_c, counts, hottest_target):
-    """Per member: active targets, those in the window, those above it, targets, those
-    not yet sintered (``counts`` ``(5, B)``), and the hottest target, °C. Targets are few,
-    so the loop only tests the masks for the rest."""
+def _scan_single(temperature_k, masks, low_c, high_c, track, hottest):
+    """:func:`_scan` of one member, its maxima kept in eight lanes: one would chain
+    every comparison through the last."""
+    reached, exceeded = masks[REACHED], masks[EXCEEDED]
+    top = np.full(8, -np.inf)
+    probe = np.zeros(8)
+    for i in range(temperature_k.shape[0]):
+        value = temperature_k[i, 0]
+        lane = i & 7
+        top[lane] = max(top[lane], value)
+        probe[lane] += value * 0.0
+        if track:
+            celsius = value - ZERO_CELSIUS_K
+            reached[i, 0] |= celsius >= low_c
+            exceeded[i, 0] |= celsius > high_c
+    hottest[0] = top.max() - ZERO_CELSIUS_K
+    return np.isfinite(probe.sum())
+
+
+@_compile
+def _scan_batch(temperature_k, masks, low_c, high_c, track, hottest):
+    """:func:`_scan` of several members, members innermost. Maxima and flags are
+    written as plain selects, which vectorise (``max`` and ``|=`` measured 1.7× slower)."""
     rows, members = temperature_k.shape
+    reached, exceeded = masks[REACHED], masks[EXCEEDED]
+    top = np.full(members, -np.inf)
+    probe = np.zeros(members)
+    for i in range(rows):
+        row = temperature_k[i, :]
+        for b in range(members):
+            value, highest = row[b], top[b]
+            top[b] = highest if highest >= value else value
+            probe[b] += value * 0.0
+        if track:
+            reached_row, exceeded_row = reached[i, :], exceeded[i, :]
+            for b in range(members):
+                celsius = row[b] - ZERO_CELSIUS_K
+                reached_row[b] = reached_row[b] | (celsius >= low_c)
+                exceeded_row[b] = exceeded_row[b] | (celsius > high_c)
+    for b in range(members):
+        hottest[b] = top[b] - ZERO_CELSIUS_K
+    return np.isfinite(probe.sum())
+
+
+@_compile
+def _count_watched(temperature_k, masks, watched_rows, low_c, high_c, counts, hottest_target):
+    """Per member: active targets, those in the window, those above it, targets, those
+    not yet sintered (``counts`` ``(5, B)``), and the hottest target, °C, over the
+    ``watched_rows``: every particle that is active or a target for some member (few:
+    the rest can add nothing)."""
+    members = temperature_k.shape[1]
     active, targets, reached = masks[ACTIVE], masks[TARGETS], masks[REACHED]
     counts[:, :] = 0
     hottest_target[:] = -np.inf
-    for i in range(rows):
+    for i in watched_rows:
         for b in range(members):
             is_active, is_target = active[i, b], targets[i, b]
             if not (is_active or is_target):
@@ -127,26 +146,41 @@ def _count_batch(temperature_k, masks, low_c, high_c, counts, hottest_target):
 
 
 @_compile
-def summarise(temperature_k, masks, patch_index, settings, weights, power_w, step_count,
+def summarise(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
               observation, stats, terms, reward, track):
     """Fills, per member b: ``stats[b]``, ``terms[b]`` and ``reward[b]`` (the weighted
     reward terms and their sum) and ``observation[b]``'s first P + 5 entries (the θ patch
     at ``patch_index[b]``, then power share, time left, window share, unsintered share and
     θ of the hottest target; the last five clipped to [−1, θ_high]). ``track`` first does
-    :func:`track_window`. The centre particle is the patch's middle sample."""
-    rows, members = temperature_k.shape
-    low_c, high_c = settings[LOW_C], settings[HIGH_C]
-    samples = patch_index.shape[1]
+    :func:`track_window`. ``watched_rows`` lists every particle active or a target for
+    some member (the counts look nowhere else). The centre particle is the patch's middle
+    sample. Returns whether every temperature is finite; if not, nothing is filled."""
+    hottest = np.empty(temperature_k.shape[1])
+    if not _scan(temperature_k, masks, settings[LOW_C], settings[HIGH_C], track, hottest):
+        return False
+    _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
+                       hottest, observation, stats, terms, reward)
+    return True
+
+
+@_compile
+def _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
+                       hottest, observation, stats, terms, reward):
+    """:func:`summarise` after the scan, which gave each member's hottest particle."""
+    members = temperature_k.shape[1]
     counts = np.empty((5, members), dtype=np.int64)
     hottest_target = np.empty(members)
-    hottest = np.empty(members)
-    if members == 1:
-        _count_single(temperature_k, masks, low_c, high_c, track, counts, hottest_target, hottest)
-    else:
-        if track:
-            track_window(temperature_k, masks, low_c, high_c)
-        _count_batch(temperature_k, masks, low_c, high_c, counts, hottest_target)
-        _hottest_c(temperature_k, hottest)
+    _count_watched(temperature_k, masks, watched_rows, settings[LOW_C], settings[HIGH_C], counts, hottest_target)
+    _fill(temperature_k, patch_index, settings, weights, power_w, step_count, counts, hottest_target, hottest,
+          observation, stats, terms, reward)
+
+
+@_compile
+def _fill(temperature_k, patch_index, settings, weights, power_w, step_count, counts, hottest_target, hottest,
+          observation, stats, terms, reward):
+    """The stats, reward terms, reward and observation of every member from its counts."""
+    members = temperature_k.shape[1]
+    samples = patch_index.shape[1]
     high = settings[THETA_HIGH]
     for b in range(members):
         power_share = power_w[b] / settings[MAX_POWER_W]
@@ -176,18 +210,19 @@ def summarise(temperature_k, masks, patch_index, settings, weights, power_w, ste
 
 
 @_compile
-def close_step(temperature_k, masks, patch_index, settings, weights, power_w, energy_j, step_count, truncated,
-               observation, stats, terms, reward):
-    """The end of a control step for every member: the window tracking of its last
-    substep, the energy delivered, the step count and the truncation flag, then
-    :func:`summarise`; one call. Returns whether every temperature is finite (checked
-    first: nothing is summarised from a non-finite one)."""
-    if not all_finite(temperature_k):
+def close_step(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, energy_j, step_count,
+               truncated, observation, stats, terms, reward):
+    """The end of a control step for every member: the energy delivered, the step count
+    and the truncation flag, then :func:`summarise` with the window tracking of the last
+    substep; one call. Returns whether every temperature is finite (nothing is
+    summarised from a non-finite one, and nothing counted)."""
+    hottest = np.empty(temperature_k.shape[1])
+    if not _scan(temperature_k, masks, settings[LOW_C], settings[HIGH_C], True, hottest):
         return False
     for b in range(power_w.shape[0]):
         energy_j[b] += power_w[b] * settings[CONTROL_DT_S]
         step_count[b] += 1
         truncated[b] = step_count[b] >= settings[STEPS_PER_EPISODE]
-    summarise(temperature_k, masks, patch_index, settings, weights, power_w, step_count,
-              observation, stats, terms, reward, True)
+    _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
+                       hottest, observation, stats, terms, reward)
     return True
