@@ -317,9 +317,8 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
     needs); a member that has taken its stages is carried through the rest unchanged
     (coefficients 1, 0, 0, 0, 0, exact in floating point). The per-effect heat follows
     the same affine recursion, so the ledger stays exact. ``temperature`` is left
-    untouched; the result is written to ``out``; ``work`` ``(5, N, B)`` is scratch (kept
-    by the caller: a fresh 3 MB array per call costs a 64-member paper scene 15 % of its
-    step). Returns the passes taken."""
+    untouched; the result is written to ``out``; ``work`` ``(5, N, B)`` is scratch, kept
+    by the caller so that a step allocates no stage buffers. Returns the passes taken."""
     rows, members = temperature.shape
     effects = flows.shape[0]
     stage_flows = np.empty((4, effects, members))
