@@ -119,6 +119,23 @@ def test_non_finite_action_is_refused_and_the_env_stays_usable(bad):
     assert np.all(np.isfinite(observation)) and np.isfinite(reward)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_vector_env_refuses_one_non_finite_action_among_finite_ones(bad):
+    env = gym.make_vec("sls_env/StaticSpot-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.step(np.array([[0.5], [bad], [-0.5]], dtype=np.float32))
+    env.step(np.zeros((3, 1), np.float32))
+
+
+def test_huge_finite_actions_whose_sum_overflows_are_clipped_not_refused():
+    env = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    huge = np.finfo(np.float64).max
+    env.step(np.array([[huge], [huge]]))
+    np.testing.assert_array_equal(env.unwrapped._batch.power_w, [env.unwrapped.max_power_w] * 2)
+
+
 @pytest.mark.parametrize(
     "keyword, value",
     [("max_power_w", 0.0), ("max_power_w", -1.0), ("control_dt", 0.0), ("control_dt", np.nan),

@@ -26,9 +26,13 @@ def action_to_power_w(action, max_power_w, batch_size):
     array = np.asarray(action, dtype=np.float64)
     if array.size != batch_size:
         raise ValueError(f"action must hold {batch_size} value(s), one per env, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    # a finite sum proves every entry finite; an infinite one may be an overflow, so look
+    if not math.isfinite(array.sum()) and not np.isfinite(array).all():
         raise ValueError(f"action must be finite (a value in [-1, 1]), got {action!r}")
-    return max_power_w * (np.clip(array.reshape(batch_size), -1.0, 1.0) + 1.0) / 2.0
+    clipped = np.minimum(np.maximum(array.reshape(batch_size), -1.0), 1.0)  # np.clip's wrapper costs more
+    clipped += 1.0
+    clipped *= max_power_w / 2.0
+    return clipped
 
 
 def _check_render_mode(render_mode):
@@ -167,7 +171,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         observation = self._batch.observation()
         info = self._batch.info(self._batch.reward_terms())
         terminated = np.zeros(self.num_envs, dtype=bool)
-        if np.any(truncated):
+        if truncated.any():
             final_info = {**info, **self._batch.episode_summary()}
             info["final_obs"] = np.where(truncated[:, None], observation, 0.0).astype(np.float32)
             info["_final_obs"] = truncated.copy()

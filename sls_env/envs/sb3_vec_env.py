@@ -53,6 +53,7 @@ SUPPORTED_AUTORESET_MODE = AutoresetMode.SAME_STEP
 # passed through as ordinary info entries.
 _FINAL_OBSERVATION_KEY = "final_obs"
 _FINAL_INFO_KEY = "final_info"
+_EPISODE_END_KEYS = (_FINAL_OBSERVATION_KEY, f"_{_FINAL_OBSERVATION_KEY}", _FINAL_INFO_KEY, f"_{_FINAL_INFO_KEY}")
 
 
 def split_batched_info(
@@ -81,6 +82,8 @@ def split_batched_info(
         if the env reuses its info buffers on the next step.
     """
     if present_in is None:
+        if not any(_is_presence_mask(key, batched_info) for key in batched_info):
+            return _split_unmasked(batched_info, num_envs)  # the common step: nothing masked
         present_in = np.ones(num_envs, dtype=bool)
     everyone = range(num_envs)
     present_everywhere = bool(present_in.all())
@@ -250,16 +253,16 @@ class SB3VecEnv(VecEnv):
         truncated = np.asarray(truncated, dtype=bool)
         dones = terminated | truncated
 
-        ordinary_info = {
-            key: value
-            for key, value in batched_info.items()
-            if key not in (_FINAL_OBSERVATION_KEY, f"_{_FINAL_OBSERVATION_KEY}", _FINAL_INFO_KEY, f"_{_FINAL_INFO_KEY}")
-        }
-        infos = split_batched_info(ordinary_info, self.num_envs)
         if dones.any():
+            ordinary_info = {key: value for key, value in batched_info.items() if key not in _EPISODE_END_KEYS}
+            infos = split_batched_info(ordinary_info, self.num_envs)
             self._attach_episode_ends(infos, batched_info, dones, terminated, truncated)
-        for env_index in np.flatnonzero(~dones):
-            infos[env_index]["TimeLimit.truncated"] = False
+            for env_index in np.flatnonzero(~dones):
+                infos[env_index]["TimeLimit.truncated"] = False
+        else:  # no episode ended: the info holds no episode-end entries to leave out
+            infos = split_batched_info(batched_info, self.num_envs)
+            for info in infos:
+                info["TimeLimit.truncated"] = False
 
         return (
             _copy_observation(observations),
