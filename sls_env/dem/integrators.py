@@ -254,11 +254,12 @@ class RKL2:
             temperature_k = np.ascontiguousarray(temperature_k, dtype=float)
         out = np.empty_like(temperature_k)
         shared = self._shared.update(model, laser_w, ledger, temperature_k.shape[1])
-        if self._work is None or self._work.shape[1:] != temperature_k.shape:
-            self._work = np.empty((5, *temperature_k.shape))
+        work = self._work
+        if work is None or work.shape[1:] != temperature_k.shape:
+            work = self._work = np.empty((5, *temperature_k.shape))
         self.stages_taken += kernels.rkl2_advance(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            self._work, shared.flows, _threaded(temperature_k),
+            work, shared.flows, temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS,
         )
         return out
 

@@ -326,11 +326,9 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
     # three buffers, and a later step starts from a copy of the last stage
     base, rate0 = temperature, work[4]
     flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
-    limits = np.empty(members)
+    per_member = np.empty((7, members))  # one allocation for the per-member coefficients
+    limits, w1, mu, nu, rest, mu_tilde, gamma_tilde = per_member
     stages = np.empty(members, dtype=np.int64)
-    w1 = np.empty(members)
-    mu, nu, rest = np.empty(members), np.empty(members), np.empty(members)
-    mu_tilde, gamma_tilde = np.empty(members), np.empty(members)
     passes = 0
     for step in range(count):
         current, following, spare = work[1], work[2], work[3]
@@ -374,7 +372,10 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
                     gamma_tilde[b] = -(1.0 - b_last) * mu_j * w1[b] * step_s  # γ̃_j·Δt
                 else:
                     mu[b], nu[b], rest[b], mu_tilde[b], gamma_tilde[b] = 1.0, 0.0, 0.0, 0.0, 0.0
-            # ``following`` first holds C⁻¹q(current), then the combination, in place
+            # ``following`` first holds C⁻¹q(current), then the combination, in place; the
+            # last stage of the last step is written straight into ``out``
+            if step == count - 1 and j == most:
+                following = out
             following_book[:, :] = 0.0
             _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
                        laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0,
@@ -400,7 +401,6 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
         if step < count - 1:
             work[0, :, :] = current
             base = work[0]
-    out[:, :] = current
     return passes
 
 

@@ -70,6 +70,7 @@ class Simulator:
 
         self.footprint = None
         self._deposits = ArrayMemo()  # one deposit per set of beam positions seen
+        self._deposit_centers, self._deposit = None, None  # the last lookup's key and deposit
         if "laser" in self.effects:
             self.footprint = BeamFootprint(scene.laser, self.particles.positions_m, self.particles.radii_m, self._visible_fraction)
             self._beam_center_m = np.tile(np.asarray(scene.laser.center_m, dtype=float), (self._members, 1))
@@ -275,11 +276,15 @@ class Simulator:
         laser."""
         if self.footprint is None:
             return None, None
-        deposit = self._deposits.get(
-            # one tree query serves every member's beam
-            self._beam_center_m,
-            lambda: LaserDeposit(*self.footprint.absorbed_share(self._beam_center_m), self._laser_power_w.copy()),
-        )
+        centers = self._beam_center_m
+        if centers is not self._deposit_centers:  # the centres are replaced, never written to
+            self._deposit = self._deposits.get(
+                # one tree query serves every member's beam
+                centers,
+                lambda: LaserDeposit(*self.footprint.absorbed_share(centers), self._laser_power_w.copy()),
+            )
+            self._deposit_centers = centers
+        deposit = self._deposit
         # in place: a deposit's arrays stay the same objects, so an integrator may keep
         # them packed between calls
         deposit.power_w[...] = self._laser_power_w
