@@ -128,7 +128,7 @@ def test_a_vector_env_refuses_one_non_finite_action_among_finite_ones(bad):
     env.step(np.zeros((3, 1), np.float32))
 
 
-def test_huge_finite_actions_whose_sum_overflows_are_clipped_not_refused():
+def test_huge_finite_actions_are_clipped_not_refused():
     env = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point")
     env.reset(seed=0)
     huge = np.finfo(np.float64).max

@@ -26,8 +26,7 @@ def action_to_power_w(action, max_power_w, batch_size):
     array = np.asarray(action, dtype=np.float64)
     if array.size != batch_size:
         raise ValueError(f"action must hold {batch_size} value(s), one per env, got shape {array.shape}")
-    # a finite sum proves every entry finite; an infinite one may be an overflow, so look
-    if not math.isfinite(array.sum()) and not np.isfinite(array).all():
+    if not np.isfinite(array).all():
         raise ValueError(f"action must be finite (a value in [-1, 1]), got {action!r}")
     clipped = np.minimum(np.maximum(array.reshape(batch_size), -1.0), 1.0)  # np.clip's wrapper costs more
     clipped += 1.0
