@@ -144,14 +144,17 @@ class EpisodeBatch:
         mask = np.asarray(members, dtype=bool)
         every = bool(mask.all())
         chosen = np.flatnonzero(mask)
-        start_k = np.full((self.size, self.count), celsius_to_kelvin(self.preheat_c))
+        preheat_k = celsius_to_kelvin(self.preheat_c)
+        start_k = np.full((self.size, self.count), preheat_k)
         for member in chosen:
             rng = generators[member]
             offset = rng.uniform(-PREHEAT_JITTER_K, PREHEAT_JITTER_K)
-            noise = rng.normal(0.0, PARTICLE_NOISE_K, self.count)
-            np.clip(noise, -3 * PARTICLE_NOISE_K, 3 * PARTICLE_NOISE_K, out=noise)
-            start_k[member] += offset
-            start_k[member] += noise
+            noise = start_k[member]
+            rng.standard_normal(out=noise)  # the draws of rng.normal(0, σ), written in place
+            noise *= PARTICLE_NOISE_K
+            np.maximum(noise, -3 * PARTICLE_NOISE_K, out=noise)  # clipped to ±3σ (np.clip's wrapper costs more)
+            np.minimum(noise, 3 * PARTICLE_NOISE_K, out=noise)
+            noise += preheat_k + offset
         self.simulator.reset_temperatures(mask, start_k)
         self.step_count[mask] = 0
         self.power_w[mask] = 0.0
