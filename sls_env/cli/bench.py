@@ -351,6 +351,9 @@ def ppo_steps_per_s(repeats, timesteps):
         def work():
             model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
             return timesteps
+        # one rollout and update outside the timing, as the other rows warm up: the first
+        # learn() also builds SB3's logger and buffers and resets the envs
+        model.learn(total_timesteps=settings["n_steps"] * model.n_envs)
         return work
 
     return interleaved_rates({"StaticSpot-v0": train(ours), "Pendulum-v1": train(pendulum)}, repeats)
