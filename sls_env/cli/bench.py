@@ -388,7 +388,7 @@ def run(quick=False, repeats=5):
                  f"({ordered_near:.0%} of contacts within 64 entries) vs numbered at random ({shuffled_near:.0%})",
                  1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
     rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
-    rates = ppo_steps_per_s(1 if quick else max(2, repeats // 2), 256 if quick else 4096)
+    rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096)
     rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v0"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows
 
