@@ -192,8 +192,7 @@ class EpisodeBatch:
         truncated = np.empty(self.size, dtype=bool)
         finite = close_step(
             simulator.temperatures_k_view(), self._masks, self._watched_rows, self._current_patch(), self._settings,
-            self._weights,
-            power_w, self.energy_j, self.step_count, truncated,
+            self._weights, power_w, self.energy_j, self.step_count, truncated,
             self._observation_full, self._stats, self._terms, self._reward_full,
         )
         if not finite:
