@@ -36,3 +36,30 @@ def test_resetting_some_members_leaves_the_others_alone():
 def test_a_moving_bed_cannot_be_batched():
     with pytest.raises(ValueError, match="batch_size"):
         Simulator(paper_scene(effects=("conduction", "gravity")), batch_size=2)
+
+
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+def test_an_episode_reset_of_one_member_leaves_the_others_episodes_alone(env_id):
+    import gymnasium as gym
+    from gymnasium.utils import seeding
+
+    import sls_env  # noqa: F401
+
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    batch = env.unwrapped._batch
+    for _ in range(6):
+        env.step(np.full((3, 1), 0.6, np.float32))
+    kept = np.array([True, False, True])
+    temperatures, masks, counts = batch.simulator.temperature_k, batch._masks.copy(), batch.step_count.copy()
+    generators = list(env.unwrapped._generators)
+    generators[1] = seeding.np_random(7)[0]
+    observation = batch.reset(~kept, generators)
+
+    np.testing.assert_array_equal(batch.simulator.temperature_k[kept], temperatures[kept])
+    np.testing.assert_array_equal(batch._masks[:, :, kept], masks[:, :, kept])
+    np.testing.assert_array_equal(batch.step_count, [counts[0], 0, counts[2]])
+    assert not batch.reached[:, 1].any() and not batch.exceeded[:, 1].any()
+    np.testing.assert_array_equal(batch._watched_rows, np.flatnonzero((batch.active | batch.targets).any(axis=1)))
+    single = gym.make(env_id)
+    np.testing.assert_array_equal(observation[1], single.reset(seed=7)[0])
