@@ -259,7 +259,7 @@ class RKL2:
             work = self._work = np.empty((5, *temperature_k.shape))
         self.stages_taken += kernels.rkl2_advance(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            work, shared.flows, temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS,
+            work, shared.flows, _threaded(temperature_k),
         )
         return out
 

@@ -81,14 +81,13 @@ def split_batched_info(
         A list of ``num_envs`` dicts. Array rows are copied, so the result stays valid
         if the env reuses its info buffers on the next step.
     """
+    masked = any(_is_presence_mask(key, batched_info) for key in batched_info)
+    if not masked and (present_in is None or present_in.all()):
+        return _split_unmasked(batched_info, num_envs)  # the common step: nothing masked
     if present_in is None:
-        if not any(_is_presence_mask(key, batched_info) for key in batched_info):
-            return _split_unmasked(batched_info, num_envs)  # the common step: nothing masked
         present_in = np.ones(num_envs, dtype=bool)
     everyone = range(num_envs)
     present_everywhere = bool(present_in.all())
-    if present_everywhere and not any(_is_presence_mask(key, batched_info) for key in batched_info):
-        return _split_unmasked(batched_info, num_envs)
     per_env: list[dict[str, Any]] = [{} for _ in everyone]
     for key, value in batched_info.items():
         if _is_presence_mask(key, batched_info):
@@ -124,8 +123,6 @@ def _split_unmasked(batched_info: Mapping[str, Any], num_envs: int) -> list[dict
         names.append(key)
         if isinstance(value, np.ndarray) and value.ndim == 1 and value.shape[0] == num_envs:
             columns.append(value.tolist())
-        elif isinstance(value, dict) and not any(_is_presence_mask(inner, value) for inner in value):
-            columns.append(_split_unmasked(value, num_envs))  # a nested dict every env reports
         elif isinstance(value, Mapping):
             columns.append(split_batched_info(value, num_envs))
         else:

@@ -44,14 +44,9 @@ REWARD_TERMS = ("window", "overheat", "unsintered", "energy")
 
 @_compile
 def track_window(temperature_k, masks, low_c, high_c):
-    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)``."""
-    rows, members = temperature_k.shape
-    reached, exceeded = masks[REACHED], masks[EXCEEDED]
-    for i in range(rows):
-        for b in range(members):
-            celsius = temperature_k[i, b] - ZERO_CELSIUS_K
-            reached[i, b] |= celsius >= low_c
-            exceeded[i, b] |= celsius > high_c
+    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)``: the tracking
+    of :func:`_scan`, whose maxima and finiteness test are then left unread."""
+    _scan(temperature_k, masks, low_c, high_c, True, np.empty(temperature_k.shape[1]))
 
 
 @_compile
