@@ -3,24 +3,11 @@
 import numpy as np
 
 from .fixed_power import FixedPowerAgent
-from .rollouts import make_batch_env
+from .rollouts import make_batch_env, run_episodes
 from .seeds import VALIDATION_SEED_BASE
 
 SWEEP_POINTS = 41
 """Powers tried, evenly spaced from 0 to the env's max_power_w."""
-
-
-class _PowerGrid:
-    """One constant action per batch member: a whole sweep in one batched episode."""
-
-    def __init__(self, actions):
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(-1, 1)
-
-    def reset(self, num_envs=1):
-        pass
-
-    def act(self, observations):
-        return self._actions
 
 
 def sweep_constant_powers(env_id, seeds_per_power=4, points=SWEEP_POINTS, env_kwargs=None):
@@ -28,17 +15,10 @@ def sweep_constant_powers(env_id, seeds_per_power=4, points=SWEEP_POINTS, env_kw
     env_kwargs = env_kwargs or {}
     max_power_w = make_batch_env(env_id, 1, **env_kwargs).max_power_w
     powers = np.linspace(0.0, max_power_w, points)
-    actions = np.repeat(2.0 * powers / max_power_w - 1.0, seeds_per_power)
+    agent = FixedPowerAgent(np.repeat(powers, seeds_per_power), max_power_w)
     seeds = [VALIDATION_SEED_BASE + i for i in range(seeds_per_power)] * points
-    env = make_batch_env(env_id, len(actions), **env_kwargs)
-    observations, _ = env.reset(seed=seeds)
-    returns = np.zeros(len(actions))
-    while True:
-        observations, rewards, terminated, truncated, _ = env.step(actions[:, None].astype(np.float32))
-        returns += rewards
-        if np.all(terminated | truncated):
-            break
-    return powers, returns.reshape(points, seeds_per_power).mean(axis=1)
+    records = run_episodes(agent, env_id, seeds, env_kwargs=env_kwargs)
+    return powers, records.returns.reshape(points, seeds_per_power).mean(axis=1)
 
 
 def best_fixed_power_agent(env_id, env_kwargs=None):

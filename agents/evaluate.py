@@ -11,6 +11,7 @@ import sys
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 
 from .best_fixed import best_fixed_power_agent
 from .fixed_power import FixedPowerAgent
@@ -30,16 +31,33 @@ METRICS = (
 
 
 class PPOAgent:
-    """A saved stable-baselines3 PPO policy, acting deterministically."""
+    """A saved stable-baselines3 PPO policy, acting deterministically. A policy trained on
+    ``frame_stack`` stacked observations (its input is that many times the env's) is
+    fed the last ``frame_stack`` observations, oldest first, zeros before the episode's
+    first, as SB3's VecFrameStack does."""
 
-    def __init__(self, model, name):
+    learned = True
+    privileged = False
+
+    def __init__(self, model, name, observation_size=None):
         self.model = model
         self.name = name
+        size = model.observation_space.shape[0]
+        self.frame_stack = 1 if observation_size is None else size // observation_size
+        self._frames = None
 
     def reset(self, num_envs=1):
-        pass
+        self._frames = None
 
     def act(self, observations):
+        observations = np.atleast_2d(observations)
+        if self.frame_stack > 1:
+            if self._frames is None or len(self._frames) != len(observations):
+                self._frames = np.zeros((len(observations), self.frame_stack * observations.shape[1]), np.float32)
+            width = observations.shape[1]
+            self._frames[:, :-width] = self._frames[:, width:]
+            self._frames[:, -width:] = observations
+            observations = self._frames
         return self.model.predict(observations, deterministic=True)[0]
 
 
@@ -66,8 +84,9 @@ def build_agent(spec, env_id, env):
 
         path = Path(argument) if argument else Path(str(committed_model_path(env_id)))
         model = load_model(path)
-        check_matches(model, _SingleSpaces(env), path)
-        return PPOAgent(model, spec)
+        spaces = _SingleSpaces(env)
+        check_matches(model, spaces, path)
+        return PPOAgent(model, spec, spaces.observation_space.shape[0])
     raise ValueError(f"unknown agent {spec!r}; use fixed:<W>, best-fixed, pid, ppo or ppo:<model.zip>")
 
 
@@ -146,7 +165,7 @@ def build_parser():
         "(mean ± s.e. of return, window fraction, share sintered without degradation, peak temperature, "
         "energy) and temperature/power traces.",
     )
-    parser.add_argument("--env-id", default="sls_env/StaticSpot-v0", help="registered sls_env id (default: %(default)s)")
+    parser.add_argument("--env-id", default="sls_env/StaticSpot-v1", help="registered sls_env id (default: %(default)s)")
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS),
                         help="agents: fixed:<W>, best-fixed (sweep on validation seeds), pid (stored tuned gains), "
                         "ppo (the committed model) or ppo:<model.zip> (default: %(default)s)")

@@ -18,7 +18,7 @@ from importlib import resources
 
 import numpy as np
 
-from .rollouts import make_batch_env
+from .rollouts import make_batch_env, run_episodes
 from .seeds import VALIDATION_SEED_BASE
 
 PATCH_SAMPLES = 49
@@ -95,13 +95,7 @@ def tune_pid(env_id, env_kwargs=None, grid=TUNING_GRID, seeds_per_candidate=TUNI
     env = make_batch_env(env_id, len(batch), **env_kwargs)
     agent = PIDAgent(batch, env.control_dt)
     seeds = [VALIDATION_SEED_BASE + i for i in range(seeds_per_candidate)] * len(candidates)
-    observations, _ = env.reset(seed=seeds)
-    returns = np.zeros(len(batch))
-    while True:
-        observations, rewards, terminated, truncated, _ = env.step(agent.act(observations))
-        returns += rewards
-        if np.all(terminated | truncated):
-            break
+    returns = run_episodes(agent, env_id, seeds, env=env).returns
     means = returns.reshape(len(candidates), seeds_per_candidate).mean(axis=1)
     best = int(np.argmax(means))
     return candidates[best], float(means[best])
@@ -120,7 +114,7 @@ def gains_record(gains, mean_return):
             "procedure": "agents.pid.tune_pid: grid search over TUNING_GRID on validation seeds"}
 
 
-TUNED_ENV_IDS = ("sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0")
+TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 
 
 def main(argv=None):

@@ -2,7 +2,9 @@
 
 One natively batched env holds all evaluation episodes, so an evaluation over 20 seeds
 costs about as much as one episode. An agent is anything with ``reset(num_envs)`` and
-``act(observations) -> actions`` on ``(B, obs_dim)`` arrays.
+``act(observations) -> actions`` on ``(B, obs_dim)`` arrays. Episodes may end at
+different steps (a randomised scan path has its own length): each member's first
+episode is recorded, and its traces are NaN after it ended.
 """
 
 from dataclasses import dataclass
@@ -12,30 +14,38 @@ import numpy as np
 
 import sls_env  # noqa: F401  (registers the env ids)
 
+TRACE_KEYS = ("time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "cost")
+
 
 @dataclass
 class EpisodeRecords:
-    """Per-episode results ``(E,)`` and per-step traces ``(E, T)`` of one agent."""
+    """Per-episode results ``(E,)`` and per-step traces ``(E, T)`` of one agent (NaN
+    after an episode's end); ``params`` holds each episode's draws."""
 
+    seeds: np.ndarray
     returns: np.ndarray
+    costs: np.ndarray
+    steps: np.ndarray
     window_fraction: np.ndarray
     sintered_without_degradation: np.ndarray
+    degraded_fraction: np.ndarray
     peak_temperature_c: np.ndarray
     energy_j: np.ndarray
     time_s: np.ndarray
     power_w: np.ndarray
     center_temperature_c: np.ndarray
     max_temperature_c: np.ndarray
+    params: dict
+
+    SUMMARY_METRICS = ("sintered_without_degradation", "degraded_fraction", "energy_j", "returns",
+                       "window_fraction", "peak_temperature_c")
 
     def summary(self):
         """Mean and standard error of each per-episode metric."""
         def mean_se(values):
             return float(np.mean(values)), float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
 
-        return {
-            name: mean_se(getattr(self, name))
-            for name in ("returns", "window_fraction", "sintered_without_degradation", "peak_temperature_c", "energy_j")
-        }
+        return {name: mean_se(getattr(self, name)) for name in self.SUMMARY_METRICS}
 
 
 def make_batch_env(env_id, num_envs, **env_kwargs):
@@ -44,33 +54,46 @@ def make_batch_env(env_id, num_envs, **env_kwargs):
 
 def run_episodes(agent, env_id, seeds, env_kwargs=None, env=None):
     """One episode per seed, all in one batched env; returns :class:`EpisodeRecords`."""
-    seeds = [int(seed) for seed in seeds]
-    env = env or make_batch_env(env_id, len(seeds), **(env_kwargs or {}))
-    observations, _ = env.reset(seed=seeds)
-    agent.reset(len(seeds))
-    returns = np.zeros(len(seeds))
-    traces = {key: [] for key in ("time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction")}
-    while True:
-        actions = np.asarray(agent.act(observations), dtype=np.float32).reshape(len(seeds), -1)
+    seeds = np.array([int(seed) for seed in seeds])
+    count = len(seeds)
+    env = env or make_batch_env(env_id, count, **(env_kwargs or {}))
+    observations, reset_info = env.reset(seed=[int(seed) for seed in seeds])
+    agent.reset(count)
+    params = {name: np.asarray(values, dtype=float).copy() for name, values in reset_info["params"].items()}
+    running = np.ones(count, dtype=bool)
+    returns, costs, steps = np.zeros(count), np.zeros(count), np.zeros(count, dtype=np.int64)
+    final = {key: np.zeros(count) for key in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")}
+    traces = {key: [] for key in TRACE_KEYS}
+    while running.any():
+        actions = np.asarray(agent.act(observations), dtype=np.float32).reshape(count, -1)
         observations, rewards, terminated, truncated, info = env.step(actions)
-        returns += rewards
-        step_info = info["final_info"] if "final_info" in info else info
-        for key in traces:
-            traces[key].append(np.asarray(step_info[key], dtype=float))
-        if np.any(terminated | truncated):
-            if not np.all(terminated | truncated):
-                raise RuntimeError("episodes of one batch ended at different steps; give them equal lengths")
-            final = info["final_info"]
-            break
+        ended = (terminated | truncated) & running
+        # an ended member's step is in final_info (its info row is already the next episode's)
+        step_info = {key: np.where(ended, info["final_info"][key], info[key]) if ended.any() else info[key]
+                     for key in TRACE_KEYS}
+        for key in TRACE_KEYS:
+            traces[key].append(np.where(running, np.asarray(step_info[key], dtype=float), np.nan))
+        returns += np.where(running, rewards, 0.0)
+        costs += np.where(running, step_info["cost"], 0.0)
+        steps += running
+        for key in final:
+            if ended.any():
+                final[key][ended] = np.asarray(info["final_info"][key], dtype=float)[ended]
+        running &= ~ended
     stacked = {key: np.stack(values, axis=1) for key, values in traces.items()}
     return EpisodeRecords(
+        seeds=seeds,
         returns=returns,
-        window_fraction=stacked["window_fraction"].mean(axis=1),
-        sintered_without_degradation=np.asarray(final["sintered_without_degradation"], dtype=float),
-        peak_temperature_c=stacked["max_temperature_c"].max(axis=1),
-        energy_j=np.asarray(final["energy_delivered_j"], dtype=float),
+        costs=costs,
+        steps=steps,
+        window_fraction=np.nanmean(stacked["window_fraction"], axis=1),
+        sintered_without_degradation=final["sintered_without_degradation"],
+        degraded_fraction=final["degraded_fraction"],
+        peak_temperature_c=np.nanmax(stacked["max_temperature_c"], axis=1),
+        energy_j=final["energy_delivered_j"],
         time_s=stacked["time_s"],
         power_w=stacked["laser_power_w"],
         center_temperature_c=stacked["center_temperature_c"],
         max_temperature_c=stacked["max_temperature_c"],
+        params=params,
     )

@@ -18,8 +18,14 @@ from pathlib import Path
 
 @dataclass
 class Args:
-    env_id: str = "sls_env/StaticSpot-v0"
+    env_id: str = "sls_env/StaticSpot-v1"
     """Registered sls_env id to train on."""
+    difficulty: str = "easy"
+    """Randomisation preset of the env (easy, medium or hard); training and its periodic evaluation use the train split."""
+    env_kwargs: str = ""
+    """Any further env keywords as a JSON object, e.g. '{"max_power_w": 3.0, "randomize": {"sensor_delay_steps": [0, 2]}}'."""
+    frame_stack: int = 1
+    """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and the drift of the physics."""
     total_timesteps: int = 200_000
     """Environment steps to train for (summed over the parallel envs)."""
     seed: int = 0
@@ -87,15 +93,35 @@ def parse_args(argv=None):
     return Args(**vars(parser.parse_args(argv)))
 
 
-def make_vec_env(env_id, num_envs, seed):
-    """The native vector env behind SB3's VecEnv interface, with episode statistics."""
+def env_settings(args):
+    """The env keywords of a run: its difficulty, the train split and ``--env-kwargs``."""
+    try:
+        extra = json.loads(args.env_kwargs) if args.env_kwargs else {}
+    except json.JSONDecodeError as error:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r} ({error})") from None
+    if not isinstance(extra, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    for reserved in ("difficulty", "split", "num_envs"):
+        if reserved in extra:
+            raise ValueError(f"--env-kwargs may not set {reserved!r}; it has its own flag or is fixed by training")
+    return {"difficulty": args.difficulty, "split": "train", **extra}
+
+
+def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1):
+    """The native vector env behind SB3's VecEnv interface, with episode statistics and,
+    if ``frame_stack`` > 1, the last ``frame_stack`` observations stacked."""
     import gymnasium as gym
-    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
     import sls_env  # noqa: F401
     from sls_env.envs.sb3_vec_env import SB3VecEnv
 
-    venv = VecMonitor(SB3VecEnv(gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")))
+    if int(frame_stack) != frame_stack or frame_stack < 1:
+        raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
+    vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    venv = VecMonitor(SB3VecEnv(vector))
+    if frame_stack > 1:
+        venv = VecFrameStack(venv, n_stack=int(frame_stack))
     venv.seed(seed)
     return venv
 
@@ -115,7 +141,11 @@ def load_model(path, env=None):
 
 
 def check_matches(model, env, path):
-    if model.observation_space.shape != env.observation_space.shape or model.action_space.shape != env.action_space.shape:
+    """The model's spaces fit the env's: the same action, and the env's observation or a
+    whole number of them stacked (a frame-stacked policy)."""
+    model_size, env_size = model.observation_space.shape, env.observation_space.shape
+    stacked = len(model_size) == len(env_size) == 1 and model_size[0] % env_size[0] == 0
+    if not stacked or model.action_space.shape != env.action_space.shape:
         raise ValueError(
             f"model {str(path)!r} expects observations {model.observation_space.shape} and actions "
             f"{model.action_space.shape}, but the env gives {env.observation_space.shape} and {env.action_space.shape}"
@@ -132,8 +162,9 @@ def train(args):
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed)
-    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE)
+    settings = env_settings(args)
+    venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack)
+    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack)
 
     if args.resume_from:
         # the spaces first, so that a model for another task gets that plain message
@@ -167,7 +198,8 @@ def train(args):
                 progress_bar=args.progress_bar, reset_num_timesteps=not args.resume_from, tb_log_name="ppo")
     wall_s = time.perf_counter() - started
     model.save(out / "final_model.zip")
-    record = {"args": asdict(args), "num_timesteps": int(model.num_timesteps), "wall_time_s": wall_s,
+    record = {"args": asdict(args), "env_kwargs": settings, "frame_stack": args.frame_stack,
+              "num_timesteps": int(model.num_timesteps), "wall_time_s": wall_s,
               "command": "sls-train " + " ".join(sys.argv[1:])}
     (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
     venv.close()

@@ -21,6 +21,6 @@ def frame(env_id, power_action, steps):
 
 if __name__ == "__main__":
     FIGURES.mkdir(parents=True, exist_ok=True)
-    save_png(frame("sls_env/StaticSpot-v0", 0.7, 6), FIGURES / "static_spot_frame.png")
-    save_png(frame("sls_env/ScanTrack-v0", -0.1, 40), FIGURES / "scan_track_frame.png")
+    save_png(frame("sls_env/StaticSpot-v1", 0.7, 6), FIGURES / "static_spot_frame.png")
+    save_png(frame("sls_env/ScanTrack-v1", -0.1, 40), FIGURES / "scan_track_frame.png")
     print(f"wrote {FIGURES / 'static_spot_frame.png'} and {FIGURES / 'scan_track_frame.png'}")

@@ -3,8 +3,8 @@ environments for sintering control.
 
 The physics lives in :mod:`sls_env.dem` and knows nothing of reinforcement learning;
 :mod:`sls_env.tasks` says what a controller must do; :mod:`sls_env.envs` holds the
-Gymnasium shells. Importing this package registers ``sls_env/StaticSpot-v0`` and
-``sls_env/ScanTrack-v0`` and never imports torch or stable-baselines3.
+Gymnasium shells. Importing this package registers ``sls_env/StaticSpot-v1`` and
+``sls_env/ScanTrack-v1`` and never imports torch or stable-baselines3.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -12,8 +12,8 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 _ENVS = {
-    "sls_env/StaticSpot-v0": "sls_env.envs.static_spot:StaticSpot",
-    "sls_env/ScanTrack-v0": "sls_env.envs.scan_track:ScanTrack",
+    "sls_env/StaticSpot-v1": "sls_env.envs.static_spot:StaticSpot",
+    "sls_env/ScanTrack-v1": "sls_env.envs.scan_track:ScanTrack",
 }
 
 for _env_id, _target in _ENVS.items():

@@ -12,7 +12,7 @@ from sls_agents.pid import PIDAgent, stored_gains
 from sls_agents.rollouts import run_episodes
 from sls_agents.train_ppo import main as train_main
 
-ENV_IDS = ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"]
+ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
 SEEDS = [20_000, 20_001, 20_002, 20_003]
 
 
@@ -45,7 +45,7 @@ def test_committed_models_load_and_beat_the_best_constant_power(env_id, tmp_path
 
 def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
     run = tmp_path / "run"
-    common = ["--env-id", "sls_env/StaticSpot-v0", "--num-envs", "4", "--n-steps", "64", "--batch-size", "64",
+    common = ["--env-id", "sls_env/StaticSpot-v1", "--num-envs", "4", "--n-steps", "64", "--batch-size", "64",
               "--n-epochs", "1", "--eval-every-steps", "256", "--eval-episodes", "2", "--checkpoint-every-steps", "256",
               "--no-progress-bar"]
     assert train_main(common + ["--total-timesteps", "512", "--out", str(run)]) == 0
@@ -58,7 +58,7 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
     assert json.loads((resumed / "run.json").read_text())["num_timesteps"] > record["num_timesteps"] - 1
 
     out = tmp_path / "eval"
-    assert eval_main(["--env-id", "sls_env/StaticSpot-v0", "--agents", "fixed:0.3", "pid", f"ppo:{run / 'final_model.zip'}",
+    assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", "fixed:0.3", "pid", f"ppo:{run / 'final_model.zip'}",
                       "--episodes", "2", "--out", str(out)]) == 0
     table = (out / "results.md").read_text()
     assert "pid" in table and "fixed:0.3" in table and "ppo:" in table
@@ -72,8 +72,8 @@ def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     message = capsys.readouterr().err.strip()
     assert message.startswith("sls-eval: error:") and "corrupt.zip" in message and "\n" not in message
     # the ScanTrack model observes 57 numbers, StaticSpot gives 54
-    mismatched = committed_model_path("sls_env/ScanTrack-v0")
-    assert eval_main(["--env-id", "sls_env/StaticSpot-v0", "--agents", f"ppo:{mismatched}", "--episodes", "2",
+    mismatched = committed_model_path("sls_env/ScanTrack-v1")
+    assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", f"ppo:{mismatched}", "--episodes", "2",
                       "--out", str(tmp_path)]) == 2
     message = capsys.readouterr().err.strip()
     assert "expects observations" in message and "\n" not in message

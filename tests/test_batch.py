@@ -38,7 +38,7 @@ def test_a_moving_bed_cannot_be_batched():
         Simulator(paper_scene(effects=("conduction", "gravity")), batch_size=2)
 
 
-@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"])
 def test_an_episode_reset_of_one_member_leaves_the_others_episodes_alone(env_id):
     import gymnasium as gym
     from gymnasium.utils import seeding

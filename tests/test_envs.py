@@ -1,4 +1,4 @@
-"""The Gymnasium contract of StaticSpot-v0 and ScanTrack-v0, single and batched."""
+"""The Gymnasium contract of StaticSpot-v1 and ScanTrack-v1, single and batched."""
 
 import pickle
 import sys
@@ -10,8 +10,9 @@ from gymnasium.utils.env_checker import check_env
 
 import sls_env  # noqa: F401  (registers the ids)
 
-IDS = ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"]
-INFO_KEYS = {"time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "reward_terms"}
+IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
+INFO_KEYS = {"time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "cost",
+             "reward_terms"}
 
 
 def rollout(env, actions, seed):
@@ -64,15 +65,17 @@ def test_spaces_and_info_contract(env_id):
     _, rewards, infos = rollout(env, [1.0] * 1000, seed=0)
     assert 10 <= len(infos) <= 1000
     assert all(INFO_KEYS <= set(info) for info in infos)
-    assert set(infos[-1]["reward_terms"]) == {"window", "overheat", "unsintered", "energy"}
+    assert set(infos[-1]["reward_terms"]) == {"sintered", "degraded", "energy"}
     last = infos[-1]
-    assert {"sintered_without_degradation", "energy_delivered_j"} <= set(last)
-    assert last["energy_delivered_j"] == pytest.approx(env.unwrapped.max_power_w * last["time_s"])
+    assert {"sintered_without_degradation", "degraded_fraction", "energy_delivered_j", "params"} <= set(last)
+    physics = env.unwrapped.physics
+    lit_s = physics.laser_on(0).mean(axis=1).sum() * env.unwrapped.control_dt
+    assert last["energy_delivered_j"] == pytest.approx(env.unwrapped.max_power_w * lit_s)
     assert infos[0]["laser_power_w"] == pytest.approx(env.unwrapped.max_power_w)
 
 
 def test_applied_power_is_max_power_times_a_plus_one_over_two():
-    env = gym.make("sls_env/StaticSpot-v0", max_power_w=3.0)
+    env = gym.make("sls_env/StaticSpot-v1", max_power_w=3.0)
     env.reset(seed=0)
     for action, power in [(-1.0, 0.0), (0.0, 1.5), (0.5, 2.25), (7.0, 3.0), (-4.0, 0.0)]:
         _, _, _, _, info = env.step(np.array([action], dtype=np.float32))
@@ -93,8 +96,12 @@ def test_observations_stay_finite_and_inside_the_space(env_id, policy):
     observations, rewards, _ = rollout(env, actions, seed=3)
     assert np.all(np.isfinite(observations)) and np.all(np.isfinite(rewards))
     assert all(env.observation_space.contains(observation) for observation in observations)
-    low, high = env.unwrapped._batch.weights.bounds
-    assert np.all(rewards >= low - 1e-12) and np.all(rewards <= high + 1e-12)
+    # each step pays at most every target and charges at most every particle
+    physics = env.unwrapped.physics
+    weights = env.unwrapped._batch.weights
+    share = physics.positions_m.shape[0] / physics.targets.sum()
+    assert np.all(rewards >= -weights.degraded * share - weights.energy - 1e-12)
+    assert np.all(rewards <= weights.sintered + 1e-12)
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -111,7 +118,7 @@ def test_same_seed_same_episode_different_seed_different_start(env_id):
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_action_is_refused_and_the_env_stays_usable(bad):
-    env = gym.make("sls_env/StaticSpot-v0")
+    env = gym.make("sls_env/StaticSpot-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(np.array([bad], dtype=np.float32))
@@ -121,7 +128,7 @@ def test_non_finite_action_is_refused_and_the_env_stays_usable(bad):
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_a_vector_env_refuses_one_non_finite_action_among_finite_ones(bad):
-    env = gym.make_vec("sls_env/StaticSpot-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    env = gym.make_vec("sls_env/StaticSpot-v1", num_envs=3, vectorization_mode="vector_entry_point")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must be finite"):
         env.step(np.array([[0.5], [bad], [-0.5]], dtype=np.float32))
@@ -129,7 +136,7 @@ def test_a_vector_env_refuses_one_non_finite_action_among_finite_ones(bad):
 
 
 def test_huge_finite_actions_are_clipped_not_refused():
-    env = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    env = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point")
     env.reset(seed=0)
     huge = np.finfo(np.float64).max
     env.step(np.array([[huge], [huge]]))
@@ -143,11 +150,11 @@ def test_huge_finite_actions_are_clipped_not_refused():
 )
 def test_invalid_keywords_name_the_keyword(keyword, value):
     with pytest.raises(ValueError, match=keyword):
-        gym.make("sls_env/StaticSpot-v0", **{keyword: value})
+        gym.make("sls_env/StaticSpot-v1", **{keyword: value})
 
 
 def test_step_before_reset_is_gymnasiums_error():
-    env = gym.make("sls_env/StaticSpot-v0", disable_env_checker=True).unwrapped
+    env = gym.make("sls_env/StaticSpot-v1", disable_env_checker=True).unwrapped
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(1, dtype=np.float32))
 
@@ -190,12 +197,12 @@ def test_vector_env_equals_single_envs_with_the_same_seeds(env_id):
             np.testing.assert_allclose(observations[index], observation, rtol=0, atol=1e-6)
             assert rewards[index] == pytest.approx(reward, abs=1e-12)
             assert truncated[index] == trunc and terminated[index] == term
-            for key in ("center_temperature_c", "max_temperature_c", "window_fraction", "laser_power_w"):
+            for key in ("center_temperature_c", "max_temperature_c", "window_fraction", "laser_power_w", "cost"):
                 assert info[key][index] == pytest.approx(single_info[key], abs=1e-9)
 
 
 def test_vector_env_truncates_and_autoresets_in_the_same_step():
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point",
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point",
                           episode_time=5e-3)
     observations, _ = vector.reset(seed=0)
     for step in range(5):
@@ -209,7 +216,7 @@ def test_vector_env_truncates_and_autoresets_in_the_same_step():
 
 
 def test_max_episode_steps_from_make_vec_sets_the_truncation():
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point",
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point",
                           max_episode_steps=3)
     vector.reset(seed=0)
     truncations = [vector.step(np.zeros((2, 1), dtype=np.float32))[3].all() for _ in range(3)]
@@ -223,7 +230,7 @@ def test_ppo_learns_through_the_sb3_adapter():
     from sls_env.envs.sb3_vec_env import SB3VecEnv
 
     torch.set_num_threads(1)
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=8, vectorization_mode="vector_entry_point",
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=8, vectorization_mode="vector_entry_point",
                           episode_time=20e-3)
     venv = SB3VecEnv(vector)
     venv.seed(0)
@@ -250,12 +257,12 @@ def test_ppo_learns_through_the_sb3_adapter():
 
 def test_no_constant_power_sinters_the_whole_scan_track_cleanly():
     powers = np.linspace(0.0, 2.0, 41)
-    vector = gym.make_vec("sls_env/ScanTrack-v0", num_envs=len(powers), vectorization_mode="vector_entry_point")
+    vector = gym.make_vec("sls_env/ScanTrack-v1", num_envs=len(powers), vectorization_mode="vector_entry_point")
     vector.reset(seed=0)
     actions = (powers / 1.0 - 1.0)[:, None].astype(np.float32)  # max_power_w = 2 W
     while True:
-        _, _, _, truncated, info = vector.step(actions)
-        if truncated.all():
+        _, _, terminated, truncated, info = vector.step(actions)
+        if (terminated | truncated).all():
             break
     clean = info["final_info"]["sintered_without_degradation"]
     assert clean.max() < 0.97  # the turnarounds overheat before the line starts sinter
@@ -263,7 +270,7 @@ def test_no_constant_power_sinters_the_whole_scan_track_cleanly():
 
 
 def test_vector_env_renders_one_frame_per_env():
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point",
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point",
                           render_mode="rgb_array")
     vector.reset(seed=0)
     frames = vector.render()
@@ -271,11 +278,11 @@ def test_vector_env_renders_one_frame_per_env():
 
 
 def test_reward_weights_are_keywords_and_unknown_terms_are_refused():
-    env = gym.make("sls_env/StaticSpot-v0", reward_weights={"energy": 0.0})
+    env = gym.make("sls_env/StaticSpot-v1", reward_weights={"energy": 0.0})
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([1.0], dtype=np.float32))
     assert info["reward_terms"]["energy"] == 0.0
-    with pytest.raises(ValueError, match="unknown term 'bogus'.*window, overheat, unsintered, energy"):
-        gym.make("sls_env/StaticSpot-v0", reward_weights={"bogus": 1.0})
-    with pytest.raises(ValueError, match="reward weight overheat"):
-        gym.make("sls_env/StaticSpot-v0", reward_weights={"overheat": -1.0})
+    with pytest.raises(ValueError, match="unknown term 'bogus'.*sintered, degraded, energy"):
+        gym.make("sls_env/StaticSpot-v1", reward_weights={"bogus": 1.0})
+    with pytest.raises(ValueError, match="reward weight degraded"):
+        gym.make("sls_env/StaticSpot-v1", reward_weights={"degraded": -1.0})

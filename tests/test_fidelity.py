@@ -27,7 +27,7 @@ def test_each_preset_keeps_its_documented_error_bound_on_a_short_episode(short_s
         assert run.error_k <= preset.error_bound_k, scenario_study.scenario.name
 
 
-@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"])
 def test_a_bad_fidelity_is_refused_with_the_keyword_value_and_choices(env_id):
     with pytest.raises(ValueError, match=r"fidelity must be one of 'fast', 'balanced', 'reference'.*got 'ultra'"):
         gym.make(env_id, fidelity="ultra")
@@ -36,13 +36,13 @@ def test_a_bad_fidelity_is_refused_with_the_keyword_value_and_choices(env_id):
 
 
 def test_the_envs_default_to_the_fast_preset_and_none_keeps_their_first_solver():
-    env = gym.make("sls_env/StaticSpot-v0")
+    env = gym.make("sls_env/StaticSpot-v1")
     integrator = env.unwrapped._batch.simulator.integrator
     assert isinstance(integrator, RKL2) and integrator.max_step_s == np.inf
-    env = gym.make("sls_env/StaticSpot-v0", fidelity=None)
+    env = gym.make("sls_env/StaticSpot-v1", fidelity=None)
     integrator = env.unwrapped._batch.simulator.integrator
     assert isinstance(integrator, SubsteppedEuler) and integrator.max_step_s == 2.5e-4
-    env = gym.make("sls_env/StaticSpot-v0", fidelity="balanced", integration_step_s=1e-4)
+    env = gym.make("sls_env/StaticSpot-v1", fidelity="balanced", integration_step_s=1e-4)
     assert env.unwrapped._batch.simulator.integrator.max_step_s == 1e-4  # the explicit step wins
 
 
@@ -50,13 +50,13 @@ def test_the_envs_default_to_the_fast_preset_and_none_keeps_their_first_solver()
 def test_single_and_vector_envs_take_a_preset_and_agree_with_the_reference(name):
     readings = {}
     for fidelity in (name, "reference"):
-        env = gym.make("sls_env/StaticSpot-v0", fidelity=fidelity)
+        env = gym.make("sls_env/StaticSpot-v1", fidelity=fidelity)
         env.reset(seed=3)
         for _ in range(3):
             _, _, _, _, info = env.step(np.array([0.7], np.float32))
         readings[fidelity] = info["center_temperature_c"]
     assert abs(readings[name] - readings["reference"]) <= FIDELITY_PRESETS[name].error_bound_k
-    vector = gym.make_vec("sls_env/ScanTrack-v0", num_envs=2, vectorization_mode="vector_entry_point", fidelity=name)
+    vector = gym.make_vec("sls_env/ScanTrack-v1", num_envs=2, vectorization_mode="vector_entry_point", fidelity=name)
     vector.reset(seed=0)
     _, _, _, _, info = vector.step(np.zeros((2, 1), np.float32))
     assert np.all(np.isfinite(info["max_temperature_c"]))

@@ -36,7 +36,7 @@ def test_a_second_scan_track_episode_makes_no_footprint_lookup(monkeypatch):
             return _original(self, *args, **kwargs)
 
         monkeypatch.setattr(BeamFootprint, name, counted)
-    env = gym.make("sls_env/ScanTrack-v0", max_episode_steps=10)
+    env = gym.make("sls_env/ScanTrack-v1", max_episode_steps=10)
     first = []
     for episode in range(2):
         observation, _ = env.reset(seed=episode)

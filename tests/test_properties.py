@@ -39,7 +39,7 @@ env_keywords = st.fixed_dictionaries({
 
 
 @FAST
-@given(env_id=st.sampled_from(["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"]), keywords=env_keywords,
+@given(env_id=st.sampled_from(["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]), keywords=env_keywords,
        sequence=actions, seed=st.integers(0, 2**31 - 1))
 def test_env_never_emits_a_non_finite_value_or_leaves_its_space(env_id, keywords, sequence, seed):
     env = gym.make(env_id, **keywords)
@@ -109,7 +109,7 @@ def test_random_scenes_stay_finite_conserve_energy_and_obey_the_maximum_principl
 
 
 @settings(max_examples=6, deadline=None)
-@given(env_id=st.sampled_from(["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"]),
+@given(env_id=st.sampled_from(["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]),
        max_power_w=st.floats(0.5, 50.0), seeds=st.lists(st.integers(0, 10**6), min_size=2, max_size=3, unique=True),
        sequence=st.lists(st.lists(st.floats(-1.0, 1.0, width=32), min_size=3, max_size=3), min_size=1, max_size=5))
 def test_batched_env_agrees_with_single_envs(env_id, max_power_w, seeds, sequence):

@@ -16,7 +16,7 @@ SEED = 0  # fixes the env's ±2 K preheat jitter
 
 
 def centre_after_6_steps_c(power_w):
-    env = gym.make("sls_env/StaticSpot-v0", max_power_w=MAX_POWER_W, control_dt=1e-3)
+    env = gym.make("sls_env/StaticSpot-v1", max_power_w=MAX_POWER_W, control_dt=1e-3)
     agent = FixedPowerAgent.from_env(env, power_w)
     observation, _ = env.reset(seed=SEED)
     for _ in range(6):
@@ -46,7 +46,7 @@ def test_agent_rejects_powers_outside_zero_to_max(power_w):
 
 
 def test_agent_reads_max_power_from_the_env():
-    env = gym.make("sls_env/StaticSpot-v0", max_power_w=4.0)
+    env = gym.make("sls_env/StaticSpot-v1", max_power_w=4.0)
     agent = FixedPowerAgent.from_env(env, 1.0)
     assert agent.max_power_w == 4.0 and agent.act(None)[0] == np.float32(-0.5)
     env.close()

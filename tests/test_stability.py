@@ -120,7 +120,7 @@ def test_fifty_watts_on_static_spot(fidelity, integration_step_s):
     # None keeps its accuracy cap (2.5e-4 s); 1.0 turns the cap off, so that only the
     # bound decides the substeps.
     kwargs = {} if integration_step_s is None else {"integration_step_s": integration_step_s}
-    env = gym.make("sls_env/StaticSpot-v0", max_power_w=50.0, fidelity=fidelity, **kwargs)
+    env = gym.make("sls_env/StaticSpot-v1", max_power_w=50.0, fidelity=fidelity, **kwargs)
     steps = env_rollout(env, np.ones(1000))
     simulator = env.unwrapped._batch.simulator
     assert steps == 50
@@ -306,19 +306,19 @@ def test_an_episode_of_a_hundred_thousand_steps():
     assert relative_energy_error(simulator) <= ENERGY_TOLERANCE
 
 
-@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"])
 def test_bang_bang_actions_at_every_step(env_id):
     env = gym.make(env_id, max_power_w=50.0)
     steps = env_rollout(env, np.tile([1.0, -1.0], 500))
     simulator = env.unwrapped._batch.simulator
-    assert steps == env.unwrapped._batch.steps_per_episode
+    assert steps == env.unwrapped.physics.episode_steps[0]
     assert np.all(np.isfinite(simulator.temperature_k))
     assert relative_energy_error(simulator) <= ENERGY_TOLERANCE
 
 
 def test_256_batched_envs_with_mixed_extreme_actions_match_single_envs():
     count = 256
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=count, vectorization_mode="vector_entry_point",
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=count, vectorization_mode="vector_entry_point",
                           max_power_w=50.0)
     simulator = vector.unwrapped._batch.simulator
     # the same-step autoreset opens fresh books; read the closing ones just before it
@@ -336,7 +336,7 @@ def test_256_batched_envs_with_mixed_extreme_actions_match_single_envs():
     seeds = list(range(100, 100 + count))
     observations, _ = vector.reset(seed=seeds)
     watched = [0, 1, 2, 3, 254]
-    singles = {index: gym.make("sls_env/StaticSpot-v0", max_power_w=50.0) for index in watched}
+    singles = {index: gym.make("sls_env/StaticSpot-v1", max_power_w=50.0) for index in watched}
     for index, single in singles.items():
         np.testing.assert_array_equal(single.reset(seed=seeds[index])[0], observations[index])
     for step in range(50):
@@ -539,7 +539,7 @@ def assert_message_names(error, *parts):
 )
 def test_invalid_env_keywords_name_keyword_value_and_what_is_allowed(keyword, value, allowed):
     with pytest.raises(ValueError) as error:
-        gym.make("sls_env/StaticSpot-v0", **{keyword: value})
+        gym.make("sls_env/StaticSpot-v1", **{keyword: value})
     assert_message_names(error, keyword, repr(value), allowed)
 
 
@@ -581,7 +581,7 @@ def test_packing_refuses_a_footprint_narrower_than_its_largest_particle():
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_non_finite_action_in_a_batch_is_refused_and_the_vector_env_stays_usable(bad):
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=3, vectorization_mode="vector_entry_point")
     vector.reset(seed=0)
     actions = np.zeros((3, 1), dtype=np.float32)
     actions[1] = bad
@@ -595,10 +595,10 @@ def test_non_finite_action_in_a_batch_is_refused_and_the_vector_env_stays_usable
 
 
 def test_step_before_reset_is_gymnasiums_error_for_the_vector_env_too():
-    vector = gym.make_vec("sls_env/StaticSpot-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(gym.error.ResetNeeded):
         vector.step(np.zeros((2, 1), dtype=np.float32))
-    wrapped = gym.make("sls_env/StaticSpot-v0")  # the order-enforcing wrapper answers first
+    wrapped = gym.make("sls_env/StaticSpot-v1")  # the order-enforcing wrapper answers first
     with pytest.raises(gym.error.ResetNeeded):
         wrapped.step(np.zeros(1, dtype=np.float32))
 
@@ -607,5 +607,5 @@ def test_unknown_fidelity_preset_names_the_keyword_the_value_and_the_presets():
     from sls_env.dem.fidelity import FIDELITY_PRESETS
 
     with pytest.raises(ValueError) as error:
-        gym.make("sls_env/StaticSpot-v0", fidelity="ultra")
+        gym.make("sls_env/StaticSpot-v1", fidelity="ultra")
     assert_message_names(error, "fidelity", "'ultra'", *(repr(name) for name in FIDELITY_PRESETS))

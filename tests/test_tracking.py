@@ -1,12 +1,14 @@
 """The compiled episode bookkeeping equals the numpy expressions it replaces."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import sls_env  # noqa: F401
 from sls_env.dem.units import ZERO_CELSIUS_K
-from sls_env.envs.core import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
-from sls_env.envs.tracking import REWARD_TERMS, SETTING_NAMES, STAT_NAMES, summarise, track_window
-from sls_env.tasks.reward import SINTERING_WINDOW_C, RewardWeights
+from sls_env.envs.tracking import COUNTER_NAMES, SETTING_NAMES, STAT_NAMES, summarise, track
+from sls_env.tasks.observation import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
+from sls_env.tasks.reward import REWARD_TERMS, SINTERING_WINDOW_C, RewardWeights
 
 LOW_C, HIGH_C = SINTERING_WINDOW_C
 
@@ -17,88 +19,106 @@ def random_state(members, seed, rows=300, patch=9):
     active = rng.random((rows, members)) < 0.1
     targets = active | (rng.random((rows, members)) < 0.05)
     reached = rng.random((rows, members)) < 0.5
+    exceeded = reached & (rng.random((rows, members)) < 0.3)
     if members > 1:
         active[:, -1] = targets[:, -1] = False  # a member with no targets at all
     patch_index = rng.integers(0, rows, (members, patch))
-    return temperature_k, active, targets, reached, patch_index, rng
-
-
-def watched_rows(masks):
-    """The particles active or a target for some member: all the counts may read."""
-    return np.flatnonzero((masks[0] | masks[1]).any(axis=1))
+    return temperature_k, np.stack([active, targets, reached, exceeded]), patch_index, rng
 
 
 @pytest.mark.parametrize("members", [1, 4])
-def test_track_window_marks_reached_and_exceeded_particles(members):
-    temperature_k, active, targets, reached, _, _ = random_state(members, 0)
-    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
-    expected_reached = reached | (temperature_k - ZERO_CELSIUS_K >= LOW_C)
-    expected_exceeded = temperature_k - ZERO_CELSIUS_K > HIGH_C
-    track_window(temperature_k, masks, LOW_C, HIGH_C)
-    np.testing.assert_array_equal(masks[2], expected_reached)
-    np.testing.assert_array_equal(masks[3], expected_exceeded)
+def test_track_counts_each_particle_once_when_it_first_crosses_a_threshold(members):
+    temperature_k, masks, _, rng = random_state(members, 0)
+    _, targets, reached, exceeded = (mask.copy() for mask in masks)
+    peak_k = temperature_k - rng.uniform(-20.0, 20.0, temperature_k.shape)
+    counters = rng.integers(0, 5, (len(COUNTER_NAMES), members))
+    expected_peak = np.maximum(peak_k, temperature_k)
+    celsius = temperature_k - ZERO_CELSIUS_K
+    fresh_reached = (celsius >= LOW_C) & ~reached
+    fresh_exceeded = (celsius > HIGH_C) & ~exceeded
+    expected_counters = counters + np.stack([
+        (fresh_reached & targets).sum(axis=0), fresh_exceeded.sum(axis=0), (fresh_exceeded & targets).sum(axis=0)])
+    hottest = np.zeros(members)
+    assert track(temperature_k, masks, peak_k, counters, LOW_C, HIGH_C, hottest)
+    np.testing.assert_array_equal(masks[2], reached | fresh_reached)
+    np.testing.assert_array_equal(masks[3], exceeded | fresh_exceeded)
+    np.testing.assert_array_equal(peak_k, expected_peak)
+    np.testing.assert_array_equal(counters, expected_counters)
+    np.testing.assert_allclose(hottest, celsius.max(axis=0), rtol=1e-15)
+    # a second pass over the same temperatures finds nothing new
+    assert track(temperature_k, masks, peak_k, counters, LOW_C, HIGH_C, hottest)
+    np.testing.assert_array_equal(counters, expected_counters)
+
+
+@pytest.mark.parametrize("members", [1, 5])
+def test_track_reports_a_non_finite_temperature(members):
+    temperature_k, masks, _, _ = random_state(members, 3)
+    temperature_k[17, members - 1] = np.nan
+    counters = np.zeros((3, members), np.int64)
+    assert not track(temperature_k, masks, temperature_k.copy(), counters, LOW_C, HIGH_C, np.zeros(members))
 
 
 @pytest.mark.parametrize("members", [1, 4])
 def test_summarise_equals_the_numpy_expressions(members):
-    temperature_k, active, targets, reached, patch_index, rng = random_state(members, 1)
-    weights = RewardWeights(window=1.0, overheat=2.0, unsintered=0.5, energy=0.05)
-    weight_array = np.array([getattr(weights, name) for name in REWARD_TERMS])
-    max_power_w, steps_per_episode = 2.0, 50
+    temperature_k, masks, patch_index, rng = random_state(members, 1)
+    active, targets, _, _ = masks
+    weights = RewardWeights(sintered=1.0, degraded=2.0, energy=0.05)
+    max_power_w, preheat_c = 2.0, 170.0
+    episode_steps = rng.integers(20, 60, members)
+    step_count = rng.integers(0, 20, members)
     power_w = rng.uniform(0, max_power_w, members)
-    step_count = rng.integers(0, steps_per_episode + 1, members)
-    power_share = power_w / max_power_w
-    time_left = 1.0 - step_count / steps_per_episode
-    preheat_c = 170.0
+    target_count = targets.sum(axis=0)
+    counters = np.stack([rng.integers(0, 40, members), rng.integers(0, 30, members), rng.integers(0, 10, members)])
+    credited = np.stack([counters[0] - rng.integers(0, 5, members), counters[1] - rng.integers(0, 5, members)])
+    credited_before = credited.copy()
     samples = patch_index.shape[1]
-    observation = np.zeros((members, samples + 5), dtype=np.float32)
+    observation = np.zeros((members, samples + 6), dtype=np.float32)
     stats = np.zeros((members, len(STAT_NAMES)))
     terms = np.zeros((members, len(REWARD_TERMS)))
-    reward = np.zeros(members)
-    settings = dict(window_low_c=LOW_C, window_high_c=HIGH_C, preheat_c=preheat_c, max_power_w=max_power_w,
-                    control_dt_s=1e-3, steps_per_episode=steps_per_episode, theta_center_c=THETA_CENTER_C,
-                    theta_scale_k=THETA_SCALE_K, theta_low=THETA_LOW, theta_high=THETA_HIGH)
-    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
-    finite = summarise(temperature_k, masks, watched_rows(masks), patch_index,
-                       np.array([settings[name] for name in SETTING_NAMES]),
-                       weight_array, power_w, step_count, observation, stats, terms, reward, False)
-    assert finite
+    reward, cost = np.zeros(members), np.zeros(members)
+    hottest = rng.uniform(200, 400, members)
+    values = dict(window_low_c=LOW_C, window_high_c=HIGH_C, preheat_c=preheat_c, max_power_w=max_power_w,
+                  theta_center_c=THETA_CENTER_C, theta_scale_k=THETA_SCALE_K, theta_low=THETA_LOW,
+                  theta_high=THETA_HIGH, sintered_weight=weights.sintered, degraded_weight=weights.degraded,
+                  energy_weight=weights.energy)
+    watched = np.flatnonzero((active | targets).any(axis=1))
+    summarise(temperature_k, masks, watched, patch_index, np.array([values[name] for name in SETTING_NAMES]),
+              counters, credited, target_count, episode_steps, power_w, step_count, hottest, observation, stats,
+              terms, reward, cost)
 
     celsius = (temperature_k - ZERO_CELSIUS_K).T  # (B, N), the layout the numpy form reads
-    active_t, targets_t, reached_t = active.T, targets.T, reached.T
-    active_count = np.maximum(active_t.sum(axis=1), 1)
-    window = (active_t & (celsius >= LOW_C) & (celsius <= HIGH_C)).sum(axis=1) / active_count
-    overheat = (active_t & (celsius > HIGH_C)).sum(axis=1) / active_count
-    unsintered = (targets_t & ~reached_t).sum(axis=1) / np.maximum(targets_t.sum(axis=1), 1)
+    active_t, targets_t = active.T, targets.T
+    count = np.maximum(target_count, 1)
+    window = (active_t & (celsius >= LOW_C) & (celsius <= HIGH_C)).sum(axis=1) / np.maximum(active_t.sum(axis=1), 1)
     max_target = np.where(targets_t, celsius, -np.inf).max(axis=1)
     max_target = np.where(np.isfinite(max_target), max_target, preheat_c)
     np.testing.assert_allclose(stats[:, 0], window, rtol=1e-15)
-    np.testing.assert_allclose(stats[:, 1], overheat, rtol=1e-15)
-    np.testing.assert_allclose(stats[:, 2], unsintered, rtol=1e-15)
-    np.testing.assert_allclose(stats[:, 3], max_target, rtol=1e-15)
-    np.testing.assert_allclose(stats[:, 4], celsius.max(axis=1), rtol=1e-15)
-    np.testing.assert_allclose(stats[:, 5], np.take_along_axis(celsius, patch_index[:, samples // 2:samples // 2 + 1], axis=1)[:, 0])
-    expected_terms = np.stack([weights.window * window, -weights.overheat * overheat,
-                               -weights.unsintered * unsintered, -weights.energy * power_share], axis=1)
+    np.testing.assert_allclose(stats[:, 1], max_target, rtol=1e-15)
+    np.testing.assert_array_equal(stats[:, 2], hottest)
+    np.testing.assert_allclose(stats[:, 3], np.take_along_axis(celsius, patch_index[:, samples // 2:samples // 2 + 1], axis=1)[:, 0])
+    sintered_now = counters[0] - credited_before[0]
+    degraded_now = counters[1] - credited_before[1]
+    expected_terms = np.stack([weights.sintered * sintered_now / count, -weights.degraded * degraded_now / count,
+                               -weights.energy * power_w / max_power_w / episode_steps], axis=1)
     np.testing.assert_allclose(terms, expected_terms, rtol=1e-15, atol=1e-17)
     np.testing.assert_allclose(reward, expected_terms.sum(axis=1), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(cost, degraded_now / count, rtol=1e-15)
+    np.testing.assert_array_equal(credited, counters[:2])
     patch = theta(np.take_along_axis(celsius, patch_index, axis=1))
-    scalars = np.clip(np.stack([power_share, time_left, window, unsintered, theta(max_target)], axis=1), -1.0, THETA_HIGH)
-    np.testing.assert_array_equal(observation, np.concatenate([patch, scalars], axis=1).astype(np.float32))
+    unsintered = np.where(target_count > 0, (count - counters[0]) / count, 0.0)
+    scalars = np.stack([power_w / max_power_w, 1.0 - step_count / episode_steps, window, unsintered,
+                        np.minimum(counters[1] / count, 1.0), theta(max_target)], axis=1)
+    np.testing.assert_allclose(observation, np.concatenate([patch, scalars], axis=1).astype(np.float32), rtol=1e-6)
     if members > 1:
-        assert stats[-1, 3] == preheat_c and stats[-1, 0] == 0.0 and terms[-1, 0] == 0.0
+        assert stats[-1, 1] == preheat_c and stats[-1, 0] == 0.0
 
 
-@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v0", "sls_env/ScanTrack-v0"])
+@pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"])
 def test_a_non_finite_temperature_raises_instead_of_reaching_an_observation(env_id):
-    import gymnasium as gym
-
-    import sls_env  # noqa: F401
-
     env = gym.make(env_id)
     env.reset(seed=0)
-    simulator = env.unwrapped._batch.simulator
-    simulator._temperature_k[7, 0] = np.nan  # what a physics bug would leave behind
+    simulator = env.unwrapped._batch.simulator  # what a physics bug would leave behind
+    simulator._temperature_k[7, 0] = np.nan
     with pytest.raises(FloatingPointError, match="non-finite"):
         env.step(np.zeros(1, np.float32))
     simulator._temperature_k[7, 0] = np.inf
@@ -106,49 +126,15 @@ def test_a_non_finite_temperature_raises_instead_of_reaching_an_observation(env_
         simulator.advance(1e-3)
 
 
-@pytest.mark.parametrize("members", [1, 3])
-def test_summarise_with_tracking_equals_tracking_then_summarising(members):
-    temperature_k, active, targets, reached, patch_index, _ = random_state(members, 2)
-    settings = np.array([LOW_C, HIGH_C, 170.0, 2.0, 1e-3, 50, THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
-    weights = np.array([1.0, 2.0, 0.5, 0.05])
-    results = []
-    for fused in (True, False):
-        masks = np.stack([active, targets, reached, np.zeros_like(reached)])
-        outputs = (np.zeros((members, patch_index.shape[1] + 5), np.float32), np.zeros((members, 6)),
-                   np.zeros((members, 4)), np.zeros(members))
-        if not fused:
-            track_window(temperature_k, masks, LOW_C, HIGH_C)
-        summarise(temperature_k, masks, watched_rows(masks), patch_index, settings, weights, np.full(members, 1.0),
-                  np.zeros(members, np.int64), *outputs, fused)
-        results.append((masks, *outputs))
-    for fused, separate in zip(*results):
-        np.testing.assert_array_equal(fused, separate)
-
-
-@pytest.mark.parametrize("members", [1, 5])
-def test_summarise_refuses_a_non_finite_temperature_and_fills_nothing(members):
-    temperature_k, active, targets, reached, patch_index, _ = random_state(members, 3)
-    temperature_k[17, members - 1] = np.nan
-    masks = np.stack([active, targets, reached, np.zeros_like(reached)])
-    outputs = (np.zeros((members, patch_index.shape[1] + 5), np.float32), np.zeros((members, 6)),
-               np.zeros((members, 4)), np.zeros(members))
-    settings = np.array([LOW_C, HIGH_C, 170.0, 2.0, 1e-3, 50, THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH])
-    assert not summarise(temperature_k, masks, watched_rows(masks), patch_index, settings, np.ones(4),
-                         np.ones(members), np.zeros(members, np.int64), *outputs, True)
-    assert all(not output.any() for output in outputs)
-
-
-@pytest.mark.parametrize("env_id, num_envs", [("sls_env/StaticSpot-v0", 3), ("sls_env/ScanTrack-v0", 2)])
+@pytest.mark.parametrize("env_id, num_envs", [("sls_env/StaticSpot-v1", 3), ("sls_env/ScanTrack-v1", 2)])
 def test_the_watched_rows_are_every_particle_active_or_a_target(env_id, num_envs):
-    import gymnasium as gym
-
-    import sls_env  # noqa: F401
-
-    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", difficulty="hard",
+                       randomize={"conductivity_scale": 1.0})
     env.reset(seed=0)
     batch = env.unwrapped._batch
     actions = np.full((num_envs, 1), 0.2, np.float32)
     for _ in range(120):  # past an episode's end, so through the autoreset too
         env.step(actions)
         expected = np.flatnonzero((batch.active | batch.targets).any(axis=1))
-        np.testing.assert_array_equal(batch._watched_rows, expected)
+        assert set(expected) <= set(batch._watched_rows)
+        np.testing.assert_array_equal(batch._watched_rows, np.flatnonzero(batch.targets.any(axis=1)))

@@ -3,13 +3,13 @@
 Every figure is a ratio against a baseline measured in the same process, interleaved
 with it, so that a noisy machine slows both alike; raw rates are printed beside them.
 
-a. StaticSpot-v0 single-env steps/s ÷ Pendulum-v1 steps/s (both via ``gym.make``);
+a. StaticSpot-v1 single-env steps/s ÷ Pendulum-v1 steps/s (both via ``gym.make``);
 b. the native vector env with 64 envs ÷ Gymnasium's CartPoleVectorEnv with 64 envs;
 c. the engine ÷ a paper-style implementation (all-pairs contact test every step, explicit
    Euler at the step that reaches the same accuracy) on the paper's scene;
 d. one thermal step on 3D beds of 10⁴–10⁶ particles ÷ the memory-bandwidth floor of the
    bytes it must move (bandwidth measured in the same run), and the bed's resident memory;
-e. SB3 PPO training steps/s on StaticSpot-v0 ÷ on Pendulum-v1 with the same settings.
+e. SB3 PPO training steps/s on StaticSpot-v1 ÷ on Pendulum-v1 with the same settings.
 
 Two more rows measure design choices, with no target: a bed in cell order against the
 same bed numbered at random ("order"), and the compiled kernels against the numpy path
@@ -344,7 +344,7 @@ def ppo_steps_per_s(repeats, timesteps):
 
     torch.set_num_threads(1)
     settings = {"n_steps": 128, "batch_size": 256, "n_epochs": 10, "device": "cpu", "verbose": 0, "seed": 0}
-    ours = PPO("MlpPolicy", SB3VecEnv(gym.make_vec("sls_env/StaticSpot-v0", num_envs=8, vectorization_mode="vector_entry_point")), **settings)
+    ours = PPO("MlpPolicy", SB3VecEnv(gym.make_vec("sls_env/StaticSpot-v1", num_envs=8, vectorization_mode="vector_entry_point")), **settings)
     pendulum = PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **settings)
 
     def train(model):
@@ -356,18 +356,18 @@ def ppo_steps_per_s(repeats, timesteps):
         model.learn(total_timesteps=settings["n_steps"] * model.n_envs)
         return work
 
-    return interleaved_rates({"StaticSpot-v0": train(ours), "Pendulum-v1": train(pendulum)}, repeats)
+    return interleaved_rates({"StaticSpot-v1": train(ours), "Pendulum-v1": train(pendulum)}, repeats)
 
 
 # ---------------------------------------------------------------------------- report
 def run(quick=False, repeats=5):
     rows = []
     steps = 50 if quick else 2000
-    rates = interleaved_rates({"StaticSpot-v0": single_env_steps("sls_env/StaticSpot-v0", steps),
+    rates = interleaved_rates({"StaticSpot-v1": single_env_steps("sls_env/StaticSpot-v1", steps),
                                "Pendulum-v1": single_env_steps("Pendulum-v1", steps * 10)}, repeats)
-    rows.append(("a", "single env steps/s", rates["StaticSpot-v0"], rates["Pendulum-v1"], "Pendulum-v1"))
+    rows.append(("a", "single env steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"], "Pendulum-v1"))
     envs = 4 if quick else 64
-    rates = interleaved_rates({"ours": vector_env_steps("sls_env/StaticSpot-v0", envs, steps // 10),
+    rates = interleaved_rates({"ours": vector_env_steps("sls_env/StaticSpot-v1", envs, steps // 10),
                                "cartpole": vector_env_steps("CartPole-v1", envs, steps)}, repeats)
     rows.append(("b", f"vector env ({envs}) env-steps/s", rates["ours"], rates["cartpole"], "CartPoleVectorEnv"))
     comparison = compare_with_paper_style(1 if quick else repeats, target_error_k=0.1)
@@ -389,7 +389,7 @@ def run(quick=False, repeats=5):
                  1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
     rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
     rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096)
-    rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v0"], rates["Pendulum-v1"], "Pendulum-v1"))
+    rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows
 
 

@@ -4,7 +4,7 @@ physically grounded 3D bed that uses no calibration.
 Every number it writes comes from one of four kinds of run, each named in the CSV:
 
 - ``calibrated_env_paper_step``: :class:`~sls_agents.fixed_power.FixedPowerAgent`
-  through ``gym.make("sls_env/StaticSpot-v0", max_power_w=2.0, control_dt=1e-3,
+  through ``gym.make("sls_env/StaticSpot-v1", max_power_w=2.0, control_dt=1e-3,
   integration_step_s=1e-3, fidelity=None)``: one explicit-Euler step of the paper's Δτ = 1 ms per
   action, the paper's own numerics;
 - ``calibrated_env_converged``: the same agent and env at control_dt = 0.1 ms and
@@ -50,7 +50,7 @@ from ..dem.paper import (
 from ..dem.simulator import Simulator
 from ..tasks.reward import SINTERING_WINDOW_C
 
-ENV_ID = "sls_env/StaticSpot-v0"
+ENV_ID = "sls_env/StaticSpot-v1"
 """Registered by the sls_env package, which importing this module has already imported."""
 
 ENV_MAX_POWER_W = 2.0
@@ -426,7 +426,7 @@ def build_parser():
         prog="sls-reproduce",
         description=(
             "Reproduce the paper's beam-centre results (Figs. 10, 12, 13): a fixed-power agent at 1.7, 0.9 "
-            "and 0.6 W through the StaticSpot-v0 env with the paper's Δτ = 1 ms and with a converged step, "
+            "and 0.6 W through the StaticSpot-v1 env with the paper's Δτ = 1 ms and with a converged step, "
             "the engine's converged runs, and the same powers on a 3D bed with the literature absorptance "
             "and no calibration. Writes a tidy CSV, PNG figures and a Markdown table."
         ),

@@ -1,8 +1,8 @@
 """``sls-study``: measured studies of the engine. ``sls-study accuracy`` asks what accuracy
 costs in time.
 
-For each scenario (StaticSpot-v0 at 1.7 W; StaticSpot-v0 under a bang-bang schedule;
-ScanTrack-v0 under a fixed speed-scaled schedule) it integrates the env's own sequence of
+For each scenario (StaticSpot-v1 at 1.7 W; StaticSpot-v1 under a bang-bang schedule;
+ScanTrack-v1 under a fixed speed-scaled schedule) it integrates the env's own sequence of
 piecewise-constant laser intervals (one per control step, or per beam substep on
 ScanTrack) with every setting of the matrix, and records
 
@@ -120,15 +120,11 @@ class Scenario:
 
     def intervals(self):
         """The env's piecewise-constant laser intervals: (duration s, power W, (x, y) m)."""
-        substeps = self.task.beam_substeps(CONTROL_DT_S)
-        piece = CONTROL_DT_S / substeps
-        rows = []
-        for step, power in enumerate(self.powers_w):
-            start = step * CONTROL_DT_S
-            times = start + (np.arange(substeps) + 0.5) * piece
-            for center in self.task.beam_center_m(times):
-                rows.append((piece, float(power), center))
-        return rows
+        plan = self.task.nominal_plan(CONTROL_DT_S, self.steps)
+        piece = CONTROL_DT_S / plan.centers_m.shape[1]
+        return [(piece, float(power) * lit, center)
+                for power, centers, on in zip(self.powers_w, plan.centers_m, plan.laser_on)
+                for center, lit in zip(centers, on)]
 
     def base_scene(self):
         return self.task.build_scene(self.task.default_preheat_c)
@@ -139,26 +135,27 @@ def scenarios(episode_s=None):
     static = StaticSpotTask()
     scan = ScanTrackTask()
 
-    def steps(task):
-        duration = task.default_episode_time_s if episode_s is None else min(episode_s, task.default_episode_time_s)
-        return max(1, math.ceil(duration / CONTROL_DT_S - 1e-9))
+    def steps(duration_s):
+        duration_s = duration_s if episode_s is None else min(episode_s, duration_s)
+        return max(1, math.ceil(duration_s / CONTROL_DT_S - 1e-9))
 
-    static_steps = steps(static)
+    static_steps = steps(static.default_episode_time_s)
     bang = np.where((np.arange(static_steps) // BANG_BANG_HALF_PERIOD_STEPS) % 2 == 0, BANG_BANG_POWER_W, 0.0)
-    scan_steps = steps(scan)
+    path = scan.path(scan.nominal_parameters())
+    scan_steps = steps(path.duration_s)
     middle = (np.arange(scan_steps) + 0.5) * CONTROL_DT_S
     delta = 1e-6  # s, a central difference well below the corners' 1 ms braking time
-    speed = np.linalg.norm(scan.beam_center_m(middle + delta) - scan.beam_center_m(middle - delta), axis=1) / (2 * delta)
+    speed = np.linalg.norm(path.centers_m(middle + delta) - path.centers_m(middle - delta), axis=1) / (2 * delta)
     scan_power = SCAN_LINE_POWER_W * np.clip(speed / SCAN_SPEED_M_S, SCAN_MIN_POWER_SHARE, 1.0)
     return [
-        Scenario("StaticSpot 1.7 W", "sls_env/StaticSpot-v0", static, np.full(static_steps, STATIC_POWER_W),
-                 f"StaticSpot-v0, constant {STATIC_POWER_W:g} W for {static_steps} ms"),
-        Scenario("StaticSpot bang-bang", "sls_env/StaticSpot-v0", static, bang,
-                 f"StaticSpot-v0, {BANG_BANG_POWER_W:g} W for {BANG_BANG_HALF_PERIOD_STEPS} ms, off for "
+        Scenario("StaticSpot 1.7 W", "sls_env/StaticSpot-v1", static, np.full(static_steps, STATIC_POWER_W),
+                 f"StaticSpot-v1, constant {STATIC_POWER_W:g} W for {static_steps} ms"),
+        Scenario("StaticSpot bang-bang", "sls_env/StaticSpot-v1", static, bang,
+                 f"StaticSpot-v1, {BANG_BANG_POWER_W:g} W for {BANG_BANG_HALF_PERIOD_STEPS} ms, off for "
                  f"{BANG_BANG_HALF_PERIOD_STEPS} ms, repeated for {static_steps} ms"),
-        Scenario("ScanTrack fixed schedule", "sls_env/ScanTrack-v0", scan, scan_power,
-                 f"ScanTrack-v0, {SCAN_LINE_POWER_W:g} W × beam speed / {SCAN_SPEED_M_S:g} m/s (at least "
-                 f"{SCAN_MIN_POWER_SHARE:g} of it) for {scan_steps} ms, {scan.beam_substeps(CONTROL_DT_S)} beam "
+        Scenario("ScanTrack fixed schedule", "sls_env/ScanTrack-v1", scan, scan_power,
+                 f"ScanTrack-v1, {SCAN_LINE_POWER_W:g} W × beam speed / {SCAN_SPEED_M_S:g} m/s (at least "
+                 f"{SCAN_MIN_POWER_SHARE:g} of it) for {scan_steps} ms, {scan.beam_substeps(CONTROL_DT_S, scan.ranges())} beam "
                  f"substeps per step"),
     ]
 
@@ -414,8 +411,8 @@ def env_steps_per_s(env_id, fidelity, steps, action=0.0, repeats=3):
 
     def run(count):
         for _ in range(count):
-            _, _, _, truncated, _ = env.step(act)
-            if truncated:
+            _, _, terminated, truncated, _ = env.step(act)
+            if terminated or truncated:
                 env.reset()
 
     run(3)
@@ -657,7 +654,7 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     mechanics = mechanics_comparison(MECHANICS_WINDOW_S / (10 if quick else 1))
     bar.update()
     throughput = {}
-    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v0", 200), ("ScanTrack", "sls_env/ScanTrack-v0", 100)):
+    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v1", 200), ("ScanTrack", "sls_env/ScanTrack-v1", 100)):
         throughput[task] = {}
         for name in list(FIDELITY_PRESETS) + [None]:
             bar.set_postfix_str(f"env steps/s: {task} {name}")
@@ -680,7 +677,7 @@ def build_parser():
         "accuracy",
         help="error against the exponential reference versus wall time, for every integrator and fidelity knob",
         description=(
-            "Run StaticSpot-v0 at 1.7 W, StaticSpot-v0 under a bang-bang schedule and ScanTrack-v0 under a fixed "
+            "Run StaticSpot-v1 at 1.7 W, StaticSpot-v1 under a bang-bang schedule and ScanTrack-v1 under a fixed "
             "schedule with every temperature integrator, step and fidelity knob; measure each one's error "
             "(max |T − T_ref| over the target particles and the episode, K) and wall time (median of repeats); "
             "write a CSV, a log-log error-versus-time plot with the Pareto front, and a Markdown report."

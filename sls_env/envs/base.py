@@ -10,7 +10,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import DEFAULT_FIDELITY, EpisodeBatch, observation_bounds
+from ..tasks import randomization
+from ..tasks.observation import observation_bounds
+from .core import DEFAULT_FIDELITY, EpisodeBatch
+from .physics import EpisodePhysics
 
 RENDER_MODES = ("rgb_array",)
 
@@ -34,21 +37,23 @@ def action_to_power_w(action, max_power_w, batch_size):
     return clipped
 
 
+def power_to_action(power_w, max_power_w):
+    """The action that commands ``power_w`` W (scalar or array): the inverse of
+    :func:`action_to_power_w`, a = 2·P / max_power_w − 1."""
+    return 2.0 * np.asarray(power_w, dtype=float) / float(max_power_w) - 1.0
+
+
 def _check_render_mode(render_mode):
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
 
 
-def _build_batch(env, batch_size, max_power_w, control_dt, episode_time, preheat_c, render_mode,
-                 reward_weights, integration_step_s, max_episode_steps, fidelity=DEFAULT_FIDELITY):
+def _build_batch(env, batch_size, render_mode, **keywords):
     """Validate the shared keywords and set the task, render mode and metadata on ``env``."""
     _check_render_mode(render_mode)
     env.task = env.task_class()
     env.render_mode = render_mode
-    preheat_c = env.task.default_preheat_c if preheat_c is None else preheat_c
-    batch = EpisodeBatch(env.task, batch_size, max_power_w, control_dt, episode_time, preheat_c,
-                         integration_step_s=integration_step_s, reward_weights=reward_weights,
-                         max_episode_steps=max_episode_steps, fidelity=fidelity)
+    batch = EpisodeBatch(env.task, batch_size, **keywords)
     env.metadata = {**type(env).metadata, "render_fps": batch.render_fps}
     return batch
 
@@ -68,6 +73,12 @@ class _BatchBacked:
     @property
     def control_dt(self):
         return self._batch.control_dt
+
+    @property
+    def physics(self):
+        """A read-only view of the bed, the temperatures and the episodes' draws
+        (:class:`~sls_env.envs.physics.EpisodePhysics`)."""
+        return EpisodePhysics(self._batch)
 
     def _frame(self, member):
         if self._renderer is None:
@@ -89,9 +100,14 @@ class SinterEnv(_BatchBacked, gym.Env):
 
     def __init__(self, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
                  render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY):
-        self._batch = _build_batch(self, 1, max_power_w, control_dt, episode_time, preheat_c, render_mode,
-                                   reward_weights, integration_step_s, max_episode_steps, fidelity)
+                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
+                 randomize=None):
+        self._batch = _build_batch(
+            self, 1, render_mode, max_power_w=max_power_w, control_dt=control_dt, episode_time=episode_time,
+            preheat_c=preheat_c, integration_step_s=integration_step_s, reward_weights=reward_weights,
+            max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
+            randomize=randomize,
+        )
         self.observation_space = _single_observation_space(self.task)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._renderer = None
@@ -101,19 +117,22 @@ class SinterEnv(_BatchBacked, gym.Env):
         super().reset(seed=seed)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
-        return observation, self._batch.member_info(0, with_terms=False)
+        info = self._batch.member_info(0, with_terms=False)
+        info["params"] = self._batch.member_params(0)
+        return observation, info
 
     def step(self, action):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = action_to_power_w(action, self._batch.max_power_w, 1)
-        reward, truncated = self._batch.step(power)
+        reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation(0)
         info = self._batch.member_info(0)
-        if truncated[0]:
+        if terminated[0] or truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
+            info["params"] = self._batch.member_params(0)
             self._needs_reset = True
-        return observation, float(reward[0]), False, bool(truncated[0]), info
+        return observation, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -138,12 +157,17 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
 
     def __init__(self, num_envs=1, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
                  render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY):
+                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
+                 randomize=None):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)
-        self._batch = _build_batch(self, self.num_envs, max_power_w, control_dt, episode_time, preheat_c, render_mode,
-                                   reward_weights, integration_step_s, max_episode_steps, fidelity)
+        self._batch = _build_batch(
+            self, self.num_envs, render_mode, max_power_w=max_power_w, control_dt=control_dt,
+            episode_time=episode_time, preheat_c=preheat_c, integration_step_s=integration_step_s,
+            reward_weights=reward_weights, max_episode_steps=max_episode_steps, fidelity=fidelity,
+            difficulty=difficulty, split=split, randomize=randomize,
+        )
         self.single_observation_space = _single_observation_space(self.task)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -160,24 +184,27 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             self._generators = [seeding.np_random(s)[0] for s in seeds]
         observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
         self._needs_reset = False
-        return observation, self._batch.info({})
+        info = self._batch.info({})
+        info["params"] = {name: values.copy() for name, values in self._batch.params.items()}
+        return observation, info
 
     def step(self, actions):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
-        reward, truncated = self._batch.step(power)
+        reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation()
         info = self._batch.info(self._batch.reward_terms())
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        if truncated.any():
-            final_info = {**info, **self._batch.episode_summary()}
-            info["final_obs"] = np.where(truncated[:, None], observation, 0.0).astype(np.float32)
-            info["_final_obs"] = truncated.copy()
+        ended = terminated | truncated
+        if ended.any():
+            final_info = {**info, **self._batch.episode_summary(),
+                          "params": {name: values.copy() for name, values in self._batch.params.items()}}
+            info["final_obs"] = np.where(ended[:, None], observation, 0.0).astype(np.float32)
+            info["_final_obs"] = ended.copy()
             info["final_info"] = final_info
-            info["_final_info"] = truncated.copy()
-            fresh = self._batch.reset(truncated, self._generators)
-            observation = np.where(truncated[:, None], fresh, observation)
+            info["_final_info"] = ended.copy()
+            fresh = self._batch.reset(ended, self._generators)
+            observation = np.where(ended[:, None], fresh, observation)
         return observation, reward, terminated, truncated, info
 
     def render(self):

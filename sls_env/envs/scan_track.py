@@ -1,60 +1,51 @@
-"""ScanTrack-v0: a beam moving along a serpentine hatch over the paper's bed."""
+"""ScanTrack-v1: a beam scanning a hatch of vectors over the paper's bed."""
 
 from ..tasks.scan_track import ScanTrackTask
+from . import _docs
 from .base import SinterEnv, SinterVectorEnv
 
 _DOC = """
     ## Description
     The paper's PA12 bed (3 mm × 1 mm, 1200 particles of 25 µm), preheated to 150 °C,
-    under a 100 µm top-hat beam that scans three 2 mm hatch lines (x from 0.5 to 2.5 mm
-    at y = 0.3, 0.5 and 0.7 mm, hatch spacing 200 µm) as a serpentine at up to 0.1 m/s,
-    braking to 0.01 m/s at every corner (10 m/s²): 99 ms in all. Heat builds up at the
-    turnarounds, where the slow beam deposits up to 10× the energy per length, and on
-    later lines, so no constant power sinters every scanned particle without degrading
-    some (the best of 41 constant powers sinters 95 % cleanly; tested). Targets are the particles whose centres
-    the beam has passed within its radius; the job is to sinter them all (reach
-    180 °C) without degrading any (exceeding 300 °C). Physics as StaticSpot-v0
-    (the calibrated paper scene).
-
-    ## Action Space
-    `Box(-1, 1, (1,), float32)`: power `max_power_w * (a + 1) / 2`, `a` clipped to
-    [−1, 1]; NaN or infinite actions raise `ValueError`.
-
-    ## Observation Space
-    As StaticSpot-v0 (entries 0–53: the 7 × 7 patch following the beam, power share,
-    time left, share of the particles under the beam in the window, share of passed
-    targets not yet sintered, θ of the hottest target), plus
-    - 54: progress along the path, in [0, 1];
-    - 55: beam direction along x, −1 or +1 (0 on a turnaround segment);
-    - 56: distance to the next corner / the longest segment, in [0, 1].
-
-    ## Rewards
-    As StaticSpot-v0, with "window" and "overheat" counted over the particles under the
-    beam now and "unsintered" over all passed targets.
-
+    under a 100 µm top-hat beam that scans a hatch of vectors 200 µm apart. At
+    difficulty "easy" that is v0's hatch: three 2 mm vectors (x from 0.5 to 2.5 mm at
+    y = 0.3, 0.5 and 0.7 mm) as a serpentine at up to 0.1 m/s, braking to 0.01 m/s at
+    every corner (10 m/s²). Harder levels draw the number of vectors, their length,
+    orientation and order (serpentine, or raster with laser-off jumps) and the top
+    speed. Heat builds up at the turnarounds, where the slow beam deposits up to 10×
+    the energy per length, and on later vectors, so no constant power sinters every
+    scanned particle without degrading some. Targets are the particles whose centres
+    the lit beam passes within its radius. Physics as StaticSpot-v1.
+""" + _docs.ACTION + _docs.OBSERVATION + """    ScanTrack adds (`sls_env.tasks.hatch.PATH_FEATURES`):
+    - 55: progress along the path, in [0, 1];
+    - 56, 57: the beam's heading (x, y), a unit vector;
+    - 58: distance to the next corner / the longest segment, in [0, 1];
+    - 59: beam speed / the scanner's top speed (0.15 m/s), in [0, 1].
+""" + _docs.REWARD + _docs.RANDOMISATION + """
     ## Starting State
-    `preheat_c` (default 150 °C) + U(−2, 2) K + N(0, 0.5 K) per particle, as
-    StaticSpot-v0; the beam starts at (0.5, 0.3) mm.
+    As StaticSpot-v1, at `preheat_c` (default 150 °C); the beam starts at the first
+    vector's start.
 
     ## Episode End
-    Never terminated; truncated after `episode_time` (default: the 99 ms the path takes).
-    The last info holds `sintered_without_degradation`, `degraded_fraction`,
-    `energy_delivered_j`.
+    Terminated 2 ms after the beam finishes its path (the last particles peak about a
+    millisecond after the beam leaves them); truncated earlier only by
+    `max_episode_steps` or a shorter `episode_time`.
 
     ## Arguments
-    As StaticSpot-v0, except that `episode_time` defaults to the path's duration and
-    `preheat_c` to 150 °C.
-
+    - `episode_time` (default: the path's duration plus 2 ms).
+""" + _docs.ARGUMENTS + """
     ## Version History
+    - v1: as StaticSpot-v1, plus randomised hatches and terminal episode ends; path
+      features now heading (x, y) and speed.
     - v0: initial release.
 """
 
 
 class ScanTrackEnv(SinterEnv):
-    __doc__ = "Sinter a serpentine scan track without degrading any of it.\n" + _DOC
+    __doc__ = "Sinter a hatch of scan vectors without degrading any of the bed.\n" + _DOC
     task_class = ScanTrackTask
 
 
 class ScanTrackVectorEnv(SinterVectorEnv):
-    __doc__ = "ScanTrack-v0 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC
+    __doc__ = "ScanTrack-v1 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC
     task_class = ScanTrackTask

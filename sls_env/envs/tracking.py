@@ -1,6 +1,6 @@
-"""Compiled (numba) episode bookkeeping: which particles reached or left the sintering
-window, the per-step target summary, the reward and the observation, for all batch
-members, in one call per control step.
+"""Compiled (numba) episode bookkeeping: every particle's peak temperature and the
+first time it is sintered or degraded, tracked at every integration substep; then, once
+per control step, the reward, the cost and the observation of every batch member.
 
 In numpy these are some twenty array expressions per step, whose call overheads cost
 more than the physics on the paper's 1200 particles; tests/test_tracking.py checks the
@@ -9,11 +9,15 @@ kernels against those expressions.
 Arrays shared with :class:`~sls_env.envs.core.EpisodeBatch`:
 
 - ``masks``: ``(4, N, B)`` bool, rows ``MASK_NAMES`` (the layout of the temperatures);
+- ``peak_k``: ``(N, B)``, every particle's highest temperature of the episode, K;
+- ``counters``: ``(3, B)`` int64, rows ``COUNTER_NAMES``, running totals of the episode;
+- ``credited``: ``(2, B)`` int64, the sintered targets and degraded particles already
+  paid or charged by the reward;
 - ``watched_rows``: the particles active or a target for some member, the only rows
-  the counts read (a beam covers a few dozen of the bed's particles);
+  the per-step counts read (a beam covers a few dozen of the bed's particles);
 - ``settings``: float array, entries ``SETTING_NAMES``;
-- outputs ``observation`` ``(B, D)`` float32, ``stats`` ``(B, 6)`` (``STAT_NAMES``),
-  ``terms`` ``(B, 4)`` (``REWARD_TERMS``) and ``reward`` ``(B,)``.
+- outputs ``observation`` ``(B, D)`` float32, ``stats`` ``(B, 4)`` (``STAT_NAMES``),
+  ``terms`` ``(B, 3)`` (the reward terms), ``reward`` and ``cost`` ``(B,)``.
 """
 
 import numpy as np
@@ -24,29 +28,104 @@ from ..dem.units import ZERO_CELSIUS_K
 _compile = njit(cache=True, nogil=True)
 
 MASK_NAMES = ("active", "targets", "reached", "exceeded")
-"""Rows of ``masks``: particles under the beam now, targets of the episode, particles
+"""Rows of ``masks``: particles under the lit beam now, targets of the episode, particles
 that reached the sintering temperature, particles that exceeded the window."""
 ACTIVE, TARGETS, REACHED, EXCEEDED = range(len(MASK_NAMES))
 
-SETTING_NAMES = ("window_low_c", "window_high_c", "preheat_c", "max_power_w", "control_dt_s",
-                 "steps_per_episode", "theta_center_c", "theta_scale_k", "theta_low", "theta_high")
+COUNTER_NAMES = ("sintered_targets", "degraded_particles", "degraded_targets")
+"""Rows of ``counters``: targets that have reached 180 °C, particles anywhere that have
+exceeded 300 °C, and targets among them."""
+SINTERED_TARGETS, DEGRADED_PARTICLES, DEGRADED_TARGETS = range(len(COUNTER_NAMES))
+
+SETTING_NAMES = ("window_low_c", "window_high_c", "preheat_c", "max_power_w", "theta_center_c", "theta_scale_k",
+                 "theta_low", "theta_high", "sintered_weight", "degraded_weight", "energy_weight")
 """Entries of ``settings``, in order."""
-(LOW_C, HIGH_C, PREHEAT_C, MAX_POWER_W, CONTROL_DT_S, STEPS_PER_EPISODE,
- THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH) = range(len(SETTING_NAMES))
+(LOW_C, HIGH_C, PREHEAT_C, MAX_POWER_W, THETA_CENTER_C, THETA_SCALE_K, THETA_LOW, THETA_HIGH,
+ SINTERED_WEIGHT, DEGRADED_WEIGHT, ENERGY_WEIGHT) = range(len(SETTING_NAMES))
 
-STAT_NAMES = ("window_share", "overheat_share", "unsintered_share", "max_target_c",
-              "max_temperature_c", "center_temperature_c")
+STAT_NAMES = ("window_share", "max_target_c", "max_temperature_c", "center_temperature_c")
 """Columns of ``stats``."""
-
-REWARD_TERMS = ("window", "overheat", "unsintered", "energy")
-"""Columns of ``terms``, in the order of :class:`~sls_env.tasks.reward.RewardWeights`."""
+WINDOW_SHARE, MAX_TARGET_C, MAX_TEMPERATURE_C, CENTER_TEMPERATURE_C = range(len(STAT_NAMES))
 
 
 @_compile
-def track_window(temperature_k, masks, low_c, high_c):
-    """reached |= T ≥ low, exceeded |= T > high, elementwise over ``(N, B)``: the tracking
-    of :func:`_scan`, whose maxima and finiteness test are then left unread."""
-    _scan(temperature_k, masks, low_c, high_c, True, np.empty(temperature_k.shape[1]))
+def track(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
+    """One pass over ``(N, B)`` after an integration substep: each particle's peak, the
+    first time it reaches ``low_c`` or exceeds ``high_c`` (counted into ``counters``),
+    and each member's hottest particle, °C (into ``hottest``). Returns whether every
+    temperature is finite (x·0 is 0 for a finite x and NaN otherwise, so a sum of those
+    says it); a non-finite state may leave the masks half-updated, and the env raises."""
+    if temperature_k.shape[1] == 1:
+        return _track_single(temperature_k, masks, peak_k, counters, low_c, high_c, hottest)
+    return _track_batch(temperature_k, masks, peak_k, counters, low_c, high_c, hottest)
+
+
+@_compile
+def _track_single(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
+    """:func:`track` of one member, its maxima kept in eight lanes: one would chain every
+    comparison through the last."""
+    targets, reached, exceeded = masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    low_k, high_k = low_c + ZERO_CELSIUS_K, high_c + ZERO_CELSIUS_K
+    top = np.full(8, -np.inf)
+    probe = np.zeros(8)
+    sintered = 0
+    degraded = 0
+    degraded_targets = 0
+    for i in range(temperature_k.shape[0]):
+        value = temperature_k[i, 0]
+        lane = i & 7
+        top[lane] = max(top[lane], value)
+        probe[lane] += value * 0.0
+        peak_k[i, 0] = max(peak_k[i, 0], value)
+        if value >= low_k and not reached[i, 0]:
+            reached[i, 0] = True
+            sintered += targets[i, 0]
+        if value > high_k and not exceeded[i, 0]:
+            exceeded[i, 0] = True
+            degraded += 1
+            degraded_targets += targets[i, 0]
+    counters[SINTERED_TARGETS, 0] += sintered
+    counters[DEGRADED_PARTICLES, 0] += degraded
+    counters[DEGRADED_TARGETS, 0] += degraded_targets
+    hottest[0] = top.max() - ZERO_CELSIUS_K
+    return np.isfinite(probe.sum())
+
+
+@_compile
+def _track_batch(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
+    """:func:`track` of several members, members innermost, every update a plain select
+    or sum (which vectorise; branches and ``|=`` measured 1.7× slower)."""
+    rows, members = temperature_k.shape
+    targets, reached, exceeded = masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    low_k, high_k = low_c + ZERO_CELSIUS_K, high_c + ZERO_CELSIUS_K
+    top = np.full(members, -np.inf)
+    probe = np.zeros(members)
+    sintered = np.zeros(members, dtype=np.int64)
+    degraded = np.zeros(members, dtype=np.int64)
+    degraded_targets = np.zeros(members, dtype=np.int64)
+    for i in range(rows):
+        row, peak = temperature_k[i, :], peak_k[i, :]
+        target_row, reached_row, exceeded_row = targets[i, :], reached[i, :], exceeded[i, :]
+        for b in range(members):
+            value, highest, tallest = row[b], top[b], peak[b]
+            top[b] = highest if highest >= value else value
+            peak[b] = tallest if tallest >= value else value
+            probe[b] += value * 0.0
+            was_reached, was_exceeded = reached_row[b], exceeded_row[b]
+            now_reached = was_reached | (value >= low_k)
+            now_exceeded = was_exceeded | (value > high_k)
+            fresh_exceeded = now_exceeded & ~was_exceeded
+            sintered[b] += (now_reached & ~was_reached) & target_row[b]
+            degraded[b] += fresh_exceeded
+            degraded_targets[b] += fresh_exceeded & target_row[b]
+            reached_row[b] = now_reached
+            exceeded_row[b] = now_exceeded
+    for b in range(members):
+        hottest[b] = top[b] - ZERO_CELSIUS_K
+        counters[SINTERED_TARGETS, b] += sintered[b]
+        counters[DEGRADED_PARTICLES, b] += degraded[b]
+        counters[DEGRADED_TARGETS, b] += degraded_targets[b]
+    return np.isfinite(probe.sum())
 
 
 @_compile
@@ -56,168 +135,56 @@ def _theta(celsius, settings):
 
 
 @_compile
-def _scan(temperature_k, masks, low_c, high_c, track, hottest):
-    """One pass over ``(N, B)``: optionally the window tracking of :func:`track_window`,
-    each member's hottest particle (°C, into ``hottest``), and whether every temperature
-    is finite (returned; x·0 is 0 for a finite x and NaN otherwise, so a sum of those
-    says it)."""
-    if temperature_k.shape[1] == 1:
-        return _scan_single(temperature_k, masks, low_c, high_c, track, hottest)
-    return _scan_batch(temperature_k, masks, low_c, high_c, track, hottest)
-
-
-@_compile
-def _scan_single(temperature_k, masks, low_c, high_c, track, hottest):
-    """:func:`_scan` of one member, its maxima kept in eight lanes: one would chain
-    every comparison through the last."""
-    reached, exceeded = masks[REACHED], masks[EXCEEDED]
-    top = np.full(8, -np.inf)
-    probe = np.zeros(8)
-    for i in range(temperature_k.shape[0]):
-        value = temperature_k[i, 0]
-        lane = i & 7
-        top[lane] = max(top[lane], value)
-        probe[lane] += value * 0.0
-        if track:
-            celsius = value - ZERO_CELSIUS_K
-            reached[i, 0] |= celsius >= low_c
-            exceeded[i, 0] |= celsius > high_c
-    hottest[0] = top.max() - ZERO_CELSIUS_K
-    return np.isfinite(probe.sum())
-
-
-@_compile
-def _scan_batch(temperature_k, masks, low_c, high_c, track, hottest):
-    """:func:`_scan` of several members, members innermost. Maxima and flags are
-    written as plain selects, which vectorise (``max`` and ``|=`` measured 1.7× slower)."""
-    rows, members = temperature_k.shape
-    reached, exceeded = masks[REACHED], masks[EXCEEDED]
-    top = np.full(members, -np.inf)
-    probe = np.zeros(members)
-    for i in range(rows):
-        row = temperature_k[i, :]
-        for b in range(members):
-            value, highest = row[b], top[b]
-            top[b] = highest if highest >= value else value
-            probe[b] += value * 0.0
-        if track:
-            reached_row, exceeded_row = reached[i, :], exceeded[i, :]
-            for b in range(members):
-                celsius = row[b] - ZERO_CELSIUS_K
-                reached_row[b] = reached_row[b] | (celsius >= low_c)
-                exceeded_row[b] = exceeded_row[b] | (celsius > high_c)
-    for b in range(members):
-        hottest[b] = top[b] - ZERO_CELSIUS_K
-    return np.isfinite(probe.sum())
-
-
-@_compile
-def _count_watched(temperature_k, masks, watched_rows, low_c, high_c, counts, hottest_target):
-    """Per member: active targets, those in the window, those above it, targets, those
-    not yet sintered (``counts`` ``(5, B)``), and the hottest target, °C, over the
-    ``watched_rows``: every particle that is active or a target for some member (few:
-    the rest can add nothing)."""
-    members = temperature_k.shape[1]
-    active, targets, reached = masks[ACTIVE], masks[TARGETS], masks[REACHED]
-    counts[:, :] = 0
-    hottest_target[:] = -np.inf
-    for i in watched_rows:
-        for b in range(members):
-            is_active, is_target = active[i, b], targets[i, b]
-            if not (is_active or is_target):
-                continue
-            celsius = temperature_k[i, b] - ZERO_CELSIUS_K
-            if is_active:
-                counts[0, b] += 1
-                if celsius >= low_c and celsius <= high_c:
-                    counts[1, b] += 1
-                if celsius > high_c:
-                    counts[2, b] += 1
-            if is_target:
-                counts[3, b] += 1
-                if not reached[i, b]:
-                    counts[4, b] += 1
-                hottest_target[b] = max(hottest_target[b], celsius)
-
-
-@_compile
-def summarise(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
-              observation, stats, terms, reward, track):
-    """Fills, per member b: ``stats[b]``, ``terms[b]`` and ``reward[b]`` (the weighted
-    reward terms and their sum) and ``observation[b]``'s first P + 5 entries (the θ patch
-    at ``patch_index[b]``, then power share, time left, window share, unsintered share and
-    θ of the hottest target; the last five clipped to [−1, θ_high]). ``track`` first does
-    :func:`track_window`. ``watched_rows`` lists every particle active or a target for
-    some member (the counts look nowhere else). The centre particle is the patch's middle
-    sample. Returns whether every temperature is finite; if not, nothing is filled."""
-    hottest = np.empty(temperature_k.shape[1])
-    if not _scan(temperature_k, masks, settings[LOW_C], settings[HIGH_C], track, hottest):
-        return False
-    _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
-                       hottest, observation, stats, terms, reward)
-    return True
-
-
-@_compile
-def _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
-                       hottest, observation, stats, terms, reward):
-    """:func:`summarise` after the scan, which gave each member's hottest particle."""
-    members = temperature_k.shape[1]
-    counts = np.empty((5, members), dtype=np.int64)
-    hottest_target = np.empty(members)
-    _count_watched(temperature_k, masks, watched_rows, settings[LOW_C], settings[HIGH_C], counts, hottest_target)
-    _fill(temperature_k, patch_index, settings, weights, power_w, step_count, counts, hottest_target, hottest,
-          observation, stats, terms, reward)
-
-
-@_compile
-def _fill(temperature_k, patch_index, settings, weights, power_w, step_count, counts, hottest_target, hottest,
-          observation, stats, terms, reward):
-    """The stats, reward terms, reward and observation of every member from its counts."""
+def summarise(temperature_k, masks, watched_rows, patch_index, settings, counters, credited, target_count,
+              episode_steps, power_w, step_count, hottest, observation, stats, terms, reward, cost):
+    """Fills, per member b: ``stats[b]``; the reward terms of what happened since the last
+    call (sintered and degraded since ``credited``, which is then brought up to date, and
+    the energy term of the power ``power_w[b]`` over one of ``episode_steps[b]``);
+    ``reward[b]``, their sum; ``cost[b]``; and ``observation[b]``'s first P + 6 entries
+    (the θ patch at ``patch_index[b]``, then power share, time left, window share,
+    unsintered share, degraded share and θ of the hottest target). ``hottest`` is each
+    member's hottest particle from :func:`track`; the centre particle is the patch's
+    middle sample; the counts of particles under the beam look only at ``watched_rows``."""
     members = temperature_k.shape[1]
     samples = patch_index.shape[1]
-    high = settings[THETA_HIGH]
+    low_c, high_c = settings[LOW_C], settings[HIGH_C]
+    active, targets = masks[ACTIVE], masks[TARGETS]
+    under_beam = np.zeros(members, dtype=np.int64)
+    in_window = np.zeros(members, dtype=np.int64)
+    hottest_target = np.full(members, -np.inf)
+    for i in watched_rows:
+        for b in range(members):
+            if not (active[i, b] or targets[i, b]):
+                continue
+            celsius = temperature_k[i, b] - ZERO_CELSIUS_K
+            if active[i, b]:
+                under_beam[b] += 1
+                in_window[b] += (celsius >= low_c) & (celsius <= high_c)
+            if targets[i, b]:
+                hottest_target[b] = max(hottest_target[b], celsius)
     for b in range(members):
+        count = max(target_count[b], 1)
         power_share = power_w[b] / settings[MAX_POWER_W]
-        time_left_share = 1.0 - step_count[b] / settings[STEPS_PER_EPISODE]
-        window = counts[1, b] / max(counts[0, b], 1)
-        overheat = counts[2, b] / max(counts[0, b], 1)
-        unsintered_share = counts[4, b] / max(counts[3, b], 1)
-        max_target = hottest_target[b] if counts[3, b] > 0 else settings[PREHEAT_C]
-        stats[b, 0] = window
-        stats[b, 1] = overheat
-        stats[b, 2] = unsintered_share
-        stats[b, 3] = max_target
-        stats[b, 4] = hottest[b]
-        stats[b, 5] = temperature_k[patch_index[b, samples // 2], b] - ZERO_CELSIUS_K
-        terms[b, 0] = weights[0] * window
-        terms[b, 1] = -weights[1] * overheat
-        terms[b, 2] = -weights[2] * unsintered_share
-        terms[b, 3] = -weights[3] * power_share
-        reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2] + terms[b, 3]
+        sintered_now = counters[SINTERED_TARGETS, b] - credited[0, b]
+        degraded_now = counters[DEGRADED_PARTICLES, b] - credited[1, b]
+        credited[0, b] = counters[SINTERED_TARGETS, b]
+        credited[1, b] = counters[DEGRADED_PARTICLES, b]
+        terms[b, 0] = settings[SINTERED_WEIGHT] * sintered_now / count
+        terms[b, 1] = -settings[DEGRADED_WEIGHT] * degraded_now / count
+        terms[b, 2] = -settings[ENERGY_WEIGHT] * power_share / max(episode_steps[b], 1)
+        reward[b] = terms[b, 0] + terms[b, 1] + terms[b, 2]
+        cost[b] = degraded_now / count
+        window = in_window[b] / max(under_beam[b], 1)
+        max_target = hottest_target[b] if target_count[b] > 0 else settings[PREHEAT_C]
+        stats[b, WINDOW_SHARE] = window
+        stats[b, MAX_TARGET_C] = max_target
+        stats[b, MAX_TEMPERATURE_C] = hottest[b]
+        stats[b, CENTER_TEMPERATURE_C] = temperature_k[patch_index[b, samples // 2], b] - ZERO_CELSIUS_K
         for p in range(samples):
             observation[b, p] = _theta(temperature_k[patch_index[b, p], b] - ZERO_CELSIUS_K, settings)
-        observation[b, samples] = min(max(power_share, -1.0), high)
-        observation[b, samples + 1] = min(max(time_left_share, -1.0), high)
-        observation[b, samples + 2] = min(max(window, -1.0), high)
-        observation[b, samples + 3] = min(max(unsintered_share, -1.0), high)
-        observation[b, samples + 4] = max(_theta(max_target, settings), -1.0)
-
-
-@_compile
-def close_step(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, energy_j, step_count,
-               truncated, observation, stats, terms, reward):
-    """The end of a control step for every member: the energy delivered, the step count
-    and the truncation flag, then :func:`summarise` with the window tracking of the last
-    substep; one call. Returns whether every temperature is finite (nothing is
-    summarised from a non-finite one, and nothing counted)."""
-    hottest = np.empty(temperature_k.shape[1])
-    if not _scan(temperature_k, masks, settings[LOW_C], settings[HIGH_C], True, hottest):
-        return False
-    for b in range(power_w.shape[0]):
-        energy_j[b] += power_w[b] * settings[CONTROL_DT_S]
-        step_count[b] += 1
-        truncated[b] = step_count[b] >= settings[STEPS_PER_EPISODE]
-    _summarise_scanned(temperature_k, masks, watched_rows, patch_index, settings, weights, power_w, step_count,
-                       hottest, observation, stats, terms, reward)
-    return True
+        observation[b, samples] = min(max(power_share, 0.0), 1.0)
+        observation[b, samples + 1] = min(max(1.0 - step_count[b] / max(episode_steps[b], 1), 0.0), 1.0)
+        observation[b, samples + 2] = window
+        observation[b, samples + 3] = (count - counters[SINTERED_TARGETS, b]) / count if target_count[b] > 0 else 0.0
+        observation[b, samples + 4] = min(counters[DEGRADED_PARTICLES, b] / count, 1.0)
+        observation[b, samples + 5] = _theta(max_target, settings)

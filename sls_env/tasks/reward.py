@@ -1,4 +1,26 @@
-"""The sintering reward: bounded per step, built from named terms with keyword weights."""
+"""The sintering reward and the damage cost, counted once per event and normalised per
+episode so that a return does not depend on the control rate.
+
+Per control step, for one episode with ``n`` targets, ``S`` steps and weights ``w``:
+
+    reward = (w.sintered · newly sintered targets − w.degraded · newly degraded particles) / n
+             − w.energy · (commanded power / max power) / S
+    cost   = newly degraded particles / n
+
+A target is sintered the first time it reaches 180 °C; a particle (any particle of the
+bed, target or not) is degraded the first time it exceeds 300 °C. Both are tracked at
+every integration substep, not only at control-step ends, so heat that overshoots
+between two observations is charged (:mod:`sls_env.envs.tracking`). Summed over an
+episode the cost is ``degraded_fraction`` and the return is
+
+    w.sintered · (share of targets sintered) − w.degraded · degraded_fraction
+    − w.energy · (mean power share),
+
+the same for the same behaviour at any ``control_dt``. With the default weights a
+degraded target nets −1 against 0 for one left unsintered: damage never pays. The cost
+is kept apart from the reward as Safety-Gymnasium does, for constrained RL
+(``info["cost"]``); the reward already charges it once, with weight ``degraded``.
+"""
 
 from dataclasses import dataclass, fields
 
@@ -10,17 +32,12 @@ SINTERING_WINDOW_C = (180.0, 300.0)
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the reward terms (each term lies in [0, 1]):
+    """Weights of the reward terms (see the module docstring): ``sintered`` per target
+    sintered, ``degraded`` per particle degraded (both per target of the episode), and
+    ``energy`` on the episode's mean power share."""
 
-    r = window · (share of active targets inside 180–300 °C)
-      − overheat · (share of active targets above 300 °C)
-      − unsintered · (share of targets still below 180 °C)
-      − energy · (applied power / max power)
-    """
-
-    window: float = 1.0
-    overheat: float = 2.0
-    unsintered: float = 0.5
+    sintered: float = 1.0
+    degraded: float = 2.0
     energy: float = 0.05
 
     def __post_init__(self):
@@ -29,7 +46,9 @@ class RewardWeights:
 
     @classmethod
     def from_mapping(cls, weights):
-        """Weights from a dict such as ``{"overheat": 5.0}``; the other terms keep their defaults."""
+        """Weights from a dict such as ``{"degraded": 5.0}``; the other terms keep their defaults."""
+        if isinstance(weights, cls):
+            return weights
         known = [spec.name for spec in fields(cls)]
         try:
             items = dict(weights)
@@ -40,6 +59,9 @@ class RewardWeights:
                 raise ValueError(f"reward_weights has unknown term {key!r}; known terms are {', '.join(known)}")
         return cls(**items)
 
-    @property
-    def bounds(self):
-        return -(self.overheat + self.unsintered + self.energy), self.window
+    def as_tuple(self):
+        return tuple(getattr(self, spec.name) for spec in fields(self))
+
+
+REWARD_TERMS = tuple(spec.name for spec in fields(RewardWeights))
+"""Names of the signed reward terms in ``info["reward_terms"]``, in weight order."""

@@ -1,114 +1,131 @@
-"""ScanTrack: a beam on a serpentine hatch, where heat builds up at turnarounds and on
-later lines, so that no constant power keeps every scanned particle in the window."""
+"""ScanTrack: a beam on a hatch of scan vectors, where heat builds up at turnarounds and
+on later vectors, so that no constant power keeps every scanned particle in the window."""
+
+import math
 
 import numpy as np
 
 from ..dem.beds import PAPER_PARTICLE_RADIUS_M
-from ..dem.memo import ArrayMemo
-from ..dem.paper import paper_scene
+from ..dem.paper import PAPER_BED_SIZE_M, paper_scene
+from . import randomization
+from .hatch import PATH_FEATURES, HatchLayout, ScanPath
+from .protocol import EpisodePlan, TaskBase
 
 SCAN_SPEED_M_S = 0.1
-"""Top beam speed along a line, m/s (slow for SLS, whose scanners run at 1–10 m/s, so that
-one control step moves the beam about two particle diameters)."""
+"""Nominal top beam speed along a vector, m/s (slow for SLS, whose scanners run at
+1–10 m/s, so that one control step moves the beam about two particle diameters on the
+paper's 25 µm bed)."""
 
-CORNER_SPEED_M_S = 0.01
-"""Beam speed at each corner of the hatch, m/s: a galvanometer scanner must brake to turn."""
-
-SCANNER_ACCELERATION_M_S2 = 10.0
-"""Braking and acceleration of the beam near corners, m/s²; with the speeds above the
-beam ramps over ≈ 0.5 mm at each end of a line, where it deposits up to 10× the energy
-per length: the turnaround heat build-up of real hatches."""
+SCANNER_TOP_SPEED_M_S = 0.15
+"""The fastest this task's scanner marks, m/s: the bound of every drawn top speed and
+the scale of the observed speed."""
 
 SCAN_PREHEAT_C = 150.0
 """Default bed temperature, °C: cooler than the paper's 170 °C, so that sintering takes a
 real dose (+30 K) and the window's headroom (+150 K) can be exhausted at the corners."""
 
-HATCH_SPACING_M = 200e-6
-"""Distance between neighbouring scan lines, m: one beam diameter, so lines touch."""
-
 SCAN_BEAM_RADIUS_M = 100e-6
 """Beam radius on this task, m."""
 
-SCAN_LINES_Y_M = (0.3e-3, 0.5e-3, 0.7e-3)
-SCAN_X_RANGE_M = (0.5e-3, 2.5e-3)
+COOLDOWN_S = 2e-3
+"""Time the episode runs on after the path ends, s: the last vector's particles peak
+about a millisecond after the beam leaves them, and damage done then is counted."""
+
+BED_MARGIN_M = 25e-6
+"""Least distance between the lit beam's edge and the bed's edge, m (one particle)."""
+
+PATH_PARAMETERS = ("line_count", "line_length_m", "orientation_deg", "raster", "reverse", "top_speed_m_s")
+
+NOMINAL_PATH = {"line_count": 3, "line_length_m": 2.0e-3, "orientation_deg": 0.0, "raster": 0, "reverse": 0,
+                "top_speed_m_s": SCAN_SPEED_M_S}
+"""The first versions' hatch: three 2 mm vectors at y = 0.3, 0.5 and 0.7 mm, x from 0.5
+to 2.5 mm, scanned as a serpentine at up to 0.1 m/s."""
+
+_PATH_PRESETS = {
+    ("medium", "train"): {"line_length_m": (1.6e-3, 2.0e-3), "reverse": (0, 1), "top_speed_m_s": (0.08, 0.12)},
+    ("medium", "test"): {"line_length_m": (1.4e-3, 2.2e-3), "reverse": (0, 1), "top_speed_m_s": (0.07, 0.13)},
+    ("hard", "train"): {"line_count": (2, 4), "line_length_m": (1.2e-3, 2.0e-3), "orientation_deg": (-4.0, 4.0),
+                        "raster": (0, 1), "reverse": (0, 1), "top_speed_m_s": (0.06, 0.14)},
+    ("hard", "test"): {"line_count": (2, 4), "line_length_m": (1.0e-3, 2.2e-3), "orientation_deg": (-6.0, 6.0),
+                       "raster": (0, 1), "reverse": (0, 1), "top_speed_m_s": (0.05, 0.15)},
+}
+
+MAX_PATH_DRAWS = 1000
+"""Path draws tried before giving up on a hatch that fits the bed."""
 
 
-def serpentine_waypoints_m():
-    """Corners of the hatch: along x, up one hatch spacing, back along x, ..."""
-    start, end = SCAN_X_RANGE_M
-    points = []
-    for line, y in enumerate(SCAN_LINES_Y_M):
-        xs = (start, end) if line % 2 == 0 else (end, start)
-        points += [(xs[0], y), (xs[1], y)]
-    return np.array(points)
-
-
-class ScanTrackTask:
-    """Three 2 mm hatch lines 200 µm apart on the paper's bed, scanned with a 100 µm beam
-    at up to 0.1 m/s, braking to 0.01 m/s at every corner. Targets are the particles whose centres the beam has
-    passed within its radius."""
+class ScanTrackTask(TaskBase):
+    """A hatch of scan vectors on the paper's bed, scanned with a 100 µm beam that brakes
+    to 0.01 m/s at every corner; by default three 2 mm vectors 200 µm apart as a
+    serpentine at up to 0.1 m/s. Targets are the particles whose centres the lit beam
+    passes within its radius. The episode ends, terminally, 2 ms after the path does."""
 
     name = "ScanTrack"
     default_control_dt_s = 1e-3
     default_max_power_w = 2.0
+    default_preheat_c = SCAN_PREHEAT_C
     beam_radius_m = SCAN_BEAM_RADIUS_M
     beam_moves = True
-    targets_accumulate = True
-    path_feature_names = ("path_progress", "direction_x", "to_next_corner")
-
-    def __init__(self):
-        self.waypoints_m = serpentine_waypoints_m()
-        segments = np.diff(self.waypoints_m, axis=0)
-        self._segment_lengths = np.linalg.norm(segments, axis=1)
-        self._cumulative = np.concatenate([[0.0], np.cumsum(self._segment_lengths)])
-        self.path_length_m = float(self._cumulative[-1])
-        self._time_grid_s, self._distance_grid_m = self._speed_schedule()
-        self._centers, self._features = ArrayMemo(), ArrayMemo()
-        self.default_episode_time_s = float(self._time_grid_s[-1])
-
-    def _speed_schedule(self):
-        """Arc length against time for a beam that brakes into and accelerates out of every
-        corner: v(s) = min(v_max, √(v_c² + 2·a·d)), d the distance to the nearer corner."""
-        distance = np.linspace(0.0, self.path_length_m, 40001)
-        segment = np.clip(np.searchsorted(self._cumulative, distance, side="right") - 1, 0, len(self._segment_lengths) - 1)
-        to_corner = np.minimum(distance - self._cumulative[segment], self._cumulative[segment + 1] - distance)
-        speed = np.minimum(SCAN_SPEED_M_S, np.sqrt(CORNER_SPEED_M_S**2 + 2.0 * SCANNER_ACCELERATION_M_S2 * to_corner))
-        time = np.concatenate([[0.0], np.cumsum(np.diff(distance) / (0.5 * (speed[1:] + speed[:-1])))])
-        return time, distance
-
-    default_preheat_c = SCAN_PREHEAT_C
+    path_features = PATH_FEATURES
+    parameter_names = tuple(randomization.NOMINAL) + PATH_PARAMETERS
 
     def build_scene(self, preheat_c):
+        first = self.path(NOMINAL_PATH).waypoints_m[0]
         return paper_scene(preheat_c=preheat_c, power_w=0.0, beam_radius_m=SCAN_BEAM_RADIUS_M,
-                           beam_center_m=tuple(self.waypoints_m[0]))
+                           beam_center_m=tuple(first))
 
-    def _segment(self, elapsed_s):
-        distance = np.interp(np.asarray(elapsed_s, dtype=float), self._time_grid_s, self._distance_grid_m)
-        segment = np.clip(np.searchsorted(self._cumulative, distance, side="right") - 1, 0, len(self._segment_lengths) - 1)
-        return distance, segment
+    def ranges(self, difficulty=randomization.DEFAULT_DIFFICULTY, split="train"):
+        ranges = super().ranges(difficulty, split)
+        ranges.update({name: (value, value) for name, value in NOMINAL_PATH.items()})
+        if difficulty != "easy":
+            ranges.update(_PATH_PRESETS[difficulty, split])
+        return ranges
 
-    def beam_center_m(self, elapsed_s):
-        """Beam centres at the given times, ``(B, 2)`` m (the same times every episode:
-        memoised; do not write to the result)."""
-        elapsed_s = np.asarray(elapsed_s, dtype=float)
-        return self._centers.get(elapsed_s, lambda: self._beam_center_m(elapsed_s))
+    def draw_parameters(self, ranges, rng):
+        """Physics first, then the path, redrawn until its hatch fits the bed."""
+        params = randomization.draw(ranges, rng, randomization.NOMINAL)
+        for _ in range(MAX_PATH_DRAWS):
+            path = randomization.draw(ranges, rng, PATH_PARAMETERS)
+            if self._fits(path):
+                return {**params, **path}
+        raise ValueError(f"no hatch drawn from {ranges!r} fits the {PAPER_BED_SIZE_M} m bed; narrow the path ranges")
 
-    def _beam_center_m(self, elapsed_s):
-        distance, segment = self._segment(elapsed_s)
-        along = (distance - self._cumulative[segment]) / self._segment_lengths[segment]
-        start, end = self.waypoints_m[segment], self.waypoints_m[segment + 1]
-        return start + along[:, None] * (end - start)
+    def layout(self, params):
+        return HatchLayout(
+            line_count=int(params["line_count"]),
+            line_length_m=float(params["line_length_m"]),
+            orientation_rad=math.radians(params["orientation_deg"]),
+            center_m=(0.5 * PAPER_BED_SIZE_M[0], 0.5 * PAPER_BED_SIZE_M[1]),
+            order="raster" if params["raster"] else "serpentine",
+            reverse=bool(params["reverse"]),
+        )
 
-    def beam_substeps(self, control_dt_s):
-        return max(1, int(np.ceil(SCAN_SPEED_M_S * control_dt_s / PAPER_PARTICLE_RADIUS_M)))
+    def path(self, params):
+        return ScanPath(self.layout(params), params["top_speed_m_s"], SCANNER_TOP_SPEED_M_S)
 
-    def path_features(self, elapsed_s):
-        """Progress, direction and distance to the next corner at the given times (memoised)."""
-        elapsed_s = np.asarray(elapsed_s, dtype=float)
-        return self._features.get(elapsed_s, lambda: self._path_features(elapsed_s))
+    def _fits(self, params):
+        lower, upper = self.layout(params).extent_m(SCAN_BEAM_RADIUS_M)
+        return bool(np.all(lower >= BED_MARGIN_M) and np.all(upper <= np.asarray(PAPER_BED_SIZE_M) - BED_MARGIN_M))
 
-    def _path_features(self, elapsed_s):
-        distance, segment = self._segment(elapsed_s)
-        direction = np.sign(self.waypoints_m[segment + 1, 0] - self.waypoints_m[segment, 0])
-        to_corner = (self._cumulative[segment + 1] - distance) / np.max(self._segment_lengths)
-        return np.stack([distance / self.path_length_m, direction, to_corner], axis=1)
+    def beam_substeps(self, control_dt_s, ranges):
+        """Substeps that move the beam at most one particle radius at the fastest drawn speed."""
+        fastest = ranges["top_speed_m_s"][1]
+        return max(1, int(np.ceil(fastest * control_dt_s / PAPER_PARTICLE_RADIUS_M)))
+
+    def episode_steps(self, control_dt_s, params, episode_time_s=None):
+        """The path's duration and the cool-down, or ``episode_time_s`` if given."""
+        duration = self.path(params).duration_s + COOLDOWN_S if episode_time_s is None else episode_time_s
+        return max(1, int(np.ceil(duration / control_dt_s - 1e-9)))
+
+    def plan_episode(self, params, control_dt_s, substeps, steps):
+        path = self.path(params)
+        substep_s = control_dt_s / substeps
+        times = (np.arange(steps)[:, None] * control_dt_s + (np.arange(substeps)[None, :] + 0.5) * substep_s).ravel()
+        observed = np.arange(steps + 1) * control_dt_s
+        return EpisodePlan(
+            centers_m=path.centers_m(times).reshape(steps, substeps, 2),
+            laser_on=path.laser_on(times).reshape(steps, substeps),
+            observed_centers_m=path.centers_m(observed),
+            features=path.features(observed),
+            terminal=True,
+        )

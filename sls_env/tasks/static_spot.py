@@ -1,13 +1,16 @@
-"""StaticSpot: the paper's static beam; bring its footprint into the window and hold it."""
+"""StaticSpot: the paper's static beam; bring its footprint into the window without
+degrading any of the bed."""
 
 import numpy as np
 
 from ..dem.paper import PAPER_BEAM_CENTER_M, PAPER_BEAM_RADIUS_M, paper_scene
+from .protocol import EpisodePlan, TaskBase
 
 
-class StaticSpotTask:
-    """The calibrated paper scene with a beam fixed at (1.5, 0.5) mm. Targets are the
-    particles whose centres lie inside the 200 µm beam."""
+class StaticSpotTask(TaskBase):
+    """The calibrated paper scene with a beam fixed at (1.5, 0.5) mm for 50 ms. Targets
+    are the particles whose centres lie inside the 200 µm beam. The episode is a hold:
+    it ends by running out of time (truncation), never in a terminal state."""
 
     name = "StaticSpot"
     default_control_dt_s = 1e-3
@@ -16,17 +19,25 @@ class StaticSpotTask:
     default_preheat_c = 170.0
     beam_radius_m = PAPER_BEAM_RADIUS_M
     beam_moves = False
-    targets_accumulate = False
-    path_feature_names = ()
+    path_features = ()
 
     def build_scene(self, preheat_c):
         return paper_scene(preheat_c=preheat_c, power_w=0.0)
 
-    def beam_center_m(self, elapsed_s):
-        return np.broadcast_to(np.asarray(PAPER_BEAM_CENTER_M), (len(elapsed_s), 2))
-
-    def beam_substeps(self, control_dt_s):
+    def beam_substeps(self, control_dt_s, ranges):
         return 1
 
-    def path_features(self, elapsed_s):
-        return np.zeros((len(elapsed_s), 0))
+    def episode_steps(self, control_dt_s, params, episode_time_s=None):
+        """The hold lasts ``episode_time_s`` (default 50 ms)."""
+        duration = self.default_episode_time_s if episode_time_s is None else episode_time_s
+        return max(1, int(np.ceil(duration / control_dt_s - 1e-9)))
+
+    def plan_episode(self, params, control_dt_s, substeps, steps):
+        center = np.asarray(PAPER_BEAM_CENTER_M, dtype=float)
+        return EpisodePlan(
+            centers_m=np.broadcast_to(center, (steps, substeps, 2)),
+            laser_on=np.ones((steps, substeps), dtype=bool),
+            observed_centers_m=np.broadcast_to(center, (steps + 1, 2)),
+            features=np.zeros((steps + 1, 0)),
+            terminal=False,
+        )

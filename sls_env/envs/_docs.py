@@ -1,0 +1,63 @@
+"""The parts of the env docstrings that both tasks share."""
+
+ACTION = """
+    ## Action Space
+    `Box(-1, 1, (1,), float32)`: the commanded laser power for the next control
+    interval is `max_power_w * (a + 1) / 2`, with `a` clipped to [−1, 1]; the delivered
+    power is that times the episode's `power_gain`. NaN or infinite actions raise
+    `ValueError`; the env stays usable.
+"""
+
+OBSERVATION = """
+    ## Observation Space
+    `Box(float32)`, every entry bounded, with θ = (T − 240 °C) / 60 K clipped to [−2, 6]
+    (the window is θ ∈ [−1, 1]); `sls_env.tasks.observation` names every entry:
+    - 0–48: a 7 × 7 thermal-camera patch around the beam spanning ±1.5 beam radii (θ of
+      the nearest particle to each sample; row 0 is the +y side; entry 24 is the centre);
+    - 49: last commanded power / max_power_w;
+    - 50: share of the episode left;
+    - 51: share of the particles under the lit beam now that are inside the window;
+    - 52: share of the episode's targets not yet sintered (never reached 180 °C);
+    - 53: particles degraded anywhere (above 300 °C) / targets, clipped to [0, 1];
+    - 54: θ of the hottest target.
+    Entries 0–48 and 51–54 come from the camera: they arrive `sensor_delay_steps` steps
+    late, and the θ entries carry N(0, `sensor_noise_k`) noise (both drawn per episode;
+    none at difficulty "easy").
+"""
+
+REWARD = """
+    ## Rewards and costs
+    Paid once per event and normalised per episode (`sls_env.tasks.reward`): each step
+    gives `sintered` × (targets newly sintered) / targets − `degraded` × (particles
+    anywhere newly above 300 °C) / targets − `energy` × power share / steps. Summed
+    over an episode: share sintered − 2 × `degraded_fraction` − 0.05 × mean power share
+    with the default weights (`reward_weights`), the same at any `control_dt`.
+    `info["cost"]` is the step's newly degraded particles / targets, kept apart from
+    the reward (Safety-Gymnasium's convention); summed over the episode it is
+    `degraded_fraction`. Sintering and damage are tracked at every integration
+    substep, so a particle that overshoots between two control steps is counted.
+    `info["reward_terms"]` holds each signed term.
+"""
+
+RANDOMISATION = """
+    ## Randomisation
+    `difficulty` ("easy", the default: the fixed task of v0; "medium"; "hard") and
+    `split` ("train", or "test" with wider ranges) pick the ranges each episode draws
+    from its seed; `randomize={name: (low, high)}` overrides any of them
+    (`sls_env.tasks.randomization` lists them and their presets). `info["params"]` of
+    `reset` and of the last step holds what the episode drew.
+"""
+
+ARGUMENTS = """
+    - `max_power_w` (2.0 W), `control_dt` (1e-3 s of physical time per step),
+      `preheat_c` (allowed 20–179 °C), `render_mode` (None or "rgb_array"),
+      `reward_weights` (dict or RewardWeights), `max_episode_steps` (truncates the
+      episode), `fidelity` ("fast", the default: one RKL2 super-step per control step
+      or beam substep; "balanced", "reference": the presets of docs/accuracy.md; None:
+      the first versions' substepped Euler), `integration_step_s` (the longest
+      temperature step; by default the preset's), `difficulty`, `split`, `randomize`.
+    Every `info` holds `time_s`, `laser_power_w`, `center_temperature_c`,
+    `max_temperature_c`, `window_fraction`, `cost` and `reward_terms`; the last step's
+    also `sintered_without_degradation`, `degraded_fraction`, `energy_delivered_j` and
+    `params`. `env.unwrapped.physics` is a read-only view of the bed and its state.
+"""

@@ -1,0 +1,115 @@
+"""A read-only view of an env's physics, as dm_control's ``env.physics``: what a
+privileged controller, a test or a plot may read without reaching into private state.
+
+Every array it returns is a copy or a read-only view; writing to the env goes only
+through ``reset`` and ``step``.
+"""
+
+import numpy as np
+
+
+def _read_only(array):
+    view = np.asarray(array).view()
+    view.flags.writeable = False
+    return view
+
+
+class EpisodePhysics:
+    """The bed, the temperatures and the episodes' draws of an env's B members (B = 1
+    for a single env)."""
+
+    def __init__(self, batch):
+        self._batch = batch
+
+    @property
+    def scene(self):
+        """The :class:`~sls_env.dem.scene.Scene` the simulator runs (laser off; the
+        episode's powers and beam positions are applied per step)."""
+        return self._batch.simulator.scene
+
+    @property
+    def members(self):
+        return self._batch.size
+
+    @property
+    def positions_m(self):
+        """Particle centres, ``(N, D)`` m."""
+        return _read_only(self._batch.positions_m)
+
+    @property
+    def radii_m(self):
+        return _read_only(self._batch.simulator.particles.radii_m)
+
+    @property
+    def control_dt(self):
+        return self._batch.control_dt
+
+    @property
+    def substeps(self):
+        """Beam substeps per control step: the beam holds each substep's centre for
+        ``control_dt / substeps``."""
+        return self._batch.beam_substeps
+
+    @property
+    def max_power_w(self):
+        return self._batch.max_power_w
+
+    @property
+    def footprint(self):
+        """The scene's :class:`~sls_env.dem.laser.BeamFootprint` (the nominal absorbed
+        share of every particle for any beam centre)."""
+        return self._batch.simulator.footprint
+
+    @property
+    def temperature_c(self):
+        """Every member's particle temperatures, ``(B, N)`` °C (a copy)."""
+        return self._batch.temperature_c
+
+    @property
+    def peak_temperature_c(self):
+        """Every particle's highest temperature of the episode so far, tracked at every
+        integration substep, ``(B, N)`` °C (a copy)."""
+        return self._batch.peak_k.T - 273.15
+
+    @property
+    def params(self):
+        """Each member's episode draws, ``{name: (B,) array}`` (copies). The absorbed heat
+        of particle i is ``share_i × P_commanded × power_gain × absorption_scale``."""
+        return {name: values.copy() for name, values in self._batch.params.items()}
+
+    @property
+    def targets(self):
+        """The episodes' target particles, ``(B, N)`` bool (a copy)."""
+        return self._batch.targets.T.copy()
+
+    @property
+    def degraded(self):
+        """Particles that have exceeded 300 °C this episode, ``(B, N)`` bool (a copy)."""
+        return self._batch.exceeded.T.copy()
+
+    @property
+    def sintered(self):
+        """Particles that have reached 180 °C this episode, ``(B, N)`` bool (a copy)."""
+        return self._batch.reached.T.copy()
+
+    @property
+    def step_count(self):
+        return self._batch.step_count.copy()
+
+    @property
+    def episode_steps(self):
+        """Each member's number of control steps this episode."""
+        return self._batch.episode_steps.copy()
+
+    def beam_centers_m(self, member):
+        """``(S, K, 2)``: member's beam centre at each control step and substep (m)."""
+        return _read_only(self._batch._centers[member, :self._batch.episode_steps[member]])
+
+    def laser_on(self, member):
+        """``(S, K)``: whether member's laser may fire at each step and substep."""
+        return _read_only(self._batch._laser_on[member, :self._batch.episode_steps[member]])
+
+    def patch_particles(self, member, step):
+        """The 49 particles the camera patch samples after ``step`` control steps."""
+        centers = self._batch._observed_centers[:, min(step, self._batch._observed_centers.shape[1] - 1)]
+        return self._batch._patch_particles(np.ascontiguousarray(centers))[member].copy()

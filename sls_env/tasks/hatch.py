@@ -1,0 +1,157 @@
+"""Scan paths: a hatch of parallel scan vectors and the beam's motion along it.
+
+A galvanometer scanner cannot turn on the spot: it brakes into every corner and
+accelerates out of it, so the beam's speed along the path is
+
+    v(s) = min(v_top, √(v_c² + 2·a·d)),
+
+with d the distance to the nearer corner, v_c the corner speed and a the scanner's
+acceleration. Near corners the slow beam deposits up to v_top / v_c times the energy per
+length: the turnaround heat build-up of real hatches. A hatch is scanned either as a
+serpentine (each vector the reverse of the last, joined by a short lit step of one hatch
+spacing) or as a raster (every vector the same way, joined by a jump with the laser
+off, which scanners make at their much higher jump speed).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CORNER_SPEED_M_S = 0.01
+"""Beam speed at each corner of the hatch, m/s: a galvanometer scanner must brake to turn."""
+
+SCANNER_ACCELERATION_M_S2 = 10.0
+"""Braking and acceleration of the beam near corners, m/s²; with a top speed of 0.1 m/s
+the beam ramps over ≈ 0.5 mm at each end of a line."""
+
+JUMP_SPEED_M_S = 1.0
+"""Speed of a jump between raster vectors with the laser off, m/s (scanners jump several
+times faster than they mark; kept modest so that a jump still spans a few control steps
+of this bed's slowed-down scan)."""
+
+HATCH_SPACING_M = 200e-6
+"""Distance between neighbouring scan vectors, m: one beam diameter, so vectors touch."""
+
+PATH_SAMPLES = 40001
+"""Samples of the arc-length-against-time table of one path."""
+
+
+@dataclass(frozen=True)
+class HatchLayout:
+    """A hatch of ``line_count`` parallel vectors of ``line_length_m``, ``spacing_m``
+    apart, turned by ``orientation_rad`` about ``center_m`` (x, y in m), scanned in
+    ``order``: ``"serpentine"`` or ``"raster"``, starting from the first vector
+    (``reverse=False``) or the last."""
+
+    line_count: int
+    line_length_m: float
+    orientation_rad: float
+    center_m: tuple
+    order: str = "serpentine"
+    reverse: bool = False
+    spacing_m: float = HATCH_SPACING_M
+
+    def vectors_m(self):
+        """The scan vectors in scanning order, ``(L, 2, 2)``: start and end of each, m."""
+        along = np.array([np.cos(self.orientation_rad), np.sin(self.orientation_rad)])
+        across = np.array([-along[1], along[0]])
+        offsets = (np.arange(self.line_count) - (self.line_count - 1) / 2.0) * self.spacing_m
+        if self.reverse:
+            offsets = offsets[::-1]
+        half = 0.5 * self.line_length_m * along
+        center = np.asarray(self.center_m, dtype=float)
+        vectors = []
+        for line, offset in enumerate(offsets):
+            middle = center + offset * across
+            start, end = middle - half, middle + half
+            if self.order == "serpentine" and line % 2 == 1:
+                start, end = end, start
+            vectors.append((start, end))
+        return np.array(vectors)
+
+    def extent_m(self, beam_radius_m):
+        """``(lower, upper)`` corners of the box the lit beam sweeps, m."""
+        ends = self.vectors_m().reshape(-1, 2)
+        return ends.min(axis=0) - beam_radius_m, ends.max(axis=0) + beam_radius_m
+
+
+class ScanPath:
+    """The beam's position, laser state and path features at any time of one scan of
+    ``layout`` at top speed ``top_speed_m_s``; the laser is off after the path ends and
+    the beam is parked at its last point."""
+
+    def __init__(self, layout, top_speed_m_s, scanner_top_speed_m_s):
+        self.layout = layout
+        self.top_speed_m_s = float(top_speed_m_s)
+        self.scanner_top_speed_m_s = float(scanner_top_speed_m_s)
+        vectors = layout.vectors_m()
+        points, lit = [vectors[0, 0]], []
+        for line, (start, end) in enumerate(vectors):
+            if line > 0:  # the link from the last vector's end to this one's start
+                points.append(start)
+                lit.append(layout.order == "serpentine")
+            points.append(end)
+            lit.append(True)
+        self.waypoints_m = np.array(points)
+        self.segment_lit = np.array(lit)
+        segments = np.diff(self.waypoints_m, axis=0)
+        self._segment_lengths = np.linalg.norm(segments, axis=1)
+        self._directions = segments / self._segment_lengths[:, None]
+        self._cumulative = np.concatenate([[0.0], np.cumsum(self._segment_lengths)])
+        self.path_length_m = float(self._cumulative[-1])
+        self._longest_m = float(self._segment_lengths.max())
+        self._time_s, self._distance_m, self._speed_m_s = self._schedule()
+        self.duration_s = float(self._time_s[-1])
+
+    def _schedule(self):
+        distance = np.linspace(0.0, self.path_length_m, PATH_SAMPLES)
+        segment = self._segment_of(distance)
+        to_corner = np.minimum(distance - self._cumulative[segment], self._cumulative[segment + 1] - distance)
+        top = np.where(self.segment_lit[segment], self.top_speed_m_s, JUMP_SPEED_M_S)
+        speed = np.minimum(top, np.sqrt(CORNER_SPEED_M_S**2 + 2.0 * SCANNER_ACCELERATION_M_S2 * to_corner))
+        time = np.concatenate([[0.0], np.cumsum(np.diff(distance) / (0.5 * (speed[1:] + speed[:-1])))])
+        return time, distance, speed
+
+    def _segment_of(self, distance):
+        found = np.searchsorted(self._cumulative, distance, side="right") - 1
+        return np.clip(found, 0, len(self._segment_lengths) - 1)
+
+    def _distance(self, time_s):
+        return np.interp(np.asarray(time_s, dtype=float), self._time_s, self._distance_m)
+
+    def centers_m(self, time_s):
+        """Beam centres ``(T, 2)`` at the given times, m."""
+        distance = self._distance(time_s)
+        segment = self._segment_of(distance)
+        along = distance - self._cumulative[segment]
+        return self.waypoints_m[segment] + along[:, None] * self._directions[segment]
+
+    def laser_on(self, time_s):
+        """Whether the laser may fire at the given times: on a lit segment, before the end."""
+        time_s = np.asarray(time_s, dtype=float)
+        segment = self._segment_of(self._distance(time_s))
+        return self.segment_lit[segment] & (time_s < self.duration_s)
+
+    def features(self, time_s):
+        """``(T, 5)``: progress along the path, heading (x, y), distance to the next corner
+        over the longest segment, and speed over the scanner's top speed."""
+        time_s = np.asarray(time_s, dtype=float)
+        distance = self._distance(time_s)
+        segment = self._segment_of(distance)
+        speed = np.interp(distance, self._distance_m, self._speed_m_s) * (time_s < self.duration_s)
+        return np.column_stack([
+            distance / self.path_length_m,
+            self._directions[segment],
+            (self._cumulative[segment + 1] - distance) / self._longest_m,
+            np.minimum(speed / self.scanner_top_speed_m_s, 1.0),
+        ])
+
+
+PATH_FEATURES = (
+    ("path_progress", 0.0, 1.0),
+    ("heading_x", -1.0, 1.0),
+    ("heading_y", -1.0, 1.0),
+    ("to_next_corner", 0.0, 1.0),
+    ("speed_share", 0.0, 1.0),
+)
+"""Name, lower and upper bound of each column of :meth:`ScanPath.features`."""

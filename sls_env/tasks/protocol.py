@@ -1,0 +1,136 @@
+"""The Task protocol: what a controller is asked to do on a scene.
+
+As in dm_control's Physics/Task split, a task owns everything that is *asked*, and the
+physics (:mod:`sls_env.dem`) everything that *happens*. The Gymnasium shells in
+:mod:`sls_env.envs` only adapt a task to Gymnasium's API; the batched episode core
+(:class:`sls_env.envs.core.EpisodeBatch`) runs what a task defines, for many episodes
+at once.
+
+A task defines:
+
+- **the scene**: :meth:`Task.build_scene` (the bed, its material and its surroundings,
+  with the laser off);
+- **episode initialisation**: :meth:`Task.draw_parameters` draws the episode's physics,
+  sensor and path parameters from the episode's generator (:mod:`.randomization`), and
+  :meth:`Task.initial_temperatures_k` its starting temperatures;
+- **the plan of an episode**: :meth:`Task.plan_episode` gives, for every control step
+  and beam substep, where the beam is and whether the laser may fire, the path features
+  the controller sees, how many steps the episode has and whether its end is terminal;
+  the targets are the particles the lit beam covers at some point of the plan;
+- **the observation**: :mod:`.observation` (the layout, shared by every task, plus the
+  task's ``path_features``) and the sensor model;
+- **the reward and the cost**: :mod:`.reward`;
+- **the episode end**: the plan's ``steps``, and its ``terminal`` flag (a scan that has
+  finished its path is a terminal state; a hold task just runs out of time).
+"""
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..dem.units import celsius_to_kelvin
+from . import randomization
+
+PREHEAT_JITTER_K = 2.0
+"""Each episode's bed starts at its preheat + U(−2, 2) K (one draw per episode), as a
+bed that has just been recoated and heated never sits exactly at its set point."""
+
+PARTICLE_NOISE_K = 0.5
+"""... plus N(0, 0.5 K) per particle, clipped to ±3σ: the recoated layer's unevenness."""
+
+PREHEAT_RANGE_C = (20.0, 179.0)
+"""Allowed preheat temperatures, °C: up to just below the sintering temperature."""
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """One episode's beam schedule: ``centers_m`` ``(S, K, 2)`` (m) and ``laser_on``
+    ``(S, K)`` for each of S control steps and K beam substeps, ``observed_centers_m``
+    ``(S + 1, 2)`` the beam's position when each observation is made (at the start and
+    after each step), ``features`` ``(S + 1, F)`` the path features observed then, and
+    ``terminal``: whether the episode's end is a terminal state."""
+
+    centers_m: np.ndarray
+    laser_on: np.ndarray
+    observed_centers_m: np.ndarray
+    features: np.ndarray
+    terminal: bool
+
+    @property
+    def steps(self):
+        return self.centers_m.shape[0]
+
+
+class Task(Protocol):
+    """What every task provides (see the module docstring)."""
+
+    name: str
+    default_control_dt_s: float
+    default_max_power_w: float
+    default_preheat_c: float
+    beam_radius_m: float
+    beam_moves: bool
+    path_features: tuple
+    parameter_names: tuple
+
+    def build_scene(self, preheat_c): ...
+
+    def ranges(self, difficulty, split): ...
+
+    def draw_parameters(self, ranges, rng): ...
+
+    def draw_episode(self, ranges, rng, preheat_c, out):
+        """Draw an episode from ``rng``: its initial temperatures (K, into ``out``) and then
+        its parameters (returned as a dict)."""
+
+    def beam_substeps(self, control_dt_s, ranges):
+        """Beam substeps per control step for every episode drawn from ``ranges``."""
+
+    def episode_steps(self, control_dt_s, params, episode_time_s=None):
+        """The control steps of an episode with these parameters."""
+
+    def plan_episode(self, params, control_dt_s, substeps, steps):
+        """The :class:`EpisodePlan` of an episode with these parameters."""
+
+
+class TaskBase:
+    """The parts of :class:`Task` that every task here shares."""
+
+    parameter_names = tuple(randomization.NOMINAL)
+
+    def ranges(self, difficulty=randomization.DEFAULT_DIFFICULTY, split="train"):
+        return randomization.physics_ranges(difficulty, split)
+
+    def nominal_parameters(self):
+        """The parameters of the fixed task (difficulty "easy"): no draw needed."""
+        return randomization.draw(self.ranges("easy"), None, self.parameter_names)
+
+    def nominal_plan(self, control_dt_s, steps=None):
+        """The fixed task's plan; ``steps`` defaults to the episode's own length."""
+        params = self.nominal_parameters()
+        substeps = self.beam_substeps(control_dt_s, self.ranges("easy"))
+        steps = self.episode_steps(control_dt_s, params) if steps is None else steps
+        return self.plan_episode(params, control_dt_s, substeps, steps)
+
+    def draw_parameters(self, ranges, rng):
+        return randomization.draw(ranges, rng, self.parameter_names)
+
+    def initial_temperatures_k(self, preheat_c, rng, out):
+        """Into ``out`` ``(N,)``: preheat + U(−2, 2) K + N(0, 0.5 K) per particle (clipped
+        at 3σ) + the drawn ``preheat_offset_k``. These draws come first in an episode's
+        stream, so a fixed-difficulty episode starts as the first versions' did."""
+        offset = rng.uniform(-PREHEAT_JITTER_K, PREHEAT_JITTER_K)
+        rng.standard_normal(out=out)  # the draws of rng.normal(0, σ), written in place
+        out *= PARTICLE_NOISE_K
+        np.maximum(out, -3 * PARTICLE_NOISE_K, out=out)  # np.clip's wrapper costs more
+        np.minimum(out, 3 * PARTICLE_NOISE_K, out=out)
+        out += celsius_to_kelvin(preheat_c) + offset
+
+    def draw_episode(self, ranges, rng, preheat_c, out):
+        """An episode's initial temperatures (into ``out``) and then its parameters, from
+        one generator, in that order."""
+        self.initial_temperatures_k(preheat_c, rng, out)
+        params = self.draw_parameters(ranges, rng)
+        out += params["preheat_offset_k"]
+        return params

@@ -1,0 +1,150 @@
+"""Per-episode randomisation of the physics, the sensor and the scan path.
+
+Each episode draws its parameters from its own generator (the env's seed), so the same
+seed gives the same draw, and a batched member draws exactly what a single env with its
+seed draws. A range is ``(low, high)``: floats are drawn uniformly, integer parameters
+uniformly from ``low..high`` inclusive; a range with ``low == high`` draws nothing and
+takes that value. Presets come by difficulty (``"easy"``, ``"medium"``, ``"hard"``) and
+split: ``"train"`` for learning and tuning, ``"test"`` for the reported numbers, with
+wider ranges (a controller is judged on conditions it was not tuned on).
+
+``easy`` is the fixed task of the first versions: every parameter at its nominal value.
+
+Physics and sensor parameters (every task):
+
+- ``absorption_scale``: multiplies the scene's absorbed fraction (dimensionless);
+- ``power_gain``: delivered power / commanded power (a miscalibrated laser);
+- ``conductivity_scale``: multiplies every inter-particle contact conductance (packing
+  and moisture change the powder's conductivity by tens of percent; the walls,
+  convection and radiation are not scaled);
+- ``preheat_offset_k``: the bed starts this much off its nominal preheat, K (the
+  chamber and the walls stay at theirs);
+- ``sensor_noise_k``: standard deviation of the camera's temperature noise, K;
+- ``sensor_delay_steps``: the camera's latency, 0–2 control steps.
+
+Scan-path parameters (ScanTrack): ``line_count``, ``line_length_m``,
+``orientation_deg``, ``raster`` (0: serpentine, 1: raster with jumps), ``reverse``
+(0: first vector first), ``top_speed_m_s`` (at most the scanner's top speed).
+"""
+
+import math
+
+import numpy as np
+
+from .observation import MAX_SENSOR_DELAY_STEPS
+
+DIFFICULTIES = ("easy", "medium", "hard")
+SPLITS = ("train", "test")
+DEFAULT_DIFFICULTY = "easy"
+
+NOMINAL = {
+    "absorption_scale": 1.0,
+    "power_gain": 1.0,
+    "conductivity_scale": 1.0,
+    "preheat_offset_k": 0.0,
+    "sensor_noise_k": 0.0,
+    "sensor_delay_steps": 0,
+}
+"""The physics and sensor parameters of the fixed task."""
+
+INTEGER_PARAMETERS = frozenset({"sensor_delay_steps", "line_count", "raster", "reverse"})
+
+LIMITS = {
+    "absorption_scale": (0.0, 10.0),
+    "power_gain": (0.0, 10.0),
+    "conductivity_scale": (1e-3, 1e3),
+    "preheat_offset_k": (-50.0, 50.0),
+    "sensor_noise_k": (0.0, 60.0),
+    "sensor_delay_steps": (0, MAX_SENSOR_DELAY_STEPS),
+    "line_count": (1, 4),
+    "line_length_m": (0.2e-3, 2.4e-3),
+    "orientation_deg": (-30.0, 30.0),
+    "raster": (0, 1),
+    "reverse": (0, 1),
+    "top_speed_m_s": (0.01, math.inf),
+}
+"""What each parameter may be given at all (a custom ``randomize`` mapping is checked
+against these; a task narrows the path ones to what fits its bed)."""
+
+_PHYSICS_PRESETS = {
+    ("medium", "train"): {
+        "absorption_scale": (0.9, 1.1), "power_gain": (0.95, 1.05), "conductivity_scale": (0.9, 1.1),
+        "preheat_offset_k": (-3.0, 3.0), "sensor_noise_k": (0.0, 0.5), "sensor_delay_steps": (0, 1),
+    },
+    ("medium", "test"): {
+        "absorption_scale": (0.85, 1.15), "power_gain": (0.93, 1.07), "conductivity_scale": (0.85, 1.15),
+        "preheat_offset_k": (-4.0, 4.0), "sensor_noise_k": (0.0, 0.75), "sensor_delay_steps": (0, 1),
+    },
+    ("hard", "train"): {
+        "absorption_scale": (0.8, 1.2), "power_gain": (0.9, 1.1), "conductivity_scale": (0.8, 1.25),
+        "preheat_offset_k": (-6.0, 6.0), "sensor_noise_k": (0.0, 1.0), "sensor_delay_steps": (0, 2),
+    },
+    ("hard", "test"): {
+        "absorption_scale": (0.75, 1.3), "power_gain": (0.85, 1.15), "conductivity_scale": (0.75, 1.35),
+        "preheat_offset_k": (-8.0, 8.0), "sensor_noise_k": (0.0, 1.5), "sensor_delay_steps": (0, 2),
+    },
+}
+
+
+def physics_ranges(difficulty=DEFAULT_DIFFICULTY, split="train"):
+    """The physics and sensor ranges of a preset, as ``{name: (low, high)}``."""
+    difficulty, split = check_preset(difficulty, split)
+    if difficulty == "easy":
+        return {name: (value, value) for name, value in NOMINAL.items()}
+    return dict(_PHYSICS_PRESETS[difficulty, split])
+
+
+def check_preset(difficulty, split):
+    if difficulty not in DIFFICULTIES:
+        raise ValueError(f"difficulty must be one of {', '.join(map(repr, DIFFICULTIES))}, got {difficulty!r}")
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {', '.join(map(repr, SPLITS))}, got {split!r}")
+    return difficulty, split
+
+
+def merge_ranges(preset, randomize, known):
+    """``preset`` updated by the user's ``randomize`` mapping, each entry checked: a known
+    name, a number or a ``(low, high)`` pair with low ≤ high inside :data:`LIMITS`."""
+    ranges = dict(preset)
+    if randomize is None:
+        return ranges
+    try:
+        items = dict(randomize)
+    except (TypeError, ValueError):
+        raise ValueError(f"randomize must be a mapping of parameter names to (low, high) ranges, got {randomize!r}") from None
+    for name, value in items.items():
+        if name not in known:
+            raise ValueError(f"randomize has unknown parameter {name!r}; known parameters are {', '.join(sorted(known))}")
+        ranges[name] = _check_range(name, value)
+    return ranges
+
+
+def _check_range(name, value):
+    pair = (value, value) if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) else value
+    try:
+        low, high = (float(bound) for bound in pair)
+    except (TypeError, ValueError):
+        raise ValueError(f"randomize[{name!r}] must be a number or a (low, high) pair, got {value!r}") from None
+    lowest, highest = LIMITS[name]
+    if not (lowest <= low <= high <= highest):
+        raise ValueError(f"randomize[{name!r}] must satisfy {lowest:g} ≤ low ≤ high ≤ {highest:g}, got {value!r}")
+    if name in INTEGER_PARAMETERS:
+        if low != int(low) or high != int(high):
+            raise ValueError(f"randomize[{name!r}] takes whole numbers, got {value!r}")
+        return int(low), int(high)
+    return low, high
+
+
+def draw(ranges, rng, names):
+    """One value per name, in the order of ``names`` (so that a draw depends only on the
+    generator and the ranges): degenerate ranges draw nothing."""
+    values = {}
+    for name in names:
+        low, high = ranges[name]
+        if low == high:
+            values[name] = low
+        elif name in INTEGER_PARAMETERS:
+            values[name] = int(rng.integers(low, high + 1))
+        else:
+            values[name] = float(rng.uniform(low, high))
+    return values
