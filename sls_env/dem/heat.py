@@ -10,6 +10,13 @@ All linear terms are folded into one sparse matrix and one constant vector at se
 so a step of a static bed is one sparse product plus the terms that are switched on.
 Temperatures are ``(N, B)``: B batch members share the bed and its operator.
 
+Each member may scale its contact conductances G_ij by its own factor s_b > 0
+(:meth:`HeatModel.set_conductivity_scale`; G is proportional to the material's λ, so
+this is a per-member conductivity). Only the conduction term is scaled: the walls,
+convection, radiation and the laser are not. One factor shared by every member is a
+bed with s·G, folded into M as before; distinct factors keep the conduction Laplacian
+apart from the boundary terms' diagonal and scale it member by member.
+
 Two backends evaluate it: ``"compiled"`` (the default) hands the explicit schemes the
 packed arrays of :meth:`HeatModel.kernel_arguments` for the kernels of
 :mod:`sls_env.dem.kernels`; ``"numpy"`` keeps every scheme on the array expressions
@@ -23,9 +30,11 @@ import scipy.sparse as sp
 
 from .constants import STEFAN_BOLTZMANN_W_M2K4
 from .energy import FLOW_EFFECTS
-from .kernels import NO_BOUNDARY_SLOT
+from .kernels import NO_BOUNDARY_SLOT, SCALAR_NAMES
 from .laser import LaserDeposit
-from .validation import require_choice, require_non_negative, require_positive
+from .validation import require_choice, require_non_negative, require_positive, require_positive_array
+
+SCALAR_INDEX = {name: index for index, name in enumerate(SCALAR_NAMES)}
 
 BACKENDS = ("compiled", "numpy")
 """How the explicit schemes evaluate a heat model: numba kernels, or numpy expressions."""
@@ -102,17 +111,24 @@ class HeatModel:
         self._constant = (held, constant[held][:, None]) if np.any(constant) else None
         self._inverse_capacity = 1.0 / self.heat_capacity_j_k[:, None]
         self._linear_limit_s = self._monotone_limit(diagonal)
+        self._boundary_w_k = boundary
+        self._radiating = None
         if self._radiation is not None:
             # the radiative part of the bound changes with T only on the surface; the
             # rest of the bed's bound is fixed and found once
             off_surface = np.ones(count, dtype=bool)
             off_surface[surface] = False
+            self._off_surface = off_surface
             self._off_surface_limit_s = self._monotone_limit(np.where(off_surface, diagonal, 0.0))
+            # a positive conductivity scale keeps every positive diagonal positive, so
+            # this set is the same at any scale
             radiating = np.flatnonzero(~off_surface & ((diagonal > 0) | (4.0 * emissivity * exposed_area_m2 > 0)))
+            self._radiating = radiating
             self._surface_diagonal = diagonal[radiating]
             self._surface_four_coefficient = 4.0 * emissivity * STEFAN_BOLTZMANN_W_M2K4 * exposed_area_m2[radiating]
             self._surface_capacity = self.heat_capacity_j_k[radiating]
         self._set_booked_rows()
+        self._set_up_conductivity_scale()
 
     @property
     def radiates(self):
@@ -120,7 +136,9 @@ class HeatModel:
 
     def heat_rate_w(self, temperature_k, laser_w=None):
         """Net heat flow into every particle, W, shape ``(N, B)``."""
-        if self._matrix is None:
+        if self._member_scale is not None:
+            rate = self._member_scaled_linear_w(temperature_k)
+        elif self._matrix is None:
             rate = np.zeros_like(temperature_k)
         elif temperature_k.shape[1] == 1:
             rate = (self._matrix @ temperature_k[:, 0])[:, None]  # scipy's single-vector kernel
@@ -155,15 +173,25 @@ class HeatModel:
         scheme that sizes its steps per member (RKL2's stage count) needs, so that a
         member's trajectory does not depend on the others in its batch."""
         members = temperature_k.shape[1]
-        if self._radiation is None:
+        scale = self._member_scale
+        if scale is not None:
+            self._require_members(members)
+            if self._radiation is None or not self._surface_diagonal.size:
+                return self._member_fixed_limit_s.copy()
+        elif self._radiation is None:
             return np.full(members, self._linear_limit_s)
-        if not self._surface_diagonal.size:
+        elif not self._surface_diagonal.size:
             return np.full(members, self._off_surface_limit_s)
         where, _, ambient_fourth = self._radiation
         # T³ at the member's hottest surface particle, or the ambient if that is hotter,
         # bounds the radiative stiffness of every particle, above and below ambient: one
         # reduction instead of a per-particle one, at the price of a slightly shorter step
         hottest = np.maximum(np.max(temperature_k[where], axis=0), ambient_fourth**0.25)
+        if scale is not None:
+            # each member's diagonal s_b·Σ_j G_ij + g_i + h A_i, then its radiative slope
+            diagonal = scale * self._surface_conduction[:, None] + self._surface_boundary[:, None]
+            rates = (diagonal + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
+            return np.minimum(1.0 / np.max(rates, axis=0), self._member_fixed_limit_s)
         rates = (self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
         return np.minimum(1.0 / np.max(rates, axis=0), self._off_surface_limit_s)
 
@@ -203,13 +231,30 @@ class HeatModel:
             slope[where] = 4.0 * coefficient * temperature_k[where] ** 3
         return slope
 
-    def linear_operator_w_k(self):
+    def linear_operator_w_k(self, conductivity_scale=None):
         """M (W/K, sparse CSR): the part of the heat rate that is linear in T, so that
-        heat_rate = M·T + constant + laser + radiation. All zeros when nothing is linear."""
+        heat_rate = M·T + constant + laser + radiation. All zeros when nothing is linear.
+
+        ``conductivity_scale`` (a positive number) gives M with every contact conductance
+        multiplied by it, the operator of the members at that scale (see
+        :meth:`conductivity_groups`). Left out, the scale every member shares; members
+        whose scales differ have no common M, and then it must be given."""
         if self._matrix is None:
             count = self.heat_capacity_j_k.shape[0]
             return sp.csr_matrix((count, count))
-        return self._matrix
+        if conductivity_scale is None:
+            if self._member_scale is not None:
+                raise ValueError(
+                    "linear_operator_w_k needs conductivity_scale when the batch members' conductivity "
+                    f"scales differ (they are {self._member_scale!r}); pass one of them"
+                )
+            return self._matrix
+        scale = require_positive("conductivity_scale", conductivity_scale)
+        if scale == self._shared_scale:
+            return self._matrix
+        if not self._scales_conduction:
+            return self._unit[0]
+        return self._operator_at(scale)
 
     @property
     def compiled(self):
@@ -218,12 +263,246 @@ class HeatModel:
 
     def kernel_arguments(self):
         """The model as the arrays :mod:`sls_env.dem.kernels` takes (its docstring lists
-        them), packed once. Terms that are off have zero coefficients or empty sets."""
+        them), packed once per conductivity scale. Terms that are off have zero
+        coefficients or empty sets. A new scale makes a new tuple, except where one set
+        of distinct per-member scales follows another: the per-member array in the tuple
+        is then updated in place. So the tuple's identity says whether a packing that a
+        caller keeps is still current."""
         if self._kernel_arguments is None:
-            self._kernel_arguments = self._pack()
+            if self._member_conduction is not None:
+                self._kernel_arguments = self._pack_member_scaled()
+            elif self._shared_scale != 1.0:
+                self._kernel_arguments = self._pack_shared_scaled()
+            else:
+                self._kernel_arguments = self._unit_packing()
         return self._kernel_arguments
 
+    # ------------------------------------------------------------ conductivity scale
+    @property
+    def conductivity_scale(self):
+        """The members' conductivity scales as last set, ``(B,)`` (a copy), or None while
+        every member is at 1 (the bed as assembled)."""
+        return None if self._conductivity_scale is None else self._conductivity_scale.copy()
+
+    def set_conductivity_scale(self, scale):
+        """Multiply member b's contact conductances G_ij by ``scale[b]`` (dimensionless,
+        positive and finite, ``(B,)``; None or all ones: the bed as assembled). Walls,
+        convection, radiation and the laser are left as they are. The heat rate, the
+        stability bounds, M and the kernels' packing all follow; all ones gives back
+        exactly the arithmetic of an unscaled model.
+
+        One value shared by every member is a bed with s·G: M is re-assembled at it.
+        Distinct values keep −L apart (see :meth:`kernel_arguments`); changing some of
+        them, as resetting some members' episodes does, re-computes only those members'
+        bounds."""
+        if scale is not None:
+            scale = require_positive_array("conductivity_scale", scale).astype(float, copy=True).reshape(-1)
+            if np.all(scale == 1.0):
+                scale = None
+        self._conductivity_scale = scale
+        if not self._scales_conduction:
+            return  # nothing to scale: the model stays as assembled
+        if scale is None or np.all(scale == scale[0]):
+            self._set_shared_scale(1.0 if scale is None else float(scale[0]))
+        else:
+            self._set_member_scales(scale)
+
+    def conductivity_groups(self):
+        """``((scale, members), ...)``: the distinct conductivity scales in use and the
+        members at each (an index array, or a whole-batch slice when all share one), for
+        schemes that work with M itself (:meth:`linear_operator_w_k` at that scale)."""
+        if self._groups is None:
+            values, which = np.unique(self._member_scale, return_inverse=True)
+            self._groups = tuple((float(value), np.flatnonzero(which == k)) for k, value in enumerate(values))
+        return self._groups
+
+    def _set_up_conductivity_scale(self):
+        self._conductivity_scale = None  # as set, or None for all ones
+        self._shared_scale = 1.0  # the scale every member shares, or None when they differ
+        self._member_conduction = None  # (2, B) while the members' scales differ: s_b, fixed bound
+        self._member_scale = None  # its first row
+        self._member_fixed_limit_s = None  # its second row
+        self._groups = ((1.0, slice(None)),)
+        self._unit = (self._matrix, self._linear_limit_s, getattr(self, "_off_surface_limit_s", None),
+                      getattr(self, "_surface_diagonal", None))
+        self._unit_arguments = None
+        self._split = None
+        # a bed without contacts (or without the conduction effect) has nothing to scale
+        self._scales_conduction = (self.laplacian is not None and self._matrix is not None
+                                   and bool(np.any(self.laplacian.diagonal())))
+
+    def _set_shared_scale(self, scale):
+        if scale == self._shared_scale:
+            return
+        self._member_conduction = self._member_scale = self._member_fixed_limit_s = None
+        self._shared_scale = scale
+        self._groups = ((scale, slice(None)),)
+        if scale == 1.0:
+            self._matrix, self._linear_limit_s, self._off_surface_limit_s, self._surface_diagonal = self._unit
+            self._kernel_arguments = self._unit_arguments
+        else:
+            self._matrix = self._operator_at(scale)
+            self._linear_limit_s, self._off_surface_limit_s, self._surface_diagonal = self._limits_at(scale)
+            self._kernel_arguments = None
+
+    def _set_member_scales(self, scale):
+        conduction = self._member_conduction
+        if conduction is not None and conduction.shape[1] == scale.shape[0]:
+            changed = np.flatnonzero(conduction[0] != scale)
+            # in place: the packing holds this array, and follows
+            conduction[1, changed] = self._fixed_limits_s(scale[changed])
+            conduction[0, changed] = scale[changed]
+        else:
+            conduction = np.empty((2, scale.shape[0]))
+            values, which = np.unique(scale, return_inverse=True)
+            conduction[1] = self._fixed_limits_s(values)[which]
+            conduction[0] = scale
+            self._member_conduction = conduction
+            self._member_scale, self._member_fixed_limit_s = conduction
+            self._shared_scale = None
+            self._matrix, self._linear_limit_s, self._off_surface_limit_s, self._surface_diagonal = self._unit
+            self._kernel_arguments = None
+        self._groups = None
+
+    def _conduction_parts(self):
+        """−L and −diag(g + hA) as values in M's own sparsity pattern, found once: M at
+        any scale s is then boundary + s·conduction entry by entry, the same sum M was
+        formed by (−b_i − L_ii on the diagonal, −L_ij off it), so s = 1 is M exactly."""
+        if self._split is None:
+            matrix = self._unit[0]
+            count = matrix.shape[0]
+            rows = np.repeat(np.arange(count), np.diff(matrix.indptr))
+            on_diagonal = np.flatnonzero(matrix.indices == rows)
+            laplacian_diagonal = self.laplacian.diagonal()
+            conduction = matrix.data.copy()
+            conduction[on_diagonal] = -laplacian_diagonal[rows[on_diagonal]]
+            boundary = np.zeros_like(conduction)
+            boundary[on_diagonal] = -self._boundary_w_k[rows[on_diagonal]]
+            leaking = _index_of(self._boundary_w_k > 0)
+            # the particles whose bound does not depend on T: all with a positive
+            # diagonal (at any positive scale), less the radiating surface
+            fixed = (self._boundary_w_k > 0) | (laplacian_diagonal > 0)
+            if self._radiation is not None:
+                fixed &= self._off_surface
+                self._surface_conduction = laplacian_diagonal[self._radiating]
+                self._surface_boundary = self._boundary_w_k[self._radiating]
+            fixed = np.flatnonzero(fixed)
+            self._split = {
+                "conduction": conduction,
+                "boundary": boundary,
+                "conduction_matrix": sp.csr_matrix((conduction, matrix.indices, matrix.indptr), shape=matrix.shape),
+                "boundary_matrix": sp.csr_matrix((boundary, matrix.indices, matrix.indptr), shape=matrix.shape),
+                "leaking": leaking,
+                "leak_w_k": self._boundary_w_k[leaking][:, None],
+                "laplacian_diagonal": laplacian_diagonal,
+                "fixed": (self.heat_capacity_j_k[fixed], self._boundary_w_k[fixed], laplacian_diagonal[fixed]),
+            }
+        return self._split
+
+    def _padded_parts(self):
+        """The ELL rows of :meth:`_conduction_parts`, in M's slots: (columns, −L, −diag(b))."""
+        parts = self._conduction_parts()
+        if "padded" not in parts:
+            count = self._unit[0].shape[0]
+            column, conduction = padded_rows(parts["conduction_matrix"], count)
+            _, boundary = padded_rows(parts["boundary_matrix"], count)
+            parts["padded"] = (column, conduction, boundary)
+        return parts["padded"]
+
+    def _operator_at(self, scale):
+        if scale == 1.0:
+            return self._unit[0]
+        parts = self._conduction_parts()
+        matrix = self._unit[0]
+        return sp.csr_matrix((parts["boundary"] + scale * parts["conduction"], matrix.indices, matrix.indptr),
+                             shape=matrix.shape)
+
+    def _limits_at(self, scale):
+        """(linear bound, off-surface bound, surface diagonal) with every G × scale."""
+        parts = self._conduction_parts()
+        diagonal = self._boundary_w_k + scale * parts["laplacian_diagonal"]
+        linear = self._monotone_limit(diagonal)
+        if self._radiation is None:
+            return linear, None, None
+        return linear, self._monotone_limit(np.where(self._off_surface, diagonal, 0.0)), diagonal[self._radiating]
+
+    FIXED_LIMIT_CHUNK = 1 << 18
+    """Entries (particles × scales) of one block of :meth:`_fixed_limits_s`, which
+    bounds its scratch to 2 MiB whatever the bed and the batch."""
+
+    def _fixed_limits_s(self, scales):
+        """Each scale's bound over the particles off the radiating surface (the whole
+        bound without radiation): min_i C_i/(b_i + s·Σ_j G_ij), for many s at once."""
+        capacity, boundary, conduction = self._conduction_parts()["fixed"]
+        limits = np.full(scales.shape[0], np.inf)
+        if not capacity.size:
+            return limits
+        block = max(1, self.FIXED_LIMIT_CHUNK // capacity.size)
+        for first in range(0, scales.shape[0], block):
+            values = scales[first:first + block]
+            limits[first:first + block] = np.min(capacity[:, None] / (boundary[:, None] + values * conduction[:, None]),
+                                                 axis=0)
+        return limits
+
+    def _member_scaled_linear_w(self, temperature_k):
+        """s_b·(−L·T_b) − (g + hA)·T_b for every member: the conduction Laplacian scaled
+        member by member, the walls' and convection's T-proportional parts not."""
+        self._require_members(temperature_k.shape[1])
+        parts = self._split
+        rate = parts["conduction_matrix"] @ temperature_k
+        rate *= self._member_scale
+        where = parts["leaking"]
+        rate[where] -= parts["leak_w_k"] * temperature_k[where]
+        return rate
+
+    def _require_members(self, members):
+        if members != self._member_scale.shape[0]:
+            raise ValueError(
+                f"temperatures have {members} batch members but the conductivity scale was set for "
+                f"{self._member_scale.shape[0]}; set conductivity_scale with one value per member"
+            )
+
+    def _unit_packing(self):
+        if self._unit_arguments is None:
+            self._unit_arguments = self._pack()
+        return self._unit_arguments
+
+    def _pack_shared_scaled(self):
+        """The unit packing with M's rows, the bounds and the surface's rates at the
+        shared scale (its rows as −diag(b) + s·(−L), the sum M's own rows are)."""
+        unit = self._unit_packing()
+        column, conduction, boundary = self._padded_parts()
+        scale = self._shared_scale
+        scalars = unit[7].copy()
+        scalars[SCALAR_INDEX["linear_limit_s"]] = self._linear_limit_s
+        scalars[SCALAR_INDEX["off_surface_limit_s"]] = (
+            self._off_surface_limit_s if self._radiation is not None else self._linear_limit_s)
+        if self._radiation is not None:
+            rates = np.ascontiguousarray(np.stack([self._surface_diagonal, self._surface_four_coefficient])
+                                         / self._surface_capacity)
+        else:
+            rates = unit[6]
+        return (column, boundary + scale * conduction, *unit[2:6], rates, scalars, None)
+
+    def _pack_member_scaled(self):
+        """The packing of distinct member scales: ``neighbour_w_k`` holds −L alone (the
+        kernels add −(g + hA)·T_i from ``boundary_coefficient``), ``stability_rates`` is
+        ``(3, K)``, (Σ_j G_ij/C_i, (g_i + hA_i)/C_i, 4ζσA_i/C_i), and ``member_conduction``
+        ``(2, B)`` each member's scale and its bound off the radiating surface."""
+        unit = self._unit_packing()
+        column, conduction, _ = self._padded_parts()
+        parts = self._conduction_parts()
+        if "member_rates" not in parts:
+            if self._radiation is not None:
+                parts["member_rates"] = np.ascontiguousarray(
+                    np.stack([self._surface_conduction, self._surface_boundary, self._surface_four_coefficient])
+                    / self._surface_capacity)
+            else:
+                parts["member_rates"] = np.empty((3, 0))
+        return (column, conduction, *unit[2:6], parts["member_rates"], unit[7], self._member_conduction)
+
     def _pack(self):
+        """The packing of the model as assembled (every G as in M), whatever the scale."""
         count = self.heat_capacity_j_k.shape[0]
 
         def dense(where, values):
@@ -237,7 +516,7 @@ class HeatModel:
             where, coefficient, ambient_fourth = self._radiation
             radiation = dense(where, coefficient[:, 0])
             radiation_index = np.arange(count, dtype=np.uint32)[where]
-            stability_rates = np.stack([self._surface_diagonal, self._surface_four_coefficient]) / self._surface_capacity
+            stability_rates = np.stack([self._unit[3], self._surface_four_coefficient]) / self._surface_capacity
         else:
             radiation, ambient_fourth = np.zeros(count), 0.0
             radiation_index, stability_rates = np.empty(0, dtype=np.uint32), np.empty((2, 0))
@@ -250,21 +529,22 @@ class HeatModel:
             wall_k,
             ambient_k,
             ambient_fourth,
-            self._linear_limit_s,
-            self._off_surface_limit_s if self._radiation is not None else self._linear_limit_s,
+            self._unit[1],
+            self._unit[2] if self._radiation is not None else self._unit[1],
             1.0 if self._radiation is not None else 0.0,
             wall[boundary].sum(),
             convection[boundary].sum(),
         ], dtype=float)
         constant = wall[boundary] * wall_k + convection[boundary] * ambient_k
         return (
-            *padded_rows(self._matrix, count),
+            *padded_rows(self._unit[0], count),
             np.ascontiguousarray(self._inverse_capacity[:, 0]),
             boundary_slot,
             np.ascontiguousarray(np.stack([constant, wall[boundary], convection[boundary], radiation[boundary]], axis=1)),
             radiation_index,
             np.ascontiguousarray(stability_rates),
             scalars,
+            None,  # member_conduction: every member's G as in M
         )
 
     def _set_booked_rows(self):

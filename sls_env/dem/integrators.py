@@ -96,10 +96,11 @@ def _ledger_rows(model, ledger, laser_w):
 
 
 class _KernelArguments:
-    """The arguments a kernel call shares with the previous one, kept while the model,
-    the laser source and the ledger are the same objects (references are held, so that
-    an object cannot be replaced by another at the same address): the packed model, the
-    laser arrays and the ledger's flow book."""
+    """The arguments a kernel call shares with the previous one, kept while the model's
+    packing (one per model and conductivity scale), the laser source and the ledger are
+    the same objects (references are held, so that an object cannot be replaced by
+    another at the same address): the packed model, the laser arrays and the ledger's
+    flow book."""
 
     def __init__(self):
         self._for = None
@@ -108,11 +109,24 @@ class _KernelArguments:
 
     def update(self, model, laser_w, ledger, members):
         known = self._for
-        if known is None or not (model is known[0] and laser_w is known[1] and ledger is known[2] and members == known[3]):
-            self._for = (model, laser_w, ledger, members)
-            self.arguments = (*model.kernel_arguments(), *_laser_arrays(laser_w, members))
+        packed = model.kernel_arguments()
+        if known is None or not (packed is known[0] and laser_w is known[1] and ledger is known[2] and members == known[3]):
+            _require_packed_members(packed, members)
+            self._for = (packed, laser_w, ledger, members)
+            self.arguments = (*packed, *_laser_arrays(laser_w, members))
             self.flows = _ledger_rows(model, ledger, laser_w)
         return self
+
+
+def _require_packed_members(packed, members):
+    """A packing with per-member conductivity scales fits only a batch of that size (the
+    kernels index it by member, unchecked)."""
+    member_conduction = packed[8]
+    if member_conduction is not None and member_conduction.shape[1] != members:
+        raise ValueError(
+            f"temperatures have {members} batch members but the conductivity scale was set for "
+            f"{member_conduction.shape[1]}; set conductivity_scale with one value per member"
+        )
 
 
 def _threaded(temperature_k):
@@ -126,7 +140,9 @@ def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_
     out = np.empty_like(temperature_k)
     scratch = np.empty_like(temperature_k)
     flows = _ledger_rows(model, ledger, laser_w)
-    taken = kernels.euler_advance(*model.kernel_arguments(), *_laser_arrays(laser_w, temperature_k.shape[1]),
+    packed = model.kernel_arguments()
+    _require_packed_members(packed, temperature_k.shape[1])
+    taken = kernels.euler_advance(*packed, *_laser_arrays(laser_w, temperature_k.shape[1]),
                                   temperature_k, duration_s, max_step_s, safety, out, scratch, flows,
                                   _threaded(temperature_k))
     return out, taken
@@ -329,19 +345,22 @@ MAX_CORRECTION_SWEEPS = 12
 12 sweeps shrink the first correction by 0.05¹² ≈ 2e-16."""
 
 FACTORISATIONS_KEPT = 4
-"""Factorisations kept per integrator (one per step size in use; an env uses one)."""
+"""Factorisations kept per integrator and conductivity scale in use (one per step size
+in use; an env uses one)."""
 
 
 class _Factorisation:
-    """LU of F = C/h − θ(M − D_ref) for one heat model and step h, where D_ref is the
-    radiative Jacobian at the temperatures it was computed for."""
+    """LU of F = C/h − θ(M − D_ref) for one heat model, conductivity scale and step h,
+    where D_ref is the radiative Jacobian at the temperatures it was computed for."""
 
-    def __init__(self, model, step_s, theta, temperature_k):
+    def __init__(self, model, step_s, theta, temperature_k, conductivity_scale=1.0):
         self.model = model
         self.step_s = step_s
+        self.conductivity_scale = conductivity_scale
         reference = np.mean(temperature_k, axis=1, keepdims=True)
         self.radiation_jacobian_w_k = model.radiation_jacobian_w_k(reference)[:, 0]
-        matrix = sp.diags(model.heat_capacity_j_k / step_s + theta * self.radiation_jacobian_w_k) - theta * model.linear_operator_w_k()
+        matrix = (sp.diags(model.heat_capacity_j_k / step_s + theta * self.radiation_jacobian_w_k)
+                  - theta * model.linear_operator_w_k(conductivity_scale))
         # F is symmetric: a symmetric fill-reducing ordering halves SuperLU's fill here
         self.lu = spla.splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A")
 
@@ -362,6 +381,9 @@ class ThetaMethod:
     The ledger books the walls and convection at T_n + θΔT (they are affine, so this is
     the time average the update uses) and radiation at the linearisation the last sweep
     applied, so that Σ C ΔT equals the booked heat to the solver's round-off.
+
+    Members at different conductivity scales have different M: each distinct scale has
+    its own factorisation and solves for its own members.
     """
 
     name = "theta_method"
@@ -378,10 +400,11 @@ class ThetaMethod:
             temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
         return temperature_k
 
-    def _factorisation(self, model, step_s, temperature_k):
+    def _factorisation(self, model, step_s, temperature_k, conductivity_scale=1.0, scales_in_use=(1.0,)):
         theta = self.theta
         for factor in self._factors:
-            if factor.model is model and abs(factor.step_s - step_s) <= 1e-12 * step_s:
+            if (factor.model is model and factor.conductivity_scale == conductivity_scale
+                    and abs(factor.step_s - step_s) <= 1e-12 * step_s):
                 if model.radiates:
                     drift = model.radiation_jacobian_w_k(temperature_k) - factor.radiation_jacobian_w_k[:, None]
                     # ‖F⁻¹‖∞ ≤ max h/C_i (F's rows exceed their off-diagonal sums by C_i/h),
@@ -391,9 +414,12 @@ class ThetaMethod:
                         self._factors.remove(factor)
                         break
                 return factor
-        # a new graph (a moving bed re-assembles its model) makes older factors useless
-        self._factors = [factor for factor in self._factors if factor.model is model][-(FACTORISATIONS_KEPT - 1):]
-        factor = _Factorisation(model, step_s, theta, temperature_k)
+        # a new graph (a moving bed re-assembles its model) makes older factors useless,
+        # and so does a conductivity scale no member uses any more
+        kept = FACTORISATIONS_KEPT * len(scales_in_use) - 1
+        self._factors = [factor for factor in self._factors
+                         if factor.model is model and factor.conductivity_scale in scales_in_use][-kept:]
+        factor = _Factorisation(model, step_s, theta, temperature_k, conductivity_scale)
         self._factors.append(factor)
         self.factorisations += 1
         return factor
@@ -401,26 +427,46 @@ class ThetaMethod:
     def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
         laser_total_w = _laser_total(laser_w, laser_total_w)
         theta = self.theta
-        factor = self._factorisation(model, step_s, temperature_k)
+        groups = model.conductivity_groups()
         rate_w = model.heat_rate_w(temperature_k, laser_w)
-        increment = self._solve(factor, rate_w)
+        if len(groups) == 1:
+            increment, linearised_w = self._increment(model, temperature_k, step_s, rate_w, groups[0][0], (groups[0][0],))
+        else:
+            scales = tuple(scale for scale, _ in groups)
+            increment = np.empty_like(temperature_k)
+            linearised_w = np.empty_like(temperature_k) if model.radiates else None
+            for scale, members in groups:
+                part, linearised = self._increment(model, temperature_k[:, members], step_s, rate_w[:, members],
+                                                   scale, scales)
+                increment[:, members] = part
+                if linearised is not None:
+                    linearised_w[:, members] = linearised
         if model.radiates:
-            drift = model.radiation_jacobian_w_k(temperature_k) - factor.radiation_jacobian_w_k[:, None]
-            for _ in range(MAX_CORRECTION_SWEEPS):
-                lagged = drift * increment
-                corrected = self._solve(factor, rate_w - theta * lagged)
-                change = np.max(np.abs(corrected - increment))
-                increment = corrected
-                if change <= RADIATION_TOLERANCE_K:
-                    break
-            # the last solve applied the radiative slope D_ref·ΔT + δ·ΔT_previous (lagged, W)
-            linearised_w = factor.radiation_jacobian_w_k[:, None] * increment + lagged
             ledger.add("radiation", step_s * (model.radiation_heat_w(temperature_k) - theta * linearised_w.sum(axis=0)))
         for effect, heat_w in model.linear_boundary_heat_w(temperature_k + theta * increment).items():
             ledger.add(effect, step_s * heat_w)
         if laser_total_w is not None:
             ledger.add("laser", step_s * laser_total_w)
         return temperature_k + increment
+
+    def _increment(self, model, temperature_k, step_s, rate_w, conductivity_scale, scales_in_use):
+        """ΔT of members that share one conductivity scale, and the radiative slope the
+        last sweep applied (W, None without radiation)."""
+        theta = self.theta
+        factor = self._factorisation(model, step_s, temperature_k, conductivity_scale, scales_in_use)
+        increment = self._solve(factor, rate_w)
+        if not model.radiates:
+            return increment, None
+        drift = model.radiation_jacobian_w_k(temperature_k) - factor.radiation_jacobian_w_k[:, None]
+        for _ in range(MAX_CORRECTION_SWEEPS):
+            lagged = drift * increment
+            corrected = self._solve(factor, rate_w - theta * lagged)
+            change = np.max(np.abs(corrected - increment))
+            increment = corrected
+            if change <= RADIATION_TOLERANCE_K:
+                break
+        # the last solve applied the radiative slope D_ref·ΔT + δ·ΔT_previous (lagged, W)
+        return increment, factor.radiation_jacobian_w_k[:, None] * increment + lagged
 
     @staticmethod
     def _solve(factor, rhs_w):
@@ -455,10 +501,11 @@ class _AugmentedPattern:
     each step only writes J's diagonal (its radiative part changes with T) and the source
     column g into a copy of the stored values, instead of assembling a block matrix."""
 
-    def __init__(self, model):
+    def __init__(self, model, conductivity_scale=1.0):
         self.model = model
+        self.conductivity_scale = conductivity_scale
         count = model.heat_capacity_j_k.shape[0]
-        linear = sp.coo_matrix(model.linear_operator_w_k())
+        linear = sp.coo_matrix(model.linear_operator_w_k(conductivity_scale))
         inverse_capacity = 1.0 / model.heat_capacity_j_k
         diagonal = np.arange(count)
         # J = C⁻¹M with every diagonal entry stored (zero where M has none), then the source
@@ -509,7 +556,8 @@ class Exponential:
     exact for what is integrated. κ scales the source column to J's norm, which keeps
     ``expm_multiply`` from taking needless substeps. With radiation it is the
     exponential Rosenbrock–Euler scheme (second order in h); batch members are solved
-    one at a time, since their linearisations differ.
+    one at a time, since their linearisations differ, each with the M of its own
+    conductivity scale (one pattern per distinct scale in use).
     """
 
     name = "exponential"
@@ -517,11 +565,20 @@ class Exponential:
     def __init__(self, max_step_s=EXPONENTIAL_MAX_STEP_S):
         self.max_step_s = _require_step(self.name, max_step_s)
         self.steps_taken = 0
-        self._pattern = None
+        self._patterns = {}  # conductivity scale → its _AugmentedPattern, for the current model
+
+    def _patterns_for(self, model):
+        """The patterns of the scales in use, built where missing; the rest dropped."""
+        known = self._patterns
+        patterns = {}
+        for scale, _ in model.conductivity_groups():
+            pattern = known.get(scale)
+            patterns[scale] = pattern if pattern is not None and pattern.model is model else _AugmentedPattern(model, scale)
+        self._patterns = patterns
+        return patterns
 
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
-        if self._pattern is None or self._pattern.model is not model:
-            self._pattern = _AugmentedPattern(model)
+        self._patterns_for(model)
         count, step = equal_steps(duration_s, self.max_step_s if model.radiates else np.inf)
         for _ in range(count):
             temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
@@ -530,24 +587,27 @@ class Exponential:
 
     def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
         laser_total_w = _laser_total(laser_w, laser_total_w)
-        pattern = self._pattern
         count, members = temperature_k.shape
-        source = model.heat_rate_w(temperature_k, laser_w) * pattern.inverse_capacity[:, None]
+        inverse_capacity = 1.0 / model.heat_capacity_j_k
+        source = model.heat_rate_w(temperature_k, laser_w) * inverse_capacity[:, None]
         radiation_slope = model.radiation_jacobian_w_k(temperature_k)
         increment = np.empty_like(temperature_k)
         integral = np.empty_like(temperature_k)
-        # ‖J‖₁ ≤ 2·max|J_ii| (M is diagonally dominant): the scale for the source column
-        jacobian_norm = 2.0 * np.max(np.abs(pattern.values[pattern.diagonal_at])
-                                     + radiation_slope.max(axis=1) * pattern.inverse_capacity) + 1e-300
-        for member in range(members):
-            column = source[:, member]
-            scale = max(1.0, np.abs(column).sum() / jacobian_norm)
-            matrix, trace = pattern.matrix(radiation_slope[:, member], column / scale)
-            start = np.zeros(pattern.size)
-            start[count] = scale
-            end = spla.expm_multiply(step_s * matrix, start, traceA=step_s * trace)
-            increment[:, member] = end[:count]
-            integral[:, member] = end[count + 1:]
+        every_member = np.arange(members)
+        for conductivity_scale, group in model.conductivity_groups():
+            pattern = self._patterns[conductivity_scale]
+            # ‖J‖₁ ≤ 2·max|J_ii| (M is diagonally dominant): the scale for the source column
+            jacobian_norm = 2.0 * np.max(np.abs(pattern.values[pattern.diagonal_at])
+                                         + radiation_slope[:, group].max(axis=1) * pattern.inverse_capacity) + 1e-300
+            for member in every_member[group]:
+                column = source[:, member]
+                scale = max(1.0, np.abs(column).sum() / jacobian_norm)
+                matrix, trace = pattern.matrix(radiation_slope[:, member], column / scale)
+                start = np.zeros(pattern.size)
+                start[count] = scale
+                end = spla.expm_multiply(step_s * matrix, start, traceA=step_s * trace)
+                increment[:, member] = end[:count]
+                integral[:, member] = end[count + 1:]
         for effect, heat_w in model.linear_boundary_heat_w(temperature_k + integral / step_s).items():
             ledger.add(effect, step_s * heat_w)
         if model.radiates:

@@ -20,7 +20,14 @@ The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments
   g_i (W/K), h·A_i (W/K) and ζσA_i (W/K⁴), side by side so that one cache line holds them;
 - ``radiation_index``, ``stability_rates``: the radiating particles and, for the
   stability bound, their (D_i/C_i, 4ζσA_i/C_i) in 1/s and 1/(s·K³);
-- ``scalars``: see ``SCALAR_NAMES``.
+- ``scalars``: see ``SCALAR_NAMES``;
+- ``member_conduction``: None while every member's contact conductances are those in
+  M (all members at one conductivity scale: M is assembled at it). When the members'
+  scales differ, ``(2, B)``: each member's scale s_b and its stability bound apart from
+  the radiating particles (1/s); M's rows then hold the conduction operator −L alone,
+  the kernels scale it per member and subtract the walls' and convection's
+  T-proportional parts (g_i + hA_i)·T_i themselves, and ``stability_rates`` is
+  ``(3, K)``: (Σ_j G_ij/C_i, (g_i + hA_i)/C_i, 4ζσA_i/C_i).
 
 Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
 :data:`~sls_env.dem.energy.FLOW_EFFECTS`: the energy ledger's own array.
@@ -67,13 +74,16 @@ step: 0.61 ms threaded, 0.54 ms not)."""
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits):
+def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction=None):
     """The forward-Euler bound of :meth:`HeatModel.member_stability_limits_s` for each
     batch member, into ``limits`` ``(B,)``: T³ at the member's hottest radiating particle
     (or the ambient) bounds its every particle's radiative stiffness. Taken as
     1 / max_i (D_i + 4ζσA_i T³) / C_i, a maximum of products (exact in any order, so
     ``fastmath`` may vectorise it). Running maxima are kept per member, and in eight
     lanes for a single one: one would chain every comparison through the last."""
+    if member_conduction is not None:
+        _member_scaled_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction)
+        return
     members = temperature.shape[1]
     if scalars[RADIATES] == 0.0:
         limits[:] = scalars[LINEAR_LIMIT]
@@ -106,19 +116,46 @@ def member_stability_limits_s(temperature, radiation_index, stability_rates, sca
         limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
 
 
+@njit(cache=True, nogil=True, fastmath=True)
+def _member_scaled_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction):
+    """:func:`member_stability_limits_s` of members whose conductivity scales differ:
+    member b's diagonal on the radiating particles is s_b·Σ_j G_ij + g_i + hA_i, and
+    its bound elsewhere is its own (``member_conduction[1]``)."""
+    members = temperature.shape[1]
+    if scalars[RADIATES] == 0.0:
+        for b in range(members):
+            limits[b] = member_conduction[1, b]
+        return
+    hottest = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
+    fastest = np.zeros(members)
+    for k in range(radiation_index.shape[0]):
+        row = radiation_index[k]
+        for b in range(members):
+            hottest[b] = max(hottest[b], temperature[row, b])
+    cube = hottest * hottest * hottest
+    scale = member_conduction[0]
+    for k in range(stability_rates.shape[1]):
+        conduction, leak, four_rate = stability_rates[0, k], stability_rates[1, k], stability_rates[2, k]
+        for b in range(members):
+            fastest[b] = max(fastest[b], scale[b] * conduction + leak + four_rate * cube[b])
+    for b in range(members):
+        limit = member_conduction[1, b]
+        limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
+
+
 @_compile
-def stability_limit_s(temperature, radiation_index, stability_rates, scalars):
+def stability_limit_s(temperature, radiation_index, stability_rates, scalars, member_conduction=None):
     """The bound of the whole batch, :meth:`HeatModel.stability_limit_s`: the smallest
     member's (the bound falls as the hottest temperature rises, so this is the bound at
     the batch's hottest particle)."""
     limits = np.empty(temperature.shape[1])
-    member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits)
+    member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction)
     return limits.min()
 
 
 @_compile
 def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-               source, scale, add_source, out, first, last, sums):
+               source, scale, add_source, out, first, last, sums, member_conduction=None):
     """Rows ``first:last`` of out = [source +] scale·C⁻¹·(heat rate at ``source`` without
     the laser), and the sums Σg·T, ΣhA·T and the radiated heat over those rows added to
     ``sums`` ``(3, B)``.
@@ -127,7 +164,13 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
     than the padding). Walls and convection add only their constant g·T_w + hA·T_a here,
     their T-proportional parts being in M's diagonal. A bed without radiation has
     ``radiates`` 0 and never forms T⁴. Sums are kept in locals: summing into ``sums``
-    would chain every term through a store and a reload."""
+    would chain every term through a store and a reload. Members with distinct
+    conductivity scales (``member_conduction`` given) take :func:`_member_scaled_rows`;
+    without it numba compiles this function with that branch removed."""
+    if member_conduction is not None:
+        _member_scaled_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                            scalars, source, scale, add_source, out, first, last, sums, member_conduction[0])
+        return
     members = source.shape[1]
     width = neighbour_index.shape[0]
     ambient_fourth = scalars[AMBIENT_FOURTH]
@@ -204,9 +247,66 @@ def _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
         sums[2, b] += radiation[b]
 
 
+@_compile
+def _member_scaled_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                        scalars, source, scale, add_source, out, first, last, sums, member_scale):
+    """:func:`_heat_rows` for members whose conductivity scales differ: the rows hold −L
+    alone, member b's sum over them is multiplied by ``member_scale[b]``, and a boundary
+    particle's −(g_i + hA_i)·T_i, which M would hold in its diagonal, is added here."""
+    members = source.shape[1]
+    width = neighbour_index.shape[0]
+    ambient_fourth = scalars[AMBIENT_FOURTH]
+    radiates = scalars[RADIATES] != 0.0
+    wall = np.zeros(members)
+    convection = np.zeros(members)
+    radiation = np.zeros(members)
+    total = np.empty(members)
+    for i in range(first, last):
+        j = neighbour_index[0, i]
+        weight = neighbour_w_k[0, i]
+        for b in range(members):
+            total[b] = weight * source[j, b]
+        for k in range(1, width):
+            j = neighbour_index[k, i]
+            weight = neighbour_w_k[k, i]
+            for b in range(members):
+                total[b] += weight * source[j, b]
+        slot = boundary_slot[i]
+        if slot != NO_BOUNDARY_SLOT:
+            constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
+            leak = g + h
+            for b in range(members):
+                value = source[i, b]
+                total[b] = member_scale[b] * total[b] + constant - leak * value
+                wall[b] += g * value
+                convection[b] += h * value
+            if radiates:
+                c = boundary_coefficient[slot, 3]
+                for b in range(members):
+                    value = source[i, b]
+                    square = value * value
+                    heat = c * (ambient_fourth - square * square)
+                    total[b] += heat
+                    radiation[b] += heat
+        else:
+            for b in range(members):
+                total[b] *= member_scale[b]
+        factor = scale * inverse_capacity[i]
+        if add_source:
+            for b in range(members):
+                out[i, b] = source[i, b] + factor * total[b]
+        else:
+            for b in range(members):
+                out[i, b] = factor * total[b]
+    for b in range(members):
+        sums[0, b] += wall[b]
+        sums[1, b] += convection[b]
+        sums[2, b] += radiation[b]
+
+
 @njit(cache=True, nogil=True, parallel=True, fastmath={"contract"})
 def _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
-                        scalars, source, scale, add_source, out, sums):
+                        scalars, source, scale, add_source, out, sums, member_conduction=None):
     """:func:`_heat_rows` over all rows in ``THREAD_BLOCKS`` blocks shared by the threads,
     each block summing into its own slice of the sums."""
     rows, members = source.shape
@@ -215,7 +315,7 @@ def _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, bounda
         first = rows * block // THREAD_BLOCKS
         last = rows * (block + 1) // THREAD_BLOCKS
         _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   source, scale, add_source, out, first, last, partial[block])
+                   source, scale, add_source, out, first, last, partial[block], member_conduction)
     for block in range(THREAD_BLOCKS):
         for e in range(3):
             for b in range(members):
@@ -224,7 +324,8 @@ def _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, bounda
 
 @_compile
 def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-               laser_rows, laser_share, laser_power_w, source, scale, add_source, out, flows, book_scale, threaded):
+               laser_rows, laser_share, laser_power_w, source, scale, add_source, out, flows, book_scale, threaded,
+               member_conduction=None):
     """out = [source +] scale·C⁻¹·q(source), q the whole heat rate (W), and book_scale ×
     each effect's heat flow added to ``flows``: the walls' T_w·Σg − Σg·T (convection
     likewise), the radiated heat, and the laser's, which a scatter over the lit
@@ -233,10 +334,10 @@ def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
     sums = np.zeros((3, members))
     if threaded:
         _heat_rows_threaded(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
-                            scalars, source, scale, add_source, out, sums)
+                            scalars, source, scale, add_source, out, sums, member_conduction)
     else:
         _heat_rows(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   source, scale, add_source, out, 0, rows, sums)
+                   source, scale, add_source, out, 0, rows, sums, member_conduction)
     wall_total = scalars[WALL_K] * scalars[WALL_SUM]
     convection_total = scalars[AMBIENT_K] * scalars[CONVECTION_SUM]
     for b in range(members):
@@ -252,8 +353,8 @@ def _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, 
 
 @_compile
 def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
-                  radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                  temperature, duration_s, max_step_s, safety, out, scratch, flows, threaded):
+                  radiation_index, stability_rates, scalars, member_conduction, laser_rows, laser_share,
+                  laser_power_w, temperature, duration_s, max_step_s, safety, out, scratch, flows, threaded):
     """Forward Euler over ``duration_s`` in equal substeps of at most min(safety × bound,
     max_step_s), the bound re-evaluated every substep (as ``SubsteppedEuler``); a
     non-positive ``safety`` takes the whole duration as one step (``ExplicitEuler``,
@@ -264,7 +365,8 @@ def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slo
     taken = 0
     while remaining > 0.0:
         if safety > 0.0:
-            limit = min(safety * stability_limit_s(source, radiation_index, stability_rates, scalars), max_step_s)
+            limit = min(safety * stability_limit_s(source, radiation_index, stability_rates, scalars,
+                                                   member_conduction), max_step_s)
             usable = limit > 0.0 and math.isfinite(limit)  # not so for a non-finite state
             pieces = max(1, math.ceil(remaining / limit - 1e-12)) if usable else 1
         else:
@@ -272,7 +374,8 @@ def euler_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slo
         step = remaining / pieces
         target = out if taken % 2 == 0 else scratch
         _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   laser_rows, laser_share, laser_power_w, source, step, True, target, flows, step, threaded)
+                   laser_rows, laser_share, laser_power_w, source, step, True, target, flows, step, threaded,
+                   member_conduction)
         source = target
         taken += 1
         remaining = 0.0 if pieces == 1 else remaining - step
@@ -309,8 +412,8 @@ def _combine_stage(following, current, previous, base, rate0, mu, nu, rest, mu_t
 
 @_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
-                 radiation_index, stability_rates, scalars, laser_rows, laser_share, laser_power_w,
-                 temperature, count, step_s, safety, minimum_stages, out, work, flows, threaded):
+                 radiation_index, stability_rates, scalars, member_conduction, laser_rows, laser_share,
+                 laser_power_w, temperature, count, step_s, safety, minimum_stages, out, work, flows, threaded):
     """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20): the
     recursion of :class:`RKL2`, each member with the fewest stages its own stability
     bound needs. The members share every heat-rate pass (as many as the most any member
@@ -332,7 +435,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
     passes = 0
     for step in range(count):
         current, following, spare = work[1], work[2], work[3]
-        member_stability_limits_s(base, radiation_index, stability_rates, scalars, limits)
+        member_stability_limits_s(base, radiation_index, stability_rates, scalars, limits, member_conduction)
         most = 2
         for b in range(members):
             limit = safety * limits[b]
@@ -345,7 +448,8 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
         passes += most
         flows0[:, :] = 0.0
         _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
-                   laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0, threaded)
+                   laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0, threaded,
+                   member_conduction)
         for b in range(members):
             mu_tilde[b] = w1[b] / 3.0 * step_s  # μ̃₁·Δt
         uniform = stages.min() == most  # every member takes the same stages: scalar coefficients
@@ -379,7 +483,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
             following_book[:, :] = 0.0
             _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
                        laser_rows, laser_share, laser_power_w, current, 1.0, False, following, following_book, 1.0,
-                       threaded)
+                       threaded, member_conduction)
             if uniform:
                 _combine_stage(following, current, previous, base, rate0,
                                mu[0], nu[0], rest[0], mu_tilde[0], gamma_tilde[0])
