@@ -6,7 +6,8 @@ integration. A moving bed re-finds contacts through a Verlet list and re-assembl
 heat operator on each mechanical step.
 
 Temperatures carry an optional batch dimension: ``batch_size=B`` runs B independent
-thermal histories (each with its own laser power and beam position) on one shared bed.
+thermal histories (each with its own laser power, beam position and conductivity scale)
+on one shared bed.
 """
 
 
@@ -63,6 +64,7 @@ class Simulator:
 
         self._visible_fraction = self._find_visible_fraction()
         self.exposed_area_m2 = self._visible_fraction * np.pi * self.particles.radii_m**2
+        self._conductivity_scale = np.ones(self._members)
         if self.moves:
             self._set_up_mechanics(mechanical_step_s)
         if self.runs_heat:
@@ -100,6 +102,12 @@ class Simulator:
     @property
     def beam_center_m(self):
         return self._beam_center_m[0].copy() if self.batch_size is None else self._beam_center_m.copy()
+
+    @property
+    def conductivity_scale(self):
+        """Each batch member's factor on its contact conductances, ``(B,)`` (B = 1 without
+        a batch; a copy). All ones unless :meth:`set_conductivity_scale` changed it."""
+        return self._conductivity_scale.copy()
 
     def stability_limit_s(self):
         """The forward-Euler bound of the current conductance graph and temperatures."""
@@ -172,6 +180,48 @@ class Simulator:
             if not np.all(np.isfinite(center)):
                 raise ValueError(f"beam_center_m must be finite (x, y) in m, got {beam_center_m!r}")
             self._beam_center_m = center.copy()
+
+    def set_conductivity_scale(self, scale, members=None):
+        """Multiply each batch member's particle–particle contact conductances G_ij by its
+        own factor s_b (dimensionless): the member then conducts like a material of
+        conductivity s_b·λ (G is proportional to λ, see
+        :mod:`~sls_env.dem.conductance`). The walls, convection, radiation and the laser
+        are not scaled; nor is anything in a scene without the conduction effect.
+
+        ``scale`` is one positive finite number for every member, or an array of one per
+        member of the whole batch, shape ``(B,)`` (B = 1 without a batch). ``members``, a
+        boolean mask ``(B,)`` (as :meth:`reset_temperatures` takes), sets only the masked
+        members, each to its own entry of ``scale``; the other members keep theirs and
+        their entries are ignored, but must still be valid. A bad value raises
+        ``ValueError`` and changes nothing. The scales last until set again (a reset of
+        the temperatures keeps them); all ones is the bed as assembled, step for step the
+        same arithmetic as a simulator whose scale was never set."""
+        count = self._members
+        try:
+            values = np.asarray(scale, dtype=float)
+        except (TypeError, ValueError):
+            values = None
+        if values is None or values.ndim > 1 or (values.ndim == 1 and values.shape != (count,)) or not (
+                np.all(np.isfinite(values)) and np.all(values > 0.0)):
+            raise ValueError(
+                f"conductivity_scale must be a positive finite number (dimensionless), or {count} of them, "
+                f"one per batch member (shape ({count},)); got {scale!r}"
+            )
+        values = np.broadcast_to(values, (count,))
+        if members is None:
+            updated = values.copy()
+        else:
+            mask = np.asarray(members)
+            if mask.dtype != bool or mask.shape != (count,):
+                raise ValueError(
+                    f"members must be a boolean mask of shape ({count},), one entry per batch member; "
+                    f"got {members!r}"
+                )
+            updated = self._conductivity_scale.copy()
+            updated[mask] = values[mask]
+        if self.runs_heat:
+            self.heat_model.set_conductivity_scale(updated)
+        self._conductivity_scale = updated
 
     def advance(self, duration_s, laser_power_w=None, beam_center_m=None):
         """Advance by ``duration_s`` seconds with the laser held at the given power and
@@ -268,6 +318,8 @@ class Simulator:
             emissivity=scene.material.emissivity,
             backend=self.backend,
         )
+        if np.any(self._conductivity_scale != 1.0):
+            self.heat_model.set_conductivity_scale(self._conductivity_scale)
 
     def _laser_deposit_w(self):
         """Absorbed laser heat (a sparse :class:`LaserDeposit`, made once per set of beam
