@@ -188,37 +188,42 @@ class Simulator:
         :mod:`~sls_env.dem.conductance`). The walls, convection, radiation and the laser
         are not scaled; nor is anything in a scene without the conduction effect.
 
-        ``scale`` is one positive finite number for every member, or an array of one per
-        member of the whole batch, shape ``(B,)`` (B = 1 without a batch). ``members``, a
-        boolean mask ``(B,)`` (as :meth:`reset_temperatures` takes), sets only the masked
-        members, each to its own entry of ``scale``; the other members keep theirs and
-        their entries are ignored, but must still be valid. A bad value raises
-        ``ValueError`` and changes nothing. The scales last until set again (a reset of
-        the temperatures keeps them); all ones is the bed as assembled, step for step the
-        same arithmetic as a simulator whose scale was never set."""
+        ``scale`` is one positive finite number for every member, or one per member of
+        the whole batch, shape ``(B,)`` (B = 1 without a batch). ``members``, a boolean
+        mask ``(B,)`` (as :meth:`reset_temperatures` takes), sets only the masked
+        members; ``scale`` is then a number, one value per member of the batch (the
+        masked members take their entries, the others' are ignored but must be valid),
+        or one value per masked member, in member order, shape ``(count of True,)``.
+        The two shapes agree where they coincide (a mask of all True). A bad value
+        raises ``ValueError`` and changes nothing. The scales last until set again (a
+        reset of the temperatures keeps them); all ones is the bed as assembled, step
+        for step the same arithmetic as a simulator whose scale was never set."""
         count = self._members
-        try:
-            values = np.asarray(scale, dtype=float)
-        except (TypeError, ValueError):
-            values = None
-        if values is None or values.ndim > 1 or (values.ndim == 1 and values.shape != (count,)) or not (
-                np.all(np.isfinite(values)) and np.all(values > 0.0)):
-            raise ValueError(
-                f"conductivity_scale must be a positive finite number (dimensionless), or {count} of them, "
-                f"one per batch member (shape ({count},)); got {scale!r}"
-            )
-        values = np.broadcast_to(values, (count,))
-        if members is None:
-            updated = values.copy()
-        else:
+        mask = None
+        if members is not None:
             mask = np.asarray(members)
             if mask.dtype != bool or mask.shape != (count,):
                 raise ValueError(
                     f"members must be a boolean mask of shape ({count},), one entry per batch member; "
                     f"got {members!r}"
                 )
+        chosen = count if mask is None else int(np.count_nonzero(mask))
+        try:
+            values = np.asarray(scale, dtype=float)
+        except (TypeError, ValueError):
+            values = None
+        if values is None or values.ndim > 1 or (values.ndim == 1 and values.shape[0] not in (count, chosen)) or not (
+                np.all(np.isfinite(values)) and np.all(values > 0.0)):
+            shapes = f"({count},)" if chosen == count else f"({count},) or, one per masked member, ({chosen},)"
+            raise ValueError(
+                f"conductivity_scale must be a positive finite number (dimensionless), or one per batch "
+                f"member (shape {shapes}); got {scale!r}"
+            )
+        if mask is None:
+            updated = np.broadcast_to(values, (count,)).copy()
+        else:
             updated = self._conductivity_scale.copy()
-            updated[mask] = values[mask]
+            updated[mask] = values if values.ndim == 0 or values.shape[0] == chosen else values[mask]
         if self.runs_heat:
             self.heat_model.set_conductivity_scale(updated)
         self._conductivity_scale = updated
