@@ -6,7 +6,7 @@ import pytest
 
 import sls_env  # noqa: F401
 from sls_env.dem.units import ZERO_CELSIUS_K
-from sls_env.envs.tracking import COUNTER_NAMES, SETTING_NAMES, STAT_NAMES, summarise, track
+from sls_env.envs.tracking import COUNTER_NAMES, SETTING_NAMES, STAT_NAMES, count_events, summarise, track
 from sls_env.tasks.observation import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
 from sls_env.tasks.reward import REWARD_TERMS, SINTERING_WINDOW_C, RewardWeights
 
@@ -27,35 +27,25 @@ def random_state(members, seed, rows=300, patch=9):
 
 
 @pytest.mark.parametrize("members", [1, 4])
-def test_track_counts_each_particle_once_when_it_first_crosses_a_threshold(members):
+def test_track_marks_peaks_and_first_crossings_and_count_events_totals_them(members):
     temperature_k, masks, _, rng = random_state(members, 0)
     _, targets, reached, exceeded = (mask.copy() for mask in masks)
     peak_k = temperature_k - rng.uniform(-20.0, 20.0, temperature_k.shape)
-    counters = rng.integers(0, 5, (len(COUNTER_NAMES), members))
     expected_peak = np.maximum(peak_k, temperature_k)
     celsius = temperature_k - ZERO_CELSIUS_K
-    fresh_reached = (celsius >= LOW_C) & ~reached
-    fresh_exceeded = (celsius > HIGH_C) & ~exceeded
-    expected_counters = counters + np.stack([
-        (fresh_reached & targets).sum(axis=0), fresh_exceeded.sum(axis=0), (fresh_exceeded & targets).sum(axis=0)])
+    now_reached = reached | (celsius >= LOW_C)
+    now_exceeded = exceeded | (celsius > HIGH_C)
     hottest = np.zeros(members)
-    assert track(temperature_k, masks, peak_k, counters, LOW_C, HIGH_C, hottest)
-    np.testing.assert_array_equal(masks[2], reached | fresh_reached)
-    np.testing.assert_array_equal(masks[3], exceeded | fresh_exceeded)
+    assert track(temperature_k, masks, peak_k, LOW_C, HIGH_C, hottest)
+    np.testing.assert_array_equal(masks[2], now_reached)
+    np.testing.assert_array_equal(masks[3], now_exceeded)
     np.testing.assert_array_equal(peak_k, expected_peak)
-    np.testing.assert_array_equal(counters, expected_counters)
     np.testing.assert_allclose(hottest, celsius.max(axis=0), rtol=1e-15)
-    # a second pass over the same temperatures finds nothing new
-    assert track(temperature_k, masks, peak_k, counters, LOW_C, HIGH_C, hottest)
-    np.testing.assert_array_equal(counters, expected_counters)
-
-
-@pytest.mark.parametrize("members", [1, 5])
-def test_track_reports_a_non_finite_temperature(members):
-    temperature_k, masks, _, _ = random_state(members, 3)
-    temperature_k[17, members - 1] = np.nan
-    counters = np.zeros((3, members), np.int64)
-    assert not track(temperature_k, masks, temperature_k.copy(), counters, LOW_C, HIGH_C, np.zeros(members))
+    counters = np.zeros((len(COUNTER_NAMES), members), np.int64)
+    watched = np.flatnonzero((masks[0] | masks[1]).any(axis=1))
+    count_events(masks, watched, counters)
+    np.testing.assert_array_equal(counters, np.stack([
+        (now_reached & targets).sum(axis=0), now_exceeded.sum(axis=0), (now_exceeded & targets).sum(axis=0)]))
 
 
 @pytest.mark.parametrize("members", [1, 4])

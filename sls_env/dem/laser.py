@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .beam_grid import SurfaceGrid
 from .geometry import circle_overlap_area_m2
 from .validation import require_choice, require_finite, require_in_range, require_positive
 
@@ -68,12 +69,18 @@ class BeamFootprint:
         self._surface = np.flatnonzero(self._visible_fraction > 0.0)
         self._tree = cKDTree(self._xy_m[self._surface])
         self._reach_m = laser.radius_m + float(np.max(self._radii_m))
+        # the compiled lookups: a diameter per cell keeps a beam's candidates to a few cells
+        self._grid = SurfaceGrid(self._xy_m, self._surface, 2.0 * float(np.max(self._radii_m)))
+        self._absorbed_weight = np.ascontiguousarray(laser.absorbed_fraction * self._visible_fraction)
 
     def absorbed_share(self, centers_m):
         """``(particle, beam, share)`` rows for a ``(K, 2)`` array of beam centres: particle
-        i absorbs ``share · P_k`` W from beam k carrying P_k W. One tree query serves all
-        beams."""
+        i absorbs ``share · P_k`` W from beam k carrying P_k W. One compiled grid query
+        serves all beams (the exact footprint); the centre footprint asks the tree."""
         centers = np.atleast_2d(np.asarray(centers_m, dtype=float))
+        if self.laser.footprint == "exact":
+            return self._grid.lens_shares(centers, self.laser.radius_m, self._reach_m, self._radii_m,
+                                          self._absorbed_weight)
         particle, beam = self._within(centers, self._reach_m)
         radii = self._radii_m[particle]
         distance = np.linalg.norm(self._xy_m[particle] - centers[beam], axis=1)
@@ -87,8 +94,8 @@ class BeamFootprint:
 
     def particles_within(self, centers_m, radius_m):
         """``(particle, beam)`` rows: surface particles whose centres lie within ``radius_m``
-        of each beam centre."""
-        return self._within(np.atleast_2d(np.asarray(centers_m, dtype=float)), radius_m)
+        of each beam centre (a compiled grid query)."""
+        return self._grid.within(centers_m, float(radius_m))
 
     def _within(self, centers, radius_m):
         """``(particle, beam)`` rows of one tree query over all beam centres ``(K, 2)``."""
@@ -100,9 +107,8 @@ class BeamFootprint:
         return self._surface[local], np.repeat(np.arange(len(centers)), lengths)
 
     def nearest_particles(self, centers_m):
-        """Surface particles closest to each beam centre, ``(K,)``."""
-        _, local = self._tree.query(np.atleast_2d(np.asarray(centers_m, dtype=float)))
-        return self._surface[local]
+        """Surface particles closest to each beam centre, ``(K,)`` (a compiled grid query)."""
+        return self._grid.nearest(centers_m)
 
 
 class LaserDeposit:

@@ -42,6 +42,7 @@ from .tracking import (
     SINTERED_TARGETS,
     STAT_NAMES,
     WINDOW_SHARE,
+    count_events,
     summarise,
     track,
 )
@@ -262,8 +263,7 @@ class EpisodeBatch:
             else:
                 simulator.advance_checked_power(self._substep_s, absorbed * on)
             delivered_j += on
-            if not track(simulator.temperatures_k_view(), self._masks, self.peak_k, self.counters, low_c, high_c,
-                         self._hottest):
+            if not track(simulator.temperatures_k_view(), self._masks, self.peak_k, low_c, high_c, self._hottest):
                 raise FloatingPointError(NON_FINITE_TEMPERATURE)
         self.energy_j += delivered_j * power_w * self.params["power_gain"] * self._substep_s
         self.step_count += 1
@@ -364,9 +364,10 @@ class EpisodeBatch:
         self.active[particle[keep], beam[keep]] = True
 
     def _summarise(self, hottest):
-        """Stats, reward, cost and exact observation of every member, in one compiled pass
-        (``hottest``: each member's hottest particle now, °C)."""
+        """Stats, reward, cost and exact observation of every member, in two compiled
+        passes (``hottest``: each member's hottest particle now, °C)."""
         centers = self._observation_centers()
+        count_events(self._masks, self._watched_rows, self.counters)
         summarise(
             self.simulator.temperatures_k_view(), self._masks, self._watched_rows, self._patch_particles(centers),
             self._settings, self.counters, self._credited, self.target_count, self.episode_steps, self.power_w,

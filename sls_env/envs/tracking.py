@@ -10,7 +10,7 @@ Arrays shared with :class:`~sls_env.envs.core.EpisodeBatch`:
 
 - ``masks``: ``(4, N, B)`` bool, rows ``MASK_NAMES`` (the layout of the temperatures);
 - ``peak_k``: ``(N, B)``, every particle's highest temperature of the episode, K;
-- ``counters``: ``(3, B)`` int64, rows ``COUNTER_NAMES``, running totals of the episode;
+- ``counters``: ``(3, B)`` int64, rows ``COUNTER_NAMES``, the episode's totals so far;
 - ``credited``: ``(2, B)`` int64, the sintered targets and degraded particles already
   paid or charged by the reward;
 - ``watched_rows``: the particles active or a target for some member, the only rows
@@ -49,83 +49,86 @@ WINDOW_SHARE, MAX_TARGET_C, MAX_TEMPERATURE_C, CENTER_TEMPERATURE_C = range(len(
 
 
 @_compile
-def track(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
-    """One pass over ``(N, B)`` after an integration substep: each particle's peak, the
-    first time it reaches ``low_c`` or exceeds ``high_c`` (counted into ``counters``),
-    and each member's hottest particle, °C (into ``hottest``). Returns whether every
-    temperature is finite (x·0 is 0 for a finite x and NaN otherwise, so a sum of those
-    says it); a non-finite state may leave the masks half-updated, and the env raises."""
+def track(temperature_k, masks, peak_k, low_c, high_c, hottest):
+    """One pass over ``(N, B)`` after an integration substep: each particle's peak,
+    reached |= T ≥ low, exceeded |= T > high, and each member's hottest particle, °C
+    (into ``hottest``). Returns whether every temperature is finite (x·0 is 0 for a
+    finite x and NaN otherwise, so a sum of those says it). The counts of what was
+    sintered or degraded are taken from the masks once per control step
+    (:func:`count_events`), not here: this pass runs at every substep."""
     if temperature_k.shape[1] == 1:
-        return _track_single(temperature_k, masks, peak_k, counters, low_c, high_c, hottest)
-    return _track_batch(temperature_k, masks, peak_k, counters, low_c, high_c, hottest)
+        return _track_single(temperature_k, masks, peak_k, low_c, high_c, hottest)
+    return _track_batch(temperature_k, masks, peak_k, low_c, high_c, hottest)
 
 
 @_compile
-def _track_single(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
+def _track_single(temperature_k, masks, peak_k, low_c, high_c, hottest):
     """:func:`track` of one member, its maxima kept in eight lanes: one would chain every
     comparison through the last."""
-    targets, reached, exceeded = masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    reached, exceeded = masks[REACHED], masks[EXCEEDED]
     low_k, high_k = low_c + ZERO_CELSIUS_K, high_c + ZERO_CELSIUS_K
     top = np.full(8, -np.inf)
     probe = np.zeros(8)
-    sintered = 0
-    degraded = 0
-    degraded_targets = 0
     for i in range(temperature_k.shape[0]):
         value = temperature_k[i, 0]
         lane = i & 7
         top[lane] = max(top[lane], value)
         probe[lane] += value * 0.0
         peak_k[i, 0] = max(peak_k[i, 0], value)
-        if value >= low_k and not reached[i, 0]:
-            reached[i, 0] = True
-            sintered += targets[i, 0]
-        if value > high_k and not exceeded[i, 0]:
-            exceeded[i, 0] = True
-            degraded += 1
-            degraded_targets += targets[i, 0]
-    counters[SINTERED_TARGETS, 0] += sintered
-    counters[DEGRADED_PARTICLES, 0] += degraded
-    counters[DEGRADED_TARGETS, 0] += degraded_targets
+        reached[i, 0] |= value >= low_k
+        exceeded[i, 0] |= value > high_k
     hottest[0] = top.max() - ZERO_CELSIUS_K
     return np.isfinite(probe.sum())
 
 
 @_compile
-def _track_batch(temperature_k, masks, peak_k, counters, low_c, high_c, hottest):
+def _track_batch(temperature_k, masks, peak_k, low_c, high_c, hottest):
     """:func:`track` of several members, members innermost, every update a plain select
-    or sum (which vectorise; branches and ``|=`` measured 1.7× slower)."""
+    (which vectorises; ``max`` and ``|=`` measured 1.7× slower)."""
     rows, members = temperature_k.shape
-    targets, reached, exceeded = masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    reached, exceeded = masks[REACHED], masks[EXCEEDED]
     low_k, high_k = low_c + ZERO_CELSIUS_K, high_c + ZERO_CELSIUS_K
     top = np.full(members, -np.inf)
     probe = np.zeros(members)
-    sintered = np.zeros(members, dtype=np.int64)
-    degraded = np.zeros(members, dtype=np.int64)
-    degraded_targets = np.zeros(members, dtype=np.int64)
     for i in range(rows):
         row, peak = temperature_k[i, :], peak_k[i, :]
-        target_row, reached_row, exceeded_row = targets[i, :], reached[i, :], exceeded[i, :]
         for b in range(members):
             value, highest, tallest = row[b], top[b], peak[b]
             top[b] = highest if highest >= value else value
             peak[b] = tallest if tallest >= value else value
             probe[b] += value * 0.0
-            was_reached, was_exceeded = reached_row[b], exceeded_row[b]
-            now_reached = was_reached | (value >= low_k)
-            now_exceeded = was_exceeded | (value > high_k)
-            fresh_exceeded = now_exceeded & ~was_exceeded
-            sintered[b] += (now_reached & ~was_reached) & target_row[b]
-            degraded[b] += fresh_exceeded
-            degraded_targets[b] += fresh_exceeded & target_row[b]
-            reached_row[b] = now_reached
-            exceeded_row[b] = now_exceeded
+        reached_row, exceeded_row = reached[i, :], exceeded[i, :]
+        for b in range(members):
+            value = row[b]
+            reached_row[b] = reached_row[b] | (value >= low_k)
+            exceeded_row[b] = exceeded_row[b] | (value > high_k)
     for b in range(members):
         hottest[b] = top[b] - ZERO_CELSIUS_K
-        counters[SINTERED_TARGETS, b] += sintered[b]
-        counters[DEGRADED_PARTICLES, b] += degraded[b]
-        counters[DEGRADED_TARGETS, b] += degraded_targets[b]
     return np.isfinite(probe.sum())
+
+
+@_compile
+def count_events(masks, watched_rows, counters):
+    """The episode's totals into ``counters``: targets sintered and degraded (the targets
+    are among ``watched_rows``) and particles degraded anywhere (a pass over the bed's
+    flags; damage may be done far from any target)."""
+    members = masks.shape[2]
+    targets, reached, exceeded = masks[TARGETS], masks[REACHED], masks[EXCEEDED]
+    sintered = np.zeros(members, dtype=np.int64)
+    degraded_targets = np.zeros(members, dtype=np.int64)
+    degraded = np.zeros(members, dtype=np.int64)
+    for i in watched_rows:
+        for b in range(members):
+            sintered[b] += targets[i, b] & reached[i, b]
+            degraded_targets[b] += targets[i, b] & exceeded[i, b]
+    for i in range(exceeded.shape[0]):
+        row = exceeded[i, :]
+        for b in range(members):
+            degraded[b] += row[b]
+    for b in range(members):
+        counters[SINTERED_TARGETS, b] = sintered[b]
+        counters[DEGRADED_PARTICLES, b] = degraded[b]
+        counters[DEGRADED_TARGETS, b] = degraded_targets[b]
 
 
 @_compile
