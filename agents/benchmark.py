@@ -1,0 +1,909 @@
+"""``sls-benchmark``: every committed controller on the same test seeds, and the report.
+
+Three subcommands:
+
+- ``evaluate`` runs every registered baseline (:data:`sls_agents.registry.BASELINES`)
+  and every committed learned model of one task × difficulty, each training seed
+  apart, on test seeds nothing was trained or tuned on, and writes ``results.csv`` (one
+  row per agent × training seed × episode) and ``benchmark.json`` (what was run and
+  skipped, and the references of the normalised score).
+- ``report`` turns one or more such directories into a markdown page with a table and a
+  figure per task × difficulty, 95 % bootstrap intervals, and plain statements of who
+  beats whom and whether the scan task needs feedback at all.
+- ``run`` trains the learned agents a directory lacks (``sls-train``'s own ``train``),
+  using committed models where they exist, and then evaluates as ``evaluate`` does.
+
+The score of an episode is s = sintered_without_degradation − degraded_fraction: what
+was sintered cleanly minus what was burnt (per target; burnt particles outside the
+targets count too, so s can fall below −1). ``normalized_score`` rescales it so that the
+best constant power's mean is 0 and the privileged MPC's mean is 1 on the same seeds:
+a controller's share of the gap between doing nothing clever and knowing everything.
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import re
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .seeds import TEST_SEED_BASE
+
+PROG = "sls-benchmark"
+
+COLUMNS = ("agent", "learned", "privileged", "seed", "sintered_without_degradation", "degraded_fraction",
+           "energy_delivered_j", "normalized_score", "training_seed")
+"""results.csv's columns; readers may rely on the first eight, in this order."""
+
+REQUIRED_COLUMNS = COLUMNS[:8]
+
+EXPECTED_BASELINES = ("best-constant", "feedforward", "pid", "pid+feedforward", "open-loop-cem", "mpc", "mpc-privileged")
+"""The baselines the benchmark is defined with, in the order tables list them."""
+
+CONSTANT_REFERENCE = "best-constant"
+PRIVILEGED_REFERENCE = "mpc-privileged"
+
+OPEN_LOOP_AGENTS = ("best-constant", "open-loop-cem")
+"""Agents whose power never depends on what the camera sees: a task they solve needs no feedback."""
+
+FEEDBACK_TASK = ("sls_env/ScanTrack-v1", "hard")
+FEEDBACK_THRESHOLD = 0.80
+"""The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
+without degradation on ScanTrack hard."""
+
+LEARNED_ALGOS = ("ppo", "ppo-stack4")
+"""What ``run`` trains by default: PPO on single observations and on the last four."""
+
+_ALGO_PATTERN = re.compile(r"^ppo(?:-stack([1-9][0-9]*))?$")
+
+MODELS_ROOT = Path(__file__).resolve().with_name("models")
+"""Committed models: ``<EnvName>/<difficulty>/<algo>/seed<k>.zip`` with ``seed<k>.run.json``."""
+
+BOOTSTRAP_RESAMPLES = 5000
+BOOTSTRAP_SEED = 20_250
+"""Fixed, so that the same runs give the same report to the last digit."""
+
+CONFIDENCE = 0.95
+
+TASK_ORDER = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
+DIFFICULTY_ORDER = ("easy", "medium", "hard")
+
+
+class UsageError(Exception):
+    """A bad command line: reported as one line and exit status 2, before any work."""
+
+
+# ---------------------------------------------------------------------------- arguments
+
+def parse_seed_range(text, option="--seeds", minimum=TEST_SEED_BASE):
+    """``"A:B"`` → ``range(A, B)`` (half-open), with ``minimum ≤ A < B``."""
+    allowed = f"A:B with integers {minimum} ≤ A < B (half-open: seeds A … B−1)"
+    match = re.fullmatch(r"\s*(-?\d+)\s*:\s*(-?\d+)\s*", str(text))
+    if not match:
+        raise UsageError(f"{option} must be {allowed}, got {text!r}")
+    start, stop = int(match.group(1)), int(match.group(2))
+    if start < minimum or stop <= start:
+        raise UsageError(f"{option} must be {allowed}, got {text!r}")
+    return range(start, stop)
+
+
+def check_env_id(env_id):
+    import gymnasium as gym
+
+    import sls_env  # noqa: F401  (registers the ids)
+
+    known = sorted(name for name in gym.registry if name.startswith("sls_env/"))
+    if env_id not in known:
+        raise UsageError(f"unknown env id {env_id!r}; known ids are {', '.join(known)}")
+    return env_id
+
+
+def check_out_dir(path, option="--out"):
+    """``path`` can be made a writable directory: it is one, or its nearest existing
+    ancestor is a writable directory. Nothing is created yet."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {str(path)!r} is a file, not a directory")
+    ancestor = path
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UsageError(f"{option} {str(path)!r} cannot be a directory: {str(ancestor)!r} is a file")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {str(path)!r} is not writable (no write permission on {str(ancestor)!r})")
+    return path
+
+
+def check_out_file(path, option="--out"):
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{option} {str(path)!r} is a directory; give the markdown file to write")
+    check_out_dir(path.parent, option)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UsageError(f"{option} {str(path)!r} is not writable")
+    return path
+
+
+def frame_stack_of(algo):
+    """The frame stack a learned agent's name implies: ``ppo`` 1, ``ppo-stack<N>`` N."""
+    match = _ALGO_PATTERN.match(algo)
+    if not match:
+        raise ValueError(f"learned agent name must be 'ppo' or 'ppo-stack<N>' with N ≥ 1, got {algo!r}")
+    return int(match.group(1) or 1)
+
+
+# ---------------------------------------------------------------------------- agents
+
+def load_baselines():
+    """The registered baselines, ``{name: builder(env_id, difficulty, env)}``."""
+    try:
+        from .registry import BASELINES
+    except ImportError as error:
+        # learned models can still be benchmarked without it
+        warn(f"no baselines: sls_agents.registry cannot be imported ({error})")
+        return {}
+    return dict(BASELINES)
+
+
+def committed_models(env_id, difficulty, root=MODELS_ROOT):
+    """``{algo: {training_seed: path}}`` of the models committed for a task × difficulty."""
+    folder = Path(root) / env_id.split("/")[-1] / difficulty
+    found = {}
+    if not folder.is_dir():
+        return found
+    for algo_dir in sorted(path for path in folder.iterdir() if path.is_dir()):
+        if not _ALGO_PATTERN.match(algo_dir.name):
+            warn(f"ignoring {str(algo_dir)!r}: a learned agent's folder is 'ppo' or 'ppo-stack<N>'")
+            continue
+        seeds = {}
+        for model in algo_dir.glob("seed*.zip"):
+            match = re.fullmatch(r"seed(\d+)\.zip", model.name)
+            if match:
+                seeds[int(match.group(1))] = model
+        if seeds:
+            found[algo_dir.name] = dict(sorted(seeds.items()))
+    return found
+
+
+def load_learned_agent(path, algo, env):
+    from .evaluate import PPOAgent, _SingleSpaces
+    from .train_ppo import check_matches, load_model
+
+    model = load_model(path)
+    spaces = _SingleSpaces(env)
+    check_matches(model, spaces, path)
+    agent = PPOAgent(model, algo, spaces.observation_space.shape[0])
+    expected = frame_stack_of(algo)
+    if agent.frame_stack != expected:
+        raise ValueError(f"model {str(path)!r} stacks {agent.frame_stack} observations, but its folder {algo!r} "
+                         f"says {expected}")
+    return agent
+
+
+@dataclass
+class Entry:
+    """One agent of a benchmark: a baseline, or a learned algo with its training seeds."""
+
+    name: str
+    builder: object = None
+    models: dict = field(default_factory=dict)
+
+    @property
+    def learned(self):
+        return bool(self.models)
+
+
+def check_agent_names(names, baselines, models):
+    """Every name is a baseline of the benchmark, a registered one or a learned algo."""
+    known = set(baselines) | set(models) | set(EXPECTED_BASELINES)
+    unknown = [name for name in names or () if name not in known]
+    if unknown:
+        raise UsageError(f"unknown agent(s) {', '.join(map(repr, unknown))}; known: {', '.join(sorted(known))}")
+
+
+def plan_entries(names, baselines, models):
+    """The entries to evaluate, references first (their means define the normalised
+    score of the others), then the rest in the benchmark's order. ``names`` None means
+    everything available; unavailable expected baselines are warned about and skipped."""
+    available = list(baselines) + list(models)
+    if names is None:
+        wanted = list(EXPECTED_BASELINES) + [name for name in baselines if name not in EXPECTED_BASELINES] + list(models)
+    else:
+        check_agent_names(names, baselines, models)
+        wanted = list(dict.fromkeys(names))
+        # the normalised score is defined by these two; evaluate them whatever was asked
+        for reference in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE):
+            if reference not in wanted:
+                wanted.append(reference)
+    missing = [name for name in wanted if name not in available]
+    for name in missing:
+        warn(f"agent {name!r} is not registered or committed for this task; skipping it")
+    wanted = [name for name in wanted if name in available]
+    wanted.sort(key=lambda name: (name not in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE),))
+    entries = [Entry(name, builder=baselines.get(name), models=models.get(name, {})) for name in wanted]
+    return entries, missing
+
+
+# ---------------------------------------------------------------------------- evaluation
+
+def physical_score(sintered, degraded):
+    return np.asarray(sintered, float) - np.asarray(degraded, float)
+
+
+def normalized_scores(rows):
+    """Fill each row's ``normalized_score`` from the two references' mean physical score.
+    Returns ``(constant_mean, privileged_mean)``, or a string saying why there is none."""
+    by_agent = {}
+    for row in rows:
+        by_agent.setdefault(row["agent"], []).append(physical_score(row["sintered_without_degradation"],
+                                                                    row["degraded_fraction"]))
+    absent = [name for name in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE) if name not in by_agent]
+    if absent:
+        reason = f"normalized_score left empty: reference agent(s) {', '.join(absent)} not evaluated"
+    else:
+        constant, privileged = (float(np.mean(by_agent[name])) for name in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE))
+        if math.isclose(privileged, constant, abs_tol=1e-12):
+            reason = (f"normalized_score left empty: {PRIVILEGED_REFERENCE} and {CONSTANT_REFERENCE} have the same mean "
+                      f"score ({constant:.6g}), so the scale is undefined")
+        else:
+            for row in rows:
+                score = physical_score(row["sintered_without_degradation"], row["degraded_fraction"])
+                row["normalized_score"] = float((score - constant) / (privileged - constant))
+            return constant, privileged
+    for row in rows:
+        row["normalized_score"] = None
+    return reason
+
+
+def evaluate_entries(entries, env_id, difficulty, split, seeds, progress=True):
+    """Run every entry on ``seeds``; returns ``(rows, agents_meta, skipped)``."""
+    from tqdm import tqdm
+
+    from .rollouts import make_batch_env, run_episodes
+
+    seeds = [int(seed) for seed in seeds]
+    env = make_batch_env(env_id, len(seeds), difficulty=difficulty, split=split)
+    units = [(entry, seed) for entry in entries for seed in (entry.models or [None])]
+    rows, meta, skipped = [], [], []
+    reference = None
+    bar = tqdm(total=len(units), desc=f"{env_id.split('/')[-1]} {difficulty}", unit="agent", disable=not progress)
+    try:
+        for entry in entries:
+            started = time.perf_counter()
+            entry_rows, descriptions = [], []
+            try:
+                for training_seed in (entry.models or [None]):
+                    bar.set_postfix_str(entry.name if training_seed is None else f"{entry.name} seed {training_seed}")
+                    if entry.learned:
+                        agent = load_learned_agent(entry.models[training_seed], entry.name, env)
+                    else:
+                        agent = entry.builder(env_id, difficulty, env)
+                    records = run_episodes(agent, env_id, seeds, env=env)
+                    descriptions.append(str(getattr(agent, "name", entry.name)))
+                    entry_rows += _rows_of(entry, agent, records, training_seed)
+                    bar.update()
+            except Exception as error:  # one broken controller must not cost the whole benchmark
+                skipped.append({"agent": entry.name, "reason": f"{type(error).__name__}: {error}"})
+                warn(f"agent {entry.name!r} failed and is skipped ({type(error).__name__}: {error})")
+                bar.update(len(entry.models or [None]) - len(descriptions))
+                continue
+            rows += entry_rows
+            if reference is None and all(name in {row["agent"] for row in rows}
+                                         for name in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE)):
+                reference = normalized_scores(rows)
+            meta.append({
+                "agent": entry.name, "description": descriptions[0], "learned": entry_rows[0]["learned"],
+                "privileged": entry_rows[0]["privileged"], "episodes": len(seeds),
+                "training_seeds": sorted(entry.models) if entry.learned else [],
+                "models": [_display_path(path) for path in entry.models.values()],
+                "wall_time_s": round(time.perf_counter() - started, 1),
+            })
+            bar.write(_finish_line(entry.name, entry_rows, meta[-1], reference), file=sys.stdout)
+    finally:
+        bar.close()
+        env.close()
+    return rows, meta, skipped
+
+
+def _rows_of(entry, agent, records, training_seed):
+    learned = bool(getattr(agent, "learned", entry.learned))
+    privileged = bool(getattr(agent, "privileged", False))
+    return [{
+        "agent": entry.name, "learned": learned, "privileged": privileged, "seed": int(seed),
+        "sintered_without_degradation": float(sintered), "degraded_fraction": float(degraded),
+        "energy_delivered_j": float(energy), "normalized_score": None, "training_seed": training_seed,
+    } for seed, sintered, degraded, energy in zip(records.seeds, records.sintered_without_degradation,
+                                                 records.degraded_fraction, records.energy_j)]
+
+
+def _finish_line(name, rows, meta, reference):
+    sintered = np.mean([row["sintered_without_degradation"] for row in rows])
+    degraded = np.mean([row["degraded_fraction"] for row in rows])
+    energy = np.mean([row["energy_delivered_j"] for row in rows])
+    line = f"{name}: sintered without degradation {sintered:.3f}, degraded {degraded:.3f}, energy {energy * 1e3:.1f} mJ"
+    if isinstance(reference, tuple):
+        constant, privileged = reference
+        line += f", normalized score {(sintered - degraded - constant) / (privileged - constant):.2f}"
+    seeds = len(meta["training_seeds"])
+    count = f"{meta['episodes']} episodes" + (f" × {seeds} training seeds" if seeds else "")
+    return f"{line} ({count}, {meta['wall_time_s']:.1f} s)"
+
+
+def write_results(out, rows, header):
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    columns = COLUMNS
+    with open(out / "results.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([_csv_value(row[column]) for column in columns])
+    (out / "benchmark.json").write_text(json.dumps(header, indent=2) + "\n")
+    return out / "results.csv"
+
+
+def _csv_value(value):
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None, baselines=None, progress=True,
+                  command=None):
+    """Evaluate and write ``out/results.csv`` and ``out/benchmark.json``; returns the rows."""
+    baselines = load_baselines() if baselines is None else baselines
+    models = committed_models(env_id, difficulty) if models is None else models
+    entries, missing = plan_entries(names, baselines, models)
+    rows, meta, skipped = evaluate_entries(entries, env_id, difficulty, split, seeds, progress=progress)
+    reference = normalized_scores(rows)
+    if isinstance(reference, str):
+        warn(reference)
+        normalization = {"available": False, "reason": reference}
+    else:
+        normalization = {"available": True, "constant_mean_score": reference[0], "privileged_mean_score": reference[1]}
+    header = {
+        "env_id": env_id, "difficulty": difficulty, "split": split, "seeds": [seeds.start, seeds.stop],
+        "agents": meta, "not_available": missing, "skipped": skipped, "normalized_score": normalization,
+        "command": command, "commit": _commit(),
+    }
+    path = write_results(out, rows, header)
+    print(f"wrote {path} ({len(rows)} rows) and {Path(out) / 'benchmark.json'}")
+    return rows
+
+
+def _commit():
+    try:
+        result = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
+                                capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return result.stdout.strip() or None
+
+
+def _display_path(path):
+    path = Path(path).resolve()
+    try:
+        return str(path.relative_to(MODELS_ROOT.parent.parent))
+    except ValueError:
+        return str(path)
+
+
+def warn(message):
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+# ---------------------------------------------------------------------------- training
+
+def train_missing(env_id, difficulty, algos, train_seeds, total_timesteps, out, extra_args=(), root=MODELS_ROOT):
+    """``{algo: {seed: model path}}``: the committed model where there is one, else one
+    trained now into ``out/models/...`` (or left there by an earlier, interrupted run)."""
+    from .train_ppo import parse_args, train
+
+    committed = committed_models(env_id, difficulty, root)
+    found = {}
+    for algo in algos:
+        found[algo] = {}
+        for seed in train_seeds:
+            if seed in committed.get(algo, {}):
+                found[algo][seed] = committed[algo][seed]
+                print(f"{algo} seed {seed}: using the committed {_display_path(committed[algo][seed])}")
+                continue
+            run_dir = Path(out) / "models" / env_id.split("/")[-1] / difficulty / algo / f"seed{seed}"
+            final = run_dir / "final_model.zip"
+            if final.is_file():
+                print(f"{algo} seed {seed}: using the one trained earlier, {final}")
+            else:
+                print(f"{algo} seed {seed}: training {total_timesteps} steps into {run_dir}")
+                args = parse_args(["--env-id", env_id, "--difficulty", difficulty, "--seed", str(seed),
+                                   "--frame-stack", str(frame_stack_of(algo)), "--total-timesteps", str(total_timesteps),
+                                   "--out", str(run_dir), *extra_args])
+                final, _ = train(args)
+            found[algo][seed] = final
+    return found
+
+
+_TRAIN_ARGS_OWNED = ("--env-id", "--difficulty", "--seed", "--frame-stack", "--total-timesteps", "--out")
+
+
+def check_train_args(text):
+    try:
+        arguments = shlex.split(text or "")
+    except ValueError as error:
+        raise UsageError(f"--train-args {text!r} does not parse as a command line ({error})") from None
+    owned = [argument for argument in arguments if argument.split("=")[0] in _TRAIN_ARGS_OWNED]
+    if owned:
+        raise UsageError(f"--train-args may not set {', '.join(owned)}: sls-benchmark run sets them itself")
+    from .train_ppo import parse_args
+
+    try:
+        parse_args(arguments)
+    except SystemExit:
+        raise UsageError(f"--train-args {text!r} is not a valid sls-train command line (see sls-train --help)") from None
+    return arguments
+
+
+# ---------------------------------------------------------------------------- statistics
+
+def bootstrap_interval(groups, resamples=BOOTSTRAP_RESAMPLES, seed=BOOTSTRAP_SEED, confidence=CONFIDENCE):
+    """Mean of all values and its percentile bootstrap interval, ``(mean, low, high)``.
+
+    ``groups`` holds one 1-D sample per training seed (one group for an agent without
+    training seeds). Each resample draws the groups with replacement and then, within
+    each drawn group, its episodes with replacement, and takes the mean over every drawn
+    episode: the spread between training runs and the spread between episodes both
+    widen the interval, which resampling the pooled episodes would hide."""
+    groups = [np.asarray(group, dtype=float).ravel() for group in groups]
+    if not groups or any(len(group) == 0 for group in groups):
+        raise ValueError(f"groups must be one or more non-empty samples, got sizes {[len(g) for g in groups]}")
+    if int(resamples) != resamples or resamples < 1:
+        raise ValueError(f"resamples must be a positive integer, got {resamples!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    resamples = int(resamples)
+    counts = np.array([len(group) for group in groups])
+    padded = np.zeros((len(groups), counts.max()))
+    for index, group in enumerate(groups):
+        padded[index, :len(group)] = group
+    rng = np.random.default_rng(seed)
+    chosen = rng.integers(len(groups), size=(resamples, len(groups)))
+    drawn_counts = counts[chosen]
+    picks = np.floor(rng.random((resamples, len(groups), counts.max())) * drawn_counts[..., None]).astype(np.int64)
+    # a drawn group only contributes as many episodes as it has
+    valid = np.arange(counts.max()) < drawn_counts[..., None]
+    values = padded[chosen[..., None], picks]
+    means = np.where(valid, values, 0.0).sum(axis=(1, 2)) / valid.sum(axis=(1, 2))
+    low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0])
+    return float(np.concatenate(groups).mean()), float(low), float(high)
+
+
+# ---------------------------------------------------------------------------- report
+
+REPORT_METRICS = (
+    ("sintered_without_degradation", "sintered without degradation", 1.0, "{:.3f}"),
+    ("degraded_fraction", "degraded fraction", 1.0, "{:.3f}"),
+    ("energy_delivered_j", "energy (mJ)", 1e3, "{:.1f}"),
+    ("normalized_score", "normalized score", 1.0, "{:.2f}"),
+)
+
+
+def read_run(directory):
+    """A directory written by ``evaluate``/``run``: ``(header, rows)``."""
+    directory = Path(directory)
+    csv_path, json_path = directory / "results.csv", directory / "benchmark.json"
+    for path in (csv_path, json_path):
+        if not path.is_file():
+            raise UsageError(f"--runs {str(directory)!r} holds no {path.name}; give directories written by "
+                             f"'{PROG} evaluate' or '{PROG} run'")
+    try:
+        header = json.loads(json_path.read_text())
+    except json.JSONDecodeError as error:
+        raise UsageError(f"{str(json_path)!r} is not valid JSON ({error})") from None
+    with open(csv_path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        if tuple(reader.fieldnames or ())[:8] != REQUIRED_COLUMNS:
+            raise UsageError(f"{str(csv_path)!r} has columns {reader.fieldnames}; the first eight must be "
+                             f"{', '.join(REQUIRED_COLUMNS)}")
+        rows = []
+        for line, raw in enumerate(reader, start=2):
+            try:
+                rows.append(_parse_row(raw))
+            except ValueError as error:
+                raise UsageError(f"{str(csv_path)!r} line {line}: {error}") from None
+    if not rows:
+        raise UsageError(f"{str(csv_path)!r} holds no episodes")
+    return header, rows
+
+
+def _parse_row(raw):
+    def boolean(name):
+        if raw[name] not in ("true", "false"):
+            raise ValueError(f"{name} must be true or false, got {raw[name]!r}")
+        return raw[name] == "true"
+
+    training = raw.get("training_seed") or ""
+    return {
+        "agent": raw["agent"], "learned": boolean("learned"), "privileged": boolean("privileged"),
+        "seed": int(raw["seed"]),
+        **{name: float(raw[name]) for name in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")},
+        "normalized_score": float(raw["normalized_score"]) if raw["normalized_score"] else None,
+        "training_seed": int(training) if training else None,
+    }
+
+
+@dataclass
+class AgentSummary:
+    name: str
+    learned: bool
+    privileged: bool
+    training_seeds: int
+    episodes: int
+    intervals: dict
+    """metric → (mean, low, high), or None where a value is missing."""
+
+
+def summarise(rows, resamples=BOOTSTRAP_RESAMPLES):
+    """One :class:`AgentSummary` per agent, in the benchmark's order."""
+    agents = {}
+    for row in rows:
+        agents.setdefault(row["agent"], []).append(row)
+    order = {name: index for index, name in enumerate(EXPECTED_BASELINES)}
+    names = sorted(agents, key=lambda name: (agents[name][0]["learned"], order.get(name, len(order)), name))
+    summaries = []
+    for name in names:
+        agent_rows = agents[name]
+        by_seed = {}
+        for row in agent_rows:
+            by_seed.setdefault(row["training_seed"], []).append(row)
+        intervals = {}
+        for metric in [key for key, *_ in REPORT_METRICS] + ["score"]:
+            if metric == "score":
+                groups = [physical_score([r["sintered_without_degradation"] for r in group],
+                                         [r["degraded_fraction"] for r in group]) for group in by_seed.values()]
+            else:
+                groups = [[r[metric] for r in group] for group in by_seed.values()]
+            missing = any(value is None for group in groups for value in group)
+            intervals[metric] = None if missing else bootstrap_interval(groups, resamples=resamples)
+        summaries.append(AgentSummary(
+            name=name, learned=agent_rows[0]["learned"], privileged=agent_rows[0]["privileged"],
+            training_seeds=len(by_seed) if agent_rows[0]["learned"] else 0,
+            episodes=len({row["seed"] for row in agent_rows}), intervals=intervals,
+        ))
+    return summaries
+
+
+def format_interval(interval, scale=1.0, form="{:.3f}"):
+    if interval is None:
+        return "—"
+    def text(value):
+        written = form.format(value * scale)
+        # a mean that is zero by construction must not print as −0.00
+        return written[1:] if written.startswith("-") and float(written) == 0.0 else written
+
+    mean, low, high = interval
+    return f"{text(mean)} [{text(low)}, {text(high)}]"
+
+
+def markdown_table(summaries):
+    header = ["agent", "learned", "privileged", "training seeds × episodes"] + [title for _, title, _, _ in REPORT_METRICS]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 4 + ["--:"] * len(REPORT_METRICS)) + "|"]
+    for summary in summaries:
+        count = f"{summary.training_seeds} × {summary.episodes}" if summary.learned else f"{summary.episodes}"
+        cells = [f"`{summary.name}`", "yes" if summary.learned else "no", "yes" if summary.privileged else "no", count]
+        cells += [format_interval(summary.intervals[key], scale, form) for key, _, scale, form in REPORT_METRICS]
+        lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
+    return "\n".join(lines)
+
+
+def _score(summary):
+    return summary.intervals["score"]
+
+
+def comparison_statement(summaries):
+    """Who, among the agents that see only the observation (learned or not), beats all
+    the others on the score s with non-overlapping 95 % intervals."""
+    contenders = sorted((s for s in summaries if not s.privileged), key=lambda s: -_score(s)[0])
+    if len(contenders) < 2:
+        return "Fewer than two observation-only agents were evaluated, so there is nothing to compare."
+
+    def quote(summary):
+        mean, low, high = _score(summary)
+        kind = "learned" if summary.learned else "non-learned"
+        return f"`{summary.name}` ({kind}, s = {mean:.3f} [{low:.3f}, {high:.3f}])"
+
+    best, rest = contenders[0], contenders[1:]
+    overlapping = [other for other in rest if _score(other)[2] >= _score(best)[1]]
+    if overlapping:
+        text = (f"**No observation-only agent beats all the others with non-overlapping intervals.** The best by mean "
+                f"score, {quote(best)}, overlaps {', '.join(quote(other) for other in overlapping)}.")
+    else:
+        text = (f"**{quote(best)} beats every other observation-only agent with non-overlapping intervals**; "
+                f"the next best is {quote(rest[0])}.")
+    learned = [s for s in contenders if s.learned]
+    fixed = [s for s in contenders if not s.learned]
+    if learned and fixed:
+        top_learned, top_fixed = learned[0], fixed[0]
+        (_, learned_low, learned_high), (_, fixed_low, fixed_high) = _score(top_learned), _score(top_fixed)
+        if learned_low > fixed_high:
+            verdict = "the learned one is better, intervals apart"
+        elif fixed_low > learned_high:
+            verdict = "the non-learned one is better, intervals apart"
+        else:
+            verdict = "their intervals overlap, so neither is shown better"
+        text += (f" Best learned against best non-learned: `{top_learned.name}` against `{top_fixed.name}`: "
+                 f"{verdict}.")
+    privileged = [s for s in summaries if s.privileged]
+    if privileged:
+        reference = max(privileged, key=lambda s: _score(s)[0])
+        if _score(best)[2] < _score(reference)[1]:
+            text += f" The privileged `{reference.name}` (s = {_score(reference)[0]:.3f}) stays above all of them."
+        else:
+            text += (f" `{best.name}` is not shown worse than the privileged `{reference.name}` "
+                     f"(s = {_score(reference)[0]:.3f}; the intervals overlap or it is above).")
+    return text
+
+
+def feedback_statement(summaries):
+    """Whether a constant power or an open-loop schedule reaches the feedback threshold."""
+    open_loop = [s for s in summaries if s.name in OPEN_LOOP_AGENTS]
+    if not open_loop:
+        return (f"The 'task needs feedback' check cannot be made: none of {', '.join(OPEN_LOOP_AGENTS)} was evaluated.")
+    quoted = ", ".join(f"`{s.name}` {format_interval(s.intervals['sintered_without_degradation'])}" for s in open_loop)
+    reaching = [s for s in open_loop if s.intervals["sintered_without_degradation"][0] >= FEEDBACK_THRESHOLD]
+    threshold = f"{FEEDBACK_THRESHOLD * 100:.0f} %"
+    if reaching:
+        return (f"**Task needs feedback: not shown.** {', '.join(f'`{s.name}`' for s in reaching)} reaches a mean of "
+                f"≥ {threshold} sintered without degradation without looking at the camera ({quoted}).")
+    return (f"**Task needs feedback: yes.** No constant power or open-loop schedule reaches a mean of {threshold} "
+            f"sintered without degradation ({quoted}).")
+
+
+def plot_summaries(summaries, title, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6.4, 4.4))
+    for index, summary in enumerate(summaries):
+        sintered = summary.intervals["sintered_without_degradation"]
+        degraded = summary.intervals["degraded_fraction"]
+        marker = "s" if summary.privileged else ("^" if summary.learned else "o")
+        axes.errorbar(degraded[0], sintered[0], xerr=[[degraded[0] - degraded[1]], [degraded[2] - degraded[0]]],
+                      yerr=[[sintered[0] - sintered[1]], [sintered[2] - sintered[0]]], fmt=marker, color=f"C{index % 10}",
+                      capsize=3, label=summary.name)
+    axes.set(xlabel="degraded fraction (per target; lower is better)", ylabel="sintered without degradation",
+             title=f"{title}: means and 95 % bootstrap intervals")
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=7, loc="best", title="○ non-learned  △ learned  □ privileged", title_fontsize=7)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120, metadata={"Software": None})
+    plt.close(figure)
+
+
+def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES, command=None):
+    """Write the markdown report and its figures; returns the markdown text."""
+    out = Path(out)
+    figures_dir = Path(figures_dir) if figures_dir else out.parent / "figures" / "benchmark"
+    runs = {}
+    for directory in run_dirs:
+        header, rows = read_run(directory)
+        key = (header.get("env_id"), header.get("difficulty"))
+        if key in runs:
+            raise UsageError(f"runs {str(runs[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}; "
+                             f"give one run per task × difficulty")
+        runs[key] = (Path(directory), header, rows)
+    order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
+    lines = [
+        "# Benchmark: every committed controller on the test seeds",
+        "",
+        "Generated by `sls-benchmark report`" + (f" (`{command}`)" if command else "") + " from the runs listed under "
+        "each table; do not edit by hand. Each episode's score is s = sintered without degradation − degraded "
+        "fraction; the normalized score puts the best constant power's mean s at 0 and the privileged MPC's at 1 "
+        "on the same seeds (those two means are held fixed, so its interval leaves out their own uncertainty).",
+        "",
+        f"Every cell is the mean over episodes and its 95 % bootstrap interval ({resamples} resamples, RNG seed "
+        f"{BOOTSTRAP_SEED}): for a learned agent the resampling is hierarchical, training seeds first and then the "
+        "episodes of each drawn seed, so the interval also covers how much training runs differ; for the others it "
+        "resamples episodes. Energy is the laser energy delivered to the bed per episode. 'Privileged' agents read "
+        "the simulator's true state and parameters: references, not deployable controllers. Intervals that do not "
+        "overlap are the claims below; overlapping ones are not evidence of a difference.",
+    ]
+    for key in order:
+        directory, header, rows = runs[key]
+        env_id, difficulty = key
+        summaries = summarise(rows, resamples)
+        name = str(env_id).split("/")[-1]
+        figure = figures_dir / f"{name}-{difficulty}.png"
+        plot_summaries(summaries, f"{name} {difficulty}", figure)
+        seeds = header.get("seeds") or [min(r["seed"] for r in rows), max(r["seed"] for r in rows) + 1]
+        lines += ["", f"## {name}, {difficulty}", "",
+                  f"Split `{header.get('split', '?')}`, test seeds {seeds[0]}–{seeds[1] - 1} "
+                  f"({seeds[1] - seeds[0]} episodes per agent and training seed); run `{_relative(directory, out)}`"
+                  + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "") + ".", ""]
+        lines.append(markdown_table(summaries))
+        lines += ["", comparison_statement(summaries)]
+        if key == FEEDBACK_TASK:
+            lines += ["", feedback_statement(summaries)]
+        notes = _run_notes(header)
+        if notes:
+            lines += ["", notes]
+        lines += ["", f"![{name} {difficulty}: sintered without degradation against degraded fraction]"
+                      f"({_relative(figure, out)})"]
+    missing = [f"{task.split('/')[-1]} {difficulty}" for task in TASK_ORDER for difficulty in DIFFICULTY_ORDER
+               if (task, difficulty) not in runs]
+    if missing:
+        lines += ["", "## Not in this report", "", f"No run was given for: {', '.join(missing)}."]
+    text = "\n".join(lines) + "\n"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    return text
+
+
+def _run_notes(header):
+    notes = []
+    if header.get("not_available"):
+        notes.append(f"not registered or committed when this ran: {', '.join(header['not_available'])}")
+    for skipped in header.get("skipped", []):
+        notes.append(f"`{skipped['agent']}` failed and is not in the table ({skipped['reason']})")
+    normalization = header.get("normalized_score", {})
+    if normalization and not normalization.get("available", True):
+        notes.append(normalization.get("reason", "normalized score not available"))
+    return ("Notes: " + "; ".join(notes) + ".") if notes else ""
+
+
+def _rank(order, value):
+    return order.index(value) if value in order else len(order)
+
+
+def _relative(path, markdown):
+    return Path(os.path.relpath(Path(path).resolve(), Path(markdown).resolve().parent)).as_posix()
+
+
+# ---------------------------------------------------------------------------- command line
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are the project's one line, ``sls-benchmark: error: …``."""
+
+    def error(self, message):
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def build_parser():
+    from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
+
+    parser = _Parser(
+        prog=PROG,
+        description="Benchmark the committed controllers of an sls_env task on test seeds, and report the results "
+        "with bootstrap intervals. Run '%(prog)s <command> --help' for each command.",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="{evaluate,report,run}", required=True)
+
+    def task_arguments(sub):
+        sub.add_argument("--env-id", required=True, help="registered sls_env id, e.g. sls_env/ScanTrack-v1")
+        sub.add_argument("--difficulty", required=True, choices=DIFFICULTIES, help="randomisation preset")
+        sub.add_argument("--seeds", default=f"{TEST_SEED_BASE}:{TEST_SEED_BASE + 20}",
+                         help=f"test seeds as A:B, half-open (A … B−1), with {TEST_SEED_BASE} ≤ A < B; seeds below "
+                         f"{TEST_SEED_BASE} train and tune the agents (default: %(default)s)")
+        sub.add_argument("--split", default="test", choices=SPLITS,
+                         help="the env's randomisation split; 'test' has the wider ranges (default: %(default)s)")
+        sub.add_argument("--agents", nargs="+", metavar="NAME",
+                         help=f"evaluate only these (baselines: {', '.join(EXPECTED_BASELINES)}; learned: the algo "
+                         f"folder names, e.g. ppo, ppo-stack4); {CONSTANT_REFERENCE} and {PRIVILEGED_REFERENCE} are "
+                         "evaluated whenever available, since the normalized score is defined by them "
+                         "(default: every registered baseline and every committed model)")
+        sub.add_argument("--out", required=True, type=Path, help="directory for results.csv and benchmark.json")
+        sub.add_argument("--models-root", type=Path, default=MODELS_ROOT, help=argparse.SUPPRESS)
+        sub.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    evaluate = commands.add_parser(
+        "evaluate", help="evaluate the committed agents of one task × difficulty",
+        description="Evaluate every registered baseline and every committed learned model (each training seed "
+        "apart) of one task × difficulty on test seeds, and write DIR/results.csv (one row per agent × training seed "
+        "× episode: agent, learned, privileged, seed, sintered_without_degradation, degraded_fraction, "
+        "energy_delivered_j, normalized_score, training_seed) and DIR/benchmark.json. The normalized score is 0 "
+        f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
+        "− degraded_fraction; it is empty when either is missing. Nothing is trained.")
+    task_arguments(evaluate)
+
+    run = commands.add_parser(
+        "run", help="train the learned agents that are missing, then evaluate",
+        description="For each learned agent and training seed: use the committed model if there is one, else the "
+        "one an earlier run left in DIR/models/, else train it with sls-train into DIR/models/<Env>/<difficulty>/"
+        "<algo>/seed<k>/. Then evaluate everything as 'evaluate' does, learned agents on the requested training "
+        "seeds only.")
+    task_arguments(run)
+    run.add_argument("--train-seeds", default="0:5",
+                     help="training seeds as A:B, half-open, with 0 ≤ A < B (default: %(default)s)")
+    run.add_argument("--algos", nargs="+", default=list(LEARNED_ALGOS), metavar="ALGO",
+                     help="learned agents: ppo, or ppo-stack<N> for a policy on the last N observations "
+                     "(default: %(default)s)")
+    run.add_argument("--total-timesteps", type=int, default=200_000,
+                     help="env steps per training run (default: %(default)s)")
+    run.add_argument("--train-args", default="",
+                     help="further sls-train options for every training run, as one string, e.g. "
+                     "'--num-envs 8 --no-progress-bar' (not those this command sets itself)")
+
+    report = commands.add_parser(
+        "report", help="write the markdown report of one or more runs",
+        description="Read DIRs written by 'evaluate' or 'run' (one per task × difficulty) and write a markdown page: "
+        "per task × difficulty a table of sintered without degradation, degraded fraction, energy and normalized "
+        "score, each as mean and 95 % hierarchical bootstrap interval, statements of which agent beats which with "
+        "non-overlapping intervals and (ScanTrack hard) whether the task needs feedback, and a figure of sintered "
+        "without degradation against degraded fraction.")
+    report.add_argument("--runs", nargs="+", required=True, type=Path, metavar="DIR", help="run directories")
+    report.add_argument("--out", type=Path, default=Path("docs/benchmark.md"),
+                        help="markdown file to write (default: %(default)s)")
+    report.add_argument("--figures", type=Path,
+                        help="directory for the figures (default: figures/benchmark beside --out)")
+    report.add_argument("--resamples", type=int, default=BOOTSTRAP_RESAMPLES,
+                        help="bootstrap resamples, at least 2000 (default: %(default)s)")
+    return parser
+
+
+def main(argv=None):
+    import gymnasium as gym
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exit:  # --help, or a usage error already reported on one line
+        return exit.code
+    command = " ".join([PROG] + [shlex.quote(argument) for argument in argv])
+    try:
+        if args.command == "report":
+            if args.resamples < 2000:
+                raise UsageError(f"--resamples must be at least 2000, got {args.resamples}")
+            for directory in args.runs:
+                if not directory.is_dir():
+                    raise UsageError(f"--runs {str(directory)!r} is not a directory")
+            check_out_file(args.out)
+            if args.figures:
+                check_out_dir(args.figures, "--figures")
+            build_report(args.runs, args.out, args.figures, args.resamples, command=command)
+            print(f"wrote {args.out}")
+            return 0
+        check_env_id(args.env_id)
+        seeds = parse_seed_range(args.seeds)
+        check_out_dir(args.out)
+        baselines = load_baselines()
+        if args.command == "evaluate":
+            models = committed_models(args.env_id, args.difficulty, args.models_root)
+            check_agent_names(args.agents, baselines, models)
+        else:
+            train_seeds = parse_seed_range(args.train_seeds, "--train-seeds", minimum=0)
+            for algo in args.algos:
+                if not _ALGO_PATTERN.match(algo):
+                    raise UsageError(f"--algos: learned agent names are 'ppo' or 'ppo-stack<N>' with N ≥ 1, got {algo!r}")
+            if args.total_timesteps < 1:
+                raise UsageError(f"--total-timesteps must be a positive number of env steps, got {args.total_timesteps}")
+            extra = check_train_args(args.train_args)
+            check_agent_names(args.agents, baselines, dict.fromkeys(args.algos))
+            models = train_missing(args.env_id, args.difficulty, args.algos, train_seeds, args.total_timesteps,
+                                   args.out, extra, args.models_root)
+        run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents, models=models,
+                      baselines=baselines, progress=not args.no_progress, command=command)
+    except UsageError as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    except (ValueError, gym.error.Error) as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
