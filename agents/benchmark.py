@@ -51,8 +51,9 @@ EXPECTED_BASELINES = ("best-constant", "feedforward", "pid", "pid+feedforward", 
 CONSTANT_REFERENCE = "best-constant"
 PRIVILEGED_REFERENCE = "mpc-privileged"
 
-OPEN_LOOP_AGENTS = ("best-constant", "open-loop-cem")
-"""Agents whose power never depends on what the camera sees: a task they solve needs no feedback."""
+OPEN_LOOP_AGENTS = ("best-constant", "feedforward", "open-loop-cem")
+"""Agents whose power never depends on a measured temperature (the feedforward follows the
+beam's speed, which the scan path fixes in advance): a task they solve needs no feedback."""
 
 FEEDBACK_TASK = ("sls_env/ScanTrack-v1", "hard")
 FEEDBACK_THRESHOLD = 0.80
@@ -445,12 +446,19 @@ def check_train_args(text):
     owned = [argument for argument in arguments if argument.split("=")[0] in _TRAIN_ARGS_OWNED]
     if owned:
         raise UsageError(f"--train-args may not set {', '.join(owned)}: sls-benchmark run sets them itself")
+    import contextlib
+    import io
+
     from .train_ppo import parse_args
 
+    # sls-train's parser reports on several lines; keep only its reason for ours
+    captured = io.StringIO()
     try:
-        parse_args(arguments)
+        with contextlib.redirect_stderr(captured), contextlib.redirect_stdout(io.StringIO()):
+            parse_args(arguments)
     except SystemExit:
-        raise UsageError(f"--train-args {text!r} is not a valid sls-train command line (see sls-train --help)") from None
+        reason = (captured.getvalue().strip().splitlines() or ["see sls-train --help"])[-1]
+        raise UsageError(f"--train-args {text!r} is not a valid sls-train command line ({reason})") from None
     return arguments
 
 
@@ -665,8 +673,8 @@ def feedback_statement(summaries):
     if reaching:
         return (f"**Task needs feedback: not shown.** {', '.join(f'`{s.name}`' for s in reaching)} reaches a mean of "
                 f"≥ {threshold} sintered without degradation without looking at the camera ({quoted}).")
-    return (f"**Task needs feedback: yes.** No constant power or open-loop schedule reaches a mean of {threshold} "
-            f"sintered without degradation ({quoted}).")
+    return (f"**Task needs feedback: yes.** No constant power or open-loop schedule (no agent whose power ignores "
+            f"the measured temperatures) reaches a mean of {threshold} sintered without degradation ({quoted}).")
 
 
 def plot_summaries(summaries, title, path):

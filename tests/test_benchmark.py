@@ -262,3 +262,5 @@ def test_run_trains_what_is_missing_then_evaluates_and_reuses_it(tmp_path, monke
     assert "training 32 steps" not in capsys.readouterr().out
     assert main(argv[:-2] + ["--train-args", "--seed 4"]) == 2
     assert "may not set --seed" in one_line_error(capsys)
+    assert main(argv[:-2] + ["--train-args", "--num-envs many"]) == 2
+    assert "invalid int value" in one_line_error(capsys)
