@@ -73,6 +73,7 @@ class Simulator:
         self.footprint = None
         self._deposits = ArrayMemo()  # one deposit per set of beam positions seen
         self._deposit_centers, self._deposit = None, None  # the last lookup's key and deposit
+        self._absorption_field = None  # (N, B) multipliers of each particle's absorbed share, or None
         if "laser" in self.effects:
             self.footprint = BeamFootprint(scene.laser, self.particles.positions_m, self.particles.radii_m, self._visible_fraction)
             self._beam_center_m = np.tile(np.asarray(scene.laser.center_m, dtype=float), (self._members, 1))
@@ -267,6 +268,35 @@ class Simulator:
         self._time_carry_s = (total - self.time_s) - increment
         self.time_s = total
 
+    @property
+    def absorption_field(self):
+        """Each particle's absorbed-share multiplier per member, ``(N, B)`` (a copy), or
+        None for an even bed."""
+        return None if self._absorption_field is None else self._absorption_field.copy()
+
+    def set_absorption_field(self, field, members=None):
+        """Multiply each particle's absorbed share of the beam, per batch member, by its own
+        factor (dimensionless): an uneven bed, whose absorptance varies from place to place.
+        ``field`` is ``(N, B)`` (``(N,)`` without a batch), positive and finite, or None to
+        remove it; with a boolean ``members`` mask ``(B,)`` only the masked members' columns
+        are set (``field`` then ``(N, count of True)``). Lasts until set again."""
+        count, particles = self._members, self.particles.count
+        mask = np.ones(count, dtype=bool) if members is None else np.asarray(members)
+        if mask.dtype != bool or mask.shape != (count,):
+            raise ValueError(f"members must be a boolean mask of shape ({count},), got {members!r}")
+        if field is None:
+            self._absorption_field = None
+            return
+        values = np.asarray(field, dtype=float).reshape(particles, -1)
+        if values.shape[1] != int(mask.sum()) or not np.all(np.isfinite(values)) or not np.all(values > 0.0):
+            raise ValueError(
+                f"absorption field must be positive and finite, shape ({particles}, {int(mask.sum())}) for the "
+                f"members set; got shape {np.shape(field)}"
+            )
+        if self._absorption_field is None:
+            self._absorption_field = np.ones((particles, count))
+        self._absorption_field[:, mask] = values
+
     def reset_temperatures(self, members=None, temperature_k=None):
         """Return batch members (a boolean mask; all by default) to a uniform or
         per-particle temperature, and open their energy books afresh."""
@@ -342,6 +372,9 @@ class Simulator:
             )
             self._deposit_centers = centers
         deposit = self._deposit
+        if self._absorption_field is not None:  # a fresh deposit: the memo holds the even bed's
+            field = self._absorption_field[deposit.particle, deposit.member]
+            return LaserDeposit(deposit.particle, deposit.member, deposit.share * field, self._laser_power_w), None
         # in place: a deposit's arrays stay the same objects, so an integrator may keep
         # them packed between calls
         deposit.power_w[...] = self._laser_power_w

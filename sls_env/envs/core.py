@@ -29,6 +29,7 @@ from ..tasks.observation import (
     observation_bounds,
     observation_names,
 )
+from ..tasks.patches import absorption_field
 from ..tasks.protocol import PREHEAT_RANGE_C
 from ..tasks.reward import REWARD_TERMS, SINTERING_WINDOW_C, RewardWeights
 from .tracking import (
@@ -187,11 +188,12 @@ class EpisodeBatch:
             params = self.task.draw_episode(self.ranges, rng, self.preheat_c, start_k[member])
             for name, value in params.items():
                 self.params[name][member] = value
-            natural = self.task.episode_steps(self.control_dt, params, self.episode_time)
-            steps = natural if self.step_limit is None else min(natural, self.step_limit)
+            natural = self.task.episode_steps(self.control_dt, params)
+            steps = self.task.episode_steps(self.control_dt, params, self.episode_time)
+            steps = steps if self.step_limit is None else min(steps, self.step_limit)
             plan = self.task.plan_episode(params, self.control_dt, self.beam_substeps, steps)
-            # an episode cut short by a step limit is truncated, whatever the task's end
-            self.terminal_end[member] = plan.terminal and steps == natural
+            # an episode cut short of the task's own end is truncated, whatever that end
+            self.terminal_end[member] = plan.terminal and steps >= natural
             self._plans[member] = plan
             self.episode_steps[member] = steps
             if steps > self._centers.shape[1]:
@@ -199,6 +201,7 @@ class EpisodeBatch:
             self._store_plan(member, plan)
         self._absorbed_scale = self.params["power_gain"] * self.params["absorption_scale"]
         self._set_conductivity(mask)
+        self._set_absorption_field(chosen, mask, rngs)
         self.simulator.reset_temperatures(mask, start_k)
         self.step_count[mask] = 0
         self.power_w[mask] = 0.0
@@ -234,6 +237,17 @@ class EpisodeBatch:
             return
         self.simulator.set_conductivity_scale(scale[mask], members=mask)
         self._conductivity_set = True
+
+    def _set_absorption_field(self, chosen, mask, rngs):
+        """Each reset member's uneven bed, drawn after its parameters (none drawn, and no
+        field kept, while every member's bed is even)."""
+        patchiness = self.params["absorption_patchiness"]
+        if not patchiness.any() and self.simulator.absorption_field is None:
+            return
+        field = np.ones((len(chosen), self.count))
+        for row, member in enumerate(chosen):
+            absorption_field(self.positions_m[:, :2], float(patchiness[member]), rngs[member], field[row])
+        self.simulator.set_absorption_field(field.T, members=mask)
 
     def _plan_targets(self, plan):
         """The particles the lit beam covers at some substep of ``plan``."""

@@ -20,10 +20,13 @@ Physics and sensor parameters (every task):
 - ``preheat_offset_k``: the bed starts this much off its nominal preheat, K (the
   chamber and the walls stay at theirs);
 - ``sensor_noise_k``: standard deviation of the camera's temperature noise, K;
-- ``sensor_delay_steps``: the camera's latency, 0–2 control steps.
+- ``sensor_delay_steps``: the camera's latency, 0–2 control steps;
+- ``absorption_patchiness``: σ of the log-normal absorptance field across the bed
+  (:mod:`.patches`; 0: an even bed).
 
 Scan-path parameters (ScanTrack): ``line_count``, ``line_length_m``,
-``orientation_deg``, ``raster`` (0: serpentine, 1: raster with jumps), ``reverse``
+``hatch_spacing_m`` (between neighbouring vectors; below the beam's diameter passes
+overlap, as on SLS machines, and heat builds up more), ``orientation_deg``, ``raster`` (0: serpentine, 1: raster with jumps), ``reverse``
 (0: first vector first), ``top_speed_m_s`` (at most the scanner's top speed).
 """
 
@@ -44,6 +47,7 @@ NOMINAL = {
     "preheat_offset_k": 0.0,
     "sensor_noise_k": 0.0,
     "sensor_delay_steps": 0,
+    "absorption_patchiness": 0.0,
 }
 """The physics and sensor parameters of the fixed task."""
 
@@ -56,7 +60,9 @@ LIMITS = {
     "preheat_offset_k": (-50.0, 50.0),
     "sensor_noise_k": (0.0, 60.0),
     "sensor_delay_steps": (0, MAX_SENSOR_DELAY_STEPS),
-    "line_count": (1, 4),
+    "absorption_patchiness": (0.0, 1.5),
+    "line_count": (1, 8),
+    "hatch_spacing_m": (50e-6, 400e-6),
     "line_length_m": (0.2e-3, 2.4e-3),
     "orientation_deg": (-30.0, 30.0),
     "raster": (0, 1),
@@ -68,22 +74,35 @@ against these; a task narrows the path ones to what fits its bed)."""
 
 _PHYSICS_PRESETS = {
     ("medium", "train"): {
-        "absorption_scale": (0.9, 1.1), "power_gain": (0.95, 1.05), "conductivity_scale": (0.9, 1.1),
+        "absorption_scale": (0.8, 1.25), "power_gain": (0.9, 1.1), "conductivity_scale": (0.9, 1.1),
         "preheat_offset_k": (-3.0, 3.0), "sensor_noise_k": (0.0, 0.5), "sensor_delay_steps": (0, 1),
+        "absorption_patchiness": (0.0, 0.2),
     },
     ("medium", "test"): {
-        "absorption_scale": (0.85, 1.15), "power_gain": (0.93, 1.07), "conductivity_scale": (0.85, 1.15),
+        "absorption_scale": (0.75, 1.35), "power_gain": (0.85, 1.12), "conductivity_scale": (0.85, 1.15),
         "preheat_offset_k": (-4.0, 4.0), "sensor_noise_k": (0.0, 0.75), "sensor_delay_steps": (0, 1),
+        "absorption_patchiness": (0.0, 0.3),
     },
     ("hard", "train"): {
-        "absorption_scale": (0.8, 1.2), "power_gain": (0.9, 1.1), "conductivity_scale": (0.8, 1.25),
+        "absorption_scale": (0.6, 1.5), "power_gain": (0.8, 1.15), "conductivity_scale": (0.8, 1.25),
         "preheat_offset_k": (-6.0, 6.0), "sensor_noise_k": (0.0, 1.0), "sensor_delay_steps": (0, 2),
+        "absorption_patchiness": (0.2, 0.6),
     },
     ("hard", "test"): {
-        "absorption_scale": (0.75, 1.3), "power_gain": (0.85, 1.15), "conductivity_scale": (0.75, 1.35),
+        "absorption_scale": (0.5, 1.7), "power_gain": (0.75, 1.2), "conductivity_scale": (0.75, 1.35),
         "preheat_offset_k": (-8.0, 8.0), "sensor_noise_k": (0.0, 1.5), "sensor_delay_steps": (0, 2),
+        "absorption_patchiness": (0.2, 0.8),
     },
 }
+"""Why these widths. The absorbed fraction is the least known number of the model: the
+paper scene's is a fit (0.10254) that stands for a whole bed's uptake, and the physical
+scene it stands in for is uncertain by 3–6× in absolute temperature; powder ageing and
+recycling also shift PA12's absorptance. A hard episode draws it over a factor of three
+(train) or 3.4 (test). Delivered power drifts with the optics (a fouled window or an
+uncalibrated source: tens of percent). Moisture and packing change the powder's
+conductivity by tens of percent, and blends of fresh and recycled powder absorb
+unevenly across the bed (:mod:`.patches`). A controller that is not told these must
+infer them from the camera."""
 
 
 def physics_ranges(difficulty=DEFAULT_DIFFICULTY, split="train"):

@@ -8,7 +8,7 @@ import numpy as np
 from ..dem.beds import PAPER_PARTICLE_RADIUS_M
 from ..dem.paper import PAPER_BED_SIZE_M, paper_scene
 from . import randomization
-from .hatch import PATH_FEATURES, HatchLayout, ScanPath
+from .hatch import HATCH_SPACING_M, PATH_FEATURES, HatchLayout, ScanPath
 from .protocol import EpisodePlan, TaskBase
 
 SCAN_SPEED_M_S = 0.1
@@ -34,10 +34,11 @@ about a millisecond after the beam leaves them, and damage done then is counted.
 BED_MARGIN_M = 25e-6
 """Least distance between the lit beam's edge and the bed's edge, m (one particle)."""
 
-PATH_PARAMETERS = ("line_count", "line_length_m", "orientation_deg", "raster", "reverse", "top_speed_m_s")
+PATH_PARAMETERS = ("line_count", "line_length_m", "hatch_spacing_m", "orientation_deg", "raster", "reverse",
+                   "top_speed_m_s")
 
-NOMINAL_PATH = {"line_count": 3, "line_length_m": 2.0e-3, "orientation_deg": 0.0, "raster": 0, "reverse": 0,
-                "top_speed_m_s": SCAN_SPEED_M_S}
+NOMINAL_PATH = {"line_count": 3, "line_length_m": 2.0e-3, "hatch_spacing_m": HATCH_SPACING_M, "orientation_deg": 0.0,
+                "raster": 0, "reverse": 0, "top_speed_m_s": SCAN_SPEED_M_S}
 """The first versions' hatch: three 2 mm vectors at y = 0.3, 0.5 and 0.7 mm, x from 0.5
 to 2.5 mm, scanned as a serpentine at up to 0.1 m/s."""
 
@@ -98,6 +99,7 @@ class ScanTrackTask(TaskBase):
             center_m=(0.5 * PAPER_BED_SIZE_M[0], 0.5 * PAPER_BED_SIZE_M[1]),
             order="raster" if params["raster"] else "serpentine",
             reverse=bool(params["reverse"]),
+            spacing_m=float(params["hatch_spacing_m"]),
         )
 
     def path(self, params):
