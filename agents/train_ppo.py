@@ -152,6 +152,28 @@ def check_matches(model, env, path):
         )
 
 
+SINTERING_METRICS = ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")
+"""The physical metrics of each finished training episode, logged to TensorBoard under
+``sintering/`` beside SB3's return: a higher return is worth nothing if it degrades more."""
+
+
+def sintering_logger():
+    """An SB3 callback that records the means of :data:`SINTERING_METRICS` over the
+    episodes that ended since the last log."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SinteringLogger(BaseCallback):
+        def _on_step(self):
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done:
+                    for name in SINTERING_METRICS:
+                        if name in info:
+                            self.logger.record_mean(f"sintering/{name}", float(info[name]))
+            return True
+
+    return SinteringLogger()
+
+
 def train(args):
     import torch
     from stable_baselines3 import PPO
@@ -181,7 +203,7 @@ def train(args):
         )
 
     # SB3 callbacks count calls, and each call is one step of every parallel env
-    callbacks = []
+    callbacks = [sintering_logger()]
     if args.eval_every_steps > 0:
         callbacks.append(EvalCallback(
             eval_venv, n_eval_episodes=args.eval_episodes, eval_freq=max(1, args.eval_every_steps // args.num_envs),

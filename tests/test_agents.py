@@ -53,6 +53,12 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
     assert record["num_timesteps"] >= 512
     checkpoints = sorted((run / "checkpoints").glob("*.zip"))
     assert checkpoints and (run / "eval" / "evaluations.npz").is_file() and any((run / "tensorboard").iterdir())
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(next((run / "tensorboard").glob("*/events*"))))
+    events.Reload()
+    assert {"sintering/sintered_without_degradation", "sintering/degraded_fraction",
+            "sintering/energy_delivered_j"} <= set(events.Tags()["scalars"])
     resumed = tmp_path / "resumed"
     assert train_main(common + ["--total-timesteps", "256", "--out", str(resumed), "--resume-from", str(checkpoints[-1])]) == 0
     assert json.loads((resumed / "run.json").read_text())["num_timesteps"] > record["num_timesteps"] - 1
