@@ -1,13 +1,103 @@
-"""The best constant power for a task: a sweep on validation seeds, all powers at once."""
+"""The best constant power for a task: a sweep on validation seeds, all powers at once.
+
+It also holds what every tuned baseline is scored by (:func:`physical_score`) and the
+batched scoring that tunes them (:func:`score_candidates`): many candidate settings,
+each on the same validation seeds, run as the members of a few batched envs.
+"""
+
+import time
 
 import numpy as np
 
 from .fixed_power import FixedPowerAgent
 from .rollouts import make_batch_env, run_episodes
-from .seeds import VALIDATION_SEED_BASE
+from .seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 
 SWEEP_POINTS = 41
 """Powers tried, evenly spaced from 0 to the env's max_power_w."""
+
+OBJECTIVE = "mean over validation episodes of sintered_without_degradation − degraded_fraction"
+"""What tuning maximises: the physical outcome, not the return. Both terms are shares of
+the episode's targets, so a degraded particle costs as much as a target left unsintered
+— and one that sintered, then degraded, costs twice (it also leaves the first term)."""
+
+MEMBERS_PER_BATCH = 256
+"""Most episodes in one batched env while scoring candidates: a ScanTrack-v1 'hard' batch
+of 256 ran at ≈ 42 episodes/s on one core and one of 1024 at ≈ 20 (measured on this
+project's 2-core development machine), so larger batches lose to cache misses."""
+
+
+SCORE_TIE = 1e-9
+"""Scores this close are equal: a share of whole targets, summed and averaged."""
+
+
+def physical_score(records):
+    """Per-episode ``sintered_without_degradation − degraded_fraction`` (see :data:`OBJECTIVE`)."""
+    return records.sintered_without_degradation - records.degraded_fraction
+
+
+def validation_seeds(count):
+    """``count`` validation seeds, 10000 onwards (:mod:`sls_agents.seeds`)."""
+    if int(count) != count or count < 1 or VALIDATION_SEED_BASE + count > TEST_SEED_BASE:
+        raise ValueError(f"seeds must be a number of validation seeds from 1 to {TEST_SEED_BASE - VALIDATION_SEED_BASE}, "
+                         f"got {count!r}")
+    return [VALIDATION_SEED_BASE + i for i in range(int(count))]
+
+
+class CandidateScores:
+    """Scores of C candidates on the same S seeds: ``score``, ``sintered``, ``degraded`` and
+    ``returns`` are ``(C, S)`` per episode; :meth:`mean` averages over the seeds."""
+
+    def __init__(self, score, sintered, degraded, returns, seeds):
+        self.score, self.sintered, self.degraded, self.returns = score, sintered, degraded, returns
+        self.seeds = list(seeds)
+
+    def mean(self, candidate):
+        return {"score": float(self.score[candidate].mean()),
+                "sintered_without_degradation": float(self.sintered[candidate].mean()),
+                "degraded_fraction": float(self.degraded[candidate].mean())}
+
+    def best(self):
+        """The candidate of the best mean score; among those that tie (several settings
+        often sinter every target cleanly), the one of the best mean return, which also
+        charges the energy."""
+        score = self.score.mean(axis=1)
+        tied = score >= score.max() - SCORE_TIE
+        return int(np.flatnonzero(tied)[np.argmax(self.returns.mean(axis=1)[tied])])
+
+
+def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, members_per_batch=MEMBERS_PER_BATCH):
+    """Every candidate on every seed (the same seeds for all, so that candidates are
+    compared on the same episodes). ``make_agent(member_candidates, env)`` builds one
+    agent acting for a batch whose member m runs ``member_candidates[m]``.
+    Returns :class:`CandidateScores`."""
+    seeds = [int(seed) for seed in seeds]
+    per_batch = max(1, members_per_batch // len(seeds))
+    parts = {"score": [], "sintered": [], "degraded": [], "returns": []}
+    env = None
+    for start in range(0, len(candidates), per_batch):
+        chunk = candidates[start:start + per_batch]
+        members = [candidate for candidate in chunk for _ in seeds]
+        if env is None or env.num_envs != len(members):
+            env = make_batch_env(env_id, len(members), **(env_kwargs or {}))
+        records = run_episodes(make_agent(members, env), env_id, seeds * len(chunk), env=env)
+        shape = (len(chunk), len(seeds))
+        parts["score"].append(physical_score(records).reshape(shape))
+        parts["sintered"].append(records.sintered_without_degradation.reshape(shape))
+        parts["degraded"].append(records.degraded_fraction.reshape(shape))
+        parts["returns"].append(records.returns.reshape(shape))
+    return CandidateScores(*(np.concatenate(parts[key]) for key in ("score", "sintered", "degraded", "returns")), seeds)
+
+
+def tuning_record(parameters, procedure, scores, candidate, started_s, env_kwargs):
+    """What a tuned file keeps of one baseline (:mod:`sls_agents.registry`)."""
+    return {
+        "parameters": parameters,
+        "procedure": procedure,
+        "objective": OBJECTIVE,
+        "validation": {**scores.mean(candidate), "seeds": scores.seeds, **(env_kwargs or {})},
+        "wall_time_s": round(time.perf_counter() - started_s, 1),
+    }
 
 
 def sweep_constant_powers(env_id, seeds_per_power=4, points=SWEEP_POINTS, env_kwargs=None):
@@ -25,3 +115,17 @@ def best_fixed_power_agent(env_id, env_kwargs=None):
     """The :class:`FixedPowerAgent` at the power with the best mean validation return."""
     powers, returns = sweep_constant_powers(env_id, env_kwargs=env_kwargs)
     return FixedPowerAgent(float(powers[int(np.argmax(returns))]), powers[-1])
+
+
+def tune_best_constant(env_id, seeds, env_kwargs=None, points=SWEEP_POINTS):
+    """The constant power with the best :func:`physical_score` over ``points`` powers from 0
+    to max_power_w, each on ``seeds``; returns its tuning record."""
+    started = time.perf_counter()
+    max_power_w = make_batch_env(env_id, 1, **(env_kwargs or {})).max_power_w
+    powers = list(np.linspace(0.0, max_power_w, points))
+    scores = score_candidates(lambda members, env: FixedPowerAgent(np.array(members), env.max_power_w),
+                              powers, env_id, seeds, env_kwargs)
+    best = scores.best()
+    procedure = (f"sls_agents.best_fixed.tune_best_constant: {points} powers evenly spaced from 0 to "
+                 f"{max_power_w:g} W, each on {len(scores.seeds)} validation seeds; the best mean score wins")
+    return tuning_record({"power_w": float(powers[best])}, procedure, scores, best, started, env_kwargs)
