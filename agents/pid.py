@@ -2,41 +2,54 @@
 
 The controlled variable is read from the observation, as a thermal camera would give it:
 ``patch_max`` is the hottest of the 7 × 7 samples around the beam, ``patch_center`` the
-sample at the beam centre (both as θ = (T − 240 °C) / 60 K, see sls_env.envs.core). The
-action is
+sample at the beam centre (both as θ = (T − 240 °C) / 60 K, see
+:mod:`sls_env.tasks.observation`). The action is
 
     a = clip(kp·e + ki·Σ e·Δt + kd·Δe/Δt, −1, 1),   e = setpoint_theta − θ_measured,
 
 with the integral clamped so that its share of the action stays within [−2, 2]
 (anti-windup: a saturated laser must not accumulate error it cannot act on).
+
+Gains are tuned per task and difficulty by :func:`tune_pid` on the train split's
+validation seeds, scored by the physical outcome (:data:`sls_agents.best_fixed.OBJECTIVE`),
+and shipped in ``agents/tuned/<EnvName>-<difficulty>.json`` (:mod:`sls_agents.registry`).
+``sls-tune-pid`` re-runs the search and writes ``./tuned/`` unless told otherwise; to
+refresh a shipped file, point ``--out`` at the package's own folder:
+
+    sls-tune-pid --env-id sls_env/ScanTrack-v1 --difficulty hard --out agents/tuned
 """
 
 import itertools
-import json
+import time
 from dataclasses import asdict, dataclass
-from importlib import resources
 
 import numpy as np
 
-from .rollouts import make_batch_env, run_episodes
-from .seeds import VALIDATION_SEED_BASE
+from sls_env.tasks.observation import PATCH_CENTER_INDEX, PATCH_SAMPLES
 
-PATCH_SAMPLES = 49
-PATCH_CENTER_INDEX = 24
+from .best_fixed import score_candidates, tuning_record, validation_seeds
+
 MEASUREMENTS = ("patch_max", "patch_center")
-GAINS_FILE = "pid_gains.json"
 
 TUNING_GRID = {
     "measurement": MEASUREMENTS,
-    "setpoint_theta": (-0.5, -0.25, 0.0, 0.25, 0.5),
-    "kp": (0.5, 1.0, 2.0, 4.0),
-    "ki": (0.0, 20.0, 100.0, 400.0),
+    "setpoint_theta": (-1.0, -0.8, -0.6, -0.4, -0.2, 0.0),
+    "kp": (0.25, 0.5, 1.0, 2.0, 4.0),
+    "ki": (0.0, 10.0, 30.0, 100.0),
     "kd": (0.0,),
 }
-"""The tuning procedure: every combination, each on TUNING_SEEDS validation episodes in
-one batched env; the combination with the best mean return wins."""
+"""The tuning procedure: every combination (240), each on the same validation seeds of
+the train split, all in batched envs; the combination with the best mean physical score
+wins (ties: the best mean return). θ setpoints −1 to 0 are 180–240 °C, the window's lower
+half: a camera sample at the setpoint leaves headroom for the hotter particles it does
+not see. kp 0.25–4 moves the power by 0.025–0.4 W per 6 K of error; ki 10–100 /s makes
+a 0.1 θ error move it by 0.001–0.01 W per millisecond. The derivative term is left out:
+the sensor's noise and delay at the harder levels make a derivative of the camera's
+reading mostly noise."""
 
-TUNING_SEEDS = 4
+TUNING_SEEDS = {"easy": 8, "medium": 16, "hard": 16}
+"""Validation episodes per candidate, by difficulty: 'easy' draws only the bed's few
+kelvin of starting jitter; 'medium' and 'hard' draw physics, sensor and path."""
 
 
 @dataclass(frozen=True)
@@ -57,9 +70,15 @@ class PIDAgent:
     """PID control of the laser power; ``gains`` is one :class:`PIDGains` or one per env
     (for tuning many candidates in one batch). ``control_dt`` is the env's, in s."""
 
+    name = "pid"
+    learned = False
+    privileged = False
+
     def __init__(self, gains, control_dt):
         self.gains = gains
         self.control_dt = float(control_dt)
+        if not np.isfinite(self.control_dt) or self.control_dt <= 0.0:
+            raise ValueError(f"control_dt must be a positive number of s, got {control_dt!r}")
         many = gains if isinstance(gains, (list, tuple)) else [gains]
         for gain in many:
             if gain.measurement not in MEASUREMENTS:
@@ -72,8 +91,8 @@ class PIDAgent:
         self._integral = np.zeros(num_envs)
         self._previous_error = None
 
-    def act(self, observations):
-        observations = np.atleast_2d(observations)
+    def _feedback(self, observations):
+        """kp·e + ki·Σe·Δt + kd·Δe/Δt per member, unclipped (the integral clamped)."""
         measured = np.where(self._by_max, measure(observations, "patch_max"), measure(observations, "patch_center"))
         error = self._columns["setpoint_theta"] - measured
         ki = self._columns["ki"]
@@ -82,59 +101,73 @@ class PIDAgent:
         self._integral = np.clip(self._integral, -limit, limit)
         derivative = 0.0 if self._previous_error is None else (error - self._previous_error) / self.control_dt
         self._previous_error = error
-        action = self._columns["kp"] * error + ki * self._integral + self._columns["kd"] * derivative
-        return np.clip(action, -1.0, 1.0).astype(np.float32)[:, None]
+        return self._columns["kp"] * error + ki * self._integral + self._columns["kd"] * derivative
+
+    def act(self, observations):
+        observations = np.atleast_2d(observations)
+        return np.clip(self._feedback(observations), -1.0, 1.0).astype(np.float32)[:, None]
 
 
-def tune_pid(env_id, env_kwargs=None, grid=TUNING_GRID, seeds_per_candidate=TUNING_SEEDS):
-    """Grid search over ``grid`` on validation seeds; returns ``(best_gains, best_mean_return)``."""
-    env_kwargs = env_kwargs or {}
+def grid_candidates(grid):
     names = list(grid)
-    candidates = [PIDGains(**dict(zip(names, values))) for values in itertools.product(*(grid[n] for n in names))]
-    batch = [gain for gain in candidates for _ in range(seeds_per_candidate)]
-    env = make_batch_env(env_id, len(batch), **env_kwargs)
-    agent = PIDAgent(batch, env.control_dt)
-    seeds = [VALIDATION_SEED_BASE + i for i in range(seeds_per_candidate)] * len(candidates)
-    returns = run_episodes(agent, env_id, seeds, env=env).returns
-    means = returns.reshape(len(candidates), seeds_per_candidate).mean(axis=1)
-    best = int(np.argmax(means))
-    return candidates[best], float(means[best])
+    return [PIDGains(**dict(zip(names, values))) for values in itertools.product(*(grid[n] for n in names))]
 
 
-def stored_gains(env_id):
-    """The tuned gains shipped with the package for ``env_id`` (see ``sls-tune-pid``)."""
-    table = json.loads(resources.files(__package__).joinpath(GAINS_FILE).read_text())
-    if env_id not in table:
-        raise ValueError(f"no tuned PID gains for {env_id!r}; tuned ids are {sorted(table)}")
-    return PIDGains(**table[env_id]["gains"])
+def tune_pid(env_id, difficulty="easy", seeds=None, grid=TUNING_GRID, env_kwargs=None):
+    """Grid search over ``grid`` on the train split's validation seeds (``seeds``: a count,
+    by default :data:`TUNING_SEEDS` of ``difficulty``); returns the tuning record whose
+    ``parameters`` are the best :class:`PIDGains` as a dict."""
+    started = time.perf_counter()
+    env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
+    seeds = validation_seeds(TUNING_SEEDS[difficulty] if seeds is None else seeds)
+    candidates = grid_candidates(grid)
+    scores = score_candidates(lambda members, env: PIDAgent(members, env.control_dt), candidates, env_id, seeds, env_kwargs)
+    best = scores.best()
+    sizes = " × ".join(f"{len(values)} {name}" for name, values in grid.items())
+    procedure = (f"sls_agents.pid.tune_pid: grid search over TUNING_GRID ({sizes} = {len(candidates)} candidates), "
+                 f"each on {len(seeds)} validation seeds; the best mean score wins")
+    return tuning_record(asdict(candidates[best]), procedure, scores, best, started, env_kwargs)
 
 
-def gains_record(gains, mean_return):
-    return {"gains": asdict(gains), "validation_mean_return": mean_return,
-            "procedure": "agents.pid.tune_pid: grid search over TUNING_GRID on validation seeds"}
+def stored_gains(env_id, difficulty="easy"):
+    """The tuned gains shipped with the package for ``env_id`` at ``difficulty``."""
+    # imported here: the registry builds every baseline, this one included
+    from .registry import tuned_parameters
+
+    return PIDGains(**tuned_parameters(env_id, difficulty, "pid"))
 
 
 TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 
 
 def main(argv=None):
-    """``sls-tune-pid``: re-run the grid search for every task and rewrite the stored gains."""
+    """``sls-tune-pid``: re-run the grid search and write the gains into the tuned files."""
     import argparse
     from pathlib import Path
 
+    from sls_env.tasks.randomization import DIFFICULTIES
+
+    from .registry import update_tuned_file
+
     parser = argparse.ArgumentParser(
         prog="sls-tune-pid",
-        description="Tune the PID controller's gains for each task by a grid search on validation seeds "
-        "and write them where sls-eval finds them.",
+        description="Tune the PID controller's gains per task and difficulty by a grid search on the train "
+        "split's validation seeds, scored by the mean of sintered_without_degradation − degraded_fraction, and "
+        "write them as the 'pid' entry of <out>/<EnvName>-<difficulty>.json (other entries are kept).",
     )
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name(GAINS_FILE),
-                        help="JSON file to write (default: the one shipped with the agents)")
+    parser.add_argument("--env-id", nargs="+", default=list(TUNED_ENV_IDS), help="env ids (default: %(default)s)")
+    parser.add_argument("--difficulty", nargs="+", default=["easy"], choices=DIFFICULTIES,
+                        help="difficulties (default: %(default)s)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="validation seeds per candidate (default: 8 at easy, 16 at medium and hard)")
+    parser.add_argument("--out", type=Path, default=Path("tuned"),
+                        help="folder of the tuned files (default: ./%(default)s; the shipped ones are in agents/tuned)")
     args = parser.parse_args(argv)
-    table = {}
-    for env_id in TUNED_ENV_IDS:
-        gains, mean_return = tune_pid(env_id)
-        table[env_id] = gains_record(gains, mean_return)
-        print(f"{env_id}: {gains} (validation mean return {mean_return:.2f})")
-    args.out.write_text(json.dumps(table, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    for env_id in args.env_id:
+        for difficulty in args.difficulty:
+            record = tune_pid(env_id, difficulty, args.seeds)
+            path = update_tuned_file(args.out, env_id, difficulty, {"pid": record})
+            score = record["validation"]["score"]
+            print(f"{env_id} {difficulty}: {record['parameters']} (validation score {score:.3f}, "
+                  f"{record['wall_time_s']:.0f} s) -> {path}")
     return 0
