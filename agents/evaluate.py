@@ -15,7 +15,7 @@ import numpy as np
 
 from .best_fixed import best_fixed_power_agent
 from .fixed_power import FixedPowerAgent
-from .pid import PIDAgent, stored_gains
+from .registry import BASELINES
 from .rollouts import make_batch_env, run_episodes
 from .seeds import TEST_SEED_BASE
 
@@ -66,9 +66,13 @@ def committed_model_path(env_id):
     return resources.files(__package__).joinpath("models", env_id.split("/")[-1] + ".zip")
 
 
-def build_agent(spec, env_id, env):
-    """An agent from its command-line name: fixed:<W>, best-fixed, pid, ppo or ppo:<path>."""
+def build_agent(spec, env_id, env, difficulty="easy"):
+    """An agent from its command-line name: fixed:<W>, best-fixed, ppo, ppo:<path>, or a
+    baseline of :data:`sls_agents.registry.BASELINES` (pid among them) with the
+    parameters tuned for ``env_id`` at ``difficulty``."""
     kind, _, argument = spec.partition(":")
+    if kind in BASELINES and not argument:
+        return BASELINES[kind](env_id, difficulty, env)
     if kind == "fixed":
         try:
             power = float(argument)
@@ -77,8 +81,6 @@ def build_agent(spec, env_id, env):
         return FixedPowerAgent(power, env.max_power_w)
     if kind == "best-fixed":
         return best_fixed_power_agent(env_id)
-    if kind == "pid":
-        return PIDAgent(stored_gains(env_id), env.control_dt)
     if kind == "ppo":
         from .train_ppo import check_matches, load_model
 
@@ -87,7 +89,8 @@ def build_agent(spec, env_id, env):
         spaces = _SingleSpaces(env)
         check_matches(model, spaces, path)
         return PPOAgent(model, spec, spaces.observation_space.shape[0])
-    raise ValueError(f"unknown agent {spec!r}; use fixed:<W>, best-fixed, pid, ppo or ppo:<model.zip>")
+    raise ValueError(f"unknown agent {spec!r}; use fixed:<W>, best-fixed, ppo, ppo:<model.zip> or one of "
+                     f"{', '.join(BASELINES)}")
 
 
 class _SingleSpaces:
@@ -167,8 +170,10 @@ def build_parser():
     )
     parser.add_argument("--env-id", default="sls_env/StaticSpot-v1", help="registered sls_env id (default: %(default)s)")
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS),
-                        help="agents: fixed:<W>, best-fixed (sweep on validation seeds), pid (stored tuned gains), "
-                        "ppo (the committed model) or ppo:<model.zip> (default: %(default)s)")
+                        help="agents: fixed:<W>, best-fixed (sweep on validation seeds), ppo (the committed model), "
+                        "ppo:<model.zip>, or a tuned baseline of sls_agents.registry (best-constant, feedforward, pid, "
+                        "pid+feedforward, open-loop-cem, mpc, mpc-privileged; parameters tuned at difficulty 'easy') "
+                        "(default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("eval"), help="output directory (default: %(default)s)")
     return parser
