@@ -88,7 +88,8 @@ class LinearThermalModel:
     substeps by the beam positions a call passes. Every power is the absorbed power's
     multiple ``laser_scale`` of ``share × P``, ``share`` the scene's footprint's
     (:meth:`~sls_env.dem.laser.BeamFootprint.absorbed_share`): the envs' power gain times
-    absorption scale.
+    absorption scale. An uneven bed multiplies each particle's share by its own factor
+    (``absorption_field``, ``(N,)``, the envs' absorptance field; None: even).
     """
 
     def __init__(self, scene, control_dt_s, conductivity_scale=1.0,
@@ -148,6 +149,10 @@ class LinearThermalModel:
 
     def from_modes(self, modes, rows=None):
         """T = C^{-1/2} V x, all particles or only ``rows``."""
+        modes = np.asarray(modes, dtype=float)
+        if rows is None:
+            root = self._root_capacity if modes.ndim == 1 else self._root_capacity[:, None]
+            return (self._modes @ modes) / root
         return self.out_of_modes(rows) @ modes
 
     def out_of_modes(self, rows=None):
@@ -163,12 +168,14 @@ class LinearThermalModel:
         scaled = heat_w / (self._root_capacity if heat_w.ndim == 1 else self._root_capacity[:, None])
         return self._modes.T @ scaled
 
-    def deposit_modes(self, beam_centers_m):
+    def deposit_modes(self, beam_centers_m, absorption_field=None):
         """Modal form of the absorbed heat per commanded W of each beam centre ``(S, 2)``:
         ``(N, S)``, share × 1 W through Vᵀ C^{-1/2} (the footprint is sparse: a few dozen
         particles per beam, so this costs (their count) × N, not N²)."""
         centers = np.asarray(beam_centers_m, dtype=float).reshape(-1, 2)
         particle, beam, share = self.footprint.absorbed_share(centers)
+        if absorption_field is not None:
+            share = share * np.asarray(absorption_field, dtype=float)[particle]
         deposit = sp.csr_matrix((share / self._root_capacity[particle], (beam, particle)), shape=(len(centers), self.count))
         return np.asarray((deposit @ self._modes).T)
 
@@ -184,7 +191,7 @@ class LinearThermalModel:
         return self._substep_tables[substeps]
 
     # ------------------------------------------------------------------ prediction
-    def step(self, temperature_k, power_w, beam_centers_m, laser_scale=1.0, steps=1):
+    def step(self, temperature_k, power_w, beam_centers_m, laser_scale=1.0, steps=1, absorption_field=None):
         """All particles' temperatures ``(N,)`` K after ``steps`` control steps at the
         commanded ``power_w`` (W, one per step or a scalar) with the beam at
         ``beam_centers_m``: ``(K, 2)`` substep centres, the same every step, or
@@ -199,13 +206,14 @@ class LinearThermalModel:
         modes = self.to_modes(temperature_k)
         for step in range(steps):
             remainder = self.source_modes(self.remainder_w(temperature_k))
-            deposit = self.deposit_modes(centers[step]) * (powers[step] * laser_scale)
+            deposit = self.deposit_modes(centers[step], absorption_field) * (powers[step] * laser_scale)
             for substep in range(substeps):
                 modes = decay * modes + phi * (remainder + deposit[:, substep])
             temperature_k = self.from_modes(modes)
         return temperature_k
 
-    def horizon_response(self, temperature_k, beam_centers_m, rows, laser_scale=1.0, laser_on=None):
+    def horizon_response(self, temperature_k, beam_centers_m, rows, laser_scale=1.0, laser_on=None,
+                         absorption_field=None):
         """:class:`HorizonResponse` of the particles ``rows`` over the control steps of
         ``beam_centers_m`` ``(H, K, 2)``, from all particles' ``(N,)`` temperatures K, with
         ρ frozen at them. The gains are per commanded W, times ``laser_scale``;
@@ -215,13 +223,15 @@ class LinearThermalModel:
             raise ValueError(f"beam_centers_m must be (steps, substeps, 2) in m, got shape {centers.shape}")
         rows = np.asarray(rows, dtype=np.int64)
         horizon, substeps = centers.shape[:2]
-        gain = self.gain_response(centers, rows, laser_on)
-        return HorizonResponse(rows=rows, free_k=self.free_response(temperature_k, horizon, substeps, rows),
+        out_of = self.out_of_modes(rows)
+        gain = self.gain_response(centers, rows, laser_on, out_of, absorption_field)
+        return HorizonResponse(rows=rows, free_k=self.free_response(temperature_k, horizon, substeps, rows, out_of),
                                gain_k_w=gain * laser_scale if laser_scale != 1.0 else gain, substeps=substeps)
 
-    def free_response(self, temperature_k, horizon, substeps, rows):
+    def free_response(self, temperature_k, horizon, substeps, rows, out_of=None):
         """``(H·K, R)``: the temperatures of ``rows`` at every substep end with the laser
-        off, from all particles' ``(N,)`` temperatures, ρ frozen at them."""
+        off, from all particles' ``(N,)`` temperatures, ρ frozen at them (``out_of``:
+        :meth:`out_of_modes` of ``rows``, if the caller has it)."""
         lags = self._lags(horizon * substeps, substeps)
         _, phi = self.substep_factors(substeps)
         modes = self.to_modes(temperature_k)
@@ -229,9 +239,10 @@ class LinearThermalModel:
         # e^{λ(m+1)δ} x₀ + Σ_{q≤m} e^{λ(m−q)δ} φ ρ̃: φ over (m+1)δ is the running sum of
         # the one-substep φ carried by the lags
         accumulated = np.cumsum(lags[:-1] * phi, axis=0)
-        return (lags[1:] * modes + accumulated * remainder) @ self.out_of_modes(rows).T
+        out_of = self.out_of_modes(rows) if out_of is None else out_of
+        return (lags[1:] * modes + accumulated * remainder) @ out_of.T
 
-    def gain_response(self, beam_centers_m, rows, laser_on=None):
+    def gain_response(self, beam_centers_m, rows, laser_on=None, out_of=None, absorption_field=None):
         """``(H·K, R, H)`` K per commanded W: the temperature of each row at each substep
         end per W of each control step's power (zero before that step starts), with the
         absorbed shares of the scene. Memoised on the positions and rows: a static beam,
@@ -240,15 +251,16 @@ class LinearThermalModel:
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         horizon, substeps = centers.shape[:2]
         fires = np.ones((horizon, substeps), dtype=bool) if laser_on is None else np.asarray(laser_on, dtype=bool)
-        key = np.concatenate([centers.ravel(), rows.astype(float), fires.ravel().astype(float)])
-        return self._gains.get(key, lambda: self._gain_response(centers, rows, fires))
+        field = np.empty(0) if absorption_field is None else np.asarray(absorption_field, dtype=float)
+        key = np.concatenate([centers.ravel(), rows.astype(float), fires.ravel().astype(float), field])
+        return self._gains.get(key, lambda: self._gain_response(centers, rows, fires, out_of, absorption_field))
 
-    def _gain_response(self, centers, rows, fires):
+    def _gain_response(self, centers, rows, fires, out_of=None, absorption_field=None):
         horizon, substeps = centers.shape[:2]
         samples = horizon * substeps
         lags = self._lags(samples, substeps)
         _, phi = self.substep_factors(substeps)
-        deposit = self.deposit_modes(centers.reshape(-1, 2)) * (phi[:, None] * fires.reshape(1, -1))
+        deposit = self.deposit_modes(centers.reshape(-1, 2), absorption_field) * (phi[:, None] * fires.reshape(1, -1))
         # step j's power reaches substep end m through each of j's substeps q ≤ m, after
         # m − q substeps of decay; ends before the step began stay zero
         response = np.zeros((samples, horizon, self.count))
@@ -258,7 +270,8 @@ class LinearThermalModel:
         # rest, about half of the (H·K) × H table, are zeros
         pairs_m, pairs_j = self._causal_pairs(horizon, substeps)
         gain = np.zeros((samples, len(rows), horizon))
-        gain[pairs_m, :, pairs_j] = response[pairs_m, pairs_j] @ self.out_of_modes(rows).T
+        out_of = self.out_of_modes(rows) if out_of is None else out_of
+        gain[pairs_m, :, pairs_j] = response[pairs_m, pairs_j] @ out_of.T
         return gain
 
     @staticmethod

@@ -19,12 +19,17 @@ and the receding horizon, which applies only first steps, would never heat. A ta
 once sintered (180 °C reached) drops out: the window's lower edge is met once, so heat
 spent on it afterwards is waste.
 
-The agents act through the repository's agent interface (``reset(num_envs)``,
-``act(observations) -> (B, 1)`` actions, :meth:`MPCAgent.from_env`):
-:class:`PrivilegedMPCAgent` reads the true temperatures, the episode's true parameters
-and which targets have sintered from the env's read-only ``physics`` view: the best
-this model-based controller can do, a reference for the others, not a deployable
-controller.
+Two agents act through the repository's agent interface (``reset(num_envs)``,
+``act(observations) -> (B, 1)`` actions, :meth:`MPCAgent.from_env`; ``privileged`` and
+``learned = False`` say what they are):
+
+- :class:`PrivilegedMPCAgent` reads the true temperatures, the episode's true parameters
+  and which targets have sintered from the env's read-only ``physics`` view: the best
+  this model-based controller can do, a reference for the others, not a deployable
+  controller.
+- :class:`ObservedMPCAgent` sees only the observation and the task's geometry (its
+  docstring says exactly what), and plans on the nominal model from a state it
+  estimates with a Luenberger observer and a local laser gain it estimates on-line.
 """
 
 from dataclasses import dataclass, fields
@@ -35,6 +40,15 @@ import scipy.sparse as sp
 
 from sls_env.dem.units import ZERO_CELSIUS_K, celsius_to_kelvin
 from sls_env.dem.validation import require_non_negative, require_positive
+from sls_env.tasks.observation import (
+    MAX_SENSOR_DELAY_STEPS,
+    PATCH_SAMPLES,
+    THETA_CENTER_C,
+    THETA_HIGH,
+    THETA_LOW,
+    THETA_SCALE_K,
+    UNSINTERED_SHARE,
+)
 from sls_env.tasks.reward import SINTERING_WINDOW_C
 
 from .linear_model import HorizonResponse, LinearThermalModel
@@ -162,9 +176,12 @@ class HorizonQP:
         target_m, target_t = _sintering_samples(target_free, target_gain.sum(axis=2), sinter_goal_k)
         # a hot row's key: its particle and its substep counted from the episode's start
         keys = response.rows[hot_rows][hot_r] * KEY_STRIDE + first_substep + hot_m
+        # a particle already bound above the limit with the laser off may take no more
+        # heat (bound 0, not negative): its unavoidable excess must not set σ_k, which
+        # would let every other particle of that step exceed the limit as far for free
         problem = _Programme(
             settings, horizon,
-            hot_gain[hot_m, hot_r], hot_limit_k - hot_free[hot_m, hot_r], step_of[hot_m],
+            hot_gain[hot_m, hot_r], np.maximum(hot_limit_k - hot_free[hot_m, hot_r], 0.0), step_of[hot_m],
             target_gain[target_m, target_t], sinter_goal_k - target_free[target_m, target_t],
             hint=None if binding_hint is None else np.isin(keys, binding_hint),
         )
@@ -282,7 +299,7 @@ class _Programme:
         np.maximum.at(start, horizon + self.hot_step[hot], over)  # σ_k covering its rows' excess
         start[2 * horizon:] = np.maximum(self.target_bound - self.target_gain @ warm, 0.0)
         solver.warm_start(x=start)
-        result = solver.solve()
+        result = solver.solve(raise_error=False)
         time_s = float(result.info.setup_time + result.info.solve_time + result.info.polish_time)
         status = str(result.info.status)
         if result.x is None or not np.all(np.isfinite(result.x)):
@@ -372,11 +389,13 @@ class MPCAgent:
         self.plans[member] = None
 
     def plan(self, member, model, temperature_k, step, laser_scale, unsintered, hot_offset_k=0.0,
-             hot_laser_scale=None):
+             hot_laser_scale=None, absorption_field=None):
         """Solve member's horizon from step ``step``: ``temperature_k`` all particles
         (N,) K now, ``unsintered`` (N,) bool targets still to sinter, ``laser_scale`` the
-        absorbed share's multiplier. ``hot_offset_k`` and ``hot_laser_scale`` make the hot
-        constraints pessimistic (an estimator's uncertainty). Returns the
+        absorbed share's multiplier, ``absorption_field`` (N,) each particle's own (None:
+        an even bed). ``hot_offset_k`` (K, a number or one per particle) and
+        ``hot_laser_scale`` make the hot constraints pessimistic (an estimator's
+        uncertainty). Returns the
         :class:`PlanResult`, or None once the episode's plan is over."""
         physics = self.physics
         centers_all = physics.beam_centers_m(member)
@@ -391,11 +410,12 @@ class MPCAgent:
             self._previous[member], self.plans[member] = np.zeros(horizon), result
             return result
         rows = self._rows(centers[lit])
-        response = model.horizon_response(temperature_k, centers, rows, laser_scale, lit)
+        response = model.horizon_response(temperature_k, centers, rows, laser_scale, lit, absorption_field)
         hot_response = None
-        if hot_offset_k or (hot_laser_scale is not None and hot_laser_scale != laser_scale):
+        offset = hot_offset_k if np.ndim(hot_offset_k) == 0 else np.asarray(hot_offset_k)[rows]
+        if np.any(offset) or (hot_laser_scale is not None and hot_laser_scale != laser_scale):
             ratio = (hot_laser_scale if hot_laser_scale is not None else laser_scale) / laser_scale
-            hot_response = HorizonResponse(rows, response.free_k + hot_offset_k, response.gain_k_w * ratio,
+            hot_response = HorizonResponse(rows, response.free_k + offset, response.gain_k_w * ratio,
                                            response.substeps)
         previous = self.plans[member]
         result = self._qp.solve(
@@ -424,7 +444,9 @@ class PrivilegedMPCAgent(MPCAgent):
 
     Reads from the env's ``physics`` view, every step: all particles' true temperatures,
     the episode's true ``conductivity_scale`` (its own linear model per distinct value),
-    ``power_gain × absorption_scale`` (the laser's true effective gain), which targets
+    ``power_gain × absorption_scale`` (the laser's true effective gain), the uneven
+    bed's absorptance field (``physics.absorption_field``, ``(B, N)``, where the view has
+    one; without it the bed is taken as even), which targets
     have sintered (tracked by the env at every integration substep), the step count, and
     the beam's planned positions and laser schedule. Ignores the observation. Sensor
     noise and delay do not reach it. Its model error is then only the model's own (at
@@ -441,6 +463,7 @@ class PrivilegedMPCAgent(MPCAgent):
         params = physics.params
         temperatures_k = physics.temperature_c + ZERO_CELSIUS_K
         unsintered = physics.targets & ~physics.sintered
+        field = _absorption_field(physics)
         steps = physics.step_count
         self._keep_models(params["conductivity_scale"])
         powers = np.zeros(len(steps))
@@ -449,7 +472,8 @@ class PrivilegedMPCAgent(MPCAgent):
                 self._forget(member)
             model = self.model(params["conductivity_scale"][member])
             scale = float(params["power_gain"][member] * params["absorption_scale"][member])
-            result = self.plan(member, model, temperatures_k[member], int(steps[member]), scale, unsintered[member])
+            result = self.plan(member, model, temperatures_k[member], int(steps[member]), scale, unsintered[member],
+                               absorption_field=None if field is None else field[member])
             powers[member] = 0.0 if result is None else result.power_w[0]
         return self._actions(powers)
 
@@ -461,8 +485,251 @@ def _member_count(physics):
     return int(np.shape(physics.temperature_c)[0])
 
 
+def _absorption_field(physics):
+    """Each member's absorbed-share multipliers ``(B, N)``, or None for even beds (or a
+    view that does not say)."""
+    field = getattr(physics, "absorption_field", None)
+    if field is None:
+        return None
+    field = np.asarray(field, dtype=float)
+    return None if np.all(field == 1.0) else field
+
+
 def _laser_on(physics, member):
     """The member's laser schedule ``(S, K)``; all on where the view has none."""
     if hasattr(physics, "laser_on"):
         return np.asarray(physics.laser_on(member), dtype=bool)
     return np.ones(np.shape(physics.beam_centers_m(member))[:2], dtype=bool)
+
+
+SENSOR_NOISE_K = 1.0
+"""The camera noise the observer assumes, K (one standard deviation per patch sample):
+the middle of the 0–1.5 K the hardest test split draws (sls_env.tasks.randomization).
+The observer never reads an episode's own draw."""
+
+MODEL_ERROR_K = 3.0
+"""The observer's prior on its own error at a patch sample, K: a bed whose absorptance
+varies by tens of percent from place to place, an unknown conductivity (±35 % on the
+hardest split) and the per-particle start noise. Against SENSOR_NOISE_K it sets how
+much of an innovation is believed: 3² / (3² + 1²) = 90 %."""
+
+PRIOR_GAIN_SIGMA = 0.3
+"""Prior standard deviation of the laser's local effective gain (power gain × absorption
+scale × the bed's local absorptance) about its nominal 1: the hardest test split's
+0.64–1.5 global range, before any local unevenness."""
+
+GAIN_MEMORY = 0.7
+"""Share of the local gain's deviation from nominal kept per control step
+(dimensionless): the beam moves about a beam radius a step, onto powder whose
+absorptance is its own (the envs' uneven beds vary over 0.2–0.8 mm), so what was
+learnt a few steps back fades to the prior, as does its confidence."""
+
+UNCERTAINTY_SIGMAS = 2.0
+"""The hot constraints use a gain this many standard deviations above its estimate,
+for the steps ahead and for the heat of the steps the delayed camera has not yet shown."""
+
+GAIN_RANGE = (0.5, 2.5)
+"""Bounds on the estimated gain (dimensionless), against a filter fed nonsense; the
+hot constraints never plan on less than nominal (see ObservedMPCAgent)."""
+
+CORRECTION_REACH = 1.0
+"""Width of the kernel that spreads a patch sample's correction to its neighbours, in
+units of the patch's sample spacing (a sample speaks for the particles around it, and
+for those between samples half each)."""
+
+CORRECTION_PRIOR = 0.2
+"""Weight of 'no correction' in that spreading (dimensionless, against a weight of 1 at
+a sample's own particle): a particle far from every sample keeps its prediction."""
+
+
+class _Observer:
+    """One member's state estimate for one candidate sensor delay d (0 to 2 steps).
+
+    A Luenberger observer on the nominal linear model: the estimate is propagated with
+    the commanded powers at the current local gain estimate η̂; each observation, which
+    shows the patch d steps ago, corrects the estimate of that time by
+    MODEL_ERROR_K² / (MODEL_ERROR_K² + SENSOR_NOISE_K²) of the innovation at the patch's
+    particles, spread to their neighbours by a Gaussian kernel (:func:`_spread`), and the
+    correction is carried to the present exactly through the model's modes (the states
+    of the last d steps are kept for it). η̂ is a scalar Kalman filter on the
+    innovation's projection on the heat the last step's laser put into the patch; it
+    fades towards its prior by GAIN_MEMORY a step, so it follows the beam over an uneven
+    bed.
+    """
+
+    def __init__(self, model, start_k, delay):
+        self.model = model
+        self.delay = delay
+        start = model.to_modes(start_k)
+        # the modal state at each of the last delay + 1 steps, newest last, with the unit-gain
+        # heat the step before each put in
+        self.states = [start]
+        self.heats = [np.zeros(model.count)]
+        self.gain = 1.0
+        self.gain_variance = PRIOR_GAIN_SIGMA**2
+        self.score = 0.0  # Σ of squared normalised innovations: the likelihood's test of d
+
+    def advance(self, power_w, deposit_modes, remainder_modes, substeps):
+        """Carry the estimate over one control step at the commanded ``power_w`` W, given
+        the step's unit-W deposits in modes ``(N, K)`` (laser schedule applied) and the
+        radiative remainder ``(N,)``."""
+        decay, phi = self.model.substep_factors(substeps)
+        state, heat = self.states[-1].copy(), np.zeros(self.model.count)
+        for substep in range(substeps):
+            state = decay * state + phi * (remainder_modes + self.gain * power_w * deposit_modes[:, substep])
+            heat = decay * heat + phi * power_w * deposit_modes[:, substep]
+        self.states.append(state)
+        self.heats.append(heat)
+        del self.states[:-(self.delay + 1)], self.heats[:-(self.delay + 1)]
+        # the new step's powder is only partly the last one's: back towards the prior
+        self.gain = 1.0 + GAIN_MEMORY * (self.gain - 1.0)
+        self.gain_variance = GAIN_MEMORY**2 * self.gain_variance + (1.0 - GAIN_MEMORY**2) * PRIOR_GAIN_SIGMA**2
+
+    def see(self, patch_rows, observed_k, valid, positions_m, spacing_m, step_decay):
+        """Correct with an observation of the patch ``delay`` steps ago: ``patch_rows`` the
+        particles it showed, ``observed_k`` ``(49,)`` their temperatures as seen (K),
+        ``valid`` the samples inside the camera's range; ``step_decay`` e^{λΔt} per mode."""
+        age = min(self.delay, len(self.states) - 1)
+        index = len(self.states) - 1 - age
+        rows = patch_rows[valid]
+        if not len(rows):
+            return
+        out_of = self.model.out_of_modes(rows)
+        predicted = out_of @ self.states[index]
+        innovation = observed_k[valid] - predicted
+        noise = SENSOR_NOISE_K**2 + MODEL_ERROR_K**2
+        self.score += float(innovation @ innovation) / noise
+        heat = out_of @ self.heats[index]
+        energy = float(heat @ heat)
+        if energy > 1e-6:
+            # η̂ from the innovation's share along the laser's own footprint in the patch.
+            # The samples' errors are one field, not independent draws (an uneven bed, a
+            # conductivity off nominal), so the patch counts as one measurement: its noise
+            # is the samples' count times one sample's
+            pooled = noise * len(rows)
+            gain_k = self.gain_variance * energy + pooled
+            self.gain = float(np.clip(self.gain + self.gain_variance * float(heat @ innovation) / gain_k, *GAIN_RANGE))
+            self.gain_variance *= pooled / gain_k
+        share = MODEL_ERROR_K**2 / noise
+        local, correction = _spread(positions_m, rows, share * innovation, spacing_m)
+        if not len(local):
+            return
+        correction_modes = self.model._modes[local].T @ (self.model._root_capacity[local] * correction)
+        for later in range(index, len(self.states)):
+            self.states[later] = self.states[later] + correction_modes * step_decay ** (later - index)
+
+    def temperature_k(self):
+        return self.model.from_modes(self.states[-1])
+
+    def unseen_heat_k(self, step_decay):
+        """The laser heat (at unit gain, K per particle) of the steps since the image the
+        latest observation showed: what a wrong gain has put into the bed unseen."""
+        unseen = np.zeros(self.model.count)
+        for age, heat in enumerate(reversed(self.heats[len(self.heats) - self.delay:] if self.delay else [])):
+            unseen = unseen + heat * step_decay**age
+        return self.model.from_modes(unseen)
+
+
+def _spread(positions_m, rows, values, spacing_m):
+    """A correction known at the particles ``rows`` spread to every particle within three
+    kernel widths of them: ``(particles, values)``, by Gaussian weights with a weight
+    CORRECTION_PRIOR on zero (so it fades away from the samples)."""
+    width = CORRECTION_REACH * spacing_m
+    known = positions_m[rows, :2]
+    lower, upper = known.min(axis=0) - 3.0 * width, known.max(axis=0) + 3.0 * width
+    xy = positions_m[:, :2]
+    local = np.flatnonzero(np.all((xy >= lower) & (xy <= upper), axis=1))
+    distance2 = ((xy[local, None, :] - known[None, :, :]) ** 2).sum(axis=2)
+    weight = np.exp(-0.5 * distance2 / width**2)
+    return local, (weight @ values) / (CORRECTION_PRIOR + weight.sum(axis=1))
+
+
+class ObservedMPCAgent(MPCAgent):
+    """MPC (observation only: nominal model, estimated state and local laser gain).
+
+    What it reads: the observation's 7 × 7 patch (θ of the particle nearest each sample,
+    noisy and late by the episode's unknown sensor delay) and its unsintered share;
+    and, from the env's ``physics`` view, only the task's geometry and the clock, which
+    a machine's controller knows from its job: the scene as built (nominal bed,
+    material and preheat), the beam's planned positions and laser schedule, the target
+    particles, which particle each patch sample shows at each step, and the step count.
+    Never the temperatures, the episode's parameters, the bed's absorptance or which
+    particles sintered.
+
+    What it assumes: the nominal model (conductivity_scale 1, an even bed, nominal
+    absorbed fraction) with a local laser gain it estimates, and the nominal sensor
+    (noise SENSOR_NOISE_K, delay unknown in 0–2 steps). It runs one :class:`_Observer`
+    per candidate delay and plans on the one whose innovations are the smallest; the
+    bed is taken to start uniform at the nominal preheat, and the first observations
+    correct it. The plan holds the hot constraints with the gain UNCERTAINTY_SIGMAS
+    standard deviations above its estimate, counts a target as sintered once its
+    estimate reaches 180 °C plus the sinter margin (or once the observation says none
+    is left), and keeps wider margins than the privileged variant for what the
+    observer cannot see (the heat under the beam since the delayed image, the bed's
+    absorptance ahead of the beam).
+    """
+
+    privileged = False
+    name = "MPC (observation only: nominal model, estimated state and laser gain)"
+    default_settings = MPCSettings(hot_margin_k=10.0, sinter_margin_k=3.0)
+
+    def reset(self, num_envs=1):
+        super().reset(num_envs)
+        self._observers = [None] * len(self._previous)
+        self._commands_w = np.zeros(len(self._previous))
+        self._sintered = [None] * len(self._previous)
+        self._positions_m = np.asarray(self.physics.positions_m, dtype=float)
+        # the patch spans ±1.5 beam radii in 7 samples (sls_env.tasks.observation)
+        self._spacing_m = 3.0 * self.beam_radius_m / 6.0
+
+    def act(self, observations):
+        physics = self.physics
+        observations = np.atleast_2d(np.asarray(observations, dtype=float))
+        steps = physics.step_count
+        targets = physics.targets
+        model = self.model(1.0)
+        step_decay = model.substep_factors(1)[0]
+        powers = np.zeros(len(steps))
+        for member in range(len(steps)):
+            step = int(steps[member])
+            observers = self._observers[member]
+            if step == 0 or observers is None:
+                self._forget(member)
+                start = np.broadcast_to(np.asarray(self.scene.initial_temperature_k, dtype=float), (model.count,))
+                observers = self._observers[member] = [_Observer(model, start, delay)
+                                                       for delay in range(MAX_SENSOR_DELAY_STEPS + 1)]
+                self._sintered[member] = np.zeros(model.count, dtype=bool)
+            else:
+                previous = step - 1
+                centers = physics.beam_centers_m(member)[previous]
+                lit = _laser_on(physics, member)[previous]
+                deposit = model.deposit_modes(centers) * lit[None, :]
+                best = min(observers, key=lambda observer: observer.score)
+                remainder = model.source_modes(model.remainder_w(best.temperature_k()))
+                for observer in observers:
+                    observer.advance(self._commands_w[member], deposit, remainder, len(centers))
+            theta = observations[member, :PATCH_SAMPLES]
+            valid = (theta > THETA_LOW) & (theta < THETA_HIGH)
+            seen_k = THETA_CENTER_C + THETA_SCALE_K * theta + ZERO_CELSIUS_K
+            for observer in observers:
+                shown = max(step - observer.delay, 0)
+                observer.see(physics.patch_particles(member, shown), seen_k, valid, self._positions_m,
+                             self._spacing_m, step_decay)
+            best = min(observers, key=lambda observer: observer.score)
+            temperature_k = best.temperature_k()
+            sintered = self._sintered[member]
+            watched = np.flatnonzero(targets[member] & ~sintered)
+            if observations[member, UNSINTERED_SHARE] <= 0.0:
+                sintered[watched] = True  # the camera says every target has sintered
+            elif len(watched):
+                sintered[watched[temperature_k[watched] >= SINTERING_K + self.settings.sinter_margin_k]] = True
+            # the hot constraints plan on a pessimistic gain, never below nominal, and add
+            # what the steps the camera has not shown yet would have heated at it
+            spread = max(float(np.sqrt(best.gain_variance)), PRIOR_GAIN_SIGMA)
+            hot_gain = max(best.gain, 1.0) + UNCERTAINTY_SIGMAS * spread
+            unseen = (hot_gain - best.gain) * best.unseen_heat_k(step_decay)
+            result = self.plan(member, model, temperature_k, step, best.gain, targets[member] & ~sintered,
+                               hot_offset_k=np.maximum(unseen, 0.0), hot_laser_scale=hot_gain)
+            powers[member] = 0.0 if result is None else result.power_w[0]
+        self._commands_w = powers.copy()
+        return self._actions(powers)

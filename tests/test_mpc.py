@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 
 from sls_agents.linear_model import LinearThermalModel
+from sls_agents.mpc import HorizonQP, MPCSettings, ObservedMPCAgent, PrivilegedMPCAgent
+from sls_agents.rollouts import make_batch_env, run_episodes
 from sls_env.dem.conductance import ContactConductance
 from sls_env.dem.paper import paper_scene, with_laser
 from sls_env.dem.simulator import Simulator
@@ -109,3 +111,59 @@ def test_linear_model_refuses_what_it_cannot_model():
     model = LinearThermalModel(scene, CONTROL_DT_S)
     with pytest.raises(ValueError, match="beam_centers_m"):
         model.horizon_response(np.full(model.count, 443.15), np.zeros((3, 2)), [0])
+
+
+# ---------------------------------------------------------------------- the controllers
+ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
+
+
+@pytest.mark.parametrize("variant", [PrivilegedMPCAgent, ObservedMPCAgent], ids=["privileged", "observed"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_mpc_agents_act_through_the_agent_interface(env_id, variant):
+    env = make_batch_env(env_id, 2, max_episode_steps=5, difficulty="hard", split="test")
+    agent = variant.from_env(env)
+    assert agent.learned is False and agent.privileged is (variant is PrivilegedMPCAgent)
+    observations, _ = env.reset(seed=[3, 4])
+    agent.reset(2)
+    actions = agent.act(observations)
+    assert actions.shape == (2, 1) and actions.dtype == np.float32
+    assert np.all((actions >= -1.0) & (actions <= 1.0))
+    records = run_episodes(agent, env_id, [5, 6], env=env)
+    assert np.all(records.steps == 5)
+    assert np.all((records.power_w >= 0.0) & (records.power_w <= env.max_power_w))
+    # the first step heats: every target starts below 180 °C
+    assert np.all(records.power_w[:, 0] > 0.0)
+    with pytest.raises(ValueError, match="num_envs"):
+        agent.reset(3)
+
+
+def test_horizon_qp_keeps_the_power_within_its_bounds():
+    """Targets far below 180 °C ask for more than full power, a bed already above the
+    hot limit for less than none: the plan stays in [0, max_power_w] either way."""
+    scene = paper_scene(preheat_c=170.0, power_w=0.0)
+    model = LinearThermalModel(scene, CONTROL_DT_S)
+    centers = _beam_plan(False)[:8]
+    rows = np.flatnonzero(np.linalg.norm(scene.particles.positions_m[:, :2] - centers[0, 0], axis=1) < 300e-6)
+    qp = HorizonQP(MPCSettings())
+    everywhere = np.ones(len(rows), dtype=bool)
+    cold = model.horizon_response(np.full(model.count, 300.0), centers, rows)
+    plan = qp.solve(cold, 2.0, everywhere, everywhere, 569.15, 455.15)
+    assert plan.status == "solved"
+    np.testing.assert_allclose(plan.power_w, 2.0, atol=1e-6)  # it wants more: full power, no more
+    hot = model.horizon_response(np.full(model.count, 590.0), centers, rows)
+    plan = qp.solve(hot, 2.0, everywhere, everywhere, 569.15, 455.15)
+    np.testing.assert_allclose(plan.power_w, 0.0, atol=1e-6)  # it wants to cool: off, not below
+    assert plan.power_w.min() >= 0.0 and plan.power_w.max() <= 2.0
+
+
+def test_privileged_mpc_sinters_the_static_spot_without_degrading_the_bed():
+    """Measured on these seeds (hard test split: gains 0.64–1.5, conductivities
+    0.75–1.35, offsets ±8 K): every target sinters, no particle exceeds 300 °C; the
+    hottest particle peaks tens of kelvin below it, since one pulse of 0.4–2 W sinters
+    the whole spot."""
+    seeds = [40, 41, 42, 43]
+    env = make_batch_env("sls_env/StaticSpot-v1", len(seeds), difficulty="hard", split="test")
+    records = run_episodes(PrivilegedMPCAgent.from_env(env), "sls_env/StaticSpot-v1", seeds, env=env)
+    assert np.all(records.degraded_fraction == 0.0)
+    assert np.all(records.peak_temperature_c < 300.0)
+    assert records.sintered_without_degradation.min() >= 0.95
