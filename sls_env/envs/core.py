@@ -8,7 +8,9 @@ peaks, sintering and damage at every integration substep, the reward, the cost a
 observation are compiled passes (:mod:`.tracking`).
 """
 
+import itertools
 import math
+import numbers
 
 import numpy as np
 
@@ -57,6 +59,121 @@ DEFAULT_INTEGRATION_STEP_S = 2.5e-4
 used before the presets existed, s (0.7–1.4 K from the reference over an episode)."""
 
 
+MAX_EPISODE_STEPS = 1_000_000
+"""The most control steps an episode may have: settings whose episodes would be longer
+(a tiny ``control_dt``, a long ``episode_time``) are refused, and no episode runs past it."""
+
+MAX_POWER_W = 100.0
+"""The most ``max_power_w`` may be, W: fifty times the paper's laser, enough to take the
+bed past 5000 °C in one episode; far above it the temperatures overflow."""
+
+MAX_SUBSTEPS_PER_STEP = 10_000
+"""The most tracked integration substeps one control step may take (a long ``control_dt``
+on a moving beam, or a tiny ``integration_step_s``): settings needing more are refused."""
+
+
+def require_real(name, value, unit=""):
+    """``value`` if it is a real number; strings, bools and complex numbers, which float()
+    would quietly turn into one (or fail on later), are refused by name."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        suffix = f" in {unit}" if unit else ""
+        raise ValueError(f"{name} must be a real number{suffix} (not a bool or a string), "
+                         f"got {value!r} of type {type(value).__name__}")
+    return value
+
+
+def require_count(name, value, allow_none=False):
+    """``value`` as an int if it is a whole positive number (``None`` too, if allowed)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(value) or value != int(value) or value < 1:
+        allowed = "a positive whole number or None" if allow_none else "a positive whole number"
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return int(value)
+
+
+def _check_weights(reward_weights):
+    if isinstance(reward_weights, RewardWeights) or reward_weights is None:
+        return
+    try:
+        items = dict(reward_weights).items()
+    except (TypeError, ValueError):
+        return  # RewardWeights.from_mapping names what a mapping should be
+    for term, weight in items:
+        require_real(f"reward weight {term}", weight)
+
+
+def _check_randomize(randomize):
+    if randomize is None:
+        return
+    try:
+        items = dict(randomize).items()
+    except (TypeError, ValueError):
+        return  # merge_ranges names what a mapping should be
+    for name, value in items:
+        bounds = list(value) if isinstance(value, (tuple, list, np.ndarray)) else [value]
+        if any(isinstance(bound, (bool, np.bool_)) or not isinstance(bound, numbers.Real) for bound in bounds):
+            raise ValueError(f"randomize[{name!r}] must be a number or a (low, high) pair of real numbers (not bools "
+                             f"or strings), got {value!r}")
+
+
+class _ReadKeys(dict):
+    """Parameters that note which of them a task reads."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.read = set()
+
+    def __getitem__(self, key):
+        self.read.add(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self.read.add(key)
+        return super().get(key, default)
+
+
+_LONGEST_EPISODES = {}
+
+
+def longest_episode(task, control_dt, ranges, episode_time=None):
+    """The most control steps an episode drawn from ``ranges`` takes: the task's length
+    at the corners of the ranges of the parameters it depends on (a length grows or
+    shrinks steadily with each, so its extremes lie at corners); exact when the length
+    depends on no draw.
+
+    Which parameters count is found by asking the task: those it reads to work out a
+    length, and of these the ones whose range, flipped from one end to the other with
+    the rest all low or all high, changes it. Memoised per task, step and ranges, as a
+    path's length takes milliseconds to work out."""
+    key = (type(task), control_dt, episode_time, tuple(sorted(ranges.items())))
+    if key in _LONGEST_EPISODES:
+        return _LONGEST_EPISODES[key]
+    names = task.parameter_names
+    ends = {name: ranges[name] for name in names}
+
+    def steps(params):
+        return task.episode_steps(control_dt, params, episode_time)
+
+    low = _ReadKeys({name: ends[name][0] for name in names})
+    base = steps(low)
+    varying = [name for name in sorted(low.read) if ends[name][0] != ends[name][1]]
+    high = {name: ends[name][1] for name in names}
+    bases = (dict(low), high)
+    lengths = [base, steps(high)]
+    relevant = []
+    for name in varying:
+        flipped = [steps({**params, name: ends[name][0] + ends[name][1] - params[name]}) for params in bases]
+        lengths += flipped
+        if flipped[0] != lengths[0] or flipped[1] != lengths[1]:
+            relevant.append(name)
+    for corner in itertools.product(*(ends[name] for name in relevant)):
+        lengths.append(steps({**low, **dict(zip(relevant, corner))}))
+    _LONGEST_EPISODES[key] = longest = max(lengths)
+    return longest
+
+
 class EpisodeBatch:
     """B episodes of one task on one shared bed."""
 
@@ -65,19 +182,27 @@ class EpisodeBatch:
                  fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
                  randomize=None):
         self.task = task
+        for name, value, unit in (("max_power_w", max_power_w, "W"), ("control_dt", control_dt, "s"),
+                                  ("episode_time", episode_time, "s"), ("preheat_c", preheat_c, "°C"),
+                                  ("integration_step_s", integration_step_s, "s")):
+            if value is not None:
+                require_real(name, value, unit)
+        _check_weights(reward_weights)
+        _check_randomize(randomize)
         self.max_power_w = require_positive("max_power_w", task.default_max_power_w if max_power_w is None else max_power_w, "W")
+        if self.max_power_w > MAX_POWER_W:
+            raise ValueError(f"max_power_w must be at most {MAX_POWER_W:g} W, got {max_power_w!r}")
         self.control_dt = require_positive("control_dt", task.default_control_dt_s if control_dt is None else control_dt, "s")
         self.episode_time = None if episode_time is None else require_positive("episode_time", episode_time, "s")
         self.preheat_c = require_in_range("preheat_c", task.default_preheat_c if preheat_c is None else preheat_c,
                                           *PREHEAT_RANGE_C, "°C")
         self.difficulty, self.split = randomization.check_preset(difficulty, split)
         self.ranges = randomization.merge_ranges(task.ranges(difficulty, split), randomize, task.parameter_names)
-        if max_episode_steps is not None and (int(max_episode_steps) != max_episode_steps or max_episode_steps < 1):
-            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
-        self.step_limit = int(max_episode_steps) if max_episode_steps else None
+        self.step_limit = require_count("max_episode_steps", max_episode_steps, allow_none=True)
         self.weights = RewardWeights.from_mapping(reward_weights or {})
         integrator = self._make_integrator(fidelity, integration_step_s)
         self.size = batch_size
+        self._check_work()
 
         scene = task.build_scene(self.preheat_c)
         self.simulator = Simulator(scene, integrator=integrator, batch_size=batch_size)
@@ -88,14 +213,6 @@ class EpisodeBatch:
         grid = np.linspace(-span, span, PATCH_SIZE)
         # row 0 is the far side in y, as a camera image would show it
         self._patch_offsets = np.stack(np.meshgrid(grid, grid[::-1], indexing="xy"), axis=-1).reshape(-1, 2)
-        self.beam_substeps = task.beam_substeps(self.control_dt, self.ranges)
-        # every integration substep is tracked: a beam substep longer than the
-        # integrator's step is cut into several
-        per_beam = 1 if math.isinf(self.integration_step_s) else max(
-            1, math.ceil(self.control_dt / self.beam_substeps / self.integration_step_s - 1e-9))
-        self.tracked_substeps = self.beam_substeps * per_beam
-        self._substeps_per_beam = per_beam
-        self._substep_s = float(self.control_dt / self.tracked_substeps)
         # lookups per set of beam positions, kept: a beam on a fixed path repeats them
         self._patches, self._within, self._targets = ArrayMemo(), ArrayMemo(), ArrayMemo()
 
@@ -138,6 +255,47 @@ class EpisodeBatch:
         self._plans = [None] * batch_size
         self._allocate_plans(1)
         self.sensor = Sensor(batch_size, width, self.observation_low, self.observation_high)
+
+    def _check_work(self):
+        """Refuse, before anything is built, settings whose control steps or episodes
+        would take more work than :data:`MAX_SUBSTEPS_PER_STEP` and
+        :data:`MAX_EPISODE_STEPS` allow."""
+        settings = f"control_dt={self.control_dt!r} s, integration_step_s={self.integration_step_s!r} s"
+        try:
+            self.beam_substeps = self.task.beam_substeps(self.control_dt, self.ranges)
+            # every integration substep is tracked: a beam substep longer than the
+            # integrator's step is cut into several
+            per_beam = 1.0 if math.isinf(self.integration_step_s) else max(
+                1.0, math.ceil(self.control_dt / self.beam_substeps / self.integration_step_s - 1e-9))
+        except OverflowError:
+            per_beam = math.inf
+        if not self.beam_substeps * per_beam <= MAX_SUBSTEPS_PER_STEP:
+            raise ValueError(f"control_dt and integration_step_s ({settings}) would need "
+                             f"{self.beam_substeps * per_beam:.3g} integration substeps per control step; "
+                             f"at most {MAX_SUBSTEPS_PER_STEP} are allowed: shorten control_dt or lengthen "
+                             f"integration_step_s")
+        self._substeps_per_beam = int(per_beam)
+        self.tracked_substeps = self.beam_substeps * self._substeps_per_beam
+        self._substep_s = float(self.control_dt / self.tracked_substeps)
+        try:
+            longest = self.task.episode_steps(self.control_dt, {name: low for name, (low, _) in self.ranges.items()},
+                                              self.episode_time)
+        except OverflowError:
+            longest = math.inf  # too many to count, whatever the limit: refused
+        if longest > MAX_EPISODE_STEPS and (self.step_limit is None or self.step_limit > MAX_EPISODE_STEPS
+                                            or math.isinf(longest)):
+            length = "the task's own length" if self.episode_time is None else f"episode_time={self.episode_time!r} s"
+            raise ValueError(
+                f"control_dt={self.control_dt!r} s and {length} would make episodes of {longest:.3g} steps; at most "
+                f"{MAX_EPISODE_STEPS} steps are allowed: lengthen control_dt or shorten episode_time")
+
+    @property
+    def longest_episode(self):
+        """The most steps any episode of these settings can take: the longest the ranges
+        allow (:func:`longest_episode`), cut at ``step_limit`` and at
+        :data:`MAX_EPISODE_STEPS`. No episode runs longer."""
+        cap = MAX_EPISODE_STEPS if self.step_limit is None else min(self.step_limit, MAX_EPISODE_STEPS)
+        return min(longest_episode(self.task, self.control_dt, self.ranges, self.episode_time), cap)
 
     def _make_integrator(self, fidelity, integration_step_s):
         # a preset picks the integrator, and integration_step_s, if given, its step;
@@ -183,14 +341,14 @@ class EpisodeBatch:
         chosen = np.flatnonzero(mask)
         start_k = np.zeros((self.size, self.count))
         rngs = {}
+        longest = self.longest_episode
         for member in chosen:
             rng = rngs[member] = generators[member]
             params = self.task.draw_episode(self.ranges, rng, self.preheat_c, start_k[member])
             for name, value in params.items():
                 self.params[name][member] = value
             natural = self.task.episode_steps(self.control_dt, params)
-            steps = self.task.episode_steps(self.control_dt, params, self.episode_time)
-            steps = steps if self.step_limit is None else min(steps, self.step_limit)
+            steps = min(self.task.episode_steps(self.control_dt, params, self.episode_time), longest)
             plan = self.task.plan_episode(params, self.control_dt, self.beam_substeps, steps)
             # an episode cut short of the task's own end is truncated, whatever that end
             self.terminal_end[member] = plan.terminal and steps >= natural
