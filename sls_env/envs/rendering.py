@@ -33,7 +33,15 @@ behaviour of the material changes.
 Image orientation: the bed is seen from above, with x to the right and y up,
 so row 0 of the image is the bed's ``y_max`` edge. The colour bar is a strip
 along the bottom of the image, below the bed, spanning ``display_range_c`` from
-left to right, with white ticks under it at the two window edges.
+left to right, with white ticks under it at the two window edges. A renderer
+built with ``caption_height_px`` adds a band of that height under the ticks for
+a line of text per frame (the envs write the episode's time and the playback
+speed there).
+
+Both image dimensions are even, padded with background where the bed's size
+would make them odd: H.264 video in 4:2:0 chroma (yuv420p), the only kind that
+browsers and most players decode, needs even dimensions, and encoders fall back
+to 4:4:4 on odd ones.
 """
 
 from __future__ import annotations
@@ -84,6 +92,8 @@ _DISPLAY_LUT_SIZE = 1024
 # Bound on (particle, pixel) candidate pairs handled at once while rasterising,
 # so very large beds do not need gigabytes of scratch memory.
 _MAX_CANDIDATES_PER_CHUNK = 2_000_000
+# Captions drawn, kept for reuse: an episode's frames repeat them episode after episode.
+_MAX_CACHED_CAPTIONS = 4096
 
 
 class BedRenderer:
@@ -116,13 +126,20 @@ class BedRenderer:
         contain the window.
     beam_outline_px:
         Thickness of the beam circle, in pixels.
+    caption_height_px:
+        Height of a band under the colour bar for the ``caption`` text of
+        :meth:`render`; 0 (the default) for none.
 
     Attributes
     ----------
     bed_height_px, width_px:
         Size of the bed part of the image.
     image_shape:
-        ``(height_px, width_px, 3)`` of every rendered image, colour bar included.
+        ``(height_px, image_width_px, 3)`` of every rendered image, colour bar and
+        caption band included, both dimensions even (``image_width_px`` is
+        ``width_px`` rounded up to even).
+    caption_rows:
+        ``slice`` of the image rows of the caption band (empty without one).
     index_map:
         (bed_height_px, width_px) int array: the particle shown at each pixel,
         ``-1`` for background. Read-only.
@@ -147,6 +164,7 @@ class BedRenderer:
         window_c: tuple[float, float] = (180.0, 300.0),
         display_range_c: tuple[float, float] = (160.0, 340.0),
         beam_outline_px: float = 2.0,
+        caption_height_px: int = 0,
     ) -> None:
         positions_m = np.asarray(positions_m, dtype=np.float64)
         radii_m = np.asarray(radii_m, dtype=np.float64)
@@ -163,6 +181,12 @@ class BedRenderer:
         width_px = int(width_px)
         if width_px < 2:
             raise ValueError(f"width_px must be at least 2, got {width_px}")
+        caption_height_px = int(caption_height_px)
+        if caption_height_px != 0 and caption_height_px < 8:
+            raise ValueError(f"caption_height_px must be 0 (no caption) or at least 8, got {caption_height_px}")
+        self.caption_height_px = caption_height_px
+        self._captions: dict[str, np.ndarray] = {}
+        self._font = None
         window_lo_c, window_hi_c = map(float, window_c)
         display_lo_c, display_hi_c = map(float, display_range_c)
         if not (display_lo_c <= window_lo_c < window_hi_c <= display_hi_c) or display_lo_c == display_hi_c:
@@ -359,10 +383,13 @@ class BedRenderer:
         gap_px = max(2, strip_px // 6)
         tick_px = max(4, strip_px // 3)
         bar_px = strip_px - gap_px - tick_px
-        self.height_px = bed_h + strip_px
-        self.image_shape = (self.height_px, width_px, 3)
+        content_px = bed_h + strip_px + self.caption_height_px
+        self.height_px = content_px + content_px % 2
+        self.image_width_px = width_px + width_px % 2
+        self.image_shape = (self.height_px, self.image_width_px, 3)
         self.colorbar_rows = slice(bed_h + gap_px, bed_h + gap_px + bar_px)
-        self.colorbar_tick_rows = slice(bed_h + gap_px + bar_px, self.height_px)
+        self.colorbar_tick_rows = slice(bed_h + gap_px + bar_px, bed_h + strip_px)
+        self.caption_rows = slice(bed_h + strip_px, bed_h + strip_px + self.caption_height_px)
 
         background_slot = n
         tick_slot = n + 1
@@ -374,10 +401,10 @@ class BedRenderer:
         self._palette[tick_slot] = TICK_RGB
         self._palette[bar_slot0:] = self.temperature_to_rgb(column_c)
 
-        full_index = np.full((self.height_px, width_px), background_slot, dtype=np.intp)
-        bed_index = full_index[:bed_h]
+        full_index = np.full((self.height_px, self.image_width_px), background_slot, dtype=np.intp)
+        bed_index = full_index[:bed_h, :width_px]
         bed_index[self.index_map >= 0] = self.index_map[self.index_map >= 0]
-        full_index[self.colorbar_rows] = bar_slot0 + np.arange(width_px)
+        full_index[self.colorbar_rows, :width_px] = bar_slot0 + np.arange(width_px)
         # Ticks are centred on the window edges and ~0.4 % of the width wide
         # (2 px at 480 px), so they stay visible when the image is shown small.
         tick_width_px = max(1, int(round(width_px / 240)))
@@ -399,8 +426,9 @@ class BedRenderer:
         temperature_c: np.ndarray,
         beam_center_m: Sequence[float] | np.ndarray | None = None,
         beam_radius_m: float | None = None,
+        caption: str | None = None,
     ) -> np.ndarray:
-        """One frame: (height_px, width_px, 3) uint8, C-contiguous, a new array.
+        """One frame: :attr:`image_shape` uint8, C-contiguous, a new array.
 
         Parameters
         ----------
@@ -411,6 +439,9 @@ class BedRenderer:
         beam_radius_m:
             Radius of the beam circle in metres; None draws a small 3 px marker
             circle, so a beam without a known radius is still located.
+        caption:
+            A line of text for the caption band, left-aligned (cut at the image's
+            right edge); needs a renderer built with ``caption_height_px``.
         """
         temperature_c = np.asarray(temperature_c)
         if temperature_c.shape != (self.n_particles,):
@@ -420,7 +451,44 @@ class BedRenderer:
         if beam_center_m is not None:
             radius_m = self._beam_default_radius_m if beam_radius_m is None else float(beam_radius_m)
             self._draw_circle(image, float(beam_center_m[0]), float(beam_center_m[1]), radius_m, BEAM_RGB)
+        if caption:
+            if not self.caption_height_px:
+                raise ValueError("caption needs a renderer built with caption_height_px > 0")
+            self._draw_caption(image, caption)
         return image
+
+    def _draw_caption(self, image: np.ndarray, text: str) -> None:
+        """Blend ``text`` in :data:`TICK_RGB` into the caption band, in place."""
+        alpha = self._captions.get(text)
+        if alpha is None:
+            alpha = self._rasterise_text(text)
+            if len(self._captions) >= _MAX_CACHED_CAPTIONS:
+                self._captions.clear()
+            self._captions[text] = alpha
+        band = image[self.caption_rows]
+        margin_px = max(2, self.caption_height_px // 4)
+        height_px = min(alpha.shape[0], band.shape[0])
+        width_px = min(alpha.shape[1], self.width_px - margin_px)
+        if height_px <= 0 or width_px <= 0:
+            return
+        top_px = (band.shape[0] - height_px) // 2
+        region = band[top_px:top_px + height_px, margin_px:margin_px + width_px]
+        weight = alpha[:height_px, :width_px, None]
+        region[...] = np.round(region * (1.0 - weight) + np.asarray(TICK_RGB, dtype=np.float64) * weight)
+
+    def _rasterise_text(self, text: str) -> np.ndarray:
+        """Coverage (0–1) of ``text`` set in matplotlib's own DejaVu Sans, ``(h, w)``, at
+        about 60 % of the caption band's height."""
+        from matplotlib import font_manager, ft2font  # lazy, as in _build_lut
+
+        if self._font is None:
+            path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
+            self._font = ft2font.FT2Font(path)
+        font = self._font
+        font.set_size(0.6 * self.caption_height_px, 72)  # at 72 dpi a point is a pixel
+        font.set_text(text, 0.0)
+        font.draw_glyphs_to_bitmap(antialiased=True)
+        return np.asarray(font.get_image(), dtype=np.float64) / 255.0
 
     def _draw_circle(
         self, image: np.ndarray, x_m: float, y_m: float, radius_m: float, rgb: tuple[int, int, int]
