@@ -16,6 +16,12 @@ _ENVS = {
     "sls_env/ScanTrack-v1": "sls_env.envs.scan_track:ScanTrack",
 }
 
+# No max_episode_steps is registered: a registered step count would have gym.make wrap
+# every env in a TimeLimit of that count, right only at the default control_dt (50 steps
+# of StaticSpot are 25 ms at control_dt=0.5e-3), while an env counts its own episode in
+# time. Each env's spec.max_episode_steps is set instead to the longest episode of its
+# settings, and a max_episode_steps given to gym.make, make_vec or the env itself
+# becomes the env's own limit.
 for _env_id, _target in _ENVS.items():
     if _env_id not in registry:
         register(

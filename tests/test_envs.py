@@ -172,12 +172,59 @@ def test_close_twice_and_pickle(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_rgb_array_frame(env_id):
+    from sls_env.envs.base import RENDER_FPS
+
     env = gym.make(env_id, render_mode="rgb_array")
     env.reset(seed=0)
+    first = env.render()
     env.step(np.array([1.0], dtype=np.float32))
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    assert env.metadata["render_fps"] == pytest.approx(1.0 / env.unwrapped.control_dt)
+    assert frame.shape[0] % 2 == 0 and frame.shape[1] % 2 == 0  # what 4:2:0 video needs
+    # a playable rate: each frame is one control step, so videos run in slow motion, as
+    # the caption under the colour bar says along with the episode's time
+    assert env.metadata["render_fps"] == RENDER_FPS == 20
+    caption = env.unwrapped._renderer.caption_rows
+    assert caption.stop - caption.start >= 12
+    assert not np.array_equal(first[caption], frame[caption])  # t = 0 ms, then t = 1 ms
+    assert (frame[caption] > 200).any()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_human_mode_draws_into_a_matplotlib_figure_and_never_blocks(env_id):
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    env = gym.make(env_id, render_mode="human", max_episode_steps=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "non-interactive backend" warning either
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(np.array([0.5], dtype=np.float32))
+        assert env.render() is None
+    window = env.unwrapped._window
+    shown = np.asarray(window.get_array())
+    assert shown.shape == env.unwrapped._frame(0).shape
+    number = window.figure.number
+    env.close()
+    assert not plt.fignum_exists(number)
+
+
+def test_a_vector_env_in_human_mode_shows_its_envs_in_a_grid():
+    import matplotlib.pyplot as plt
+
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=3, vectorization_mode="vector_entry_point",
+                          render_mode="human")
+    vector.reset(seed=0)
+    vector.step(np.zeros((3, 1), np.float32))
+    assert vector.render() is None
+    frame = vector.unwrapped._frame(0)
+    shown = np.asarray(vector.unwrapped._window.get_array())
+    assert shown.shape == (2 * frame.shape[0], 2 * frame.shape[1], 3)
+    number = vector.unwrapped._window.figure.number
+    vector.close()
+    assert not plt.fignum_exists(number)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -269,3 +269,69 @@ def test_save_png_round_trips(tmp_path, grid_renderer: BedRenderer) -> None:
     loaded = plt.imread(path)
     assert loaded.shape[:2] == image.shape[:2]
     assert np.array_equal(np.round(loaded[..., :3] * 255).astype(np.uint8), image)
+
+
+@pytest.mark.parametrize("width_px, bounds_m", [(480, BOUNDS_M), (479, BOUNDS_M), (301, ((0.0, 3e-3), (0.0, 1.7e-3))),
+                                                (60, BOUNDS_M)])
+@pytest.mark.parametrize("caption_height_px", [0, 17, 18])
+def test_images_have_even_dimensions(width_px, bounds_m, caption_height_px) -> None:
+    positions_m = grid_positions_m()
+    renderer = BedRenderer(positions_m, np.full(len(positions_m), RADIUS_M), bounds_m, width_px=width_px,
+                           caption_height_px=caption_height_px)
+    image = renderer.render(np.full(1200, 250.0), (1.5e-3, 0.5e-3), 2e-4, caption="t = 3 ms" if caption_height_px else None)
+    assert image.shape == renderer.image_shape
+    assert image.shape[0] % 2 == 0 and image.shape[1] % 2 == 0
+    assert image.shape[1] - renderer.width_px in (0, 1)
+    # the padding is background, and the colour bar keeps its width
+    assert (image[:, renderer.width_px:] == BACKGROUND_RGB).all()
+    assert not (image[renderer.colorbar_rows.start, : renderer.width_px] == BACKGROUND_RGB).all(axis=-1).any()
+
+
+def test_a_caption_is_drawn_in_its_band_only(grid_renderer: BedRenderer) -> None:
+    positions_m = grid_positions_m()
+    renderer = BedRenderer(positions_m, np.full(len(positions_m), RADIUS_M), BOUNDS_M, caption_height_px=18)
+    temperature_c = np.full(1200, 250.0)
+    plain = renderer.render(temperature_c)
+    captioned = renderer.render(temperature_c, caption="t = 12 ms    playback ×0.02")
+    other = renderer.render(temperature_c, caption="t = 13 ms    playback ×0.02")
+    band = renderer.caption_rows
+    assert band.stop - band.start == 18 and band.start == renderer.colorbar_tick_rows.stop
+    changed = np.flatnonzero((plain != captioned).any(axis=(1, 2)))
+    assert changed.size and changed.min() >= band.start and changed.max() < band.stop
+    assert not np.array_equal(captioned, other)
+    assert (captioned[band] >= np.array(TICK_RGB) - 40).all(axis=-1).any()  # light text on the dark band
+    # the bed, the colour bar and the ticks are those of a renderer without a caption
+    assert np.array_equal(plain[: band.start], grid_renderer.render(temperature_c)[: band.start])
+    with pytest.raises(ValueError, match="caption_height_px"):
+        grid_renderer.render(temperature_c, caption="t = 0 ms")
+    with pytest.raises(ValueError, match="caption_height_px"):
+        BedRenderer(positions_m, np.full(len(positions_m), RADIUS_M), BOUNDS_M, caption_height_px=3)
+
+
+def test_record_video_writes_a_playable_yuv420p_mp4(tmp_path) -> None:
+    """What browsers and QuickTime play: H.264 in 4:2:0 chroma, which the encoder picks
+    only for even frame sizes, at the env's slow-motion frame rate."""
+    pytest.importorskip("moviepy")
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    import gymnasium as gym
+    from gymnasium.wrappers import RecordVideo
+
+    import sls_env  # noqa: F401
+    from sls_env.envs.base import RENDER_FPS
+
+    env = RecordVideo(gym.make("sls_env/ScanTrack-v1", render_mode="rgb_array", max_episode_steps=12),
+                      video_folder=str(tmp_path), episode_trigger=lambda episode: True)
+    env.reset(seed=0)
+    while True:
+        *_, terminated, truncated, _ = env.step(np.array([0.3], np.float32))
+        if terminated or truncated:
+            break
+    env.close()
+    (video,) = tmp_path.glob("*.mp4")
+    frames = imageio_ffmpeg.read_frames(str(video))
+    metadata = next(frames)
+    frames.close()
+    assert metadata["codec"] == "h264"
+    assert metadata["pix_fmt"].split("(")[0] == "yuv420p"
+    assert metadata["fps"] == RENDER_FPS
+    assert metadata["duration"] >= 12 / RENDER_FPS - 0.1  # 13 frames at 20 fps, not 13 ms

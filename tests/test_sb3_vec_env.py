@@ -340,6 +340,18 @@ def test_unsupported_autoreset_modes_are_refused(mode):
     assert "SAME_STEP" in str(error.value)
 
 
+@pytest.mark.parametrize("mode", ["NextStep", "Disabled"])
+def test_the_native_vector_env_in_another_mode_is_refused_and_same_step_accepted(mode):
+    import sls_env  # noqa: F401  (registers the ids)
+
+    make = lambda **kwargs: gym.make_vec("sls_env/StaticSpot-v1", num_envs=2,  # noqa: E731
+                                         vectorization_mode="vector_entry_point", **kwargs)
+    with pytest.raises(ValueError, match=AutoresetMode(mode).name) as error:
+        SB3VecEnv(make(autoreset_mode=mode))
+    assert "autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP" in str(error.value)
+    assert SB3VecEnv(make()).metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+
+
 def test_missing_autoreset_mode_is_refused():
     vector_env = SyncVectorEnv([lambda: gym.make("CartPole-v1")], autoreset_mode=AutoresetMode.SAME_STEP)
     del vector_env.metadata["autoreset_mode"]

@@ -1,7 +1,9 @@
 """Gymnasium shells around :class:`~sls_env.envs.core.EpisodeBatch`: a single env and a
 natively batched vector env that share every line of episode logic."""
 
+import dataclasses
 import math
+import sys
 
 import numpy as np
 import gymnasium as gym
@@ -9,37 +11,74 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from gymnasium.wrappers import TimeLimit
 
 from ..tasks import randomization
 from ..tasks.observation import observation_bounds
-from .core import DEFAULT_FIDELITY, EpisodeBatch
+from .core import DEFAULT_FIDELITY, EpisodeBatch, require_count
 from .physics import EpisodePhysics
 
-RENDER_MODES = ("rgb_array",)
+RENDER_MODES = ("human", "rgb_array")
+
+RENDER_FPS = 20
+"""Frames per second of a recording or a "human" window. One frame is one control step,
+so a video plays in slow motion (× control_dt · RENDER_FPS: ×0.02 at 1 ms steps); every
+frame says so, and shows the episode's time."""
+
+def _describe(value):
+    return f"{value!r} ({type(value).__name__}{f', dtype {value.dtype}' if isinstance(value, np.ndarray) else ''})"
 
 
-def action_to_power_w(action, max_power_w, batch_size):
-    """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1]; a NaN or infinite action
+def single_action_to_power_w(action, max_power_w):
+    """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1], for a single env's action:
+    a floating-point array of shape (1,). Anything else, and a NaN or infinite action,
     is refused before anything changes."""
-    if batch_size == 1 and isinstance(action, np.ndarray) and action.size == 1:
-        value = float(action.flat[0])  # the single env's path: plain floats are cheaper
+    if isinstance(action, np.ndarray) and action.shape == (1,) and action.dtype.kind == "f":
+        value = float(action[0])  # the env's path: plain floats are cheaper than array maths
         if not math.isfinite(value):
             raise ValueError(f"action must be finite (a value in [-1, 1]), got {action!r}")
         return np.array([max_power_w * (min(max(value, -1.0), 1.0) + 1.0) / 2.0])
-    array = np.asarray(action, dtype=np.float64)
-    if array.size != batch_size:
-        raise ValueError(f"action must hold {batch_size} value(s), one per env, got shape {array.shape}")
+    array = _as_array(action)
+    _require_float_actions(array, action, "(1,)")
+    raise ValueError(f"action must be a float array of shape (1,), got shape {array.shape}: {_describe(action)}")
+
+
+def batch_action_to_power_w(actions, max_power_w, num_envs):
+    """:func:`single_action_to_power_w` for ``num_envs`` envs: a floating-point array of
+    shape ``(num_envs, 1)`` or ``(num_envs,)``, one action per env."""
+    array = _as_array(actions)
+    shapes = f"({num_envs}, 1) or ({num_envs},)"
+    _require_float_actions(array, actions, shapes)
+    if array.shape != (num_envs, 1) and array.shape != (num_envs,):
+        raise ValueError(f"actions must be a float array of shape {shapes}, one per env, got shape {array.shape}")
     if not np.isfinite(array).all():
-        raise ValueError(f"action must be finite (a value in [-1, 1]), got {action!r}")
-    clipped = np.minimum(np.maximum(array.reshape(batch_size), -1.0), 1.0)  # np.clip's wrapper costs more
-    clipped += 1.0
-    clipped *= max_power_w / 2.0
-    return clipped
+        raise ValueError(f"action must be finite (a value in [-1, 1]), got {actions!r}")
+    power = array.reshape(num_envs).astype(np.float64)  # a copy, turned into watts in place
+    np.maximum(power, -1.0, out=power)  # np.clip's wrapper costs more
+    np.minimum(power, 1.0, out=power)
+    power += 1.0
+    power *= max_power_w / 2.0
+    return power
+
+
+def _as_array(value):
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):  # ragged nestings
+        return np.asarray(None, dtype=object)
+
+
+def _require_float_actions(array, given, shapes):
+    # an integer, a bool or a string would be taken at face value: a uint8 255 or a True
+    # as full power, "0.5" as whatever float() makes of it
+    if array.dtype.kind != "f":
+        raise ValueError(f"action must be a floating-point array (float16, float32 or float64) of shape {shapes}, "
+                         f"got {_describe(given)}; integers, bools, strings and complex numbers are refused")
 
 
 def power_to_action(power_w, max_power_w):
     """The action that commands ``power_w`` W (scalar or array): the inverse of
-    :func:`action_to_power_w`, a = 2·P / max_power_w − 1."""
+    :func:`single_action_to_power_w`, a = 2·P / max_power_w − 1."""
     return 2.0 * np.asarray(power_w, dtype=float) / float(max_power_w) - 1.0
 
 
@@ -48,19 +87,62 @@ def _check_render_mode(render_mode):
         raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
 
 
+def _autoreset_mode(mode):
+    if isinstance(mode, AutoresetMode):
+        return mode
+    values = [member.value for member in AutoresetMode]
+    if isinstance(mode, str) and mode in values:
+        return AutoresetMode(mode)
+    raise ValueError(f"autoreset_mode must be a gymnasium.vector.AutoresetMode or one of {values}, got {mode!r}")
+
+
 def _build_batch(env, batch_size, render_mode, **keywords):
     """Validate the shared keywords and set the task, render mode and metadata on ``env``."""
     _check_render_mode(render_mode)
     env.task = env.task_class()
     env.render_mode = render_mode
     batch = EpisodeBatch(env.task, batch_size, **keywords)
-    env.metadata = {**type(env).metadata, "render_fps": batch.render_fps}
+    env.metadata = dict(type(env).metadata)
     return batch
 
 
 def _single_observation_space(task):
     low, high = observation_bounds(task)
     return spaces.Box(low, high, dtype=np.float32)
+
+
+_TIME_LIMIT_RESET = TimeLimit.reset.__code__
+
+
+def _time_limit_over(env):
+    """The tightest ``max_episode_steps`` of the TimeLimit wrappers resetting ``env`` now,
+    or None.
+
+    ``gym.make(id, max_episode_steps=n)`` gives n to a TimeLimit wrapped around the env
+    after it is built, never to the env (Gymnasium leaves ``env.unwrapped.spec`` without
+    it), so the env finds the wrapper among the callers of its own reset: the wrapper's
+    limit holds for exactly the episodes it resets."""
+    limit = None
+    frame = sys._getframe(2)
+    while frame is not None:
+        if frame.f_code is _TIME_LIMIT_RESET:
+            wrapper = frame.f_locals.get("self")
+            if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
+                steps = wrapper._max_episode_steps
+                limit = steps if limit is None else min(limit, steps)
+        frame = frame.f_back
+    return limit
+
+
+def _tile(frames, columns):
+    """Frames of one shape in a grid, row by row, the empty cells black."""
+    rows = -(-len(frames) // columns)
+    height, width, depth = frames[0].shape
+    grid = np.zeros((rows * height, columns * width, depth), dtype=frames[0].dtype)
+    for index, frame in enumerate(frames):
+        row, column = divmod(index, columns)
+        grid[row * height:(row + 1) * height, column * width:(column + 1) * width] = frame
+    return grid
 
 
 class _BatchBacked:
@@ -80,6 +162,22 @@ class _BatchBacked:
         (:class:`~sls_env.envs.physics.EpisodePhysics`)."""
         return EpisodePhysics(self._batch)
 
+    @property
+    def spec(self):
+        """The spec that ``gym.make`` or ``gym.make_vec`` gave, with ``max_episode_steps``
+        the most steps an episode of this env takes (the env's own clock)."""
+        spec = self.__dict__.get("_spec")
+        if spec is None:
+            return None
+        longest = self._batch.longest_episode
+        if spec.max_episode_steps != longest:
+            spec = self._spec = dataclasses.replace(spec, max_episode_steps=longest)
+        return spec
+
+    @spec.setter
+    def spec(self, value):
+        self._spec = value
+
     def _frame(self, member):
         if self._renderer is None:
             from .rendering import BedRenderer
@@ -87,15 +185,62 @@ class _BatchBacked:
             box = self._batch.simulator.scene.box
             self._renderer = BedRenderer(
                 self._batch.positions_m, self._batch.simulator.particles.radii_m,
-                ((box.lower_m[0], box.upper_m[0]), (box.lower_m[1], box.upper_m[1])),
+                ((box.lower_m[0], box.upper_m[0]), (box.lower_m[1], box.upper_m[1])), caption_height_px=18,
             )
-        return self._renderer.render(self._batch.temperature_c[member], self._batch.beam_centers()[member], self.task.beam_radius_m)
+        time_ms = self._batch.step_count[member] * self._batch.control_dt * 1e3
+        speed = self._batch.control_dt * RENDER_FPS
+        caption = f"t = {time_ms:.4g} ms    playback ×{speed:.3g} (1 frame = {self._batch.control_dt * 1e3:.3g} ms)"
+        return self._renderer.render(self._batch.temperature_c[member], self._batch.beam_centers()[member],
+                                     self.task.beam_radius_m, caption=caption)
+
+    def _show(self, frame):
+        """Draw ``frame`` in this env's matplotlib window without blocking, at RENDER_FPS
+        (a non-interactive backend keeps the figure and opens nothing)."""
+        import matplotlib.pyplot as plt
+
+        image = self._window
+        if image is None or not plt.fignum_exists(image.figure.number):
+            figure = plt.figure(figsize=(frame.shape[1] / 100, frame.shape[0] / 100), dpi=100)
+            axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
+            axes.set_axis_off()
+            image = self._window = axes.imshow(frame, interpolation="nearest")
+            if figure.canvas.required_interactive_framework:
+                plt.show(block=False)
+        else:
+            image.set_data(frame)
+        canvas = image.figure.canvas
+        if canvas.required_interactive_framework:
+            canvas.draw_idle()
+            canvas.start_event_loop(1.0 / RENDER_FPS)
+
+    def _close_window(self):
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window.figure)
+            self._window = None
 
 
 class SinterEnv(_BatchBacked, gym.Env):
-    """One episode at a time; the public keywords are documented on each task's class."""
+    """One episode at a time; the public keywords are documented on each task's class.
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 1000}
+    An action is a floating-point array (float16, 32 or 64) of shape (1,), as
+    ``action_space.sample()`` gives; anything else (an integer, bool, string or complex
+    array, a bare number, another shape) and NaN or infinite values raise ValueError
+    before anything changes. Integers are refused too: an action is a share of the power
+    range, and a uint8 255 or a True taken as one would command full power.
+
+    ``max_episode_steps`` (the keyword, or ``gym.make``'s, which reaches the env through
+    its TimeLimit wrapper) cuts the episode short: the env truncates it itself, so the
+    observation's share of the episode left reaches 0 and the last info holds the episode
+    summary. ``spec.max_episode_steps`` is the most steps an episode takes. Keywords that
+    would give more than ``core.MAX_EPISODE_STEPS`` (10⁶) steps are refused.
+
+    ``render_mode``: "rgb_array" frames (even-sized, captioned with the episode's time and
+    the playback speed: :data:`RENDER_FPS` frames per second, one per control step), or
+    "human", a matplotlib window updated at every step and reset without blocking."""
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
     task_class = None
 
     def __init__(self, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
@@ -108,23 +253,30 @@ class SinterEnv(_BatchBacked, gym.Env):
             max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
             randomize=randomize,
         )
+        self._own_step_limit = self._batch.step_limit
         self.observation_space = _single_observation_space(self.task)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._renderer = None
+        self._window = None
         self._needs_reset = True
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
+        wrapper_limit = _time_limit_over(self)
+        own = self._own_step_limit
+        self._batch.step_limit = own if wrapper_limit is None else wrapper_limit if own is None else min(own, wrapper_limit)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
         info["params"] = self._batch.member_params(0)
+        if self.render_mode == "human":
+            self._show(self._frame(0))
         return observation, info
 
     def step(self, action):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
-        power = action_to_power_w(action, self._batch.max_power_w, 1)
+        power = single_action_to_power_w(action, self._batch.max_power_w)
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation(0)
         info = self._batch.member_info(0)
@@ -132,86 +284,191 @@ class SinterEnv(_BatchBacked, gym.Env):
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
             info["params"] = self._batch.member_params(0)
             self._needs_reset = True
+        if self.render_mode == "human":
+            self._show(self._frame(0))
         return observation, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
+        """An ``(H, W, 3)`` uint8 frame in "rgb_array" mode (H and W even, as video
+        encoders need); None in "human" mode, whose window steps and resets update."""
         if self.render_mode != "rgb_array":
             return None
         return self._frame(0)
 
     def close(self):
+        self._close_window()
         self._renderer = None
 
 
 class SinterVectorEnv(_BatchBacked, VectorEnv):
     """``num_envs`` episodes stepped as array operations on one shared bed.
 
-    Autoreset is ``SAME_STEP``: when an episode is truncated the returned observation is
-    already the first of the next episode; the last one is in ``info["final_obs"]`` and
-    the last info, episode summary included, in ``info["final_info"]`` (masks
-    ``info["_final_obs"]``, ``info["_final_info"]``).
+    ``autoreset_mode`` (a ``gymnasium.vector.AutoresetMode`` or its value) says what
+    happens after an episode ends, as in Gymnasium's own vector envs:
+
+    - ``SAME_STEP`` (the default, which SB3's adapter needs): the observation returned on
+      the step an episode ends is already the first of the next; the last one is in
+      ``info["final_obs"]`` and the last info, episode summary and ``params`` included,
+      in ``info["final_info"]`` (masks ``info["_final_obs"]``, ``info["_final_info"]``).
+      Unlike Gymnasium's SyncVectorEnv, whose top-level info of such an env is its
+      reset's, the top-level entries describe that last step too (they are the
+      step's, batched; ``env.unwrapped.physics`` has the new episode's draws).
+    - ``NEXT_STEP``: the step an episode ends returns its last observation, with the
+      summary and ``params`` in the info (each masked by ``info["_" + key]``); the next
+      step resets that env instead of stepping it (its action is ignored), returning
+      the first observation, reward 0, not terminated nor truncated, and the reset's
+      info.
+    - ``DISABLED``: nothing resets by itself; ``reset(options={"reset_mask": mask})``
+      starts new episodes for the masked envs, and stepping an env whose episode has
+      ended before then is an error.
+
+    ``reset(seed=..., options={"reset_mask": mask})`` in any mode resets only the masked
+    envs (a boolean array of shape ``(num_envs,)``), with the seeds given for them; the
+    others go on where they were. Its info holds the masked envs' entries, each masked
+    by ``info["_" + key]``.
+
+    Actions are a floating-point array of shape ``(num_envs, 1)`` or ``(num_envs,)``
+    (see :class:`SinterEnv`); "human" rendering shows the first 16 envs in a grid.
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "autoreset_mode": AutoresetMode.SAME_STEP, "render_fps": 1000}
+    metadata = {"render_modes": list(RENDER_MODES), "autoreset_mode": AutoresetMode.SAME_STEP,
+                "render_fps": RENDER_FPS}
     task_class = None
 
     def __init__(self, num_envs=1, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
                  render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
                  fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
-                 randomize=None):
-        if int(num_envs) != num_envs or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        self.num_envs = int(num_envs)
+                 randomize=None, autoreset_mode=AutoresetMode.SAME_STEP):
+        self.num_envs = require_count("num_envs", num_envs)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self._batch = _build_batch(
             self, self.num_envs, render_mode, max_power_w=max_power_w, control_dt=control_dt,
             episode_time=episode_time, preheat_c=preheat_c, integration_step_s=integration_step_s,
             reward_weights=reward_weights, max_episode_steps=max_episode_steps, fidelity=fidelity,
             difficulty=difficulty, split=split, randomize=randomize,
         )
+        self.metadata["autoreset_mode"] = self.autoreset_mode
         self.single_observation_space = _single_observation_space(self.task)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._renderer = None
+        self._window = None
         self._needs_reset = True
+        # NEXT_STEP: ended on the last step, reset on this one; DISABLED: ended, not yet reset
+        self._ended = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed=None, options=None):
+        mask = self._reset_mask(options)
+        if mask is not None and self._needs_reset:
+            raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
         if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
+            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+                seeds = [seed + i for i in range(self.num_envs)]
+            else:
+                seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
-            self._generators = [seeding.np_random(s)[0] for s in seeds]
-        observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
-        self._needs_reset = False
-        info = self._batch.info({})
-        info["params"] = {name: values.copy() for name, values in self._batch.params.items()}
+            chosen = np.ones(self.num_envs, dtype=bool) if mask is None else mask
+            # an unseeded env keeps drawing from its own generator, as a single env does
+            for member in np.flatnonzero(chosen):
+                if seeds[member] is not None:
+                    self._generators[member] = seeding.np_random(seeds[member])[0]
+        if mask is None:
+            observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
+            self._ended[:] = False
+            self._needs_reset = False
+            info = self._batch.info({})
+            info["params"] = {name: values.copy() for name, values in self._batch.params.items()}
+        else:
+            kept = self._batch.observation()
+            fresh = self._batch.reset(mask, self._generators)
+            observation = np.where(mask[:, None], fresh, kept)
+            self._ended &= ~mask
+            info = self._batch.info({})
+            info["params"] = {name: values.copy() for name, values in self._batch.params.items()}
+            info.update({f"_{key}": mask.copy() for key in list(info)})
+        if self.render_mode == "human":
+            self._show_all()
         return observation, info
+
+    def _reset_mask(self, options):
+        if not options or "reset_mask" not in options:
+            return None
+        mask = options["reset_mask"]
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a numpy bool array of shape ({self.num_envs},), "
+                             f"got {_describe(mask)}")
+        if not mask.any():
+            raise ValueError(f"options['reset_mask'] must mask at least one env, got {mask!r}")
+        return mask.copy()
 
     def step(self, actions):
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
-        power = action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
+        power = batch_action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
+        mode = self.autoreset_mode
+        pending = self._ended if mode is AutoresetMode.NEXT_STEP and self._ended.any() else None
+        if mode is AutoresetMode.DISABLED and self._ended.any():
+            raise gym.error.ResetNeeded(
+                f"the episodes of envs {np.flatnonzero(self._ended).tolist()} have ended and autoreset_mode is "
+                f"DISABLED: call reset(options={{'reset_mask': mask}}) for them first")
+        if pending is not None:
+            power[pending] = 0.0  # they are reset below, not stepped: their action does nothing
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation()
         info = self._batch.info(self._batch.reward_terms())
+        if pending is not None:
+            reward[pending] = 0.0
+            terminated[pending] = truncated[pending] = False
         ended = terminated | truncated
-        if ended.any():
-            final_info = {**info, **self._batch.episode_summary(),
-                          "params": {name: values.copy() for name, values in self._batch.params.items()}}
-            info["final_obs"] = np.where(ended[:, None], observation, 0.0).astype(np.float32)
-            info["_final_obs"] = ended.copy()
-            info["final_info"] = final_info
-            info["_final_info"] = ended.copy()
-            fresh = self._batch.reset(ended, self._generators)
-            observation = np.where(ended[:, None], fresh, observation)
+        if mode is AutoresetMode.SAME_STEP:
+            if ended.any():
+                final_info = {**info, **self._batch.episode_summary(), "params": self._params()}
+                info["final_obs"] = np.where(ended[:, None], observation, 0.0).astype(np.float32)
+                info["_final_obs"] = ended.copy()
+                info["final_info"] = final_info
+                info["_final_info"] = ended.copy()
+                fresh = self._batch.reset(ended, self._generators)
+                observation = np.where(ended[:, None], fresh, observation)
+        else:
+            if ended.any():
+                for key, values in self._batch.episode_summary().items():
+                    info[key] = np.where(ended, values, 0.0)
+                    info[f"_{key}"] = ended.copy()
+                info["params"] = self._params()
+                info["_params"] = ended.copy()
+            if pending is not None:
+                fresh = self._batch.reset(pending, self._generators)
+                observation = np.where(pending[:, None], fresh, observation)
+                # their info is the reset's, as a single env's reset would give it
+                for key, values in self._batch.info({}).items():
+                    if key != "reward_terms":
+                        info[key][pending] = values[pending]
+                for values in info["reward_terms"].values():
+                    values[pending] = 0.0
+                info["params"] = self._params()
+                info["_params"] = ended | pending
+            self._ended = ended
+        if self.render_mode == "human":
+            self._show_all()
         return observation, reward, terminated, truncated, info
 
+    def _params(self):
+        return {name: values.copy() for name, values in self._batch.params.items()}
+
     def render(self):
+        """One frame per env in "rgb_array" mode; None in "human" mode, whose window
+        (the first 16 envs' frames in a grid) steps and resets update."""
         if self.render_mode != "rgb_array":
             return None
         return tuple(self._frame(member) for member in range(self.num_envs))
 
+    def _show_all(self):
+        shown = min(self.num_envs, 16)
+        self._show(_tile([self._frame(member) for member in range(shown)], math.ceil(math.sqrt(shown))))
 
     def close_extras(self, **kwargs):
+        self._close_window()
         self._renderer = None
