@@ -213,11 +213,13 @@ class LinearThermalModel:
         return temperature_k
 
     def horizon_response(self, temperature_k, beam_centers_m, rows, laser_scale=1.0, laser_on=None,
-                         absorption_field=None):
+                         absorption_field=None, modes=None, remainder_modes=None):
         """:class:`HorizonResponse` of the particles ``rows`` over the control steps of
         ``beam_centers_m`` ``(H, K, 2)``, from all particles' ``(N,)`` temperatures K, with
         ρ frozen at them. The gains are per commanded W, times ``laser_scale``;
-        ``laser_on`` ``(H, K)`` (all on if None) marks the substeps whose beam fires."""
+        ``laser_on`` ``(H, K)`` (all on if None) marks the substeps whose beam fires.
+        ``modes`` and ``remainder_modes``, if the caller has them, are those temperatures
+        and their ρ in modal form (each costs a pass over the N × N eigenvectors)."""
         centers = np.asarray(beam_centers_m, dtype=float)
         if centers.ndim != 3 or centers.shape[2] != 2:
             raise ValueError(f"beam_centers_m must be (steps, substeps, 2) in m, got shape {centers.shape}")
@@ -225,17 +227,19 @@ class LinearThermalModel:
         horizon, substeps = centers.shape[:2]
         out_of = self.out_of_modes(rows)
         gain = self.gain_response(centers, rows, laser_on, out_of, absorption_field)
-        return HorizonResponse(rows=rows, free_k=self.free_response(temperature_k, horizon, substeps, rows, out_of),
+        free = self.free_response(temperature_k, horizon, substeps, rows, out_of, modes, remainder_modes)
+        return HorizonResponse(rows=rows, free_k=free,
                                gain_k_w=gain * laser_scale if laser_scale != 1.0 else gain, substeps=substeps)
 
-    def free_response(self, temperature_k, horizon, substeps, rows, out_of=None):
+    def free_response(self, temperature_k, horizon, substeps, rows, out_of=None, modes=None, remainder_modes=None):
         """``(H·K, R)``: the temperatures of ``rows`` at every substep end with the laser
         off, from all particles' ``(N,)`` temperatures, ρ frozen at them (``out_of``:
-        :meth:`out_of_modes` of ``rows``, if the caller has it)."""
+        :meth:`out_of_modes` of ``rows``; ``modes``, ``remainder_modes``: the
+        temperatures and ρ in modal form; each if the caller has it)."""
         lags = self._lags(horizon * substeps, substeps)
         _, phi = self.substep_factors(substeps)
-        modes = self.to_modes(temperature_k)
-        remainder = self.source_modes(self.remainder_w(temperature_k))
+        modes = self.to_modes(temperature_k) if modes is None else modes
+        remainder = self.source_modes(self.remainder_w(temperature_k)) if remainder_modes is None else remainder_modes
         # e^{λ(m+1)δ} x₀ + Σ_{q≤m} e^{λ(m−q)δ} φ ρ̃: φ over (m+1)δ is the running sum of
         # the one-substep φ carried by the lags
         accumulated = np.cumsum(lags[:-1] * phi, axis=0)

@@ -91,10 +91,15 @@ class MPCSettings:
     ``hot_margin_k`` below 300 °C is the predicted peak allowed; ``sinter_margin_k``
     above 180 °C the temperature a target is asked to reach. ``guard_m`` widens the
     beam's reach for the constrained particles: heat a particle takes from a lit
-    neighbour. Weights: ``shortfall``
-    w_z per K² and v_z per K of a target's shortfall; ``overheat`` w_σ per K² and v_σ per
-    K above the limit; ``energy`` ε per control step at full power; ``regularisation`` r
-    keeps the programme strictly convex, so that its solution is unique.
+    neighbour. The weights of the module docstring's objective, in units of one
+    target's squared kelvin of shortfall: ``shortfall_quadratic`` w_z (per K²) and
+    ``shortfall_linear`` v_z (per K) of a target's shortfall; ``overheat_quadratic`` w_σ
+    and ``overheat_linear`` v_σ of a step's excess over the hot limit, large enough that
+    no shortfall pays for a kelvin of it; ``energy`` ε per control step at full power,
+    small: it only decides between plans that sinter alike; ``regularisation`` r keeps
+    the programme strictly convex, so that its solution is unique. ``solver_tolerance``
+    is OSQP's absolute and relative tolerance, ``solver_max_iterations`` its iteration
+    cap per solve (polishing then makes the solution exact on its active set).
     """
 
     horizon_steps: int = 8
@@ -389,7 +394,7 @@ class MPCAgent:
         self.plans[member] = None
 
     def plan(self, member, model, temperature_k, step, laser_scale, unsintered, hot_offset_k=0.0,
-             hot_laser_scale=None, absorption_field=None):
+             hot_laser_scale=None, absorption_field=None, modes=None, remainder_modes=None):
         """Solve member's horizon from step ``step``: ``temperature_k`` all particles
         (N,) K now, ``unsintered`` (N,) bool targets still to sinter, ``laser_scale`` the
         absorbed share's multiplier, ``absorption_field`` (N,) each particle's own (None:
@@ -410,7 +415,8 @@ class MPCAgent:
             self._previous[member], self.plans[member] = np.zeros(horizon), result
             return result
         rows = self._rows(centers[lit])
-        response = model.horizon_response(temperature_k, centers, rows, laser_scale, lit, absorption_field)
+        response = model.horizon_response(temperature_k, centers, rows, laser_scale, lit, absorption_field,
+                                          modes=modes, remainder_modes=remainder_modes)
         hot_response = None
         offset = hot_offset_k if np.ndim(hot_offset_k) == 0 else np.asarray(hot_offset_k)[rows]
         if np.any(offset) or (hot_laser_scale is not None and hot_laser_scale != laser_scale):
@@ -585,15 +591,16 @@ class _Observer:
         self.gain = 1.0 + GAIN_MEMORY * (self.gain - 1.0)
         self.gain_variance = GAIN_MEMORY**2 * self.gain_variance + (1.0 - GAIN_MEMORY**2) * PRIOR_GAIN_SIGMA**2
 
-    def see(self, patch_rows, observed_k, valid, positions_m, spacing_m, step_decay):
-        """Correct with an observation of the patch ``delay`` steps ago: ``patch_rows`` the
+    def see(self, patch_rows, observed_k, valid, positions_m, spacing_m):
+        """Read an observation of the patch ``delay`` steps ago: ``patch_rows`` the
         particles it showed, ``observed_k`` ``(49,)`` their temperatures as seen (K),
-        ``valid`` the samples inside the camera's range; ``step_decay`` e^{λΔt} per mode."""
+        ``valid`` the samples inside the camera's range. Updates the gain and the score
+        and returns the state correction of that time, ``(N,)`` K, for :meth:`apply`."""
         age = min(self.delay, len(self.states) - 1)
         index = len(self.states) - 1 - age
         rows = patch_rows[valid]
         if not len(rows):
-            return
+            return np.zeros(self.model.count)
         out_of = self.model.out_of_modes(rows)
         predicted = out_of @ self.states[index]
         innovation = observed_k[valid] - predicted
@@ -611,23 +618,26 @@ class _Observer:
             self.gain = float(np.clip(self.gain + self.gain_variance * float(heat @ innovation) / gain_k, *GAIN_RANGE))
             self.gain_variance *= pooled / gain_k
         share = MODEL_ERROR_K**2 / noise
-        local, correction = _spread(positions_m, rows, share * innovation, spacing_m)
-        if not len(local):
-            return
-        correction_modes = self.model._modes[local].T @ (self.model._root_capacity[local] * correction)
+        local, values = _spread(positions_m, rows, share * innovation, spacing_m)
+        correction = np.zeros(self.model.count)
+        correction[local] = values
+        return correction
+
+    def apply(self, correction_modes, step_decay):
+        """Add a correction, in modal form, to the state of the time the last observation
+        showed, and carry it to the present: each later state gains it decayed by
+        e^{λΔt} per step, as the linear model would have carried it."""
+        index = len(self.states) - 1 - min(self.delay, len(self.states) - 1)
         for later in range(index, len(self.states)):
             self.states[later] = self.states[later] + correction_modes * step_decay ** (later - index)
 
-    def temperature_k(self):
-        return self.model.from_modes(self.states[-1])
-
-    def unseen_heat_k(self, step_decay):
-        """The laser heat (at unit gain, K per particle) of the steps since the image the
+    def unseen_heat_modes(self, step_decay):
+        """The laser heat (at unit gain, modal form) of the steps since the image the
         latest observation showed: what a wrong gain has put into the bed unseen."""
         unseen = np.zeros(self.model.count)
         for age, heat in enumerate(reversed(self.heats[len(self.heats) - self.delay:] if self.delay else [])):
             unseen = unseen + heat * step_decay**age
-        return self.model.from_modes(unseen)
+        return unseen
 
 
 def _spread(positions_m, rows, values, spacing_m):
@@ -662,7 +672,10 @@ class ObservedMPCAgent(MPCAgent):
     per candidate delay and plans on the one whose innovations are the smallest; the
     bed is taken to start uniform at the nominal preheat, and the first observations
     correct it. The plan holds the hot constraints with the gain UNCERTAINTY_SIGMAS
-    standard deviations above its estimate, counts a target as sintered once its
+    standard deviations (at least PRIOR_GAIN_SIGMA each: the powder ahead of the beam
+    is unseen) above its estimate or above nominal, whichever is higher, and adds what
+    that gain would have put into the bed in the steps the late camera has not shown
+    yet; it counts a target as sintered once its
     estimate reaches 180 °C plus the sinter margin (or once the observation says none
     is left), and keeps wider margins than the privileged variant for what the
     observer cannot see (the heat under the beam since the delayed image, the bed's
@@ -678,6 +691,7 @@ class ObservedMPCAgent(MPCAgent):
         self._observers = [None] * len(self._previous)
         self._commands_w = np.zeros(len(self._previous))
         self._sintered = [None] * len(self._previous)
+        self._remainders = [None] * len(self._previous)  # ρ of each member's estimate, modal form
         self._positions_m = np.asarray(self.physics.positions_m, dtype=float)
         # the patch spans ±1.5 beam radii in 7 samples (sls_env.tasks.observation)
         self._spacing_m = 3.0 * self.beam_radius_m / 6.0
@@ -690,6 +704,8 @@ class ObservedMPCAgent(MPCAgent):
         model = self.model(1.0)
         step_decay = model.substep_factors(1)[0]
         powers = np.zeros(len(steps))
+        # every pass over the N × N eigenvectors is a read of 11 MB: the observers' work
+        # is batched so that a step makes three (corrections, estimate, remainder)
         for member in range(len(steps)):
             step = int(steps[member])
             observers = self._observers[member]
@@ -699,24 +715,27 @@ class ObservedMPCAgent(MPCAgent):
                 observers = self._observers[member] = [_Observer(model, start, delay)
                                                        for delay in range(MAX_SENSOR_DELAY_STEPS + 1)]
                 self._sintered[member] = np.zeros(model.count, dtype=bool)
+                self._remainders[member] = model.source_modes(model.remainder_w(start))
             else:
                 previous = step - 1
                 centers = physics.beam_centers_m(member)[previous]
                 lit = _laser_on(physics, member)[previous]
                 deposit = model.deposit_modes(centers) * lit[None, :]
-                best = min(observers, key=lambda observer: observer.score)
-                remainder = model.source_modes(model.remainder_w(best.temperature_k()))
                 for observer in observers:
-                    observer.advance(self._commands_w[member], deposit, remainder, len(centers))
+                    observer.advance(self._commands_w[member], deposit, self._remainders[member], len(centers))
             theta = observations[member, :PATCH_SAMPLES]
             valid = (theta > THETA_LOW) & (theta < THETA_HIGH)
             seen_k = THETA_CENTER_C + THETA_SCALE_K * theta + ZERO_CELSIUS_K
-            for observer in observers:
-                shown = max(step - observer.delay, 0)
-                observer.see(physics.patch_particles(member, shown), seen_k, valid, self._positions_m,
-                             self._spacing_m, step_decay)
+            corrections = np.stack([
+                observer.see(physics.patch_particles(member, max(step - observer.delay, 0)), seen_k, valid,
+                             self._positions_m, self._spacing_m)
+                for observer in observers], axis=1)
+            for observer, correction in zip(observers, model.to_modes(corrections).T):
+                observer.apply(correction, step_decay)
             best = min(observers, key=lambda observer: observer.score)
-            temperature_k = best.temperature_k()
+            modes = best.states[-1]
+            temperature_k, unseen_k = model.from_modes(np.stack([modes, best.unseen_heat_modes(step_decay)], axis=1)).T
+            remainder = self._remainders[member] = model.source_modes(model.remainder_w(temperature_k))
             sintered = self._sintered[member]
             watched = np.flatnonzero(targets[member] & ~sintered)
             if observations[member, UNSINTERED_SHARE] <= 0.0:
@@ -727,9 +746,9 @@ class ObservedMPCAgent(MPCAgent):
             # what the steps the camera has not shown yet would have heated at it
             spread = max(float(np.sqrt(best.gain_variance)), PRIOR_GAIN_SIGMA)
             hot_gain = max(best.gain, 1.0) + UNCERTAINTY_SIGMAS * spread
-            unseen = (hot_gain - best.gain) * best.unseen_heat_k(step_decay)
             result = self.plan(member, model, temperature_k, step, best.gain, targets[member] & ~sintered,
-                               hot_offset_k=np.maximum(unseen, 0.0), hot_laser_scale=hot_gain)
+                               hot_offset_k=np.maximum((hot_gain - best.gain) * unseen_k, 0.0),
+                               hot_laser_scale=hot_gain, modes=modes, remainder_modes=remainder)
             powers[member] = 0.0 if result is None else result.power_w[0]
         self._commands_w = powers.copy()
         return self._actions(powers)
