@@ -22,9 +22,10 @@ the episode's targets, so a degraded particle costs as much as a target left uns
 — and one that sintered, then degraded, costs twice (it also leaves the first term)."""
 
 MEMBERS_PER_BATCH = 256
-"""Most episodes in one batched env while scoring candidates: a ScanTrack-v1 'hard' batch
-of 256 ran at ≈ 42 episodes/s on one core and one of 1024 at ≈ 20 (measured on this
-project's 2-core development machine), so larger batches lose to cache misses."""
+"""Most episodes in one batched env while scoring candidates: on this project's 2-core
+development machine a ScanTrack-v1 'hard' batch of 256 ran at ≈ 42 episodes/s and one of
+1024 at ≈ 20, so larger batches only lose (per-particle arrays of 1200 × B doubles
+outgrow the caches)."""
 
 
 SCORE_TIE = 1e-9

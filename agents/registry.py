@@ -36,7 +36,7 @@ from sls_env.tasks.randomization import DIFFICULTIES
 from .best_fixed import OBJECTIVE, tune_best_constant, validation_seeds
 from .feedforward import FeedforwardAgent, PIDFeedforwardAgent, tune_feedforward, tune_pid_feedforward
 from .fixed_power import FixedPowerAgent
-from .mpc import PrivilegedMPCAgent
+from .mpc import ObservedMPCAgent, PrivilegedMPCAgent
 from .open_loop import OpenLoopAgent, tune_open_loop
 from .pid import TUNING_SEEDS, PIDAgent, PIDGains, tune_pid
 
@@ -189,6 +189,11 @@ def _open_loop(env_id, difficulty, env, tuned_dir=None):
     return OpenLoopAgent(tuned_parameters(env_id, difficulty, "open-loop-cem", tuned_dir)["knot_shares"])
 
 
+def _mpc(env_id, difficulty, env, tuned_dir=None):
+    _check_env(env_id, env)
+    return ObservedMPCAgent.from_env(env)
+
+
 def _mpc_privileged(env_id, difficulty, env, tuned_dir=None):
     _check_env(env_id, env)
     return PrivilegedMPCAgent.from_env(env)
@@ -200,6 +205,7 @@ BASELINES = {
     "pid": _pid,
     "pid+feedforward": _pid_feedforward,
     "open-loop-cem": _open_loop,
+    "mpc": _mpc,
     "mpc-privileged": _mpc_privileged,
 }
 """Name → builder ``(env_id, difficulty, env, tuned_dir=None) -> agent``; ``tuned_dir``
