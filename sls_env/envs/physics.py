@@ -78,6 +78,15 @@ class EpisodePhysics:
         return {name: values.copy() for name, values in self._batch.params.items()}
 
     @property
+    def absorption_field(self):
+        """Each member's uneven bed: every particle's multiplier of its absorbed share,
+        ``(B, N)`` (a copy; all ones for an even bed)."""
+        field = self._batch.simulator.absorption_field
+        if field is None:
+            return np.ones((self._batch.size, self._batch.count))
+        return field.T.copy()
+
+    @property
     def targets(self):
         """The episodes' target particles, ``(B, N)`` bool (a copy)."""
         return self._batch.targets.T.copy()
