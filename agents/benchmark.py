@@ -364,6 +364,7 @@ def _csv_value(value):
 def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None, baselines=None, progress=True,
                   command=None):
     """Evaluate and write ``out/results.csv`` and ``out/benchmark.json``; returns the rows."""
+    commit = _commit()  # before the work: a colleague's commit during a long run is not what ran
     baselines = load_baselines() if baselines is None else baselines
     models = committed_models(env_id, difficulty) if models is None else models
     entries, missing = plan_entries(names, baselines, models)
@@ -377,7 +378,7 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
     header = {
         "env_id": env_id, "difficulty": difficulty, "split": split, "seeds": [seeds.start, seeds.stop],
         "agents": meta, "not_available": missing, "skipped": skipped, "normalized_score": normalization,
-        "command": command, "commit": _commit(),
+        "command": command, "commit": commit,
     }
     path = write_results(out, rows, header)
     print(f"wrote {path} ({len(rows)} rows) and {Path(out) / 'benchmark.json'}")
@@ -386,7 +387,8 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
 
 def _commit():
     try:
-        result = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
+        # -dirty marks results from a tree with uncommitted changes to tracked files
+        result = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"], cwd=Path(__file__).parent,
                                 capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
