@@ -61,9 +61,11 @@ class PPOAgent:
         return self.model.predict(observations, deterministic=True)[0]
 
 
-def committed_model_path(env_id):
-    """Where the trained model shipped for ``env_id`` lies (``models/<Name>-vN.zip``)."""
-    return resources.files(__package__).joinpath("models", env_id.split("/")[-1] + ".zip")
+def committed_model_path(env_id, difficulty="hard", algo="ppo", training_seed=0):
+    """Where a trained model shipped for ``env_id`` lies:
+    ``models/<EnvName>/<difficulty>/<algo>/seed<k>.zip``."""
+    return resources.files(__package__).joinpath("models", env_id.split("/")[-1], difficulty, algo,
+                                                 f"seed{training_seed}.zip")
 
 
 def build_agent(spec, env_id, env, difficulty="easy"):
@@ -84,7 +86,7 @@ def build_agent(spec, env_id, env, difficulty="easy"):
     if kind == "ppo":
         from .train_ppo import check_matches, load_model
 
-        path = Path(argument) if argument else Path(str(committed_model_path(env_id)))
+        path = Path(argument) if argument else Path(str(committed_model_path(env_id, difficulty)))
         model = load_model(path)
         spaces = _SingleSpaces(env)
         check_matches(model, spaces, path)

@@ -32,15 +32,43 @@ def test_tuned_pid_beats_the_best_constant_power(env_id):
     assert pid.returns.mean() > returns.max()
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_committed_models_load_and_beat_the_best_constant_power(env_id, tmp_path):
+def committed_models():
+    from sls_agents.benchmark import committed_models as find
+
+    return [(env_id, difficulty, algo, seed, path) for env_id in ENV_IDS for difficulty in ("easy", "medium", "hard")
+            for algo, seeds in find(env_id, difficulty).items() for seed, path in seeds.items()]
+
+
+def test_models_are_committed_for_the_hard_scan():
+    committed = {(algo, seed) for env_id, difficulty, algo, seed, _ in committed_models()
+                 if (env_id, difficulty) == ("sls_env/ScanTrack-v1", "hard")}
+    assert {("ppo", seed) for seed in range(5)} <= committed
+
+
+@pytest.mark.parametrize("env_id, difficulty, algo, seed, path", committed_models(),
+                         ids=lambda value: str(value).split("/")[-1] if isinstance(value, str) else None)
+def test_every_committed_model_loads_acts_and_sinters_more_cleanly_than_the_best_constant_power(
+        env_id, difficulty, algo, seed, path):
+    """Right after install: each model loads, acts in [-1, 1], and on hard test episodes
+    (seeds no tuning or training saw) beats the tuned best constant power by the physical
+    score, sintered cleanly minus degraded."""
     from sls_agents.evaluate import PPOAgent
+    from sls_agents.registry import BASELINES
+    from sls_agents.rollouts import make_batch_env
     from sls_agents.train_ppo import load_model
 
-    powers, returns = sweep_constant_powers(env_id, seeds_per_power=2, points=21)
-    best = FixedPowerAgent(powers[int(np.argmax(returns))], powers[-1])
-    ppo = PPOAgent(load_model(str(committed_model_path(env_id))), "ppo")
-    assert run_episodes(ppo, env_id, SEEDS).returns.mean() > run_episodes(best, env_id, SEEDS).returns.mean()
+    settings = dict(difficulty=difficulty, split="test")
+    env = make_batch_env(env_id, len(SEEDS), **settings)
+    agent = PPOAgent(load_model(path), f"{algo}-{seed}", env.single_observation_space.shape[0])
+    actions = agent.act(env.reset(seed=SEEDS)[0])
+    assert actions.shape == (len(SEEDS), 1) and np.all(np.abs(actions) <= 1.0)
+    learned = run_episodes(agent, env_id, SEEDS, env_kwargs=settings)
+    constant = run_episodes(BASELINES["best-constant"](env_id, difficulty, env), env_id, SEEDS, env_kwargs=settings)
+
+    def score(records):
+        return (records.sintered_without_degradation - records.degraded_fraction).mean()
+
+    assert score(learned) > score(constant)
 
 
 def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
@@ -77,8 +105,8 @@ def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     assert eval_main(["--agents", f"ppo:{corrupt}", "--episodes", "2", "--out", str(tmp_path)]) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("sls-eval: error:") and "corrupt.zip" in message and "\n" not in message
-    # the ScanTrack model observes 57 numbers, StaticSpot gives 54
-    mismatched = committed_model_path("sls_env/ScanTrack-v1")
+    # the ScanTrack model observes 60 numbers, StaticSpot gives 55
+    mismatched = committed_model_path("sls_env/ScanTrack-v1", "hard")
     assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", f"ppo:{mismatched}", "--episodes", "2",
                       "--out", str(tmp_path)]) == 2
     message = capsys.readouterr().err.strip()
