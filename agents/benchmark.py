@@ -633,10 +633,17 @@ def comparison_statement(summaries):
         return f"`{summary.name}` ({kind}, s = {mean:.3f} [{low:.3f}, {high:.3f}])"
 
     best, rest = contenders[0], contenders[1:]
-    overlapping = [other for other in rest if _score(other)[2] >= _score(best)[1]]
-    if overlapping:
+    tied = [other for other in rest if np.allclose(_score(other), _score(best), rtol=0.0, atol=1e-12)]
+    overlapping = [other for other in rest if other not in tied and _score(other)[2] >= _score(best)[1]]
+    if tied and _score(best)[1] == _score(best)[2]:
+        names = ", ".join(f"`{summary.name}`" for summary in [best] + tied)
+        text = (f"**No observation-only agent beats all the others: {names} tie at s = {_score(best)[0]:.3f} on every "
+                f"episode**, so this task × difficulty does not separate them.")
+        if overlapping:
+            text += f" Not separated from them either: {', '.join(quote(other) for other in overlapping)}."
+    elif tied or overlapping:
         text = (f"**No observation-only agent beats all the others with non-overlapping intervals.** The best by mean "
-                f"score, {quote(best)}, overlaps {', '.join(quote(other) for other in overlapping)}.")
+                f"score, {quote(best)}, overlaps {', '.join(quote(other) for other in tied + overlapping)}.")
     else:
         text = (f"**{quote(best)} beats every other observation-only agent with non-overlapping intervals**; "
                 f"the next best is {quote(rest[0])}.")
@@ -656,12 +663,30 @@ def comparison_statement(summaries):
     privileged = [s for s in summaries if s.privileged]
     if privileged:
         reference = max(privileged, key=lambda s: _score(s)[0])
-        if _score(best)[2] < _score(reference)[1]:
-            text += f" The privileged `{reference.name}` (s = {_score(reference)[0]:.3f}) stays above all of them."
+        (best_mean, best_low, best_high), (reference_mean, reference_low, reference_high) = _score(best), _score(reference)
+        if best_high < reference_low:
+            relation = "stays above all of them, intervals apart"
+        elif best_low > reference_high:
+            relation = f"is below `{best.name}`, intervals apart"
+        elif best_mean > reference_mean:
+            relation = f"is below `{best.name}` by mean, with overlapping intervals"
         else:
-            text += (f" `{best.name}` is not shown worse than the privileged `{reference.name}` "
-                     f"(s = {_score(reference)[0]:.3f}; the intervals overlap or it is above).")
+            relation = f"is not shown better than `{best.name}`: the intervals overlap"
+        text += f" The privileged `{reference.name}` ({format_interval(_score(reference))}) {relation}."
     return text
+
+
+def scale_note(summaries):
+    """A warning where the two references are so close that the normalized score
+    magnifies differences the physical columns show to be small."""
+    means = {s.name: _score(s)[0] for s in summaries if s.name in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE)}
+    if len(means) < 2:
+        return ""
+    gap = means[PRIVILEGED_REFERENCE] - means[CONSTANT_REFERENCE]
+    if gap == 0.0 or abs(gap) >= 0.05:
+        return ""
+    return (f"The references are only Δs = {gap:.3f} apart here, so one unit of normalized score is a small "
+            "physical difference: read the physical columns first.")
 
 
 def feedback_statement(summaries):
@@ -742,9 +767,12 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         lines += ["", f"## {name}, {difficulty}", "",
                   f"Split `{header.get('split', '?')}`, test seeds {seeds[0]}–{seeds[1] - 1} "
                   f"({seeds[1] - seeds[0]} episodes per agent and training seed); run `{_relative(directory, out)}`"
-                  + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "") + ".", ""]
+                  + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
+                  + (f" by `{header['command']}`" if header.get("command") else "") + ".", ""]
         lines.append(markdown_table(summaries))
         lines += ["", comparison_statement(summaries)]
+        if scale_note(summaries):
+            lines += ["", scale_note(summaries)]
         if key == FEEDBACK_TASK:
             lines += ["", feedback_statement(summaries)]
         notes = _run_notes(header)

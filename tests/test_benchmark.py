@@ -264,3 +264,28 @@ def test_run_trains_what_is_missing_then_evaluates_and_reuses_it(tmp_path, monke
     assert "may not set --seed" in one_line_error(capsys)
     assert main(argv[:-2] + ["--train-args", "--num-envs many"]) == 2
     assert "invalid int value" in one_line_error(capsys)
+
+
+def summary(name, score, learned=False, privileged=False, sintered=None):
+    intervals = {"score": score, "sintered_without_degradation": sintered or score}
+    return benchmark.AgentSummary(name, learned, privileged, 1, 20, intervals)
+
+
+def test_the_statements_say_who_beats_whom_and_whether_feedback_is_needed():
+    separated = [summary("pid", (0.9, 0.88, 0.92)), summary("ppo", (0.7, 0.6, 0.8), learned=True),
+                 summary("best-constant", (0.5, 0.4, 0.6)), summary("mpc-privileged", (0.95, 0.94, 0.96), privileged=True)]
+    text = benchmark.comparison_statement(separated)
+    assert "`pid` (non-learned" in text and "beats every other observation-only agent" in text
+    assert "the non-learned one is better" in text and "stays above all of them" in text
+    overlapping = [summary("pid", (0.9, 0.8, 0.95)), summary("ppo", (0.85, 0.7, 0.9), learned=True)]
+    text = benchmark.comparison_statement(overlapping)
+    assert text.startswith("**No observation-only agent beats") and "overlap" in text
+    tied = [summary("pid", (1.0, 1.0, 1.0)), summary("feedforward", (1.0, 1.0, 1.0))]
+    assert "tie at s = 1.000" in benchmark.comparison_statement(tied)
+
+    open_loop = [summary("best-constant", (0.7, 0.6, 0.8)), summary("open-loop-cem", (0.79, 0.7, 0.85)),
+                 summary("pid", (0.95, 0.9, 0.99))]
+    assert "Task needs feedback: yes" in benchmark.feedback_statement(open_loop)
+    open_loop[1] = summary("open-loop-cem", (0.81, 0.75, 0.86))
+    assert "Task needs feedback: not shown" in benchmark.feedback_statement(open_loop)
+    assert "cannot be made" in benchmark.feedback_statement(open_loop[2:])
