@@ -1,19 +1,20 @@
-"""Regenerate the figures and tables of docs/agents.md: ``python -m sls_agents.report``.
+"""The training curves of the committed learned agents: ``python -m sls_agents.report``.
 
-For each task: ``sls-eval`` with the default agents on 20 test seeds, and the training
-curve of the committed PPO model (validation return against env steps).
+For each task × difficulty with committed models, the validation return (the train
+split's validation seeds, 10000 onwards) against env steps of every training seed,
+one panel per task × difficulty and one colour per algorithm; written to
+``docs/figures/agents/training_curves.png``.
 """
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .evaluate import DEFAULT_AGENTS, committed_model_path, evaluate, plot_traces, write_table
-from .pid import TUNED_ENV_IDS
+from .benchmark import committed_models
 
-EPISODES = 20
+TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
+DIFFICULTIES = ("easy", "medium", "hard")
 
 
 def plot_training_curves(out):
@@ -22,33 +23,33 @@ def plot_training_curves(out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(figsize=(6.4, 3.6))
-    for env_id in TUNED_ENV_IDS:
-        record = Path(str(committed_model_path(env_id))).with_suffix(".evaluations.npz")
-        data = np.load(record)
-        mean = data["results"].mean(axis=1)
-        axes.plot(data["timesteps"], mean, marker="o", markersize=3, label=env_id)
-    axes.set(xlabel="env steps", ylabel="validation return (mean of 16 episodes)", title="PPO training curves")
-    axes.grid(alpha=0.3)
-    axes.legend()
+    panels = [(env_id, difficulty, models) for env_id in TASKS for difficulty in DIFFICULTIES
+              if (models := committed_models(env_id, difficulty))]
+    if not panels:
+        raise ValueError("no committed models to plot")
+    figure, axes = plt.subplots(1, len(panels), figsize=(4.8 * len(panels), 3.6), squeeze=False)
+    for axis, (env_id, difficulty, models) in zip(axes[0], panels):
+        for colour, (algo, seeds) in enumerate(sorted(models.items())):
+            for index, (seed, path) in enumerate(sorted(seeds.items())):
+                record = Path(str(path)).with_suffix(".evaluations.npz")
+                if not record.is_file():
+                    continue
+                data = np.load(record)
+                axis.plot(data["timesteps"], data["results"].mean(axis=1), marker="o", markersize=3, lw=1,
+                          color=f"C{colour}", alpha=0.8, label=algo if index == 0 else None)
+        axis.set(title=f"{env_id.split('/')[-1]}, {difficulty}", xlabel="env steps", ylabel="validation return")
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
     figure.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
     figure.savefig(out / "training_curves.png", dpi=120)
     plt.close(figure)
+    return out / "training_curves.png"
 
 
 def main(argv=None):
-    out = Path(argv[0] if argv else "docs/figures/agents")
-    out.mkdir(parents=True, exist_ok=True)
-    for env_id in TUNED_ENV_IDS:
-        task_out = out / env_id.split("/")[-1]
-        task_out.mkdir(exist_ok=True)
-        results = evaluate(env_id, DEFAULT_AGENTS, EPISODES)
-        print(write_table(results, env_id, EPISODES, task_out), end="\n\n")
-        plot_traces(results, env_id, task_out)
-        run = json.loads(Path(str(committed_model_path(env_id))).with_suffix(".run.json").read_text())
-        print(f"training: {run['num_timesteps']} steps in {run['wall_time_s']:.0f} s: {run['command']}\n")
-    plot_training_curves(out)
-    print(f"wrote {out}")
+    out = Path(argv[0]) if argv else Path("docs/figures/agents")
+    print(f"wrote {plot_training_curves(out)}")
     return 0
 
 
