@@ -4,8 +4,9 @@ ACTION = """
     ## Action Space
     `Box(-1, 1, (1,), float32)`: the commanded laser power for the next control
     interval is `max_power_w * (a + 1) / 2`, with `a` clipped to [−1, 1]; the delivered
-    power is that times the episode's `power_gain`. NaN or infinite actions raise
-    `ValueError`; the env stays usable.
+    power is that times the episode's `power_gain`. Actions are float arrays of shape
+    (1,) (the vector env: (B, 1) or (B,)); NaN or infinite actions, integers, bools,
+    strings and other shapes raise `ValueError`; the env stays usable.
 """
 
 OBSERVATION = """
@@ -50,12 +51,15 @@ RANDOMISATION = """
 
 ARGUMENTS = """
     - `max_power_w` (2.0 W), `control_dt` (1e-3 s of physical time per step),
-      `preheat_c` (allowed 20–179 °C), `render_mode` (None or "rgb_array"),
+      `preheat_c` (allowed 20–179 °C), `render_mode` (None, "rgb_array" or "human";
+      frames play at 20 fps, one control step each, captioned with the slow-down),
       `reward_weights` (dict or RewardWeights), `max_episode_steps` (truncates the
       episode), `fidelity` ("fast", the default: one RKL2 super-step per control step
       or beam substep; "balanced", "reference": the presets of docs/accuracy.md; None:
       the first versions' substepped Euler), `integration_step_s` (the longest
-      temperature step; by default the preset's), `difficulty`, `split`, `randomize`.
+      temperature step; by default the preset's), `difficulty`, `split`, `randomize`;
+      the vector env also `autoreset_mode` (Gymnasium's `AutoresetMode`, SAME_STEP by
+      default).
     Every `info` holds `time_s`, `laser_power_w`, `center_temperature_c`,
     `max_temperature_c`, `window_fraction`, `cost` and `reward_terms`; the last step's
     also `sintered_without_degradation`, `degraded_fraction`, `energy_delivered_j` and
