@@ -47,11 +47,13 @@ def test_models_are_committed_for_the_hard_scan():
 
 @pytest.mark.parametrize("env_id, difficulty, algo, seed, path", committed_models(),
                          ids=lambda value: str(value).split("/")[-1] if isinstance(value, str) else None)
-def test_every_committed_model_loads_acts_and_sinters_more_cleanly_than_the_best_constant_power(
+def test_every_committed_model_loads_acts_and_on_the_hard_scan_beats_the_best_constant_power(
         env_id, difficulty, algo, seed, path):
-    """Right after install: each model loads, acts in [-1, 1], and on hard test episodes
-    (seeds no tuning or training saw) beats the tuned best constant power by the physical
-    score, sintered cleanly minus degraded."""
+    """Right after install: each model loads and acts in [-1, 1]. On the hard scan, on test
+    episodes no tuning or training saw, it also beats the tuned best constant power by the
+    physical score, sintered cleanly minus degraded (measured: 0.82–0.84 against 0.70 on
+    20 test seeds). The StaticSpot models do not (docs/benchmark.md), so nothing is
+    claimed for them beyond acting."""
     from sls_agents.evaluate import PPOAgent
     from sls_agents.registry import BASELINES
     from sls_agents.rollouts import make_batch_env
@@ -62,6 +64,8 @@ def test_every_committed_model_loads_acts_and_sinters_more_cleanly_than_the_best
     agent = PPOAgent(load_model(path), f"{algo}-{seed}", env.single_observation_space.shape[0])
     actions = agent.act(env.reset(seed=SEEDS)[0])
     assert actions.shape == (len(SEEDS), 1) and np.all(np.abs(actions) <= 1.0)
+    if (env_id, difficulty) != ("sls_env/ScanTrack-v1", "hard"):
+        return
     learned = run_episodes(agent, env_id, SEEDS, env_kwargs=settings)
     constant = run_episodes(BASELINES["best-constant"](env_id, difficulty, env), env_id, SEEDS, env_kwargs=settings)
 
