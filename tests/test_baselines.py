@@ -14,7 +14,7 @@ from sls_agents.rollouts import make_batch_env, run_episodes
 from sls_env.tasks.observation import PATCH_SAMPLES, TIME_LEFT_SHARE
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
-SHIPPED = [(env_id, difficulty) for env_id in ENV_IDS for difficulty in ("easy", "hard")]
+SHIPPED = [(env_id, difficulty) for env_id in ENV_IDS for difficulty in ("easy", "medium", "hard")]
 
 
 @pytest.mark.parametrize("name", list(BASELINES))
