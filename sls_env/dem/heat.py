@@ -172,7 +172,23 @@ class HeatModel:
         """:meth:`stability_limit_s` of each batch member on its own, ``(B,)``: what a
         scheme that sizes its steps per member (RKL2's stage count) needs, so that a
         member's trajectory does not depend on the others in its batch."""
-        members = temperature_k.shape[1]
+        return self.member_limits_at_s(self.member_hottest_k(temperature_k), temperature_k.shape[1])
+
+    def member_hottest_k(self, temperature_k):
+        """Each member's hottest radiating particle, or the ambient if that is hotter,
+        ``(B,)`` K: T³ there bounds the radiative stiffness of every particle, above and
+        below ambient (one reduction instead of a per-particle one, at the price of a
+        slightly shorter step). None without radiation."""
+        if self._radiation is None:
+            return None
+        where, _, ambient_fourth = self._radiation
+        return np.maximum(np.max(temperature_k[where], axis=0, initial=-np.inf), ambient_fourth**0.25)
+
+    def member_limits_at_s(self, hottest_k, members=None):
+        """The forward-Euler bound of each member whose radiating particles are at most
+        ``hottest_k[b]`` K, ``(B,)``; ``hottest_k`` is ignored (and may be None, with
+        ``members`` given) without radiation."""
+        members = len(hottest_k) if members is None else members
         scale = self._member_scale
         if scale is not None:
             self._require_members(members)
@@ -182,11 +198,7 @@ class HeatModel:
             return np.full(members, self._linear_limit_s)
         elif not self._surface_diagonal.size:
             return np.full(members, self._off_surface_limit_s)
-        where, _, ambient_fourth = self._radiation
-        # T³ at the member's hottest surface particle, or the ambient if that is hotter,
-        # bounds the radiative stiffness of every particle, above and below ambient: one
-        # reduction instead of a per-particle one, at the price of a slightly shorter step
-        hottest = np.maximum(np.max(temperature_k[where], axis=0), ambient_fourth**0.25)
+        hottest = np.asarray(hottest_k, dtype=float)
         if scale is not None:
             # each member's diagonal s_b·Σ_j G_ij + g_i + h A_i, then its radiative slope
             diagonal = scale * self._surface_conduction[:, None] + self._surface_boundary[:, None]
@@ -194,6 +206,23 @@ class HeatModel:
             return np.minimum(1.0 / np.max(rates, axis=0), self._member_fixed_limit_s)
         rates = (self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
         return np.minimum(1.0 / np.max(rates, axis=0), self._off_surface_limit_s)
+
+    def radiative_rates(self):
+        """``(where, ζσA_i / C_i)``: the radiating particles and each one's T⁴ coefficient
+        of its temperature rate, 1/(s·K³); None without radiation."""
+        if self._radiation is None:
+            return None
+        where, coefficient, _ = self._radiation
+        return where, coefficient[:, 0] / self.heat_capacity_j_k[where]
+
+    @property
+    def radiative_rate_max(self):
+        """max_i ζσA_i / C_i, 1/(s·K³): the largest T⁴ coefficient of any particle's
+        temperature rate (0 without radiation)."""
+        if self._radiation is None:
+            return 0.0
+        where, coefficient, _ = self._radiation
+        return float(np.max(coefficient[:, 0] / self.heat_capacity_j_k[where], initial=0.0))
 
     def boundary_heat_w(self, temperature_k):
         """Heat entering the bed through each boundary effect, W per batch member."""
@@ -534,6 +563,7 @@ class HeatModel:
             1.0 if self._radiation is not None else 0.0,
             wall[boundary].sum(),
             convection[boundary].sum(),
+            self.radiative_rate_max,
         ], dtype=float)
         constant = wall[boundary] * wall_k + convection[boundary] * ambient_k
         return (

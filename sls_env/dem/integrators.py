@@ -18,8 +18,16 @@ The schemes, from cheapest to most exact:
 
 Radiation, the one nonlinear term, enters the implicit and exponential schemes
 Newton-linearised around the step's starting temperature, T⁴ ≈ 4Tₙ³T − 3Tₙ⁴, so it never
-limits their step. Each scheme books, per effect, exactly the heat its own update adds to
-Σ C_i T_i, so the ledger closes to round-off for every one of them.
+limits their stability. Each scheme books, per effect, exactly the heat its own update
+adds to Σ C_i T_i, so the ledger closes to round-off for every one of them.
+
+Given a ``tolerance_k`` (the fidelity presets pass their documented bound), ``rkl2`` and
+``exponential`` control their own error: each batch member cuts a step into pieces where
+the step's predicted temperature change (the rate at its start times its length) or
+radiation's curvature over it would cost more than the tolerance, scaled by
+max(1, ΔT / 100 K) with ΔT the member's rise above its coldest boundary temperature
+(the criteria are in :mod:`sls_env.dem.kernels`). A step that needs no cut is computed as
+without control.
 """
 
 import math
@@ -241,15 +249,28 @@ class RKL2:
     (s² + s − 2)/4 times ``safety`` × the forward-Euler bound, so the cost grows with the
     square root of the step instead of linearly. Every stage is an affine combination of
     earlier ones, so the ledger follows the same recursion and stays exact.
+
+    The stages are counted at the bound of the step's predicted end, not its start:
+    heating raises radiation's stiffness 4ζσA·T³ within a step, and a count from the start
+    would leave the step unstable. Each batch member cuts a step into pieces of its own
+    when its state asks for it (:func:`~sls_env.dem.kernels.rkl2_piece_passes`): always
+    when the stiffness would more than double over it, and, with ``tolerance_k`` given,
+    when the step's predicted linear error or radiation's curvature over it would exceed
+    ``tolerance_k`` × max(1, ΔT / 100 K), ΔT how far the member's hottest particle is
+    above the coldest temperature the bed exchanges heat with (for the envs, the
+    preheat). Members never share a cut: each one's trajectory is its own whatever its
+    batch. ``steps_taken`` counts the steps the batch took (a cut step counts its pieces).
     """
 
     name = "rkl2"
 
-    def __init__(self, max_step_s=np.inf, safety=STABILITY_SAFETY, stages=None):
+    def __init__(self, max_step_s=np.inf, safety=STABILITY_SAFETY, stages=None, tolerance_k=None):
         self.max_step_s = _require_step("rkl2", max_step_s)
         self.safety = safety
         self.stages = stages
+        self.tolerance_k = _require_tolerance("rkl2", tolerance_k)
         self.stages_taken = 0
+        self.steps_taken = 0
         self._shared = _KernelArguments()
         self._work = None  # the kernel's stage buffers, kept between calls
 
@@ -257,13 +278,8 @@ class RKL2:
         count, step = equal_steps(duration_s, self.max_step_s)
         if model.compiled:
             return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
-        laser_total_w = _laser_total(laser_w, laser_total_w)
-        for _ in range(count):
-            limits = self.safety * model.member_stability_limits_s(temperature_k)
-            stages = [max(rkl2_stages(step / limit) if 0.0 < limit < math.inf else 2, self.stages or 0) for limit in limits]
-            temperature_k = self._step(model, temperature_k, step, stages, laser_w, ledger, laser_total_w)
-            self.stages_taken += max(stages)
-        return temperature_k
+        return self._numpy_advance(model, temperature_k, count, step, laser_w, ledger,
+                                   _laser_total(laser_w, laser_total_w))
 
     def _compiled_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
         if not temperature_k.flags.c_contiguous:
@@ -273,17 +289,73 @@ class RKL2:
         work = self._work
         if work is None or work.shape[1:] != temperature_k.shape:
             work = self._work = np.empty((5, *temperature_k.shape))
-        self.stages_taken += kernels.rkl2_advance(
-            *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, out,
-            work, shared.flows, _threaded(temperature_k),
+        passes, rounds = kernels.rkl2_advance(
+            *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, self.tolerance_k,
+            out, work, shared.flows, _threaded(temperature_k),
         )
+        self.stages_taken += passes
+        self.steps_taken += rounds
         return out
+
+    def _numpy_advance(self, model, temperature_k, count, step_s, laser_w, ledger, laser_total_w):
+        """The kernel's rounds (:func:`~sls_env.dem.kernels.rkl2_advance`) in numpy: the
+        same tests on the same numbers, so that both backends cut the same steps."""
+        members = temperature_k.shape[1]
+        inverse_capacity = 1.0 / model.heat_capacity_j_k[:, None]
+        rate_max = model.radiative_rate_max
+        coldest = kernels.coldest_boundary_k(model.kernel_arguments()[7])  # from the packed scalars
+        steps_left = np.full(members, count)
+        left = np.full(members, float(step_s))
+        minimum = self.stages or 0
+        while True:
+            rate0 = model.heat_rate_w(temperature_k, laser_w) * inverse_capacity
+            flows0 = model.boundary_heat_w(temperature_k)
+            if laser_total_w is not None:
+                flows0["laser"] = laser_total_w
+            size = np.abs(rate0).max(axis=0)
+            rise = np.maximum(rate0.max(axis=0), 0.0)
+            hottest = model.member_hottest_k(temperature_k)
+            if hottest is None:
+                hottest = temperature_k.max(axis=0)
+            spread = hottest - coldest if coldest == coldest else np.zeros(members)
+            active = steps_left > 0
+            piece = np.where(active, left, 0.0)
+            ends = model.member_limits_at_s(hottest + piece * rise, members)
+            cut = []
+            for b in np.flatnonzero(active):
+                end_stiffness = 1.0 / ends[b]
+                floor = end_stiffness - 4.0 * rate_max * ((hottest[b] + piece[b] * rise[b]) ** 3 - hottest[b] ** 3)
+                if not kernels.rkl2_piece_passes(piece[b], size[b], hottest[b], spread[b], end_stiffness, floor,
+                                                 rate_max, self.safety, self.tolerance_k):
+                    if math.isfinite(size[b]) and math.isfinite(hottest[b]) and math.isfinite(end_stiffness):
+                        cut.append(b)
+            if cut:
+                starts = model.member_limits_at_s(hottest, members)
+                for b in cut:
+                    piece[b] = kernels.rkl2_piece_s(left[b], size[b], rise[b], hottest[b], spread[b], 1.0 / starts[b],
+                                                    rate_max, self.safety, self.tolerance_k)
+                ends = model.member_limits_at_s(hottest + piece * rise, members)
+            limits = self.safety * ends
+            stages = [0] * members
+            for b in np.flatnonzero(active):
+                usable = 0.0 < limits[b] < math.inf
+                stages[b] = max(rkl2_stages(piece[b] / limits[b]) if usable else 2, minimum)
+            temperature_k = self._step(model, temperature_k, piece, stages, laser_w, ledger, laser_total_w, rate0,
+                                       flows0)
+            self.stages_taken += max(stages)
+            self.steps_taken += 1
+            finished = active & (piece == left)
+            steps_left[finished] -= 1
+            left = np.where(finished, step_s, np.where(active, left - piece, left))
+            if not np.any(steps_left > 0):
+                return temperature_k
 
     @staticmethod
     def _member_coefficients(stages):
         """(μ̃₁, [(μ, ν, μ̃, γ̃) per stage]) with one entry per member in each: a member
-        whose stages are done is carried through with (1, 0, 0, 0)."""
-        tables = [rkl2_coefficients(count) for count in stages]
+        whose stages are done is carried through with (1, 0, 0, 0), and one with no
+        stages (it has finished its steps) from the first stage on, with μ̃₁ = 0."""
+        tables = [rkl2_coefficients(count) if count else (0.0, []) for count in stages]
         mu1 = np.array([first for first, _ in tables])
         carried = (1.0, 0.0, 0.0, 0.0)
         rows = []
@@ -293,7 +365,9 @@ class RKL2:
         return mu1, rows
 
     @classmethod
-    def _step(cls, model, temperature_k, step_s, stages, laser_w, ledger, laser_total_w):
+    def _step(cls, model, temperature_k, step_s, stages, laser_w, ledger, laser_total_w, rate0, flows0):
+        """One RKL2 step of each member's own length ``step_s`` ``(B,)`` and stages, from
+        the rate and flows at the start."""
         inverse_capacity = 1.0 / model.heat_capacity_j_k[:, None]
 
         def rate_and_flows(state):
@@ -304,7 +378,6 @@ class RKL2:
             return rate, flows
 
         mu1, rows = cls._member_coefficients(stages)
-        rate0, flows0 = rate_and_flows(temperature_k)
         base = temperature_k
         # Y_j and the heat booked so far B_j obey the same affine recursion, so that
         # Σ C Y_j − Σ C Y_0 = Σ B_j at every stage
@@ -326,6 +399,16 @@ class RKL2:
         for effect, heat_j in current_book.items():
             ledger.add(effect, heat_j)
         return current
+
+
+def _require_tolerance(name, tolerance_k):
+    """None (no error control) as infinity; otherwise a positive number of kelvin."""
+    if tolerance_k is None:
+        return math.inf
+    if not (tolerance_k > 0.0):
+        raise ValueError(f"{name} tolerance_k must be a positive number of kelvin (or None for no error control), "
+                         f"got {tolerance_k!r}")
+    return float(tolerance_k)
 
 
 # ---------------------------------------------------------------------- θ-method
@@ -558,12 +641,19 @@ class Exponential:
     exponential Rosenbrock–Euler scheme (second order in h); batch members are solved
     one at a time, since their linearisations differ, each with the M of its own
     conductivity scale (one pattern per distinct scale in use).
+
+    The linearisation of T⁴ is its only error. With ``tolerance_k`` given, each member
+    cuts a step into halves, quarters, … until that error, bounded particle by particle
+    (:func:`linearised_piece_s`), is within ``tolerance_k`` per 100 K of the step's
+    predicted change; a step that needs no cut is computed exactly as without control.
+    ``steps_taken`` counts the steps of the batch (a cut step counts its pieces).
     """
 
     name = "exponential"
 
-    def __init__(self, max_step_s=EXPONENTIAL_MAX_STEP_S):
+    def __init__(self, max_step_s=EXPONENTIAL_MAX_STEP_S, tolerance_k=None):
         self.max_step_s = _require_step(self.name, max_step_s)
+        self.tolerance_k = _require_tolerance(self.name, tolerance_k)
         self.steps_taken = 0
         self._patterns = {}  # conductivity scale → its _AugmentedPattern, for the current model
 
@@ -580,19 +670,45 @@ class Exponential:
     def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
         self._patterns_for(model)
         count, step = equal_steps(duration_s, self.max_step_s if model.radiates else np.inf)
-        for _ in range(count):
-            temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
+        if not model.radiates or self.tolerance_k == math.inf:
+            for _ in range(count):
+                temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
+                self.steps_taken += 1
+            return temperature_k
+        members = temperature_k.shape[1]
+        inverse_capacity = 1.0 / model.heat_capacity_j_k
+        where, coefficient = model.radiative_rates()
+        steps_left = np.full(members, count)
+        left = np.full(members, float(step))
+        while np.any(steps_left > 0):
+            source = model.heat_rate_w(temperature_k, laser_w) * inverse_capacity[:, None]
+            size = np.abs(source).max(axis=0)
+            active = steps_left > 0
+            piece = np.where(active, left, 0.0)
+            for b in np.flatnonzero(active):
+                piece[b] = linearised_piece_s(left[b], np.abs(source[where, b]), temperature_k[where, b], coefficient,
+                                              size[b], self.tolerance_k)
+            # no member cut and none finished: the step every member takes without control
+            whole = step if np.all(piece == step) else piece
+            temperature_k = self._step(model, temperature_k, whole, laser_w, ledger, laser_total_w, source)
             self.steps_taken += 1
+            finished = active & (piece == left)
+            steps_left[finished] -= 1
+            left = np.where(finished, step, np.where(active, left - piece, left))
         return temperature_k
 
-    def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
+    def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w, source=None):
+        """One step of ``step_s`` (a number, or one per member, 0 for a member that stays
+        put), from the heat rate C⁻¹q at the start if given."""
         laser_total_w = _laser_total(laser_w, laser_total_w)
         count, members = temperature_k.shape
         inverse_capacity = 1.0 / model.heat_capacity_j_k
-        source = model.heat_rate_w(temperature_k, laser_w) * inverse_capacity[:, None]
+        if source is None:
+            source = model.heat_rate_w(temperature_k, laser_w) * inverse_capacity[:, None]
         radiation_slope = model.radiation_jacobian_w_k(temperature_k)
-        increment = np.empty_like(temperature_k)
-        integral = np.empty_like(temperature_k)
+        steps = np.broadcast_to(step_s, (members,))
+        increment = np.zeros_like(temperature_k)
+        integral = np.zeros_like(temperature_k)
         every_member = np.arange(members)
         for conductivity_scale, group in model.conductivity_groups():
             pattern = self._patterns[conductivity_scale]
@@ -600,21 +716,54 @@ class Exponential:
             jacobian_norm = 2.0 * np.max(np.abs(pattern.values[pattern.diagonal_at])
                                          + radiation_slope[:, group].max(axis=1) * pattern.inverse_capacity) + 1e-300
             for member in every_member[group]:
+                member_step = steps[member]
+                if member_step == 0.0:
+                    continue
                 column = source[:, member]
                 scale = max(1.0, np.abs(column).sum() / jacobian_norm)
                 matrix, trace = pattern.matrix(radiation_slope[:, member], column / scale)
                 start = np.zeros(pattern.size)
                 start[count] = scale
-                end = spla.expm_multiply(step_s * matrix, start, traceA=step_s * trace)
+                end = spla.expm_multiply(member_step * matrix, start, traceA=member_step * trace)
                 increment[:, member] = end[:count]
                 integral[:, member] = end[count + 1:]
-        for effect, heat_w in model.linear_boundary_heat_w(temperature_k + integral / step_s).items():
+        if np.ndim(step_s) == 0:
+            mean = temperature_k + integral / step_s
+        else:
+            mean = temperature_k + integral / np.where(steps > 0.0, steps, 1.0)
+        for effect, heat_w in model.linear_boundary_heat_w(mean).items():
             ledger.add(effect, step_s * heat_w)
         if model.radiates:
             ledger.add("radiation", step_s * model.radiation_heat_w(temperature_k) - (radiation_slope * integral).sum(axis=0))
         if laser_total_w is not None:
             ledger.add("laser", step_s * laser_total_w)
         return temperature_k + increment
+
+
+def linearised_piece_s(step_s, rate_k_s, temperature_k, coefficient, rate_abs_k_s, tolerance_k):
+    """The longest of step, step/2, step/4, … over which the tangent to T⁴ at the start
+    errs by at most ``tolerance_k`` per 100 K (``kernels.SPREAD_SCALE_K``) of the piece's
+    largest predicted change h·rate_abs: the step control of a scheme whose only error is
+    that linearisation (the exponential one). For a radiating particle at T whose
+    temperature rate is R and whose T⁴ coefficient ζσA/C is k, the error over a piece of
+    h, with δ(s) = s·R growing along it, is h·k·d²(2T² + T·d + d²/5), d = h·R (the
+    integral of (T + δ)⁴ − T⁴ − 4T³δ ≤ 6T²δ² + 4Tδ³ + δ⁴). It has one sign (T⁴ lies above
+    its tangent, so a step under-counts the radiated heat) and adds up over the steps of
+    a transient; held to a share of each step's change, it adds up to at most that share
+    of the transient's whole change, the relative tolerance the presets promise. A
+    non-finite state takes the whole step."""
+    if not (np.all(np.isfinite(rate_k_s)) and np.all(np.isfinite(temperature_k))) or not rate_k_s.size:
+        return step_s
+    per_kelvin = tolerance_k / kernels.SPREAD_SCALE_K
+    piece = step_s
+    for _ in range(kernels.MAX_HALVINGS):
+        change = piece * rate_k_s
+        error = piece * coefficient * change * change * (2.0 * temperature_k * temperature_k + temperature_k * change
+                                                         + 0.2 * change * change)
+        if error.max() <= per_kelvin * piece * rate_abs_k_s:
+            return piece
+        piece *= 0.5
+    return piece
 
 
 INTEGRATORS = {

@@ -32,6 +32,10 @@ The model reaches the kernels as the arrays of :meth:`HeatModel.kernel_arguments
 Per-effect heat is added to ``flows``, ``(4, B)`` in J, in the row order of
 :data:`~sls_env.dem.energy.FLOW_EFFECTS`: the energy ledger's own array.
 
+``rkl2_advance`` cuts each member's steps where its state asks for it (the criteria
+follow it: :func:`rkl2_piece_passes`); :class:`~sls_env.dem.integrators.RKL2` mirrors
+them on the numpy path with the same compiled tests.
+
 The compiled code is cached in ``__pycache__``. numba checks a cached function against
 its own file only, not against the files of the functions it calls: after editing this
 module, delete the caches if a kernel in another module that calls one of these
@@ -47,12 +51,15 @@ NO_BOUNDARY_SLOT = np.uint32(np.iinfo(np.uint32).max)
 """``boundary_slot`` of a particle with no boundary term (as in :mod:`sls_env.dem.heat`)."""
 
 SCALAR_NAMES = ("wall_temperature_k", "ambient_temperature_k", "ambient_fourth_k4",
-                "linear_limit_s", "off_surface_limit_s", "radiates", "wall_sum_w_k", "convection_sum_w_k")
+                "linear_limit_s", "off_surface_limit_s", "radiates", "wall_sum_w_k", "convection_sum_w_k",
+                "radiative_rate_max")
 """The entries of the ``scalars`` array, in order (``radiates`` is 1.0 or 0.0; the sums
-are Σg and Σ hA over the bed)."""
+are Σg and Σ hA over the bed; ``radiative_rate_max`` is max_i ζσA_i/C_i in 1/(s·K³), 0
+without radiation: the largest T⁴ coefficient, which bounds the curvature of radiation
+the step controller allows for)."""
 
 (WALL_K, AMBIENT_K, AMBIENT_FOURTH, LINEAR_LIMIT, OFF_SURFACE_LIMIT, RADIATES,
- WALL_SUM, CONVECTION_SUM) = range(len(SCALAR_NAMES))
+ WALL_SUM, CONVECTION_SUM, RADIATIVE_RATE_MAX) = range(len(SCALAR_NAMES))
 
 _compile = njit(cache=True, nogil=True, fastmath={"contract"})
 """Kernels compile with fused multiply-adds allowed (one rounding instead of two; the
@@ -74,65 +81,74 @@ step: 0.61 ms threaded, 0.54 ms not)."""
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction=None):
-    """The forward-Euler bound of :meth:`HeatModel.member_stability_limits_s` for each
-    batch member, into ``limits`` ``(B,)``: T³ at the member's hottest radiating particle
-    (or the ambient) bounds its every particle's radiative stiffness. Taken as
-    1 / max_i (D_i + 4ζσA_i T³) / C_i, a maximum of products (exact in any order, so
-    ``fastmath`` may vectorise it). Running maxima are kept per member, and in eight
-    lanes for a single one: one would chain every comparison through the last."""
-    if member_conduction is not None:
-        _member_scaled_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction)
-        return
+def member_hottest_k(temperature, radiation_index, scalars, hottest):
+    """Each batch member's hottest radiating particle, or the ambient if that is hotter,
+    into ``hottest`` ``(B,)`` K: its T³ bounds the radiative stiffness of the member's
+    every particle. A maximum (exact in any order, so ``fastmath`` may vectorise it),
+    kept in eight lanes for a single member: one would chain every comparison through
+    the last."""
     members = temperature.shape[1]
+    ambient = scalars[AMBIENT_FOURTH] ** 0.25
+    if members == 1:
+        lanes = np.full(8, ambient)
+        for k in range(radiation_index.shape[0]):
+            lane = k & 7
+            lanes[lane] = max(lanes[lane], temperature[radiation_index[k], 0])
+        hottest[0] = lanes.max()
+        return
+    hottest[:] = ambient
+    for k in range(radiation_index.shape[0]):
+        row = radiation_index[k]
+        for b in range(members):
+            hottest[b] = max(hottest[b], temperature[row, b])
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def member_limits_at_s(hottest, stability_rates, scalars, limits, member_conduction=None):
+    """The forward-Euler bound of each batch member whose radiating particles are at most
+    ``hottest[b]`` K, into ``limits`` ``(B,)``: 1 / max_i (D_i + 4ζσA_i T³) / C_i at
+    T = hottest[b], and at most the bound of the particles that do not radiate. Members
+    whose conductivity scales differ (``member_conduction`` given) take
+    :func:`_member_scaled_limits_s`."""
+    if member_conduction is not None:
+        _member_scaled_limits_s(hottest, stability_rates, scalars, limits, member_conduction)
+        return
+    members = hottest.shape[0]
     if scalars[RADIATES] == 0.0:
         limits[:] = scalars[LINEAR_LIMIT]
         return
-    lanes = 8 if members == 1 else members
-    hottest = np.full(lanes, scalars[AMBIENT_FOURTH] ** 0.25)
-    fastest = np.zeros(lanes)
+    limit = scalars[OFF_SURFACE_LIMIT]
     if members == 1:
-        for k in range(radiation_index.shape[0]):
-            lane = k & 7
-            hottest[lane] = max(hottest[lane], temperature[radiation_index[k], 0])
-        hottest[:] = hottest.max()
         cube = hottest[0] * hottest[0] * hottest[0]
+        lanes = np.zeros(8)
         for k in range(stability_rates.shape[1]):
             lane = k & 7
-            fastest[lane] = max(fastest[lane], stability_rates[0, k] + stability_rates[1, k] * cube)
-        fastest[:] = fastest.max()
-    else:
-        for k in range(radiation_index.shape[0]):
-            row = radiation_index[k]
-            for b in range(members):
-                hottest[b] = max(hottest[b], temperature[row, b])
-        cube = hottest * hottest * hottest
-        for k in range(stability_rates.shape[1]):  # members innermost: independent maxima
-            rate, four_rate = stability_rates[0, k], stability_rates[1, k]
-            for b in range(members):
-                fastest[b] = max(fastest[b], rate + four_rate * cube[b])
-    limit = scalars[OFF_SURFACE_LIMIT]
+            lanes[lane] = max(lanes[lane], stability_rates[0, k] + stability_rates[1, k] * cube)
+        fastest = lanes.max()
+        limits[0] = min(1.0 / fastest, limit) if fastest > 0.0 else limit
+        return
+    cube = hottest * hottest * hottest
+    fastest = np.zeros(members)
+    for k in range(stability_rates.shape[1]):  # members innermost: independent maxima
+        rate, four_rate = stability_rates[0, k], stability_rates[1, k]
+        for b in range(members):
+            fastest[b] = max(fastest[b], rate + four_rate * cube[b])
     for b in range(members):
         limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _member_scaled_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction):
-    """:func:`member_stability_limits_s` of members whose conductivity scales differ:
-    member b's diagonal on the radiating particles is s_b·Σ_j G_ij + g_i + hA_i, and
-    its bound elsewhere is its own (``member_conduction[1]``)."""
-    members = temperature.shape[1]
+def _member_scaled_limits_s(hottest, stability_rates, scalars, limits, member_conduction):
+    """:func:`member_limits_at_s` of members whose conductivity scales differ: member b's
+    diagonal on the radiating particles is s_b·Σ_j G_ij + g_i + hA_i, and its bound
+    elsewhere is its own (``member_conduction[1]``)."""
+    members = hottest.shape[0]
     if scalars[RADIATES] == 0.0:
         for b in range(members):
             limits[b] = member_conduction[1, b]
         return
-    hottest = np.full(members, scalars[AMBIENT_FOURTH] ** 0.25)
-    fastest = np.zeros(members)
-    for k in range(radiation_index.shape[0]):
-        row = radiation_index[k]
-        for b in range(members):
-            hottest[b] = max(hottest[b], temperature[row, b])
     cube = hottest * hottest * hottest
+    fastest = np.zeros(members)
     scale = member_conduction[0]
     for k in range(stability_rates.shape[1]):
         conduction, leak, four_rate = stability_rates[0, k], stability_rates[1, k], stability_rates[2, k]
@@ -141,6 +157,17 @@ def _member_scaled_limits_s(temperature, radiation_index, stability_rates, scala
     for b in range(members):
         limit = member_conduction[1, b]
         limits[b] = min(1.0 / fastest[b], limit) if fastest[b] > 0.0 else limit
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def member_stability_limits_s(temperature, radiation_index, stability_rates, scalars, limits, member_conduction=None):
+    """The forward-Euler bound of :meth:`HeatModel.member_stability_limits_s` for each
+    batch member, into ``limits`` ``(B,)``: :func:`member_limits_at_s` at the member's
+    :func:`member_hottest_k` (a bed without radiation never reads its temperatures)."""
+    hottest = np.empty(temperature.shape[1])
+    if scalars[RADIATES] != 0.0:
+        member_hottest_k(temperature, radiation_index, scalars, hottest)
+    member_limits_at_s(hottest, stability_rates, scalars, limits, member_conduction)
 
 
 @_compile
@@ -410,49 +437,286 @@ def _combine_stage(following, current, previous, base, rate0, mu, nu, rest, mu_t
         out[k] = mu * now[k] + nu * before[k] + rest * start[k] + mu_tilde * out[k] + gamma_tilde * first[k]
 
 
+# ---------------------------------------------------------------------- RKL2 step control
+SPREAD_SCALE_K = 100.0
+"""Temperature span, K, up to which a tolerance is held as given: a member whose hottest
+particle is ΔT above the coldest temperature the bed exchanges heat with (for the envs,
+the preheat) is held to tolerance × max(1, ΔT / SPREAD_SCALE_K), a relative tolerance
+of tolerance per 100 K. The presets' documented bounds scale the same way with an
+episode's temperature rise (docs/accuracy.md)."""
+
+LINEAR_ERROR_PER_K = 0.03
+"""RKL2's error at the end of a step that starts a transient (a source switched on or
+off), per kelvin of the step's predicted change h·max|C⁻¹q|, at a step of r = h / (safety
+× bound) forward-Euler bounds: taken as LINEAR_ERROR_PER_K·r·min(r, 1). Measured on the
+paper's bed, 1 W switched on for one step, against the exponential reference: 0.019 at
+r = 0.84 (0.27 K after 1 ms, the lit particle predicted to gain 14.6 K), 0.0041 at 0.42,
+0.00086 at 0.21 (second order below the bound); 0.018 at 1.26, 0.035 at 2.5 and 0.047 at
+4.2 above it (these per kelvin of the step's largest rise, close to its predicted change
+at such steps). The model lies above every measured point."""
+
+RADIATION_SHARE = 0.15
+"""Share of an RKL2 step's tolerance given to radiation's curvature
+(:func:`linearisation_error_k`, which bounds the error of a tangent to T⁴ and so
+overstates RKL2's, whose stages take T⁴ itself). With it the closest cell of the
+hard-case grid (tests/test_error_control.py) is "balanced" at 0.79 of its scaled bound
+(ScanTrack, 50 ms steps, 100 W)."""
+
+STIFFNESS_GROWTH = 2.0
+"""A step's predicted stiffness at its end may be at most this multiple of the stiffness
+at its start (dimensionless): radiation's 4ζσA·T³ grows with the heating, and a step
+over which it would more than double is cut, so that its stages, counted at the end's
+stiffness, stay few and the prediction of the end stays close."""
+
+MAX_HALVINGS = 60
+"""Halvings a step may take before the controller accepts it anyway (a step of 2⁻⁶⁰ of
+the interval passes every test for any finite state; only a non-finite one gets here)."""
+
+MAX_ROUNDS = 1_000_000
+"""Pieces one call may take per member; past them the rest is one piece. A guard for
+states the criteria cannot tame (non-finite ones), which the finiteness check after
+every step then reports."""
+
+
+@_compile
+def rkl2_piece_passes(step_s, rate_abs_k_s, hottest_k, spread_k, end_stiffness_per_s, start_stiffness_per_s,
+                      radiative_rate_max, safety, tolerance_k):
+    """Whether one RKL2 step of ``step_s`` may be taken from a state whose heat rates
+    C⁻¹q are at most ``rate_abs_k_s`` in size, whose hottest radiating particle is at
+    ``hottest_k``, ``spread_k`` above the coldest boundary temperature
+    (:func:`coldest_boundary_k`);
+    ``end_stiffness_per_s`` bounds 1/bound at the step's predicted end (from above),
+    ``start_stiffness_per_s`` the start's (from below). Three tests:
+
+    - the stiffness may at most double (``STIFFNESS_GROWTH``);
+    - the linear error, LINEAR_ERROR_PER_K·r·min(r, 1) × the predicted change
+      h·rate_abs, within the tolerance;
+    - radiation's curvature (:func:`linearisation_error_k`) within RADIATION_SHARE × the
+      tolerance.
+
+    The tolerance is ``tolerance_k`` × max(1, spread / SPREAD_SCALE_K); at infinity only
+    the first test applies (an RKL2 without error control still keeps its prediction of
+    the stiffness close)."""
+    if not end_stiffness_per_s <= STIFFNESS_GROWTH * start_stiffness_per_s:
+        return False
+    if tolerance_k == math.inf:
+        return True
+    tolerance = tolerance_k * max(1.0, spread_k / SPREAD_SCALE_K)
+    change = step_s * rate_abs_k_s
+    ratio = step_s * end_stiffness_per_s / safety
+    if LINEAR_ERROR_PER_K * ratio * min(ratio, 1.0) * change > tolerance:
+        return False
+    return linearisation_error_k(step_s, rate_abs_k_s, hottest_k, radiative_rate_max) <= RADIATION_SHARE * tolerance
+
+
+@_compile
+def linearisation_error_k(step_s, rate_abs_k_s, hottest_k, radiative_rate_max):
+    """A bound on the temperature error radiation's curvature makes over a step, K, for a
+    scheme that takes T⁴ by its tangent at the step's start. No particle's temperature
+    moves by more than δ(s) = s·rate_abs within the step (the rates obey a maximum
+    principle), and T⁴ departs from its tangent by (T + δ)⁴ − T⁴ − 4T³δ ≤ 6T²δ² + 4Tδ³ + δ⁴
+    (whichever the sign of δ; T the hottest radiating temperature), so at the largest
+    ζσA/C the integral over the step is at most h·max(ζσA/C)·d²(2T² + T·d + d²/5), d =
+    h·rate_abs: a bound on the part of RKL2's error that radiation's nonlinearity adds
+    (the exponential scheme takes the same integral particle by particle, see
+    :class:`~sls_env.dem.integrators.Exponential`)."""
+    change = step_s * rate_abs_k_s
+    return step_s * radiative_rate_max * change * change * (2.0 * hottest_k * hottest_k + hottest_k * change
+                                                              + 0.2 * change * change)
+
+
+@_compile
+def rkl2_piece_s(step_s, rate_abs_k_s, rate_rise_k_s, hottest_k, spread_k, start_stiffness_per_s,
+                 radiative_rate_max, safety, tolerance_k):
+    """The longest of step/2, step/4, … that :func:`rkl2_piece_passes` accepts, for a
+    step that failed whole. The stiffness at the piece's end is bounded by the start's
+    plus 4·max(ζσA/C)·(T_end³ − T³), the most radiation can add (every other term is
+    fixed)."""
+    cube = hottest_k * hottest_k * hottest_k
+    piece = step_s
+    for _ in range(MAX_HALVINGS):
+        piece *= 0.5
+        end = hottest_k + piece * rate_rise_k_s
+        stiffness = start_stiffness_per_s + 4.0 * radiative_rate_max * (end * end * end - cube)
+        if rkl2_piece_passes(piece, rate_abs_k_s, hottest_k, spread_k, stiffness, start_stiffness_per_s,
+                             radiative_rate_max, safety, tolerance_k):
+            return piece
+    return piece
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def member_extremes(values, out):
+    """Per member, into ``out`` ``(2, B)``: the largest and the smallest entry of its
+    column. Exact in any order, so ``fastmath`` may vectorise it; a single member's
+    column is read four entries at a time into independent maxima and minima (0.43 µs
+    for the paper's 1200 particles against 1.1 µs in one chain of ``max``). For a
+    non-finite column it may return anything, so a caller about to act on it checks the
+    column with :func:`column_finite` first."""
+    rows, members = values.shape
+    if members == 1:
+        high0 = high1 = high2 = high3 = -math.inf
+        low0 = low1 = low2 = low3 = math.inf
+        i = 0
+        while i + 4 <= rows:
+            v0, v1, v2, v3 = values[i, 0], values[i + 1, 0], values[i + 2, 0], values[i + 3, 0]
+            high0 = v0 if v0 > high0 else high0
+            high1 = v1 if v1 > high1 else high1
+            high2 = v2 if v2 > high2 else high2
+            high3 = v3 if v3 > high3 else high3
+            low0 = v0 if v0 < low0 else low0
+            low1 = v1 if v1 < low1 else low1
+            low2 = v2 if v2 < low2 else low2
+            low3 = v3 if v3 < low3 else low3
+            i += 4
+        while i < rows:
+            value = values[i, 0]
+            high0 = value if value > high0 else high0
+            low0 = value if value < low0 else low0
+            i += 1
+        out[0, 0] = max(max(high0, high1), max(high2, high3))
+        out[1, 0] = min(min(low0, low1), min(low2, low3))
+        return
+    high, low = out[0], out[1]
+    high[:] = -math.inf
+    low[:] = math.inf
+    for i in range(rows):  # members innermost: independent extremes
+        for b in range(members):
+            value = values[i, b]
+            high[b] = value if value > high[b] else high[b]
+            low[b] = value if value < low[b] else low[b]
+
+
+@_compile
+def coldest_boundary_k(scalars):
+    """The coldest temperature the bed exchanges heat with (walls, chamber), K, or NaN for
+    a bed that exchanges none: how far its hottest particle is above it is the span a
+    step's tolerance scales with."""
+    coldest = math.inf
+    if scalars[WALL_SUM] > 0.0:
+        coldest = scalars[WALL_K]
+    if scalars[CONVECTION_SUM] > 0.0 or scalars[RADIATES] != 0.0:
+        coldest = min(coldest, scalars[AMBIENT_K])
+    return coldest if coldest < math.inf else math.nan
+
+
+@njit(cache=True, nogil=True)
+def column_finite(values, column):
+    """Whether every entry of one column of a 2-D array is finite (x·0 is 0 for a finite
+    x and NaN otherwise; compiled without fastmath, so the test is kept)."""
+    total = 0.0
+    for i in range(values.shape[0]):
+        total += values[i, column] * 0.0
+    return math.isfinite(total)
+
+
 @_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                  radiation_index, stability_rates, scalars, member_conduction, laser_rows, laser_share,
-                 laser_power_w, temperature, count, step_s, safety, minimum_stages, out, work, flows, threaded):
-    """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20): the
-    recursion of :class:`RKL2`, each member with the fewest stages its own stability
-    bound needs. The members share every heat-rate pass (as many as the most any member
-    needs); a member that has taken its stages is carried through the rest unchanged
-    (coefficients 1, 0, 0, 0, 0, exact in floating point). The per-effect heat follows
-    the same affine recursion, so the ledger stays exact. ``temperature`` is left
-    untouched; the result is written to ``out``; ``work`` ``(5, N, B)`` is scratch, kept
-    by the caller so that a step allocates no stage buffers. Returns the passes taken."""
+                 laser_power_w, temperature, count, step_s, safety, minimum_stages, tolerance_k, out, work, flows,
+                 threaded):
+    """``count`` RKL2 steps of ``step_s`` (Meyer, Balsara & Aslam 2014, eqs. 16–20), each
+    member cutting each step into the pieces its own state needs: the recursion of
+    :class:`RKL2`. Returns ``(passes, rounds)``.
+
+    A round starts with the heat rate at every member's state (the first stage's pass).
+    Each member then tries its whole remaining step; if :func:`rkl2_piece_passes` refuses
+    it, it takes the piece :func:`rkl2_piece_s` finds. Its stages are the fewest stable at
+    the piece's predicted end: no particle can end hotter than its hottest start plus the
+    piece times the largest upward rate (the rate obeys a maximum principle of its own,
+    dR/dt = C⁻¹J·R with J's off-diagonal entries ≥ 0 and rows summing to ≤ 0), so the
+    bound there covers the whole piece. A member that has finished its steps is carried
+    through the round unchanged (coefficients 1, 0, 0, 0, 0, exact in floating point), as
+    is one whose stages are done. The members share every heat-rate pass (as many as the
+    most any member needs). The per-effect heat follows the same affine recursion, so the
+    ledger stays exact. ``temperature`` is left untouched; the result is written to
+    ``out``; ``work`` ``(5, N, B)`` is scratch, kept by the caller so that a step
+    allocates no stage buffers."""
     rows, members = temperature.shape
     effects = flows.shape[0]
     stage_flows = np.empty((4, effects, members))
-    # the step starts from ``temperature`` itself (read only); stages rotate through
-    # three buffers, and a later step starts from a copy of the last stage
+    # rounds start from ``temperature`` itself (read only); stages rotate through three
+    # buffers, and a later round starts from a copy of the last stage
     base, rate0 = temperature, work[4]
     flows0, previous_book, current_book, following_book = stage_flows[0], stage_flows[1], stage_flows[2], stage_flows[3]
-    per_member = np.empty((7, members))  # one allocation for the per-member coefficients
-    limits, w1, mu, nu, rest, mu_tilde, gamma_tilde = per_member
-    stages = np.empty(members, dtype=np.int64)
+    per_member = np.empty((15, members))  # one allocation for the per-member numbers
+    limits, w1, mu, nu, rest, mu_tilde, gamma_tilde, piece, left_s, hottest = per_member[:10]
+    extremes = per_member[10:12]
+    rate_high, rate_low = extremes
+    rate_abs, rate_rise, span = per_member[12:]
+    counts = np.empty((2, members), dtype=np.int64)
+    stages, steps_left = counts
+    steps_left[:] = count
+    left_s[:] = step_s  # what is left of each member's current step
+    radiative_rate_max = scalars[RADIATIVE_RATE_MAX]
+    coldest = coldest_boundary_k(scalars)
     passes = 0
-    for step in range(count):
+    rounds = 0
+    while True:
         current, following, spare = work[1], work[2], work[3]
-        member_stability_limits_s(base, radiation_index, stability_rates, scalars, limits, member_conduction)
-        most = 2
-        for b in range(members):
-            limit = safety * limits[b]
-            # a non-finite state has no positive finite bound: take the fewest stages and
-            # let the finiteness check that follows every step report it
-            usable = limit > 0.0 and math.isfinite(limit)
-            stages[b] = rkl2_stage_count(step_s / limit, minimum_stages) if usable else max(2, minimum_stages)
-            w1[b] = 4.0 / (stages[b] * stages[b] + stages[b] - 2.0)
-            most = max(most, stages[b])
-        passes += most
         flows0[:, :] = 0.0
         _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
                    laser_rows, laser_share, laser_power_w, base, 1.0, False, rate0, flows0, 1.0, threaded,
                    member_conduction)
+        member_extremes(rate0, extremes)
         for b in range(members):
-            mu_tilde[b] = w1[b] / 3.0 * step_s  # μ̃₁·Δt
-        uniform = stages.min() == most  # every member takes the same stages: scalar coefficients
+            rate_abs[b] = max(rate_high[b], -rate_low[b])
+            rate_rise[b] = max(rate_high[b], 0.0)
+        if scalars[RADIATES] != 0.0:
+            member_hottest_k(base, radiation_index, scalars, hottest)
+        else:
+            member_extremes(base, extremes)
+            hottest[:] = rate_high  # the hottest particle (the extremes now hold T)
+        for b in range(members):
+            span[b] = hottest[b] - coldest if coldest == coldest else 0.0
+        # first try: every member's whole remaining step, its stiffness at the predicted end
+        for b in range(members):
+            piece[b] = left_s[b] if steps_left[b] > 0 else 0.0
+            mu[b] = hottest[b] + piece[b] * rate_rise[b]  # the predicted end, K (scratch)
+        member_limits_at_s(mu, stability_rates, scalars, limits, member_conduction)
+        cut = False
+        for b in range(members):
+            if steps_left[b] == 0 or rounds >= MAX_ROUNDS:
+                continue
+            end_stiffness = 1.0 / limits[b]
+            rise = mu[b] * mu[b] * mu[b] - hottest[b] * hottest[b] * hottest[b]
+            start_floor = end_stiffness - 4.0 * radiative_rate_max * rise
+            if not rkl2_piece_passes(piece[b], rate_abs[b], hottest[b], span[b], end_stiffness,
+                                     start_floor, radiative_rate_max, safety, tolerance_k):
+                # a non-finite state is not cut (no cut would tame it): the finiteness
+                # check after the step reports it
+                if column_finite(rate0, b) and column_finite(base, b):
+                    piece[b] = -1.0  # to be cut below
+                    cut = True
+        if cut:
+            member_limits_at_s(hottest, stability_rates, scalars, limits, member_conduction)
+            for b in range(members):
+                if piece[b] < 0.0:
+                    piece[b] = rkl2_piece_s(left_s[b], rate_abs[b], rate_rise[b], hottest[b], span[b],
+                                            1.0 / limits[b], radiative_rate_max, safety, tolerance_k)
+                mu[b] = hottest[b] + piece[b] * rate_rise[b]
+            member_limits_at_s(mu, stability_rates, scalars, limits, member_conduction)
+        most = 2
+        last = True
+        for b in range(members):
+            if steps_left[b] == 0:
+                stages[b] = 1  # carried through the whole round
+                w1[b] = 0.0
+                continue
+            if piece[b] != left_s[b] or steps_left[b] > 1:
+                last = False
+            limit = safety * limits[b]
+            # a non-finite state has no positive finite bound: take the fewest stages and
+            # let the finiteness check that follows every step report it
+            usable = limit > 0.0 and math.isfinite(limit)
+            stages[b] = rkl2_stage_count(piece[b] / limit, minimum_stages) if usable else max(2, minimum_stages)
+            w1[b] = 4.0 / (stages[b] * stages[b] + stages[b] - 2.0)
+            most = max(most, stages[b])
+        passes += most
+        rounds += 1
+        for b in range(members):
+            mu_tilde[b] = w1[b] / 3.0 * piece[b]  # μ̃₁·Δt
+        # every member takes the same stages and piece: scalar coefficients
+        uniform = stages.min() == most and piece.min() == piece.max()
         previous = base  # Y₀, never written: the first rotation swaps in the spare buffer
         if uniform:
             _axpy(current, base, mu_tilde[0], rate0)
@@ -472,13 +736,13 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
             for b in range(members):
                 if j <= stages[b]:
                     mu[b], nu[b], rest[b] = mu_j, nu_j, 1.0 - mu_j - nu_j
-                    mu_tilde[b] = mu_j * w1[b] * step_s  # μ̃_j·Δt
-                    gamma_tilde[b] = -(1.0 - b_last) * mu_j * w1[b] * step_s  # γ̃_j·Δt
+                    mu_tilde[b] = mu_j * w1[b] * piece[b]  # μ̃_j·Δt
+                    gamma_tilde[b] = -(1.0 - b_last) * mu_j * w1[b] * piece[b]  # γ̃_j·Δt
                 else:
                     mu[b], nu[b], rest[b], mu_tilde[b], gamma_tilde[b] = 1.0, 0.0, 0.0, 0.0, 0.0
             # ``following`` first holds C⁻¹q(current), then the combination, in place; the
-            # last stage of the last step is written straight into ``out``
-            if step == count - 1 and j == most:
+            # last stage of the last round is written straight into ``out``
+            if last and j == most:
                 following = out
             following_book[:, :] = 0.0
             _heat_pass(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient, scalars,
@@ -502,10 +766,19 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
         for e in range(effects):
             for b in range(members):
                 flows[e, b] += current_book[e, b]
-        if step < count - 1:
-            work[0, :, :] = current
-            base = work[0]
-    return passes
+        for b in range(members):
+            if steps_left[b] == 0:
+                continue
+            if piece[b] == left_s[b]:
+                steps_left[b] -= 1
+                left_s[b] = step_s
+            else:
+                left_s[b] -= piece[b]
+        if last:
+            break
+        work[0, :, :] = current
+        base = work[0]
+    return passes, rounds
 
 
 @njit(cache=True, nogil=True)
