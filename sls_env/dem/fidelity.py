@@ -7,6 +7,14 @@ bounds below come from (rounded up, over the study's three scenarios).
 
 The presets change only how temperatures are integrated, never the physics: every
 preset solves the same scene (exact lens-area footprint, constant λ_c, the paper's bed).
+
+Each preset holds its own error wherever it is run: its integrator cuts a step when the
+step's predicted temperature change or radiation's curvature over it asks for it
+(:class:`~sls_env.dem.integrators.RKL2`, :class:`~sls_env.dem.integrators.Exponential`),
+to the preset's ``error_bound_k`` per 100 K of temperature rise. Beyond the study's
+scenarios the bound so scales with the rise: an episode whose hottest particle rises ΔT
+above its start is within error_bound_k × max(1, ΔT / 100 K) of the reference
+(tests/test_error_control.py checks it from 1 W to 10 kW and 10 µs to 50 ms steps).
 """
 
 import math
@@ -21,8 +29,11 @@ class FidelityPreset:
 
     ``max_step_s`` is the longest temperature step (inf: one step per call to
     ``Simulator.advance``, i.e. one per env control interval, or per beam substep on a
-    moving-beam task). ``error_bound_k`` is the documented bound on the largest
-    deviation from the reference over the target particles and the episode, K.
+    moving-beam task), which the integrator cuts further where its error control asks.
+    ``error_bound_k`` is the documented bound on the largest deviation from the
+    reference over the target particles and the episode, K, for a rise of up to 100 K;
+    ΔT beyond it scales the bound by ΔT / 100 K. It is also the tolerance the integrator
+    holds its steps to.
     """
 
     name: str
@@ -32,9 +43,12 @@ class FidelityPreset:
     summary: str
 
     def make_integrator(self, max_step_s=None):
-        """A fresh integrator of this preset; ``max_step_s`` overrides the preset's step."""
+        """A fresh integrator of this preset, holding its steps to ``error_bound_k`` (see
+        :class:`~sls_env.dem.integrators.RKL2` and
+        :class:`~sls_env.dem.integrators.Exponential`); ``max_step_s`` overrides the
+        preset's step."""
         step = self.max_step_s if max_step_s is None else max_step_s
-        return make_integrator(self.integrator, max_step_s=step)
+        return make_integrator(self.integrator, max_step_s=step, tolerance_k=self.error_bound_k)
 
 
 FIDELITY_PRESETS = {
@@ -45,21 +59,23 @@ FIDELITY_PRESETS = {
             "rkl2",
             math.inf,
             error_bound_k=1.0,
-            summary="RKL2 super-time-stepping, one super-step per control interval (or beam substep)",
+            summary="RKL2 super-time-stepping, one super-step per control interval (or beam substep), "
+                    "cut where its change or radiation asks",
         ),
         FidelityPreset(
             "balanced",
             "rkl2",
             2.5e-4,
             error_bound_k=0.05,
-            summary="RKL2 super-time-stepping with steps of at most 0.25 ms",
+            summary="RKL2 super-time-stepping with steps of at most 0.25 ms, cut likewise",
         ),
         FidelityPreset(
             "reference",
             "exponential",
             1e-4,
             error_bound_k=0.001,
-            summary="matrix exponential of the linearised system, re-linearised every 0.1 ms",
+            summary="matrix exponential of the linearised system, re-linearised every 0.1 ms and where "
+                    "T⁴'s curvature asks",
         ),
     )
 }
@@ -72,7 +88,8 @@ than explicit Euler tuned to the same error; Crank–Nicolson reaches that error
 its sparse solves cost more than RKL2's compiled stages). "reference": the exponential
 scheme the study measures against, at twice the study's own reference step. Each bound
 is the largest measured error over the three scenarios, rounded up with margin for
-other schedules."""
+other schedules; at the envs' defaults no preset cuts a step, so these measurements are
+of the presets as they run there."""
 
 
 def fidelity_preset(name):
