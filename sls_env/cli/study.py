@@ -492,6 +492,20 @@ def _ms(seconds):
     return f"{seconds * 1e3:.3g}"
 
 
+ERROR_CONTROL_TEXT = (
+    "**Beyond these scenarios** each preset holds its bound itself: its integrator cuts a step into halves, "
+    "quarters, … where the step's predicted temperature change (the heat rate at its start, laser included, "
+    "times its length) or radiation's curvature over it would cost more than the bound, and RKL2 counts its "
+    "stages at the stability bound of the step's predicted end. At the envs' defaults no step is cut, so the "
+    "errors above are of the presets as they run there. The bound scales with the temperature rise: an episode "
+    "whose hottest particle rises ΔT above its start stays within the documented bound × max(1, ΔT / 100 K) "
+    "of the reference. `fidelity=None` keeps the envs' first solver and controls nothing. "
+    "[stability.md](stability.md) has the hard-case grid (1 W to 10 kW, control steps of 10 µs to 50 ms) that "
+    "checks it."
+)
+"""The paragraph of the report on how the presets hold their bounds outside the study."""
+
+
 def write_report(path, studies, presets, throughput, mechanics, reference_checks, figure_path, csv_path, repeats, quick):
     balanced = {name: runs["balanced"] for name, runs in presets.items()}
     lines = [
@@ -531,6 +545,7 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
     lines.append("| `fidelity=None` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
                  + " | ".join(f"{s.default_run.error_k:.3g}" for s in studies)
                  + f" | {throughput['StaticSpot'][None]:.0f} | {throughput['ScanTrack'][None]:.0f} | – |")
+    lines += ["", ERROR_CONTROL_TEXT]
     lines += ["", "## Targets", ""]
     for study in studies:
         run = balanced[study.scenario.name]
