@@ -710,7 +710,7 @@ def plot_summaries(summaries, title, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(figsize=(6.4, 4.4))
+    figure, axes = plt.subplots(figsize=(8.0, 4.4))
     for index, summary in enumerate(summaries):
         sintered = summary.intervals["sintered_without_degradation"]
         degraded = summary.intervals["degraded_fraction"]
@@ -721,7 +721,9 @@ def plot_summaries(summaries, title, path):
     axes.set(xlabel="degraded fraction (per target; lower is better)", ylabel="sintered without degradation",
              title=f"{title}: means and 95 % bootstrap intervals")
     axes.grid(alpha=0.3)
-    axes.legend(fontsize=7, loc="best", title="○ non-learned  △ learned  □ privileged", title_fontsize=7)
+    # outside the axes: inside, it hides whichever agents sit in the emptiest corner
+    axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), title="○ non-learned\n△ learned\n□ privileged",
+                title_fontsize=7)
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=120, metadata={"Software": None})
