@@ -610,6 +610,13 @@ def column_finite(values, column):
 
 
 @_compile
+def _stiffness(limit_s):
+    """1 / bound, 1/s; infinite for a bound that is not positive (a non-finite state's,
+    which compiled code would otherwise stop on with a division by zero)."""
+    return 1.0 / limit_s if limit_s > 0.0 else math.inf
+
+
+@_compile
 def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
                  radiation_index, stability_rates, scalars, member_conduction, laser_rows, laser_share,
                  laser_power_w, temperature, count, step_s, safety, minimum_stages, tolerance_k, out, work, flows,
@@ -677,7 +684,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
         for b in range(members):
             if steps_left[b] == 0 or rounds >= MAX_ROUNDS:
                 continue
-            end_stiffness = 1.0 / limits[b]
+            end_stiffness = _stiffness(limits[b])
             rise = mu[b] * mu[b] * mu[b] - hottest[b] * hottest[b] * hottest[b]
             start_floor = end_stiffness - 4.0 * radiative_rate_max * rise
             if not rkl2_piece_passes(piece[b], rate_abs[b], hottest[b], span[b], end_stiffness,
@@ -692,7 +699,7 @@ def rkl2_advance(neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot
             for b in range(members):
                 if piece[b] < 0.0:
                     piece[b] = rkl2_piece_s(left_s[b], rate_abs[b], rate_rise[b], hottest[b], span[b],
-                                            1.0 / limits[b], radiative_rate_max, safety, tolerance_k)
+                                            _stiffness(limits[b]), radiative_rate_max, safety, tolerance_k)
                 mu[b] = hottest[b] + piece[b] * rate_rise[b]
             member_limits_at_s(mu, stability_rates, scalars, limits, member_conduction)
         most = 2
