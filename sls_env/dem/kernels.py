@@ -96,11 +96,15 @@ def member_hottest_k(temperature, radiation_index, scalars, hottest):
             lanes[lane] = max(lanes[lane], temperature[radiation_index[k], 0])
         hottest[0] = lanes.max()
         return
-    hottest[:] = ambient
+    # running maxima in an array of its own: the compiler cannot tell that ``hottest``
+    # does not overlap ``temperature``, and would reload it at every row (this and the
+    # same in :func:`member_extremes`: 20 µs of a 64-member RKL2 step of 360 µs)
+    running = np.full(members, ambient)
     for k in range(radiation_index.shape[0]):
         row = radiation_index[k]
         for b in range(members):
-            hottest[b] = max(hottest[b], temperature[row, b])
+            running[b] = max(running[b], temperature[row, b])
+    hottest[:] = running
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -576,14 +580,17 @@ def member_extremes(values, out):
         out[0, 0] = max(max(high0, high1), max(high2, high3))
         out[1, 0] = min(min(low0, low1), min(low2, low3))
         return
-    high, low = out[0], out[1]
-    high[:] = -math.inf
-    low[:] = math.inf
-    for i in range(rows):  # members innermost: independent extremes
+    # members innermost (independent extremes), kept apart from ``out`` as in
+    # :func:`member_hottest_k`
+    high = np.full(members, -math.inf)
+    low = np.full(members, math.inf)
+    for i in range(rows):
         for b in range(members):
             value = values[i, b]
             high[b] = value if value > high[b] else high[b]
             low[b] = value if value < low[b] else low[b]
+    out[0, :] = high
+    out[1, :] = low
 
 
 @_compile
