@@ -537,7 +537,7 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
     lines += ["", "## Presets (keyword `fidelity` on both envs)", "",
               "| preset | integrator | " + " | ".join(f"error {s.scenario.name} (K)" for s in studies)
               + " | env steps/s StaticSpot | env steps/s ScanTrack | documented bound (K) |",
-              "|---" * (3 + len(studies) + 3) + "|"]
+              "|---" * (2 + len(studies) + 3) + "|"]
     for name, preset in FIDELITY_PRESETS.items():
         errors = " | ".join(f"{presets[s.scenario.name][name].error_k:.3g}" for s in studies)
         lines.append(f"| `{name}` | {preset.summary} | {errors} | {throughput['StaticSpot'][name]:.0f} | "
