@@ -391,10 +391,9 @@ class EpisodeBatch:
 
     def _set_conductivity(self, mask):
         scale = self.params["conductivity_scale"]
-        if np.all(scale == 1.0) and not getattr(self, "_conductivity_set", False):
-            return
+        if np.all(scale == 1.0) and np.all(self.simulator.conductivity_scale == 1.0):
+            return  # an even conductivity stays on the simulator's unscaled fast path
         self.simulator.set_conductivity_scale(scale[mask], members=mask)
-        self._conductivity_set = True
 
     def _set_absorption_field(self, chosen, mask, rngs):
         """Each reset member's uneven bed, drawn after its parameters (none drawn, and no
@@ -549,11 +548,3 @@ class EpisodeBatch:
         if self.task.path_features:
             steps = np.minimum(self.step_count, self._features.shape[1] - 1)
             self._observation_exact[:, self._path_columns] = self._features[self._members, steps]
-
-    @property
-    def render_fps(self):
-        return 1.0 / self.control_dt
-
-    def episode_length_bound(self):
-        """The most steps any member's episode can have now."""
-        return int(self.episode_steps.max())
