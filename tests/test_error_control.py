@@ -2,10 +2,10 @@
 radiation's curvature asks for it, and its stages are counted at the bound of its
 predicted end (``RKL2``, ``Exponential`` and :mod:`sls_env.dem.kernels`).
 
-The hard-case grid runs both tasks at max power 1 W to 10 kW and control steps of 10 µs
-to 50 ms, a few steps at full power and then one off, under every preset and
-``fidelity=None`` (above the envs' cap on ``max_power_w``, as that cap with a power gain
-and an absorption scale that multiply to the rest: the bed absorbs the same heat): temperatures stay finite, observations stay inside the space, and
+The hard-case grid runs both tasks at max power 1 W to 10 kW (the envs' cap on
+``max_power_w``) and control steps of 10 µs to 50 ms, a few steps at full power and then
+one off, under every preset and ``fidelity=None``: temperatures stay finite, observations
+stay inside the space, and
 each preset stays within its documented bound of the reference preset, scaled by the
 temperature rise: bound × max(1, ΔT / 100 K), ΔT the reference's largest rise above the
 start over the particles and the control steps (docs/accuracy.md). The reference is
@@ -25,7 +25,6 @@ from sls_env.dem.kernels import SPREAD_SCALE_K
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
 from sls_env.envs.core import MAX_POWER_W
-from sls_env.tasks.randomization import LIMITS
 
 TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 POWERS_W = (1.0, 10.0, 100.0, 1e3, 1e4)
@@ -55,15 +54,9 @@ def scaled_bound_k(fidelity, rise_k):
 
 
 def power_keywords(power_w):
-    """The env keywords of a laser at ``power_w``: ``max_power_w`` itself up to the envs'
-    cap, beyond it the cap times a power gain and then an absorption scale, each at most
-    its largest allowed value."""
-    if power_w <= MAX_POWER_W:
-        return {"max_power_w": power_w}
-    gain = min(power_w / MAX_POWER_W, LIMITS["power_gain"][1])
-    absorption = power_w / (MAX_POWER_W * gain)
-    assert absorption <= LIMITS["absorption_scale"][1]
-    return {"max_power_w": MAX_POWER_W, "randomize": {"power_gain": gain, "absorption_scale": absorption}}
+    """The env keywords of a laser at ``power_w``, which must be within the envs' cap."""
+    assert power_w <= MAX_POWER_W
+    return {"max_power_w": power_w}
 
 
 def episode_k(env_id, power_w, control_dt, fidelity):
@@ -120,9 +113,8 @@ def test_whole_hard_case_grid_against_the_reference(env_id, control_dt):
 
 
 def test_the_reported_case_stays_finite_and_close_to_the_reference():
-    # 300 W at 10 ms steps (max_power_w=300 when it was accepted; now 100 W at a power
-    # gain of 3): the second step's single super-step went unstable (its stages were
-    # counted at the start's bound, radiation stiffened within the step)
+    # max_power_w=300 at 10 ms steps: the second step's single super-step went unstable
+    # (its stages were counted at the start's bound, radiation stiffened within the step)
     start, fast = episode_k("sls_env/StaticSpot-v1", 300.0, 1e-2, "fast")
     _, reference = episode_k("sls_env/StaticSpot-v1", 300.0, 1e-2, "reference")
     rise = float(np.max(reference - start.max()))

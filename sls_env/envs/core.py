@@ -63,9 +63,11 @@ MAX_EPISODE_STEPS = 1_000_000
 """The most control steps an episode may have: settings whose episodes would be longer
 (a tiny ``control_dt``, a long ``episode_time``) are refused, and no episode runs past it."""
 
-MAX_POWER_W = 100.0
-"""The most ``max_power_w`` may be, W: fifty times the paper's laser, enough to take the
-bed past 5000 °C in one episode; far above it the temperatures overflow."""
+MAX_POWER_W = 10_000.0
+"""The most ``max_power_w`` may be, W: the top of the hard-case grid on which every
+fidelity preset is tested to stay finite and within its error bound of the reference
+(1 W to 10 kW × control steps of 10 µs to 50 ms, tests/test_error_control.py), about
+6000 times the paper's 1.7 W laser."""
 
 MAX_SUBSTEPS_PER_STEP = 10_000
 """The most tracked integration substeps one control step may take (a long ``control_dt``
