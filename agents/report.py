@@ -1,11 +1,14 @@
-"""The training curves of the committed learned agents: ``python -m sls_agents.report``.
+"""The training curves and training times of the committed learned agents:
+``python -m sls_agents.report [FIGURES_DIR]``.
 
 For each task × difficulty with committed models, the validation return (the train
-split's validation seeds, 10000 onwards) against env steps of every training seed,
-one panel per task × difficulty and one colour per algorithm; written to
-``docs/figures/agents/training_curves.png``.
+split's validation seeds, 10000 onwards) against env steps of every training seed, one
+panel per task × difficulty and one colour per algorithm, written to
+``docs/figures/agents/training_curves.png``; and a markdown table of each algorithm's
+training wall time per seed (median and range over its seeds, from the run records).
 """
 
+import json
 import sys
 from pathlib import Path
 
@@ -27,8 +30,12 @@ def plot_training_curves(out):
               if (models := committed_models(env_id, difficulty))]
     if not panels:
         raise ValueError("no committed models to plot")
-    figure, axes = plt.subplots(1, len(panels), figsize=(4.8 * len(panels), 3.6), squeeze=False)
-    for axis, (env_id, difficulty, models) in zip(axes[0], panels):
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(4.8 * columns, 3.6 * rows), squeeze=False)
+    for axis in axes.flat[len(panels):]:
+        axis.set_visible(False)
+    for axis, (env_id, difficulty, models) in zip(axes.flat, panels):
         for colour, (algo, seeds) in enumerate(sorted(models.items())):
             for index, (seed, path) in enumerate(sorted(seeds.items())):
                 record = Path(str(path)).with_suffix(".evaluations.npz")
@@ -47,9 +54,35 @@ def plot_training_curves(out):
     return out / "training_curves.png"
 
 
+def training_times():
+    """``[(task, difficulty, algo, steps, wall times in s)]`` of the committed models whose
+    run records hold a wall time (a run continued past its first end holds none)."""
+    table = []
+    for env_id in TASKS:
+        for difficulty in DIFFICULTIES:
+            for algo, seeds in sorted(committed_models(env_id, difficulty).items()):
+                records = [json.loads(Path(str(path)).with_suffix(".run.json").read_text()) for path in seeds.values()
+                           if Path(str(path)).with_suffix(".run.json").is_file()]
+                walls = [record["wall_time_s"] for record in records if record.get("wall_time_s")]
+                steps = sorted({record["args"]["total_timesteps"] for record in records})
+                if walls:
+                    table.append((env_id.split("/")[-1], difficulty, algo, steps, walls))
+    return table
+
+
+def training_time_table(table):
+    lines = ["| task | difficulty | agent | steps | seeds timed | wall time per seed, median [min, max] (s) |",
+             "|---|---|---|--:|--:|--:|"]
+    for task, difficulty, algo, steps, walls in table:
+        lines.append(f"| {task} | {difficulty} | {algo} | {', '.join(f'{s:,}' for s in steps)} | {len(walls)} | "
+                     f"{np.median(walls):.0f} [{min(walls):.0f}, {max(walls):.0f}] |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     out = Path(argv[0]) if argv else Path("docs/figures/agents")
     print(f"wrote {plot_training_curves(out)}")
+    print(training_time_table(training_times()))
     return 0
 
 
