@@ -1,0 +1,49 @@
+# PPO settings for rl-baselines3-zoo (python -m rl_zoo3.train --conf-file hyperparams/ppo.yml,
+# with --gym-packages sls_env so that the env ids are registered). They are the recipe of the
+# committed models in agents/models/<Env>/hard/ppo/ (see each seed<k>.run.json): hard
+# difficulty, train split, 16 envs × 128 steps per rollout, 5 epochs of 512-sample
+# minibatches, Adam at 3e-4, separate 64-64 policy and value networks.
+#
+# rl-zoo3 steps its envs through a DummyVecEnv of single envs and seeds them its own way
+# (sls-train uses the native vector env), so a run here is not a committed one step for
+# step. Frame stacking (the ppo-stack4 models) is rl-zoo3's `frame_stack`: pass
+# `--hyperparams frame_stack:4`. The monitor files log each episode's
+# sintered_without_degradation and degraded_fraction beside the return.
+
+sls_env/ScanTrack-v1:
+  env_kwargs:
+    difficulty: hard
+    split: train
+  # the committed models are the validation-best of the evaluations at 50k, 100k and 150k
+  # steps; their runs went on past 150k without improving
+  n_timesteps: !!float 1.5e5
+  policy: 'MlpPolicy'
+  n_envs: 16
+  n_steps: 128
+  batch_size: 512
+  n_epochs: 5
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_fraction'))"
+
+sls_env/StaticSpot-v1:
+  env_kwargs:
+    difficulty: hard
+    split: train
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  n_envs: 16
+  n_steps: 128
+  batch_size: 512
+  n_epochs: 5
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_fraction'))"
