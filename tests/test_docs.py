@@ -33,3 +33,35 @@ def test_every_table_row_has_the_header_s_cell_count(page):
         assert set(rows[1].replace("|", "").strip()) <= set("-: "), f"{page.name}: no delimiter row under {rows[0]!r}"
         for row in rows[1:]:
             assert cells(row) == header, f"{page.name}: {row!r} has {cells(row)} cells, the header {header}"
+
+
+AGENT_SECTION = "## A trained agent in a few lines"
+
+
+def fenced_blocks(text):
+    """The fenced code blocks of ``text`` in order, as (info string, body)."""
+    blocks, lines, info = [], None, None
+    for line in text.splitlines():
+        if line.startswith("```"):
+            if lines is None:
+                lines, info = [], line[3:].strip()
+            else:
+                blocks.append((info, "\n".join(lines) + "\n"))
+                lines = None
+        elif lines is not None:
+            lines.append(line)
+    return blocks
+
+
+def test_the_readme_s_trained_agent_example_prints_what_the_readme_shows(capsys):
+    """The README's example that loads a committed model runs as printed and prints the
+    output the README shows under it."""
+    pytest.importorskip("stable_baselines3")
+    readme = (ROOT / "README.md").read_text()
+    assert AGENT_SECTION in readme, f"README.md has no section {AGENT_SECTION!r}"
+    section = readme.split(AGENT_SECTION, 1)[1].split("\n## ", 1)[0]
+    blocks = fenced_blocks(section)
+    code = next(body for info, body in blocks if info == "python")
+    shown = next(body for info, body in blocks if info == "")
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+    assert capsys.readouterr().out.strip() == shown.strip()
