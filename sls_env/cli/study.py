@@ -545,6 +545,13 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
     lines.append("| `fidelity=None` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
                  + " | ".join(f"{s.default_run.error_k:.3g}" for s in studies)
                  + f" | {throughput['StaticSpot'][None]:.0f} | {throughput['ScanTrack'][None]:.0f} | – |")
+    lines += ["", "*Env steps/s*: `gym.make` at a constant action, the best of 3 timed runs of 200 steps "
+              "(StaticSpot) or 100 (ScanTrack), 5 for the reference, resets included, one preset after the other "
+              "(not interleaved, unlike the wall times below), so a change of load can fall on one preset alone. "
+              "On StaticSpot a 1 ms control step is one RKL2 step of two heat-rate passes under `fast` and four "
+              "Euler substeps of one pass each under `fidelity=None`; on ScanTrack both step once per 0.25 ms beam "
+              "substep, RKL2 with two passes and Euler with one, so there `fidelity=None` makes half the "
+              "heat-rate passes and `fast` buys accuracy, not speed."]
     lines += ["", ERROR_CONTROL_TEXT]
     lines += ["", "## Targets", ""]
     for study in studies:
