@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .best_fixed import best_fixed_power_agent
+from .cli import check_env_id, check_out_dir
 from .fixed_power import FixedPowerAgent
 from .registry import BASELINES
 from .rollouts import make_batch_env, run_episodes
@@ -68,31 +69,56 @@ def committed_model_path(env_id, difficulty="hard", algo="ppo", training_seed=0)
                                                  f"seed{training_seed}.zip")
 
 
+def ppo_model_path(argument, env_id, difficulty):
+    """The model of agent ``ppo:<argument>``, or of ``ppo``: the one shipped for the task."""
+    return Path(argument) if argument else Path(str(committed_model_path(env_id, difficulty)))
+
+
+def check_agent_spec(spec, env_id=None, difficulty="easy"):
+    """``spec`` names an agent :func:`build_agent` can build, else a ValueError; checks
+    only, before any episode is run (with ``env_id``, also that a ppo agent's model file
+    is there)."""
+    kind, _, argument = spec.partition(":")
+    if kind in BASELINES and not argument:
+        return spec
+    if kind == "fixed":
+        try:
+            float(argument)
+        except ValueError:
+            raise ValueError(f"agent {spec!r}: fixed needs a power in W, e.g. fixed:0.5") from None
+        return spec
+    if kind == "best-fixed" and not argument:
+        return spec
+    if kind == "ppo":
+        if env_id is not None:
+            path = ppo_model_path(argument, env_id, difficulty)
+            if not path.is_file():
+                shipped = "" if argument else f" (no model is shipped for {env_id} at difficulty {difficulty!r})"
+                raise ValueError(f"agent {spec!r}: model file {str(path)!r} does not exist{shipped}")
+        return spec
+    raise ValueError(f"unknown agent {spec!r}; use fixed:<W>, best-fixed, ppo, ppo:<model.zip> or one of "
+                     f"{', '.join(BASELINES)}")
+
+
 def build_agent(spec, env_id, env, difficulty="easy"):
     """An agent from its command-line name: fixed:<W>, best-fixed, ppo, ppo:<path>, or a
     baseline of :data:`sls_agents.registry.BASELINES` (pid among them) with the
     parameters tuned for ``env_id`` at ``difficulty``."""
+    check_agent_spec(spec)
     kind, _, argument = spec.partition(":")
     if kind in BASELINES and not argument:
         return BASELINES[kind](env_id, difficulty, env)
     if kind == "fixed":
-        try:
-            power = float(argument)
-        except ValueError:
-            raise ValueError(f"agent {spec!r}: fixed needs a power in W, e.g. fixed:0.5") from None
-        return FixedPowerAgent(power, env.max_power_w)
+        return FixedPowerAgent(float(argument), env.max_power_w)
     if kind == "best-fixed":
         return best_fixed_power_agent(env_id)
-    if kind == "ppo":
-        from .train_ppo import check_matches, load_model
+    from .train_ppo import check_matches, load_model
 
-        path = Path(argument) if argument else Path(str(committed_model_path(env_id, difficulty)))
-        model = load_model(path)
-        spaces = _SingleSpaces(env)
-        check_matches(model, spaces, path)
-        return PPOAgent(model, spec, spaces.observation_space.shape[0])
-    raise ValueError(f"unknown agent {spec!r}; use fixed:<W>, best-fixed, ppo, ppo:<model.zip> or one of "
-                     f"{', '.join(BASELINES)}")
+    path = ppo_model_path(argument, env_id, difficulty)
+    model = load_model(path)
+    spaces = _SingleSpaces(env)
+    check_matches(model, spaces, path)
+    return PPOAgent(model, spec, spaces.observation_space.shape[0])
 
 
 class _SingleSpaces:
@@ -185,10 +211,13 @@ def main(argv=None):
     import gymnasium as gym
 
     args = build_parser().parse_args(argv)
-    if args.episodes < 2:
-        print(f"sls-eval: error: --episodes must be at least 2 (for a standard error), got {args.episodes}", file=sys.stderr)
-        return 2
     try:
+        if args.episodes < 2:
+            raise ValueError(f"--episodes must be at least 2 (for a standard error), got {args.episodes}")
+        check_env_id(args.env_id)
+        check_out_dir(args.out)
+        for spec in args.agents:
+            check_agent_spec(spec, args.env_id)
         results = evaluate(args.env_id, args.agents, args.episodes)
     except (ValueError, gym.error.Error) as error:
         print(f"sls-eval: error: {error}", file=sys.stderr)

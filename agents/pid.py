@@ -20,6 +20,7 @@ refresh a shipped file, point ``--out`` at the package's own folder:
 """
 
 import itertools
+import sys
 import time
 from dataclasses import asdict, dataclass
 
@@ -28,6 +29,7 @@ import numpy as np
 from sls_env.tasks.observation import PATCH_CENTER_INDEX, PATCH_SAMPLES
 
 from .best_fixed import score_candidates, tuning_record, validation_seeds
+from .cli import check_env_id, check_out_dir
 
 MEASUREMENTS = ("patch_max", "patch_center")
 
@@ -163,6 +165,15 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path("tuned"),
                         help="folder of the tuned files (default: ./%(default)s; the shipped ones are in agents/tuned)")
     args = parser.parse_args(argv)
+    try:
+        if args.seeds is not None and args.seeds < 1:
+            raise ValueError(f"--seeds must be an integer ≥ 1, got {args.seeds}")
+        for env_id in args.env_id:
+            check_env_id(env_id)
+        check_out_dir(args.out)
+    except ValueError as error:
+        print(f"sls-tune-pid: error: {error}", file=sys.stderr)
+        return 2
     for env_id in args.env_id:
         for difficulty in args.difficulty:
             record = tune_pid(env_id, difficulty, args.seeds)

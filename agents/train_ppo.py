@@ -179,14 +179,20 @@ def train(args):
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
+    from .cli import check_out_dir
     from .seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 
+    out = check_out_dir(args.out)
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     settings = env_settings(args)
-    venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack)
+    try:
+        venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack)
+    except TypeError as error:  # a keyword the env does not take
+        if not args.env_kwargs:
+            raise
+        raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
     eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack)
+    out.mkdir(parents=True, exist_ok=True)
 
     if args.resume_from:
         # the spaces first, so that a model for another task gets that plain message

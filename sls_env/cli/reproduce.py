@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
+from sls_agents.cli import check_out_dir
 from sls_agents.fixed_power import FixedPowerAgent
 
 from ..dem.beds import PAPER_BED_COLUMNS, PAPER_BED_ROWS, PAPER_PARTICLE_RADIUS_M, regular_bed_3d
@@ -455,6 +456,11 @@ OUTPUT_NAMES = {
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    try:
+        check_out_dir(args.out)
+    except ValueError as error:
+        print(f"sls-reproduce: error: {error}", file=sys.stderr)
+        return 2
     started = time.perf_counter()
     exposure_s = PAPER_EXPOSURE_S if args.quick else LONG_EXPOSURE_S
     args.out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,84 @@
+"""The agent commands and sls-reproduce refuse bad arguments in one line, with exit
+status 2, before any work."""
+
+
+import pytest
+
+from sls_agents import evaluate as evaluate_module
+from sls_agents import train_ppo
+from sls_env.cli import reproduce
+
+ENV_ID = "sls_env/StaticSpot-v1"
+
+
+def no_work(*args, **kwargs):
+    raise AssertionError("the command started its work before refusing its arguments")
+
+
+def one_line_error(capsys, prog):
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"{prog}: error:") and "\n" not in err, err
+    return err
+
+
+@pytest.fixture
+def a_file(tmp_path):
+    path = tmp_path / "afile"
+    path.write_text("not a directory\n")
+    return path
+
+
+# ------------------------------------------------------------------ output folders, env ids
+
+def test_sls_eval_refuses_an_out_that_is_a_file_before_evaluating(a_file, monkeypatch, capsys):
+    monkeypatch.setattr(evaluate_module, "evaluate", no_work)
+    assert evaluate_module.main(["--agents", "fixed:0.3", "--episodes", "2", "--out", str(a_file)]) == 2
+    err = one_line_error(capsys, "sls-eval")
+    assert "--out" in err and str(a_file) in err and "directory" in err
+    assert a_file.read_text() == "not a directory\n"
+
+
+def test_sls_eval_refuses_an_env_id_that_is_not_sls_envs(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(evaluate_module, "evaluate", no_work)
+    assert evaluate_module.main(["--env-id", "CartPole-v1", "--agents", "fixed:0.3", "--out", str(tmp_path)]) == 2
+    err = one_line_error(capsys, "sls-eval")
+    assert "--env-id" in err and "'CartPole-v1'" in err and ENV_ID in err and "sls_env/ScanTrack-v1" in err
+
+
+def test_sls_eval_refuses_a_missing_model_before_evaluating_the_others(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(evaluate_module, "evaluate", no_work)
+    missing = tmp_path / "missing.zip"
+    assert evaluate_module.main(["--agents", "pid", f"ppo:{missing}", "--out", str(tmp_path / "o")]) == 2
+    assert str(missing) in one_line_error(capsys, "sls-eval")
+    assert not (tmp_path / "o").exists()
+
+
+def test_sls_reproduce_refuses_an_out_under_a_file_before_running(a_file, monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "planned_runs", no_work)
+    assert reproduce.main(["--out", str(a_file / "sub"), "--quick"]) == 2
+    err = one_line_error(capsys, "sls-reproduce")
+    assert "--out" in err and str(a_file / "sub") in err and f"{str(a_file)!r} is a file" in err
+
+
+def test_sls_train_refuses_an_unwritable_out_before_training(a_file, monkeypatch, capsys):
+    monkeypatch.setattr(train_ppo, "make_vec_env", no_work)
+    assert train_ppo.main(["--out", str(a_file / "run"), "--no-progress-bar"]) == 2
+    err = one_line_error(capsys, "sls-train")
+    assert "--out" in err and str(a_file / "run") in err
+    assert train_ppo.main(["--out", str(a_file), "--no-progress-bar"]) == 2
+    assert "is a file" in one_line_error(capsys, "sls-train")
+
+
+def test_the_output_check_leaves_nothing_behind(tmp_path):
+    from sls_agents.cli import check_out_dir
+
+    check_out_dir(tmp_path / "a" / "b" / "c")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_env_keyword_the_env_does_not_take_is_one_line(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert train_ppo.main(["--env-kwargs", '{"no_such_keyword": 1}', "--out", str(out), "--no-progress-bar"]) == 2
+    err = one_line_error(capsys, "sls-train")
+    assert "--env-kwargs" in err and "no_such_keyword" in err
+    assert not out.exists()
