@@ -1,8 +1,19 @@
 """What the agent commands share to fail cleanly: checks of their arguments made before
 any work."""
 
+import argparse
+import math
+import sys
 import tempfile
 from pathlib import Path
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line, ``<prog>: error: …``, exit status 2."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
 
 def sls_env_ids():
     import gymnasium as gym
@@ -46,3 +57,21 @@ def check_out_dir(path, flag="--out"):
             except OSError:
                 break
     return path
+
+
+def check_number(flag, value, low=None, high=None, low_open=False, high_open=False, integer=False):
+    """``value`` lies in the interval given (``None``: unbounded; ``*_open``: the bound
+    itself excluded) and, for a float, is finite; else a ValueError naming ``flag``."""
+    finite = integer or math.isfinite(value)
+    below = low is not None and (value <= low if low_open else value < low)
+    above = high is not None and (value >= high if high_open else value > high)
+    if finite and not below and not above:
+        return value
+    if low is not None and high is not None:
+        allowed = f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    elif low is not None:
+        allowed = f"{'>' if low_open else '≥'} {low:g}"
+    else:
+        allowed = f"{'<' if high_open else '≤'} {high:g}"
+    kind = "an integer" if integer else "a finite number"
+    raise ValueError(f"{flag} must be {kind} {allowed}, got {value!r}")

@@ -78,7 +78,9 @@ def field_help(cls):
 def parse_args(argv=None):
     import argparse
 
-    parser = argparse.ArgumentParser(
+    from .cli import OneLineParser
+
+    parser = OneLineParser(
         prog="sls-train",
         description="Train a PPO controller (stable-baselines3) on an sls_env task, natively batched.",
     )
@@ -90,20 +92,87 @@ def parse_args(argv=None):
         else:
             kind = {"int": int, "float": float, "str": str}.get(spec.type, spec.type) if isinstance(spec.type, str) else spec.type
             parser.add_argument(flag, type=kind, default=spec.default, help=f"{helps[spec.name]} (default: %(default)s)")
-    return Args(**vars(parser.parse_args(argv)))
+    args = Args(**vars(parser.parse_args(argv)))
+    try:
+        check_args(args)
+    except ValueError as error:
+        parser.error(str(error))
+    return args
+
+
+NUMERIC_LIMITS = {
+    # field: (low, high, low excluded, high excluded)
+    "total_timesteps": (1, None, False, False),
+    "seed": (0, None, False, False),
+    "num_envs": (1, None, False, False),
+    "n_steps": (1, None, False, False),
+    "batch_size": (2, None, False, False),  # SB3 normalises advantages over the minibatch
+    "n_epochs": (1, None, False, False),
+    "learning_rate": (0.0, None, True, False),
+    "gamma": (0.0, 1.0, True, False),
+    "gae_lambda": (0.0, 1.0, False, False),
+    "clip_range": (0.0, None, True, False),
+    "ent_coef": (0.0, None, False, False),
+    "eval_every_steps": (0, None, False, False),
+    "eval_episodes": (1, None, False, False),
+    "checkpoint_every_steps": (0, None, False, False),
+    "frame_stack": (1, None, False, False),
+}
+"""What each numeric flag of sls-train allows."""
+
+
+def net_arch_layers(text):
+    """``--net-arch`` as a list of layer sizes: one or more positive integers, comma separated."""
+    parts = [part.strip() for part in str(text).split(",")]
+    if not all(part.isascii() and part.isdigit() and int(part) > 0 for part in parts):
+        raise ValueError(f"--net-arch must be one or more positive integers separated by commas, e.g. 64,64; "
+                         f"got {text!r}")
+    return [int(part) for part in parts]
+
+
+def check_args(args):
+    """Every argument of a run is one sls-train accepts, else a ValueError naming the
+    flag, its value and what is allowed. Checks only: nothing is built or written."""
+    from sls_env.tasks.randomization import DIFFICULTIES
+
+    from .cli import check_env_id, check_number
+
+    for name, (low, high, low_open, high_open) in NUMERIC_LIMITS.items():
+        value = getattr(args, name)
+        integer = isinstance(low, int)
+        flag = "--" + name.replace("_", "-")
+        if integer and (isinstance(value, bool) or int(value) != value):
+            raise ValueError(f"{flag} must be an integer, got {value!r}")
+        check_number(flag, value, low, high, low_open, high_open, integer=integer)
+    if args.n_steps * args.num_envs < 2:
+        raise ValueError(f"--n-steps × --num-envs must be at least 2 (one rollout's transitions), got "
+                         f"{args.n_steps} × {args.num_envs}")
+    net_arch_layers(args.net_arch)
+    check_env_id(args.env_id)
+    if args.difficulty not in DIFFICULTIES:
+        raise ValueError(f"--difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}")
+    env_settings(args)
+    return args
+
+
+_JSON_KINDS = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
 
 
 def env_settings(args):
     """The env keywords of a run: its difficulty, the train split and ``--env-kwargs``."""
+    example = 'e.g. \'{"max_power_w": 3.0}\''
     try:
         extra = json.loads(args.env_kwargs) if args.env_kwargs else {}
     except json.JSONDecodeError as error:
-        raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r} ({error})") from None
+        raise ValueError(f"--env-kwargs must be a JSON object, {example}, got {args.env_kwargs!r} "
+                         f"(not JSON: {error})") from None
     if not isinstance(extra, dict):
-        raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        kind = _JSON_KINDS.get(type(extra), type(extra).__name__)
+        raise ValueError(f"--env-kwargs must be a JSON object, {example}, got {args.env_kwargs!r} (a JSON {kind})")
     for reserved in ("difficulty", "split", "num_envs"):
         if reserved in extra:
-            raise ValueError(f"--env-kwargs may not set {reserved!r}; it has its own flag or is fixed by training")
+            raise ValueError(f"--env-kwargs may not set {reserved!r}, got {args.env_kwargs!r}: it has its own flag "
+                             "or is fixed by training")
     return {"difficulty": args.difficulty, "split": "train", **extra}
 
 
@@ -182,6 +251,7 @@ def train(args):
     from .cli import check_out_dir
     from .seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 
+    check_args(args)
     out = check_out_dir(args.out)
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give
     settings = env_settings(args)
@@ -200,11 +270,11 @@ def train(args):
         model = load_model(args.resume_from, env=venv)
         model.tensorboard_log = str(out / "tensorboard")
     else:
-        layers = [int(size) for size in args.net_arch.split(",") if size.strip()]
         model = PPO(
             "MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.n_epochs,
             learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=args.gae_lambda,
-            clip_range=args.clip_range, ent_coef=args.ent_coef, policy_kwargs={"net_arch": layers},
+            clip_range=args.clip_range, ent_coef=args.ent_coef,
+            policy_kwargs={"net_arch": net_arch_layers(args.net_arch)},
             tensorboard_log=str(out / "tensorboard"), seed=args.seed, device="cpu", verbose=0,
         )
 

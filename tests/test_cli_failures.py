@@ -1,6 +1,7 @@
 """The agent commands and sls-reproduce refuse bad arguments in one line, with exit
 status 2, before any work."""
 
+from dataclasses import fields
 
 import pytest
 
@@ -82,3 +83,42 @@ def test_an_env_keyword_the_env_does_not_take_is_one_line(tmp_path, capsys):
     err = one_line_error(capsys, "sls-train")
     assert "--env-kwargs" in err and "no_such_keyword" in err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ sls-train's values
+
+NONSENSE = [
+    ("--total-timesteps", "-5"), ("--total-timesteps", "0"), ("--seed", "-1"), ("--num-envs", "0"),
+    ("--n-steps", "0"), ("--batch-size", "1"), ("--n-epochs", "0"), ("--learning-rate", "0"),
+    ("--learning-rate", "nan"), ("--gamma", "2"), ("--gamma", "0"), ("--gae-lambda", "1.5"),
+    ("--gae-lambda", "-0.1"), ("--clip-range", "0"), ("--ent-coef", "-0.01"), ("--ent-coef", "inf"),
+    ("--eval-every-steps", "-1"), ("--eval-episodes", "0"), ("--checkpoint-every-steps", "-1"),
+    ("--frame-stack", "0"), ("--net-arch", "0"), ("--net-arch", "64,-1"), ("--net-arch", "64,,64"),
+    ("--net-arch", ""), ("--env-kwargs", "[1, 2]"), ("--env-kwargs", "{max_power_w: 3}"),
+    ("--env-kwargs", '{"difficulty": "hard"}'), ("--env-id", "CartPole-v1"), ("--difficulty", "insane"),
+]
+
+
+@pytest.mark.parametrize("flag, value", NONSENSE, ids=[f"{flag}={value}" for flag, value in NONSENSE])
+def test_sls_train_refuses_nonsense_naming_the_flag_and_value(flag, value, monkeypatch, capsys):
+    monkeypatch.setattr(train_ppo, "train", no_work)
+    with pytest.raises(SystemExit) as exit:
+        train_ppo.main([flag, value])
+    assert exit.value.code == 2
+    err = one_line_error(capsys, "sls-train")
+    forms = [value, repr(value)]
+    if flag not in ("--net-arch", "--env-kwargs", "--env-id", "--difficulty"):
+        forms.append(repr(float(value)))  # argparse has turned "2" into 2.0
+    assert err.startswith(f"sls-train: error: {flag} ") and any(f"got {form}" in err for form in forms), err
+
+
+def test_sls_train_accepts_the_edges_of_each_range():
+    args = train_ppo.parse_args(["--gamma", "1", "--gae-lambda", "0", "--ent-coef", "0", "--eval-every-steps", "0",
+                                 "--checkpoint-every-steps", "0", "--seed", "0", "--net-arch", "8, 4",
+                                 "--env-kwargs", '{"max_power_w": 3.0}'])
+    assert train_ppo.net_arch_layers(args.net_arch) == [8, 4]
+
+
+def test_every_numeric_flag_of_sls_train_has_limits():
+    numeric = {spec.name for spec in fields(train_ppo.Args) if spec.type in (int, float, "int", "float")}
+    assert numeric == set(train_ppo.NUMERIC_LIMITS)
