@@ -4,12 +4,13 @@ Reads top to bottom: the arguments, the envs, the model (new or resumed), the ca
 (periodic evaluation on validation seeds, checkpoints), training, saving. Everything a
 run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
 (evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/`` and
-``run.json`` (arguments, steps, wall time).
+``run.json`` (arguments, hyperparameters, steps, wall time).
 """
 
 import ast
 import inspect
 import json
+import math
 import sys
 import time
 from dataclasses import asdict, dataclass, fields
@@ -27,7 +28,7 @@ class Args:
     frame_stack: int = 1
     """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and the drift of the physics."""
     total_timesteps: int = 200_000
-    """Environment steps to train for (summed over the parallel envs)."""
+    """Environment steps to train for (summed over the parallel envs); with --resume-from, the steps trained on top of the checkpoint's."""
     seed: int = 0
     """Seed of the policy and of the training envs (env i uses seed + i)."""
     num_envs: int = 16
@@ -59,7 +60,7 @@ class Args:
     out: str = "runs/ppo"
     """Directory the run writes to."""
     resume_from: str = ""
-    """Checkpoint (.zip) to continue from; its step count carries on."""
+    """Checkpoint (.zip) to continue from: its step count carries on, --total-timesteps more are trained, and its own hyperparameters are kept, whatever --n-steps, --batch-size, --n-epochs, --learning-rate, --gamma, --gae-lambda, --clip-range, --ent-coef and --net-arch say; the run prints the ones it uses."""
     progress_bar: bool = True
     """Show a progress bar (tqdm + rich)."""
 
@@ -243,6 +244,41 @@ def sintering_logger():
     return SinteringLogger()
 
 
+def model_hyperparameters(model):
+    """The settings a PPO model trains with, under sls-train's argument names."""
+    learning_rate = model.lr_schedule(1.0) if callable(model.learning_rate) else model.learning_rate
+    clip_range = model.clip_range(1.0) if callable(model.clip_range) else model.clip_range
+    net_arch = model.policy.net_arch
+    return {
+        "n_steps": int(model.n_steps), "batch_size": int(model.batch_size), "n_epochs": int(model.n_epochs),
+        "learning_rate": float(learning_rate), "gamma": float(model.gamma), "gae_lambda": float(model.gae_lambda),
+        "clip_range": float(clip_range), "ent_coef": float(model.ent_coef),
+        "net_arch": ",".join(str(size) for size in net_arch) if isinstance(net_arch, list) else str(net_arch),
+    }
+
+
+def _same_setting(name, given, used):
+    if name == "net_arch":
+        try:
+            return net_arch_layers(given) == net_arch_layers(used)
+        except ValueError:  # a checkpoint with separate policy and value networks
+            return False
+    return math.isclose(float(given), used, rel_tol=1e-9)
+
+
+def resume_message(args, model):
+    """What a resumed run trains with: the checkpoint's hyperparameters, not the flags'."""
+    used = model_hyperparameters(model)
+    ignored = [f"--{name.replace('_', '-')} {getattr(args, name)}" for name, value in used.items()
+               if not _same_setting(name, getattr(args, name), value)]
+    message = (f"resuming from {args.resume_from} at step {model.num_timesteps}: training {args.total_timesteps} "
+               f"more steps (--total-timesteps) with the checkpoint's hyperparameters, "
+               + ", ".join(f"{name}={value}" for name, value in used.items()))
+    if ignored:
+        message += f"\nignored, the checkpoint's values are used instead: {', '.join(ignored)}"
+    return message
+
+
 def train(args):
     import torch
     from stable_baselines3 import PPO
@@ -269,6 +305,7 @@ def train(args):
         check_matches(load_model(args.resume_from), venv, args.resume_from)
         model = load_model(args.resume_from, env=venv)
         model.tensorboard_log = str(out / "tensorboard")
+        print(resume_message(args, model))
     else:
         model = PPO(
             "MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.n_epochs,
@@ -297,6 +334,7 @@ def train(args):
     wall_s = time.perf_counter() - started
     model.save(out / "final_model.zip")
     record = {"args": asdict(args), "env_kwargs": settings, "frame_stack": args.frame_stack,
+              "hyperparameters": model_hyperparameters(model),
               "num_timesteps": int(model.num_timesteps), "wall_time_s": wall_s,
               "command": "sls-train " + " ".join(sys.argv[1:])}
     (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")

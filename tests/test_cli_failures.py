@@ -1,6 +1,7 @@
 """The agent commands and sls-reproduce refuse bad arguments in one line, with exit
-status 2, before any work."""
+status 2, before any work; a resumed run says which settings it trains with."""
 
+import json
 from dataclasses import fields
 
 import pytest
@@ -122,3 +123,38 @@ def test_sls_train_accepts_the_edges_of_each_range():
 def test_every_numeric_flag_of_sls_train_has_limits():
     numeric = {spec.name for spec in fields(train_ppo.Args) if spec.type in (int, float, "int", "float")}
     assert numeric == set(train_ppo.NUMERIC_LIMITS)
+
+
+# ------------------------------------------------------------------ a tiny run, and resuming it
+
+TINY_RUN = ["--env-id", ENV_ID, "--num-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+            "--eval-every-steps", "256", "--eval-episodes", "2", "--checkpoint-every-steps", "256", "--no-progress-bar"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("tiny") / "run"
+    assert train_ppo.main(TINY_RUN + ["--total-timesteps", "256", "--out", str(run)]) == 0
+    return run
+
+
+def test_resuming_says_it_trains_on_with_the_checkpoints_settings(tiny_run, tmp_path, capsys):
+    resumed = tmp_path / "resumed"
+    assert train_ppo.main(TINY_RUN + ["--total-timesteps", "128", "--gamma", "0.5", "--net-arch", "16",
+                                      "--out", str(resumed), "--resume-from", str(tiny_run / "final_model.zip")]) == 0
+    out = capsys.readouterr().out
+    assert f"resuming from {tiny_run / 'final_model.zip'} at step 256" in out and "128 more steps" in out
+    assert "gamma=0.99" in out and "net_arch=64,64" in out and "--gamma 0.5" in out and "--net-arch 16" in out
+    assert "--n-steps" not in out.split("ignored")[-1]  # the flag given agrees with the checkpoint
+    model = train_ppo.load_model(resumed / "final_model.zip")
+    assert model.gamma == 0.99 and model.num_timesteps >= 256 + 128
+    assert json.loads((resumed / "run.json").read_text())["hyperparameters"]["gamma"] == 0.99
+
+
+def test_the_help_says_what_resuming_keeps(capsys):
+    with pytest.raises(SystemExit) as exit:
+        train_ppo.parse_args(["--help"])
+    assert exit.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "its own hyperparameters are kept, whatever --n-steps" in text
+    assert "with --resume-from, the steps trained on top of the checkpoint's" in text
