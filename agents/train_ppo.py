@@ -4,7 +4,8 @@ Reads top to bottom: the arguments, the envs, the model (new or resumed), the ca
 (periodic evaluation on validation seeds, checkpoints), training, saving. Everything a
 run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
 (evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/`` and
-``run.json`` (arguments, hyperparameters, steps, wall time).
+``run.json`` (arguments, hyperparameters, steps, wall time). Every evaluation runs the
+same validation episodes.
 """
 
 import ast
@@ -52,7 +53,7 @@ class Args:
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value networks, comma separated."""
     eval_every_steps: int = 20_000
-    """Evaluate on validation seeds every this many env steps (0: never)."""
+    """Evaluate on validation seeds, the same episodes each time, every this many env steps (0: never)."""
     eval_episodes: int = 16
     """Validation episodes per evaluation, all run in one batch."""
     checkpoint_every_steps: int = 50_000
@@ -244,6 +245,21 @@ def sintering_logger():
     return SinteringLogger()
 
 
+def reseeded_eval_callback(eval_venv, seed, **kwargs):
+    """SB3's EvalCallback, but every evaluation runs the same validation episodes: the
+    eval env is seeded with ``seed`` (env i: ``seed + i``) before each one. SB3 seeds it
+    once, so each later evaluation would go on with the episodes after the last."""
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    class ReseededEvalCallback(EvalCallback):
+        def _on_step(self):
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(seed)  # applied at the reset that starts the evaluation
+            return super()._on_step()
+
+    return ReseededEvalCallback(eval_venv, **kwargs)
+
+
 def model_hyperparameters(model):
     """The settings a PPO model trains with, under sls-train's argument names."""
     learning_rate = model.lr_schedule(1.0) if callable(model.learning_rate) else model.learning_rate
@@ -282,7 +298,7 @@ def resume_message(args, model):
 def train(args):
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
     from .cli import check_out_dir
     from .seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
@@ -318,9 +334,10 @@ def train(args):
     # SB3 callbacks count calls, and each call is one step of every parallel env
     callbacks = [sintering_logger()]
     if args.eval_every_steps > 0:
-        callbacks.append(EvalCallback(
-            eval_venv, n_eval_episodes=args.eval_episodes, eval_freq=max(1, args.eval_every_steps // args.num_envs),
-            log_path=str(out / "eval"), best_model_save_path=str(out / "eval"), deterministic=True, verbose=0,
+        callbacks.append(reseeded_eval_callback(
+            eval_venv, VALIDATION_SEED_BASE, n_eval_episodes=args.eval_episodes,
+            eval_freq=max(1, args.eval_every_steps // args.num_envs), log_path=str(out / "eval"),
+            best_model_save_path=str(out / "eval"), deterministic=True, verbose=0,
         ))
     if args.checkpoint_every_steps > 0:
         callbacks.append(CheckpointCallback(

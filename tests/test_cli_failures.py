@@ -1,5 +1,5 @@
 """The agent commands and sls-reproduce refuse bad arguments in one line, with exit
-status 2, before any work; a resumed run says which settings it trains with."""
+status 2, before any work; periodic evaluation reruns the same validation episodes."""
 
 import json
 from dataclasses import fields
@@ -158,3 +158,28 @@ def test_the_help_says_what_resuming_keeps(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "its own hyperparameters are kept, whatever --n-steps" in text
     assert "with --resume-from, the steps trained on top of the checkpoint's" in text
+
+
+# ------------------------------------------------------------------ periodic evaluation
+
+def test_every_evaluation_reruns_the_same_validation_episodes(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+
+    from sls_agents.seeds import VALIDATION_SEED_BASE
+
+    settings = {"difficulty": "easy", "split": "train"}
+    training = train_ppo.make_vec_env(ENV_ID, 1, 0, settings)
+    model = PPO("MlpPolicy", training, n_steps=16, batch_size=16, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
+    model.set_logger(configure(None, []))
+    evaluation = train_ppo.make_vec_env(ENV_ID, 2, VALIDATION_SEED_BASE, settings)
+    callback = train_ppo.reseeded_eval_callback(evaluation, VALIDATION_SEED_BASE, n_eval_episodes=2, eval_freq=1,
+                                                log_path=str(tmp_path), deterministic=True, verbose=0)
+    callback.init_callback(model)
+    callback.on_step()
+    callback.on_step()  # the same policy, a second evaluation
+    first, second = callback.evaluations_results
+    assert first == second and callback.evaluations_length[0] == callback.evaluations_length[1]
+    assert first[0] != first[1]  # two different validation episodes, not one seen twice
+    training.close()
+    evaluation.close()
