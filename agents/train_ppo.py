@@ -5,7 +5,7 @@ Reads top to bottom: the arguments, the envs, the model (new or resumed), the ca
 run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
 (evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/`` and
 ``run.json`` (arguments, hyperparameters, steps, wall time). Every evaluation runs the
-same validation episodes.
+same validation episodes; no saved model stores the TensorBoard folder.
 """
 
 import ast
@@ -260,6 +260,22 @@ def reseeded_eval_callback(eval_venv, seed, **kwargs):
     return ReseededEvalCallback(eval_venv, **kwargs)
 
 
+def path_free_saves():
+    """An SB3 callback that clears the model's ``tensorboard_log`` once training has
+    started: SB3 reads it only to set up its logger, and would otherwise store this
+    machine's folder in every model saved (checkpoints, best and final)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class PathFreeSaves(BaseCallback):
+        def _on_training_start(self):
+            self.model.tensorboard_log = None
+
+        def _on_step(self):
+            return True
+
+    return PathFreeSaves()
+
+
 def model_hyperparameters(model):
     """The settings a PPO model trains with, under sls-train's argument names."""
     learning_rate = model.lr_schedule(1.0) if callable(model.learning_rate) else model.learning_rate
@@ -332,7 +348,7 @@ def train(args):
         )
 
     # SB3 callbacks count calls, and each call is one step of every parallel env
-    callbacks = [sintering_logger()]
+    callbacks = [path_free_saves(), sintering_logger()]
     if args.eval_every_steps > 0:
         callbacks.append(reseeded_eval_callback(
             eval_venv, VALIDATION_SEED_BASE, n_eval_episodes=args.eval_episodes,

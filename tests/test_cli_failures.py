@@ -1,7 +1,9 @@
 """The agent commands and sls-reproduce refuse bad arguments in one line, with exit
-status 2, before any work; periodic evaluation reruns the same validation episodes."""
+status 2, before any work; periodic evaluation reruns the same validation episodes;
+saved models carry no path of the machine."""
 
 import json
+import zipfile
 from dataclasses import fields
 
 import pytest
@@ -183,3 +185,21 @@ def test_every_evaluation_reruns_the_same_validation_episodes(tmp_path):
     assert first[0] != first[1]  # two different validation episodes, not one seen twice
     training.close()
     evaluation.close()
+
+
+# ------------------------------------------------------------------ saved models
+
+def saved_data(path):
+    with zipfile.ZipFile(path) as archive:
+        return archive.read("data").decode()
+
+
+def test_saved_models_carry_no_tensorboard_folder(tiny_run):
+    saved = [tiny_run / "final_model.zip", tiny_run / "eval" / "best_model.zip",
+             *sorted((tiny_run / "checkpoints").glob("*.zip"))]
+    assert len(saved) == 3
+    for path in saved:
+        data = saved_data(path)
+        assert json.loads(data).get("tensorboard_log") is None and str(tiny_run.parent) not in data, path
+        train_ppo.load_model(path)
+    assert list((tiny_run / "tensorboard").glob("ppo_*/events.out.tfevents.*")), "training no longer logs to TensorBoard"
