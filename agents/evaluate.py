@@ -203,7 +203,8 @@ def build_parser():
                         "pid+feedforward, open-loop-cem, mpc, mpc-privileged; parameters tuned at difficulty 'easy') "
                         "(default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
-    parser.add_argument("--out", type=Path, default=Path("eval"), help="output directory (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=Path("runs/eval"),
+                        help="output directory, created if missing (default: %(default)s)")
     return parser
 
 

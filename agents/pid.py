@@ -13,8 +13,8 @@ with the integral clamped so that its share of the action stays within [−2, 2]
 Gains are tuned per task and difficulty by :func:`tune_pid` on the train split's
 validation seeds, scored by the physical outcome (:data:`sls_agents.best_fixed.OBJECTIVE`),
 and shipped in ``agents/tuned/<EnvName>-<difficulty>.json`` (:mod:`sls_agents.registry`).
-``sls-tune-pid`` re-runs the search and writes ``./tuned/`` unless told otherwise; to
-refresh a shipped file, point ``--out`` at the package's own folder:
+``sls-tune-pid`` re-runs the search and writes ``./runs/tuned/`` unless told otherwise;
+to refresh a shipped file, point ``--out`` at the package's own folder:
 
     sls-tune-pid --env-id sls_env/ScanTrack-v1 --difficulty hard --out agents/tuned
 """
@@ -162,8 +162,9 @@ def main(argv=None):
                         help="difficulties (default: %(default)s)")
     parser.add_argument("--seeds", type=int, default=None,
                         help="validation seeds per candidate (default: 8 at easy, 16 at medium and hard)")
-    parser.add_argument("--out", type=Path, default=Path("tuned"),
-                        help="folder of the tuned files (default: ./%(default)s; the shipped ones are in agents/tuned)")
+    parser.add_argument("--out", type=Path, default=Path("runs/tuned"),
+                        help="folder of the tuned files, created if missing (default: ./%(default)s; the shipped ones "
+                        "are in agents/tuned)")
     args = parser.parse_args(argv)
     try:
         if args.seeds is not None and args.seeds < 1:

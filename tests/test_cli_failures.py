@@ -3,8 +3,10 @@ status 2, before any work; periodic evaluation reruns the same validation episod
 saved models carry no path of the machine."""
 
 import json
+import subprocess
 import zipfile
 from dataclasses import fields
+from pathlib import Path
 
 import pytest
 
@@ -203,3 +205,23 @@ def test_saved_models_carry_no_tensorboard_folder(tiny_run):
         assert json.loads(data).get("tensorboard_log") is None and str(tiny_run.parent) not in data, path
         train_ppo.load_model(path)
     assert list((tiny_run / "tensorboard").glob("ppo_*/events.out.tfevents.*")), "training no longer logs to TensorBoard"
+
+
+# ------------------------------------------------------------------ defaults
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_default_outputs_lie_under_runs_which_git_ignores(capsys):
+    from sls_agents import pid
+
+    assert evaluate_module.build_parser().get_default("out") == Path("runs/eval")
+    assert reproduce.build_parser().get_default("out") == Path("runs/reproduction")
+    with pytest.raises(SystemExit):
+        pid.main(["--help"])
+    assert "(default: ./runs/tuned;" in " ".join(capsys.readouterr().out.split())
+    if not (REPO / ".git").exists():
+        pytest.skip("not a git checkout")
+    outputs = [f"runs/{name}/results.md" for name in ("eval", "reproduction", "tuned")]
+    ignored = subprocess.run(["git", "check-ignore", *outputs], cwd=REPO, capture_output=True, text=True)
+    assert ignored.stdout.split() == outputs, ignored

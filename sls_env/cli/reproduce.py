@@ -436,7 +436,7 @@ def build_parser():
             "Takes a few seconds; --quick stops every run at the paper's 6 ms."
         ),
     )
-    parser.add_argument("--out", type=Path, default=Path("reproduction"), metavar="DIR",
+    parser.add_argument("--out", type=Path, default=Path("runs/reproduction"), metavar="DIR",
                         help="directory to write into, created if missing (default: ./%(default)s)")
     parser.add_argument("--quick", action="store_true",
                         help=f"stop at the paper's {PAPER_EXPOSURE_S * 1e3:g} ms instead of {LONG_EXPOSURE_S * 1e3:g} ms, "
