@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli import needs_train_extra
 from .seeds import TEST_SEED_BASE
 
 PROG = "sls-benchmark"
@@ -894,6 +895,7 @@ def build_parser():
     return parser
 
 
+@needs_train_extra(PROG)
 def main(argv=None):
     import gymnasium as gym
 
@@ -923,6 +925,8 @@ def main(argv=None):
         if args.command == "evaluate":
             models = committed_models(args.env_id, args.difficulty, args.models_root)
             check_agent_names(args.agents, baselines, models)
+            if models and (args.agents is None or set(args.agents) & set(models)):
+                import stable_baselines3  # noqa: F401  (the learned agents need the train extra: fail before any work)
         else:
             train_seeds = parse_seed_range(args.train_seeds, "--train-seeds", minimum=0)
             for algo in args.algos:
@@ -932,6 +936,7 @@ def main(argv=None):
                 raise UsageError(f"--total-timesteps must be a positive number of env steps, got {args.total_timesteps}")
             extra = check_train_args(args.train_args)
             check_agent_names(args.agents, baselines, dict.fromkeys(args.algos))
+            import stable_baselines3  # noqa: F401  (training needs the train extra: fail before any work)
             models = train_missing(args.env_id, args.difficulty, args.algos, train_seeds, args.total_timesteps,
                                    args.out, extra, args.models_root)
         run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents, models=models,

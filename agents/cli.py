@@ -1,11 +1,17 @@
 """What the agent commands share to fail cleanly: checks of their arguments made before
-any work."""
+any work, and one line instead of a traceback when the ``train`` extra is missing."""
 
 import argparse
+import functools
 import math
 import sys
 import tempfile
 from pathlib import Path
+
+TRAIN_EXTRA_MODULES = ("torch", "stable_baselines3", "tensorboard", "osqp")
+"""The packages of the ``train`` extra (``pip install 'sls_env[train]'``): the env needs
+none of them, the agent commands do."""
+
 
 class OneLineParser(argparse.ArgumentParser):
     """argparse whose usage errors are one line, ``<prog>: error: …``, exit status 2."""
@@ -13,6 +19,39 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message):
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(2)
+
+
+def missing_train_extra(error):
+    """The top-level module of the train extra that ``error`` (an ImportError) failed to
+    import, or None if it is about something else."""
+    module = (getattr(error, "name", None) or "").split(".")[0]
+    return module if module in TRAIN_EXTRA_MODULES else None
+
+
+def train_extra_message(prog, module):
+    return (f"{prog}: error: {module} is not installed (or does not import); the agent commands need the "
+            f"'train' extra: pip install 'sls_env[train]'")
+
+
+def needs_train_extra(prog):
+    """Decorate a command's ``main(argv)``: an import of a package of the train extra that
+    fails anywhere in it becomes one line on stderr and exit status 2."""
+
+    def decorate(main):
+        @functools.wraps(main)
+        def guarded(argv=None):
+            try:
+                return main(argv)
+            except ImportError as error:
+                module = missing_train_extra(error)
+                if module is None:
+                    raise
+                print(train_extra_message(prog, module), file=sys.stderr)
+                return 2
+
+        return guarded
+
+    return decorate
 
 
 def sls_env_ids():

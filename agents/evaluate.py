@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .best_fixed import best_fixed_power_agent
-from .cli import check_env_id, check_out_dir
+from .cli import check_env_id, check_out_dir, needs_train_extra
 from .fixed_power import FixedPowerAgent
-from .registry import BASELINES
 from .rollouts import make_batch_env, run_episodes
 from .seeds import TEST_SEED_BASE
 
@@ -77,7 +76,10 @@ def ppo_model_path(argument, env_id, difficulty):
 def check_agent_spec(spec, env_id=None, difficulty="easy"):
     """``spec`` names an agent :func:`build_agent` can build, else a ValueError; checks
     only, before any episode is run (with ``env_id``, also that a ppo agent's model file
-    is there)."""
+    is there). Imports what the agent needs (the baselines' registry, SB3 for ppo), so
+    that a missing package shows before the work too."""
+    from .registry import BASELINES
+
     kind, _, argument = spec.partition(":")
     if kind in BASELINES and not argument:
         return spec
@@ -90,6 +92,8 @@ def check_agent_spec(spec, env_id=None, difficulty="easy"):
     if kind == "best-fixed" and not argument:
         return spec
     if kind == "ppo":
+        import stable_baselines3  # noqa: F401
+
         if env_id is not None:
             path = ppo_model_path(argument, env_id, difficulty)
             if not path.is_file():
@@ -104,6 +108,8 @@ def build_agent(spec, env_id, env, difficulty="easy"):
     """An agent from its command-line name: fixed:<W>, best-fixed, ppo, ppo:<path>, or a
     baseline of :data:`sls_agents.registry.BASELINES` (pid among them) with the
     parameters tuned for ``env_id`` at ``difficulty``."""
+    from .registry import BASELINES
+
     check_agent_spec(spec)
     kind, _, argument = spec.partition(":")
     if kind in BASELINES and not argument:
@@ -208,6 +214,7 @@ def build_parser():
     return parser
 
 
+@needs_train_extra("sls-eval")
 def main(argv=None):
     import gymnasium as gym
 

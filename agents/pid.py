@@ -29,7 +29,7 @@ import numpy as np
 from sls_env.tasks.observation import PATCH_CENTER_INDEX, PATCH_SAMPLES
 
 from .best_fixed import score_candidates, tuning_record, validation_seeds
-from .cli import check_env_id, check_out_dir
+from .cli import check_env_id, check_out_dir, needs_train_extra
 
 MEASUREMENTS = ("patch_max", "patch_center")
 
@@ -142,6 +142,7 @@ def stored_gains(env_id, difficulty="easy"):
 TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 
 
+@needs_train_extra("sls-tune-pid")
 def main(argv=None):
     """``sls-tune-pid``: re-run the grid search and write the gains into the tuned files."""
     import argparse

@@ -17,6 +17,8 @@ import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+from .cli import needs_train_extra
+
 
 @dataclass
 class Args:
@@ -312,6 +314,7 @@ def resume_message(args, model):
 
 
 def train(args):
+    import tensorboard  # noqa: F401  (SB3 needs it for the logs in --out; checked before any work)
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -376,6 +379,7 @@ def train(args):
     return out / "final_model.zip", record
 
 
+@needs_train_extra("sls-train")
 def main(argv=None):
     import gymnasium as gym
 

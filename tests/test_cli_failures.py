@@ -1,9 +1,12 @@
 """The agent commands and sls-reproduce refuse bad arguments in one line, with exit
 status 2, before any work; periodic evaluation reruns the same validation episodes;
-saved models carry no path of the machine."""
+saved models carry no path of the machine; a missing train extra is one line too."""
 
 import json
+import os
 import subprocess
+import sys
+import textwrap
 import zipfile
 from dataclasses import fields
 from pathlib import Path
@@ -225,3 +228,30 @@ def test_default_outputs_lie_under_runs_which_git_ignores(capsys):
     outputs = [f"runs/{name}/results.md" for name in ("eval", "reproduction", "tuned")]
     ignored = subprocess.run(["git", "check-ignore", *outputs], cwd=REPO, capture_output=True, text=True)
     assert ignored.stdout.split() == outputs, ignored
+
+
+# ------------------------------------------------------------------ the train extra missing
+
+BLOCKED = [
+    ("sls-train", "sls_agents.train_ppo", ["torch"], ["--out", "{tmp}/run", "--no-progress-bar"]),
+    ("sls-eval", "sls_agents.evaluate", ["osqp"], ["--agents", "fixed:0.3", "--episodes", "2", "--out", "{tmp}/e"]),
+    ("sls-tune-pid", "sls_agents.pid", ["osqp"], ["--out", "{tmp}/t"]),
+    ("sls-benchmark", "sls_agents.benchmark", ["stable_baselines3", "torch"],
+     ["evaluate", "--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--out", "{tmp}/b"]),
+]
+
+
+@pytest.mark.parametrize("prog, module, blocked, argv", BLOCKED, ids=[entry[0] for entry in BLOCKED])
+def test_a_missing_train_extra_is_one_line_and_status_2(prog, module, blocked, argv, tmp_path):
+    script = textwrap.dedent(f"""
+        import sys
+        sys.modules.update(dict.fromkeys({blocked!r}))  # as if not installed: importing them fails
+        from {module} import main
+        sys.exit(main({[value.format(tmp=tmp_path) for value in argv]!r}))
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
+                            cwd=tmp_path, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    lines = [line for line in result.stderr.splitlines() if f"{prog}: warning:" not in line]
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"{prog}: error: {blocked[0]}") and "pip install 'sls_env[train]'" in lines[0]
+    assert list(tmp_path.iterdir()) == []
