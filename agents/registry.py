@@ -24,7 +24,8 @@ shipped files, write into the package's folder::
     python -c "from sls_agents.registry import tune_baselines; tune_baselines('sls_env/ScanTrack-v1', 'hard', 'agents/tuned')"
 
 (``sls-tune-pid --out agents/tuned`` refreshes only the PID's entry). Left to their
-defaults, both write into ``./tuned``, so that tuning never changes an installed package.
+defaults, both write into ``./runs/tuned``, so that tuning never changes an installed package
+or dirties a checkout (``runs/`` is git-ignored).
 """
 
 import json
@@ -41,7 +42,10 @@ from .open_loop import OpenLoopAgent, tune_open_loop
 from .pid import TUNING_SEEDS, PIDAgent, PIDGains, tune_pid
 
 TUNED_FOLDER = "tuned"
-"""The shipped tuned files' folder inside the package, and the default output folder."""
+"""The shipped tuned files' folder inside the package."""
+
+DEFAULT_TUNING_OUT = "runs/tuned"
+"""Where re-tuning writes unless told otherwise."""
 
 TUNED_BASELINES = ("best-constant", "feedforward", "pid", "pid+feedforward", "open-loop-cem")
 """The baselines whose parameters are tuned and shipped, in the order they are tuned
@@ -115,7 +119,7 @@ def _tuning_order(name):
     return TUNED_BASELINES.index(name) if name in TUNED_BASELINES else len(TUNED_BASELINES)
 
 
-def tune_baselines(env_id, difficulty, out_dir=TUNED_FOLDER, seeds=None, progress=print):
+def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, progress=print):
     """Tune every baseline of :data:`TUNED_BASELINES` for ``env_id`` at ``difficulty`` on the
     train split's validation seeds (``seeds``: how many, by default 8 at easy and 16
     otherwise) and write ``out_dir/<EnvName>-<difficulty>.json`` after each, so that an
