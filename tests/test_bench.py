@@ -23,3 +23,24 @@ def test_paper_style_baseline_computes_the_same_physics():
         baseline.step(1e-3, 1.7)
         engine.advance(1e-3, laser_power_w=1.7)
     assert abs(baseline.temperature - engine.temperature_k).max() < 1e-9
+
+
+def test_without_the_train_extra_row_e_is_left_out_with_one_line(monkeypatch, capsys):
+    import sls_env.cli.bench as bench
+
+    real = bench.importlib.util.find_spec
+    monkeypatch.setattr(bench.importlib.util, "find_spec",
+                        lambda name, *args: None if name == "stable_baselines3" else real(name, *args))
+    assert main(["--quick"]) == 0
+    captured = capsys.readouterr()
+    assert not re.search(r"^\| e \|", captured.out, re.MULTILINE)
+    assert re.search(r"^\| a \|", captured.out, re.MULTILINE)
+    assert "row e (SB3 PPO) left out" in captured.err and "pip install 'sls_env[train]'" in captured.err
+
+
+def test_repeats_must_be_positive(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as error:
+        main(["--repeats", "0"])
+    assert error.value.code == 2 and "--repeats must be a whole number ≥ 1, got 0" in capsys.readouterr().err

@@ -36,7 +36,7 @@ LEGACY_ENVELOPE_K = 5.0
 """``fidelity=None`` keeps the envs' first solver, substepped Euler at 0.25 ms, with no
 error control (its arithmetic is what old results were computed with): the bound it is
 held to here is its measured envelope on this grid, 0.78 × max(1, ΔT / 100 K) × this at
-worst (docs/accuracy.md), not a promise."""
+worst (docs/stability.md), not a promise."""
 
 BOUNDS_K = {**{name: preset.error_bound_k for name, preset in FIDELITY_PRESETS.items()}, None: LEGACY_ENVELOPE_K}
 

@@ -17,6 +17,7 @@ same bed numbered at random ("order"), and the compiled kernels against the nump
 """
 
 import argparse
+import importlib.util
 import os
 import sys
 import time
@@ -388,9 +389,18 @@ def run(quick=False, repeats=5):
                  f"({ordered_near:.0%} of contacts within 64 entries) vs numbered at random ({shuffled_near:.0%})",
                  1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
     rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
-    rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096)
-    rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"], "Pendulum-v1"))
+    if training_available():
+        rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096)
+        rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows
+
+
+TRAINING_MODULES = ("torch", "stable_baselines3")
+"""What row e trains with: the ``train`` extra (``pip install 'sls_env[train]'``)."""
+
+
+def training_available():
+    return all(importlib.util.find_spec(name) is not None for name in TRAINING_MODULES)
 
 
 def format_rows(rows):
@@ -419,6 +429,11 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="tiny sizes, one repeat: checks that it runs")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved repeats per figure (default: %(default)s)")
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats must be a whole number ≥ 1, got {args.repeats}")
+    if not training_available():
+        print("sls-bench: row e (SB3 PPO) left out: torch and stable-baselines3 come with the 'train' extra, "
+              "pip install 'sls_env[train]'", file=sys.stderr)
     print(format_rows(run(quick=args.quick, repeats=1 if args.quick else args.repeats)))
     return 0
 
