@@ -61,10 +61,12 @@ FEEDBACK_THRESHOLD = 0.80
 """The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
 without degradation on ScanTrack hard."""
 
-LEARNED_ALGOS = ("ppo", "ppo-stack4")
-"""What ``run`` trains by default: PPO on single observations and on the last four."""
+LEARNED_ALGOS = ("ppo", "ppo-stack4", "ppo-residual")
+"""What ``run`` trains by default: PPO on single observations, on the last four, and as
+a residual on the tuned pid+feedforward (:mod:`sls_agents.residual`)."""
 
-_ALGO_PATTERN = re.compile(r"^ppo(?:-stack([1-9][0-9]*))?$")
+_ALGO_PATTERN = re.compile(r"^ppo(-residual)?(?:-stack([1-9][0-9]*))?$")
+ALGO_NAMES = "'ppo', 'ppo-residual', 'ppo-stack<N>' or 'ppo-residual-stack<N>'"
 
 MODELS_ROOT = Path(__file__).resolve().with_name("models")
 """Committed models: ``<EnvName>/<difficulty>/<algo>/seed<k>.zip`` with ``seed<k>.run.json``."""
@@ -134,12 +136,26 @@ def check_out_file(path, option="--out"):
     return path
 
 
-def frame_stack_of(algo):
-    """The frame stack a learned agent's name implies: ``ppo`` 1, ``ppo-stack<N>`` N."""
+def _algo_match(algo):
     match = _ALGO_PATTERN.match(algo)
     if not match:
-        raise ValueError(f"learned agent name must be 'ppo' or 'ppo-stack<N>' with N ≥ 1, got {algo!r}")
-    return int(match.group(1) or 1)
+        raise ValueError(f"learned agent name must be {ALGO_NAMES} with N ≥ 1, got {algo!r}")
+    return match
+
+
+def frame_stack_of(algo):
+    """The frame stack a learned agent's name implies: ``ppo`` 1, ``ppo-stack<N>`` N."""
+    return int(_algo_match(algo).group(2) or 1)
+
+
+def is_residual(algo):
+    """Whether a learned agent's name says it is a residual policy (``ppo-residual…``)."""
+    return bool(_algo_match(algo).group(1))
+
+
+def training_flags(algo):
+    """The sls-train flags a learned agent's name implies."""
+    return ["--frame-stack", str(frame_stack_of(algo))] + (["--residual"] if is_residual(algo) else [])
 
 
 # ---------------------------------------------------------------------------- agents
@@ -163,7 +179,7 @@ def committed_models(env_id, difficulty, root=MODELS_ROOT):
         return found
     for algo_dir in sorted(path for path in folder.iterdir() if path.is_dir()):
         if not _ALGO_PATTERN.match(algo_dir.name):
-            warn(f"ignoring {str(algo_dir)!r}: a learned agent's folder is 'ppo' or 'ppo-stack<N>'")
+            warn(f"ignoring {str(algo_dir)!r}: a learned agent's folder is {ALGO_NAMES}")
             continue
         seeds = {}
         for model in algo_dir.glob("seed*.zip"):
@@ -175,19 +191,24 @@ def committed_models(env_id, difficulty, root=MODELS_ROOT):
     return found
 
 
-def load_learned_agent(path, algo, env):
+def load_learned_agent(path, algo, env, env_id, difficulty):
+    """The committed model at ``path`` as an agent on ``env``; a residual one (by its
+    folder's name) on the tuned base of ``env_id`` at ``difficulty``."""
     from .evaluate import PPOAgent, _SingleSpaces
+    from .residual import ResidualPPOAgent, augmented_space, build_base
     from .train_ppo import check_matches, load_model
 
     model = load_model(path)
     spaces = _SingleSpaces(env)
+    if is_residual(algo):
+        spaces.observation_space = augmented_space(spaces.observation_space)
     check_matches(model, spaces, path)
     agent = PPOAgent(model, algo, spaces.observation_space.shape[0])
     expected = frame_stack_of(algo)
     if agent.frame_stack != expected:
         raise ValueError(f"model {str(path)!r} stacks {agent.frame_stack} observations, but its folder {algo!r} "
                          f"says {expected}")
-    return agent
+    return ResidualPPOAgent(agent, build_base(env_id, difficulty, env), algo) if is_residual(algo) else agent
 
 
 @dataclass
@@ -285,7 +306,7 @@ def evaluate_entries(entries, env_id, difficulty, split, seeds, progress=True):
                 for training_seed in (entry.models or [None]):
                     bar.set_postfix_str(entry.name if training_seed is None else f"{entry.name} seed {training_seed}")
                     if entry.learned:
-                        agent = load_learned_agent(entry.models[training_seed], entry.name, env)
+                        agent = load_learned_agent(entry.models[training_seed], entry.name, env, env_id, difficulty)
                     else:
                         agent = entry.builder(env_id, difficulty, env)
                     records = run_episodes(agent, env_id, seeds, env=env)
@@ -431,14 +452,15 @@ def train_missing(env_id, difficulty, algos, train_seeds, total_timesteps, out, 
             else:
                 print(f"{algo} seed {seed}: training {total_timesteps} steps into {run_dir}")
                 args = parse_args(["--env-id", env_id, "--difficulty", difficulty, "--seed", str(seed),
-                                   "--frame-stack", str(frame_stack_of(algo)), "--total-timesteps", str(total_timesteps),
+                                   *training_flags(algo), "--total-timesteps", str(total_timesteps),
                                    "--out", str(run_dir), *extra_args])
                 final, _ = train(args)
             found[algo][seed] = final
     return found
 
 
-_TRAIN_ARGS_OWNED = ("--env-id", "--difficulty", "--seed", "--frame-stack", "--total-timesteps", "--out")
+_TRAIN_ARGS_OWNED = ("--env-id", "--difficulty", "--seed", "--frame-stack", "--residual", "--no-residual",
+                     "--total-timesteps", "--out")
 
 
 def check_train_args(text):
@@ -870,7 +892,8 @@ def build_parser():
     run.add_argument("--train-seeds", default="0:5",
                      help="training seeds as A:B, half-open, with 0 ≤ A < B (default: %(default)s)")
     run.add_argument("--algos", nargs="+", default=list(LEARNED_ALGOS), metavar="ALGO",
-                     help="learned agents: ppo, or ppo-stack<N> for a policy on the last N observations "
+                     help="learned agents: ppo, ppo-stack<N> for a policy on the last N observations, "
+                     "ppo-residual (or ppo-residual-stack<N>) for a residual on the tuned pid+feedforward "
                      "(default: %(default)s)")
     run.add_argument("--total-timesteps", type=int, default=200_000,
                      help="env steps per training run (default: %(default)s)")
@@ -931,7 +954,7 @@ def main(argv=None):
             train_seeds = parse_seed_range(args.train_seeds, "--train-seeds", minimum=0)
             for algo in args.algos:
                 if not _ALGO_PATTERN.match(algo):
-                    raise UsageError(f"--algos: learned agent names are 'ppo' or 'ppo-stack<N>' with N ≥ 1, got {algo!r}")
+                    raise UsageError(f"--algos: learned agent names are {ALGO_NAMES} with N ≥ 1, got {algo!r}")
             if args.total_timesteps < 1:
                 raise UsageError(f"--total-timesteps must be a positive number of env steps, got {args.total_timesteps}")
             extra = check_train_args(args.train_args)

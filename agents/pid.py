@@ -93,6 +93,14 @@ class PIDAgent:
         self._integral = np.zeros(num_envs)
         self._previous_error = None
 
+    def reset_members(self, mask):
+        """Start the members where ``mask`` is true afresh (a vector env's autoreset): no
+        integral, and no derivative on their next step."""
+        mask = np.asarray(mask, dtype=bool)
+        self._integral = np.where(mask, 0.0, self._integral)
+        if self._previous_error is not None:
+            self._previous_error = np.where(mask, np.nan, self._previous_error)
+
     def _feedback(self, observations):
         """kp·e + ki·Σe·Δt + kd·Δe/Δt per member, unclipped (the integral clamped)."""
         measured = np.where(self._by_max, measure(observations, "patch_max"), measure(observations, "patch_center"))
@@ -101,7 +109,9 @@ class PIDAgent:
         self._integral = self._integral + error * self.control_dt
         limit = np.divide(2.0, ki, out=np.full_like(ki, np.inf), where=ki > 0)
         self._integral = np.clip(self._integral, -limit, limit)
-        derivative = 0.0 if self._previous_error is None else (error - self._previous_error) / self.control_dt
+        # a member just reset has no previous error (NaN): no derivative on its first step
+        derivative = 0.0 if self._previous_error is None else np.nan_to_num(
+            (error - self._previous_error) / self.control_dt, nan=0.0)
         self._previous_error = error
         return self._columns["kp"] * error + ki * self._integral + self._columns["kd"] * derivative
 

@@ -30,6 +30,10 @@ class Args:
     """Any further env keywords as a JSON object, e.g. '{"max_power_w": 3.0, "randomize": {"sensor_delay_steps": [0, 2]}}'."""
     frame_stack: int = 1
     """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and the drift of the physics."""
+    residual: bool = False
+    """Learn a residual on the tuned pid+feedforward of the same task and difficulty (sls_agents.residual): the policy sees the observation and that controller's action, and adds up to 0.5 action units to it."""
+    log_std_init: float = None
+    """Initial log standard deviation of the policy's actions (default: SB3's 0, or -1 with --residual, so that exploration starts near the base controller)."""
     total_timesteps: int = 200_000
     """Environment steps to train for (summed over the parallel envs); with --resume-from, the steps trained on top of the checkpoint's."""
     seed: int = 0
@@ -121,6 +125,7 @@ NUMERIC_LIMITS = {
     "eval_episodes": (1, None, False, False),
     "checkpoint_every_steps": (0, None, False, False),
     "frame_stack": (1, None, False, False),
+    "log_std_init": (-10.0, 2.0, False, False),  # None: the default of the policy kind
 }
 """What each numeric flag of sls-train allows."""
 
@@ -143,11 +148,14 @@ def check_args(args):
 
     for name, (low, high, low_open, high_open) in NUMERIC_LIMITS.items():
         value = getattr(args, name)
+        if value is None:
+            continue
         integer = isinstance(low, int)
         flag = "--" + name.replace("_", "-")
         if integer and (isinstance(value, bool) or int(value) != value):
             raise ValueError(f"{flag} must be an integer, got {value!r}")
         check_number(flag, value, low, high, low_open, high_open, integer=integer)
+
     if args.n_steps * args.num_envs < 2:
         raise ValueError(f"--n-steps × --num-envs must be at least 2 (one rollout's transitions), got "
                          f"{args.n_steps} × {args.num_envs}")
@@ -180,9 +188,11 @@ def env_settings(args):
     return {"difficulty": args.difficulty, "split": "train", **extra}
 
 
-def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1):
-    """The native vector env behind SB3's VecEnv interface, with episode statistics and,
-    if ``frame_stack`` > 1, the last ``frame_stack`` observations stacked."""
+def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False):
+    """The native vector env behind SB3's VecEnv interface, with episode statistics,
+    if ``residual`` as a residual policy meets it (:func:`sls_agents.residual.residual_vec_env`
+    on the tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last
+    ``frame_stack`` observations stacked."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
@@ -193,6 +203,10 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1):
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
     vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     venv = VecMonitor(SB3VecEnv(vector))
+    if residual:
+        from .residual import build_base, residual_vec_env
+
+        venv = residual_vec_env(venv, build_base(env_id, (env_kwargs or {}).get("difficulty", "easy"), vector))
     if frame_stack > 1:
         venv = VecFrameStack(venv, n_stack=int(frame_stack))
     venv.seed(seed)
@@ -313,6 +327,18 @@ def resume_message(args, model):
     return message
 
 
+def log_std_init(args):
+    """The policy's initial log standard deviation: the flag's, else SB3's default (0),
+    or :data:`sls_agents.residual.RESIDUAL_LOG_STD_INIT` for a residual policy."""
+    if args.log_std_init is not None:
+        return float(args.log_std_init)
+    if args.residual:
+        from .residual import RESIDUAL_LOG_STD_INIT
+
+        return RESIDUAL_LOG_STD_INIT
+    return 0.0
+
+
 def train(args):
     import tensorboard  # noqa: F401  (SB3 needs it for the logs in --out; checked before any work)
     import torch
@@ -327,12 +353,14 @@ def train(args):
     torch.set_num_threads(1)  # small MLPs: threads cost more than they give
     settings = env_settings(args)
     try:
-        venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack)
+        venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack,
+                            args.residual)
     except TypeError as error:  # a keyword the env does not take
         if not args.env_kwargs:
             raise
         raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
-    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack)
+    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack,
+                             args.residual)
     out.mkdir(parents=True, exist_ok=True)
 
     if args.resume_from:
@@ -346,7 +374,7 @@ def train(args):
             "MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.n_epochs,
             learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=args.gae_lambda,
             clip_range=args.clip_range, ent_coef=args.ent_coef,
-            policy_kwargs={"net_arch": net_arch_layers(args.net_arch)},
+            policy_kwargs={"net_arch": net_arch_layers(args.net_arch), "log_std_init": log_std_init(args)},
             tensorboard_log=str(out / "tensorboard"), seed=args.seed, device="cpu", verbose=0,
         )
 

@@ -1,0 +1,127 @@
+"""Residual PPO: a learned correction on top of a tuned non-learned controller.
+
+The policy sees the observation and the base controller's action, and its own action
+a_r ∈ [−1, 1] is added to the base's, scaled:
+
+    a = clip(a_base + RESIDUAL_SCALE · a_r, −1, 1)
+
+(residual policy learning: Silver et al. 2018, arXiv:1812.06298; Johannink et al. 2019,
+ICRA). The base is :data:`RESIDUAL_BASE` with the parameters tuned for the same task ×
+difficulty (``agents/tuned``), built from the same observations, so the residual agent
+sees nothing the base does not: it is an observation-only agent like the base. A policy
+whose output is zero is the base itself; training starts near it, with the policy's
+initial standard deviation ``exp(RESIDUAL_LOG_STD_INIT)`` of an action unit.
+
+Training wraps the vector env (:func:`residual_vec_env`); evaluation wraps a trained
+policy (:class:`ResidualPPOAgent`). Both use :func:`augment` and :func:`compose`, so the
+policy meets the same inputs and its action the same composition in both.
+"""
+
+import functools
+
+import numpy as np
+
+RESIDUAL_BASE = "pid+feedforward"
+"""The tuned baseline a residual policy corrects: the best observation-only baseline by
+the physical score on ScanTrack-v1 hard among the cheap ones (docs/benchmark.md)."""
+
+RESIDUAL_SCALE = 0.5
+"""How far the residual can move the action, in action units (1 unit is max_power_w / 2):
+half the range, so that it can undo most of a wrong base decision but not all."""
+
+RESIDUAL_LOG_STD_INIT = -1.0
+"""The policy's initial log standard deviation (SB3's ``log_std_init``; its default is
+0): e⁻¹ ≈ 0.37 action units, times the scale ≈ 9 % of max_power_w, so that the first
+rollouts explore around the base instead of drowning it in noise."""
+
+
+def augment(observations, base_actions):
+    """The residual policy's input: the observation with the base's action appended."""
+    return np.concatenate([observations, np.asarray(base_actions, np.float32).reshape(len(observations), -1)],
+                          axis=1).astype(np.float32)
+
+
+def compose(base_actions, residual_actions):
+    """The action sent to the env: the base's plus the scaled residual, clipped."""
+    residual = np.clip(np.asarray(residual_actions, np.float32).reshape(np.shape(base_actions)), -1.0, 1.0)
+    return np.clip(base_actions + RESIDUAL_SCALE * residual, -1.0, 1.0).astype(np.float32)
+
+
+def augmented_space(space):
+    """The residual policy's observation space: ``space`` and one action in [−1, 1]."""
+    from gymnasium import spaces
+
+    low = np.append(space.low, np.float32(-1.0)).astype(np.float32)
+    high = np.append(space.high, np.float32(1.0)).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def build_base(env_id, difficulty, env):
+    """The tuned :data:`RESIDUAL_BASE` of ``env_id`` at ``difficulty``, on ``env``."""
+    from .registry import BASELINES
+
+    return BASELINES[RESIDUAL_BASE](env_id, difficulty, env)
+
+
+def residual_vec_env(venv, base):
+    """``venv`` (an SB3 VecEnv) as the residual policy meets it: observations augmented
+    with ``base``'s action, actions composed with it. An ended member's base state is
+    reset before it acts on the next episode's first observation (SB3 vector envs
+    return that observation in the step that ended the episode)."""
+    return _residual_vec_env_class()(venv, base)
+
+
+@functools.cache
+def _residual_vec_env_class():
+    # one class for every wrapped env (SB3's EvalCallback warns when the training and
+    # evaluation envs differ in type), made on first use: SB3 comes with the train extra
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ResidualVecEnv(VecEnvWrapper):
+        def __init__(self, venv, base):
+            super().__init__(venv, observation_space=augmented_space(venv.observation_space))
+            self.base = base
+            self._base_actions = None
+
+        def _augment(self, observations):
+            self._base_actions = self.base.act(observations)
+            return augment(observations, self._base_actions)
+
+        def reset(self):
+            observations = self.venv.reset()
+            self.base.reset(self.num_envs)
+            return self._augment(observations)
+
+        def step_async(self, actions):
+            self.venv.step_async(compose(self._base_actions, actions))
+
+        def step_wait(self):
+            observations, rewards, dones, infos = self.venv.step_wait()
+            if np.any(dones):
+                self.base.reset_members(np.asarray(dones, dtype=bool))
+            return self._augment(observations), rewards, dones, infos
+
+    return ResidualVecEnv
+
+
+class ResidualPPOAgent:
+    """A trained residual policy (a :class:`sls_agents.evaluate.PPOAgent` on augmented
+    observations, frame-stacked or not) acting on top of its base."""
+
+    learned = True
+    privileged = False
+
+    def __init__(self, policy, base, name="ppo-residual"):
+        self.policy = policy
+        self.base = base
+        self.name = name
+        self.frame_stack = policy.frame_stack
+
+    def reset(self, num_envs=1):
+        self.base.reset(num_envs)
+        self.policy.reset(num_envs)
+
+    def act(self, observations):
+        observations = np.atleast_2d(observations)
+        base_actions = self.base.act(observations)
+        return compose(base_actions, self.policy.act(augment(observations, base_actions)))

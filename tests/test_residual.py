@@ -1,0 +1,112 @@
+"""The residual agent is its base plus a scaled correction, in training as in evaluation:
+a zero residual reproduces the tuned pid+feedforward exactly, across autoresets."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sls_env  # noqa: F401 (registers the envs)
+from sls_agents.pid import PIDAgent, PIDGains
+from sls_agents.residual import RESIDUAL_SCALE, ResidualPPOAgent, augment, build_base, compose
+from sls_agents.rollouts import make_batch_env, run_episodes
+
+ENV_ID, DIFFICULTY = "sls_env/ScanTrack-v1", "hard"
+SEEDS = [10_000, 10_001, 10_002]
+
+
+def test_compose_adds_the_scaled_residual_and_clips():
+    base = np.array([[0.2], [0.9], [-0.9]], np.float32)
+    composed = compose(base, np.array([[1.0], [1.0], [-3.0]]))
+    np.testing.assert_allclose(composed[:, 0], [0.2 + RESIDUAL_SCALE, 1.0, -1.0], rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(compose(base, np.zeros((3, 1))), base)
+    assert augment(np.zeros((3, 5), np.float32), base).shape == (3, 6)
+
+
+def test_pid_reset_members_starts_a_member_afresh():
+    gains = PIDGains("patch_max", -0.5, 1.0, 30.0, kd=0.01)
+    observations = np.random.default_rng(0).uniform(-1, 1, (2, 55)).astype(np.float32)
+    running = PIDAgent(gains, 1e-3)
+    running.reset(2)
+    for _ in range(5):
+        running.act(observations)
+    running.reset_members(np.array([True, False]))
+    fresh = PIDAgent(gains, 1e-3)
+    fresh.reset(2)
+    kept = running._integral[1]
+    np.testing.assert_allclose(running.act(observations)[0], fresh.act(observations)[0], rtol=0, atol=1e-7)
+    assert running._integral[1] != 0.0 and kept != 0.0
+
+
+class _ZeroPolicy:
+    frame_stack = 1
+
+    def reset(self, num_envs=1):
+        pass
+
+    def act(self, observations):
+        return np.zeros((len(observations), 1), np.float32)
+
+
+def test_a_zero_residual_agent_is_its_base():
+    env = make_batch_env(ENV_ID, len(SEEDS), difficulty=DIFFICULTY, split="train")
+    base = run_episodes(build_base(ENV_ID, DIFFICULTY, env), ENV_ID, SEEDS, env=env)
+    residual = run_episodes(ResidualPPOAgent(_ZeroPolicy(), build_base(ENV_ID, DIFFICULTY, env)), ENV_ID, SEEDS,
+                            env=env)
+    np.testing.assert_array_equal(residual.sintered_without_degradation, base.sintered_without_degradation)
+    np.testing.assert_array_equal(residual.power_w, base.power_w)
+
+
+def test_the_training_wrapper_with_a_zero_residual_replays_the_base_across_autoresets():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from sls_agents.residual import residual_vec_env
+    from sls_env.envs.sb3_vec_env import SB3VecEnv
+
+    vector = gym.make_vec(ENV_ID, num_envs=len(SEEDS), vectorization_mode="vector_entry_point",
+                          difficulty=DIFFICULTY, split="train")
+    venv = residual_vec_env(VecMonitor(SB3VecEnv(vector)), build_base(ENV_ID, DIFFICULTY, vector))
+    venv.seed(SEEDS[0])  # member i: SEEDS[0] + i
+    observations = venv.reset()
+    assert observations.shape == (len(SEEDS), vector.single_observation_space.shape[0] + 1)
+    finals = {}
+    for _ in range(400):
+        observations, _, dones, infos = venv.step(np.zeros((len(SEEDS), 1), np.float32))
+        for member in np.flatnonzero(dones):
+            finals.setdefault(member, []).append(infos[member]["sintered_without_degradation"])
+            # the base acted on the new episode's first observation as a fresh controller
+            fresh = build_base(ENV_ID, DIFFICULTY, vector)
+            fresh.reset(1)
+            first_action = fresh.act(observations[member:member + 1, :-1])
+            assert observations[member, -1] == pytest.approx(float(first_action[0, 0]), abs=1e-6)
+            assert venv.base._integral[member] == pytest.approx(fresh._integral[0], abs=1e-12)
+        if all(len(finals.get(member, [])) >= 2 for member in range(len(SEEDS))):
+            break
+    # each member's first episode is the base agent's on the same seed
+    base_env = make_batch_env(ENV_ID, 1, difficulty=DIFFICULTY, split="train")
+    for member in range(len(SEEDS)):
+        first = run_episodes(build_base(ENV_ID, DIFFICULTY, base_env), ENV_ID, [SEEDS[member]], env=base_env)
+        assert finals[member][0] == pytest.approx(first.sintered_without_degradation[0], abs=1e-12)
+    assert all(len(values) >= 2 for values in finals.values())
+
+
+def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agent(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from sls_agents.benchmark import is_residual, load_learned_agent, training_flags
+    from sls_agents.train_ppo import main
+
+    assert is_residual("ppo-residual") and is_residual("ppo-residual-stack4") and not is_residual("ppo-stack4")
+    assert training_flags("ppo-residual-stack4") == ["--frame-stack", "4", "--residual"]
+    out = tmp_path / "run"
+    assert main(["--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--residual", "--num-envs", "4", "--n-steps", "32",
+                 "--batch-size", "64", "--n-epochs", "1", "--total-timesteps", "128", "--eval-every-steps", "0",
+                 "--checkpoint-every-steps", "0", "--no-progress-bar", "--out", str(out)]) == 0
+    env = make_batch_env(ENV_ID, 2, difficulty=DIFFICULTY, split="test")
+    agent = load_learned_agent(out / "final_model.zip", "ppo-residual", env, ENV_ID, DIFFICULTY)
+    assert isinstance(agent, ResidualPPOAgent)
+    np.testing.assert_allclose(agent.policy.model.policy.log_std.detach().numpy(), -1.0, atol=0.05)
+    agent.reset(2)
+    actions = agent.act(env.reset(seed=[20_000, 20_001])[0])
+    assert actions.shape == (2, 1) and np.all(np.abs(actions) <= 1.0)
+    with pytest.raises(ValueError, match="expects observations"):
+        load_learned_agent(out / "final_model.zip", "ppo", env, ENV_ID, DIFFICULTY)
