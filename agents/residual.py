@@ -17,6 +17,7 @@ policy (:class:`ResidualPPOAgent`). Both use :func:`augment` and :func:`compose`
 policy meets the same inputs and its action the same composition in both.
 """
 
+import copy
 import functools
 
 import numpy as np
@@ -98,8 +99,23 @@ def _residual_vec_env_class():
         def step_wait(self):
             observations, rewards, dones, infos = self.venv.step_wait()
             if np.any(dones):
+                self._augment_terminal_observations(observations, dones, infos)
                 self.base.reset_members(np.asarray(dones, dtype=bool))
             return self._augment(observations), rewards, dones, infos
+
+        def _augment_terminal_observations(self, observations, dones, infos):
+            # SB3 bootstraps a truncated episode's value from its terminal observation, so
+            # the policy must see it augmented too: with the action the base would have
+            # taken next, from a copy of the base (its real state is reset instead)
+            ended = [index for index in np.flatnonzero(dones) if "terminal_observation" in infos[index]]
+            if not ended:
+                return
+            batch = np.array(observations, dtype=np.float32, copy=True)
+            for index in ended:
+                batch[index] = infos[index]["terminal_observation"]
+            actions = copy.deepcopy(self.base).act(batch)
+            for index in ended:
+                infos[index]["terminal_observation"] = augment(batch[index:index + 1], actions[index:index + 1])[0]
 
     return ResidualVecEnv
 

@@ -90,6 +90,18 @@ def test_the_training_wrapper_with_a_zero_residual_replays_the_base_across_autor
     assert all(len(values) >= 2 for values in finals.values())
 
 
+def test_truncated_episodes_bootstrap_from_an_augmented_terminal_observation(tmp_path):
+    # StaticSpot truncates after 50 steps: SB3 then evaluates the value of the terminal
+    # observation, which must have the policy's input size
+    pytest.importorskip("stable_baselines3")
+    from sls_agents.train_ppo import main
+
+    assert main(["--env-id", "sls_env/StaticSpot-v1", "--difficulty", "hard", "--residual", "--num-envs", "2",
+                 "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--total-timesteps", "128",
+                 "--eval-every-steps", "0", "--checkpoint-every-steps", "0", "--no-progress-bar",
+                 "--out", str(tmp_path / "run")]) == 0
+
+
 def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agent(tmp_path):
     pytest.importorskip("stable_baselines3")
     from sls_agents.benchmark import is_residual, load_learned_agent, training_flags
