@@ -23,18 +23,17 @@ DEFAULT_AGENTS = ("best-constant", "pid", "mpc", "ppo")
 
 
 def build(name, env_id, difficulty, env):
-    """A registered baseline, or ``ppo``/``ppo-stack4`` (training seed 0's committed model)."""
+    """A registered baseline, or a committed learned agent (``ppo``, ``ppo-stack4``,
+    ``ppo-residual``: training seed 0's model)."""
     from .registry import BASELINES
 
     if name in BASELINES:
         return BASELINES[name](env_id, difficulty, env)
-    from .benchmark import committed_models
-    from .evaluate import PPOAgent
-    from .train_ppo import load_model
+    from .benchmark import committed_models, load_learned_agent
 
     path = committed_models(env_id, difficulty).get(name, {}).get(0)
     if path is not None:
-        return PPOAgent(load_model(path), name, env.single_observation_space.shape[0])
+        return load_learned_agent(path, name, env, env_id, difficulty)
     raise ValueError(f"agent {name!r} is neither a registered baseline nor a committed model of {env_id} at {difficulty}")
 
 

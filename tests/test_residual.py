@@ -122,3 +122,13 @@ def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agen
     assert actions.shape == (2, 1) and np.all(np.abs(actions) <= 1.0)
     with pytest.raises(ValueError, match="expects observations"):
         load_learned_agent(out / "final_model.zip", "ppo", env, ENV_ID, DIFFICULTY)
+
+
+def test_the_behaviour_figure_builds_committed_residual_agents():
+    pytest.importorskip("stable_baselines3")
+    from sls_agents.behaviour import build
+
+    env = make_batch_env(ENV_ID, 1, difficulty=DIFFICULTY, split="test")
+    assert isinstance(build("ppo-residual", ENV_ID, DIFFICULTY, env), ResidualPPOAgent)
+    with pytest.raises(ValueError, match="neither a registered baseline nor a committed model"):
+        build("ppo-nothing", ENV_ID, DIFFICULTY, env)
