@@ -408,13 +408,19 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
 
 
 def _commit():
+    """The commit the code ran at, ``-dirty`` if a tracked file outside docs/ differs from
+    it: the reports and figures under docs/ are what a run writes, not what it runs."""
+    folder = Path(__file__).parent
     try:
-        # -dirty marks results from a tree with uncommitted changes to tracked files
-        result = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"], cwd=Path(__file__).parent,
-                                capture_output=True, text=True, timeout=10)
+        head = subprocess.run(["git", "rev-parse", "--short=7", "HEAD"], cwd=folder, capture_output=True, text=True,
+                              timeout=10)
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ":(top)",
+                                  ":(top,exclude)docs"], cwd=folder, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
-    return result.stdout.strip() or None
+    if head.returncode != 0 or not head.stdout.strip():
+        return None
+    return head.stdout.strip() + ("-dirty" if changed.stdout.strip() else "")
 
 
 def _display_path(path):
