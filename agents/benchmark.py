@@ -61,6 +61,9 @@ FEEDBACK_THRESHOLD = 0.80
 """The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
 without degradation on ScanTrack hard."""
 
+BEHAVIOUR_FIGURE = "behaviour_ScanTrack-v1_hard.png"
+"""The behaviour figure (:mod:`sls_agents.behaviour`) the report shows when it is there."""
+
 LEARNED_ALGOS = ("ppo", "ppo-stack4", "ppo-residual")
 """What ``run`` trains by default: PPO on single observations, on the last four, and as
 a residual on the tuned pid+feedforward (:mod:`sls_agents.residual`)."""
@@ -811,6 +814,14 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
             lines += ["", notes]
         lines += ["", f"![{name} {difficulty}: sintered without degradation against degraded fraction]"
                       f"({_relative(figure, out)})"]
+    behaviour = figures_dir / BEHAVIOUR_FIGURE
+    if behaviour.is_file():
+        lines += ["", "## What the agents do", "",
+                  "The scores say how well; what each agent actually does on one hard ScanTrack test episode (its "
+                  "power, the hottest particle, and what it sintered, missed and burnt), and what the reward lets "
+                  "the learned ones get away with, is in [agents.md](agents.md#what-the-agents-actually-do), drawn by "
+                  "`python -m sls_agents.behaviour`:", "",
+                  f"![Every agent on the same hard ScanTrack test episode]({_relative(behaviour, out)})"]
     missing = [f"{task.split('/')[-1]} {difficulty}" for task in TASK_ORDER for difficulty in DIFFICULTY_ORDER
                if (task, difficulty) not in runs]
     if missing:

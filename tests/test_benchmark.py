@@ -184,6 +184,20 @@ def test_the_report_tables_render_and_state_the_verdicts(run_dir, tmp_path):
     first_figure = figure.read_bytes()
     assert main(["report", "--runs", str(run_dir), "--out", str(out), "--resamples", "2000"]) == 0
     assert out.read_text() == text and figure.read_bytes() == first_figure
+    assert "## What the agents do" not in text  # no behaviour figure drawn yet
+
+
+def test_the_report_shows_the_behaviour_figure_where_one_is_drawn(run_dir, tmp_path):
+    from sls_agents.benchmark import BEHAVIOUR_FIGURE
+
+    out = tmp_path / "docs" / "benchmark.md"
+    behaviour = tmp_path / "docs" / "figures" / "benchmark" / BEHAVIOUR_FIGURE
+    behaviour.parent.mkdir(parents=True)
+    behaviour.write_bytes(b"png")
+    assert main(["report", "--runs", str(run_dir), "--out", str(out), "--resamples", "2000"]) == 0
+    text = out.read_text()
+    assert "## What the agents do" in text and f"(figures/benchmark/{BEHAVIOUR_FIGURE})" in text
+    assert "(agents.md#what-the-agents-actually-do)" in text
 
 
 def one_line_error(capsys):
