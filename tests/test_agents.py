@@ -51,17 +51,17 @@ def test_every_committed_model_loads_acts_and_on_the_hard_scan_beats_the_best_co
         env_id, difficulty, algo, seed, path):
     """Right after install: each model loads and acts in [-1, 1]. On the hard scan, on test
     episodes no tuning or training saw, it also beats the tuned best constant power by the
-    physical score, sintered cleanly minus degraded (measured: 0.82–0.84 against 0.70 on
-    20 test seeds). The StaticSpot models do not (docs/benchmark.md), so nothing is
-    claimed for them beyond acting."""
-    from sls_agents.evaluate import PPOAgent
+    physical score, sintered cleanly minus degraded (docs/benchmark.md has the scores).
+    The StaticSpot models do not, so nothing is claimed for them beyond acting. Residual
+    models act on their tuned base, as the benchmark loads them."""
+    from sls_agents.benchmark import load_learned_agent
     from sls_agents.registry import BASELINES
     from sls_agents.rollouts import make_batch_env
-    from sls_agents.train_ppo import load_model
 
     settings = dict(difficulty=difficulty, split="test")
     env = make_batch_env(env_id, len(SEEDS), **settings)
-    agent = PPOAgent(load_model(path), f"{algo}-{seed}", env.single_observation_space.shape[0])
+    agent = load_learned_agent(path, algo, env, env_id, difficulty)
+    agent.reset(len(SEEDS))
     actions = agent.act(env.reset(seed=SEEDS)[0])
     assert actions.shape == (len(SEEDS), 1) and np.all(np.abs(actions) <= 1.0)
     if (env_id, difficulty) != ("sls_env/ScanTrack-v1", "hard"):
