@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 
-from .fixed_power import FixedPowerAgent
+from sls_env.envs.fixed_power import FixedPowerAgent
+
 from .rollouts import make_batch_env, run_episodes
 from .seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 

@@ -5,8 +5,6 @@ import argparse
 import functools
 import math
 import sys
-import tempfile
-from pathlib import Path
 
 TRAIN_EXTRA_MODULES = ("torch", "stable_baselines3", "tensorboard", "osqp")
 """The packages of the ``train`` extra (``pip install 'sls_env[train]'``): the env needs
@@ -68,34 +66,6 @@ def check_env_id(env_id, flag="--env-id"):
     if env_id not in known:
         raise ValueError(f"{flag} must be a registered sls_env id ({', '.join(known)}), got {env_id!r}")
     return env_id
-
-
-def check_out_dir(path, flag="--out"):
-    """``path`` is, or can be made, a directory this process can write to: tried by
-    creating it and a file in it, then removing what the try created. A ValueError
-    naming ``flag`` says why not."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"{flag} must be a directory (existing or to be created), but {str(path)!r} is a file")
-    missing = [folder for folder in (path, *path.parents) if not folder.exists()]
-    ancestor = path.parents[len(missing) - 1] if missing else path
-    if ancestor.exists() and not ancestor.is_dir():
-        raise ValueError(f"{flag} must be a directory (existing or to be created), but {str(path)!r} cannot be "
-                         f"one: {str(ancestor)!r} is a file")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
-            pass
-    except OSError as error:
-        raise ValueError(f"{flag} must be a writable directory, but {str(path)!r} is not "
-                         f"({error.strerror or error})") from None
-    finally:
-        for folder in missing:  # deepest first; anything written there meanwhile stays
-            try:
-                folder.rmdir()
-            except OSError:
-                break
-    return path
 
 
 def check_number(flag, value, low=None, high=None, low_open=False, high_open=False, integer=False):

@@ -13,9 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from sls_env.cli.checks import check_out_dir
+from sls_env.envs.fixed_power import FixedPowerAgent
+
 from .best_fixed import best_fixed_power_agent
-from .cli import check_env_id, check_out_dir, needs_train_extra
-from .fixed_power import FixedPowerAgent
+from .cli import check_env_id, needs_train_extra
 from .rollouts import make_batch_env, run_episodes
 from .seeds import TEST_SEED_BASE
 

@@ -26,10 +26,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sls_env.cli.checks import check_out_dir
 from sls_env.tasks.observation import PATCH_CENTER_INDEX, PATCH_SAMPLES
 
 from .best_fixed import score_candidates, tuning_record, validation_seeds
-from .cli import check_env_id, check_out_dir, needs_train_extra
+from .cli import check_env_id, needs_train_extra
 
 MEASUREMENTS = ("patch_max", "patch_center")
 

@@ -32,11 +32,11 @@ import json
 from importlib import resources
 from pathlib import Path
 
+from sls_env.envs.fixed_power import FixedPowerAgent
 from sls_env.tasks.randomization import DIFFICULTIES
 
 from .best_fixed import OBJECTIVE, tune_best_constant, validation_seeds
 from .feedforward import FeedforwardAgent, PIDFeedforwardAgent, tune_feedforward, tune_pid_feedforward
-from .fixed_power import FixedPowerAgent
 from .mpc import ObservedMPCAgent, PrivilegedMPCAgent
 from .open_loop import OpenLoopAgent, tune_open_loop
 from .pid import TUNING_SEEDS, PIDAgent, PIDGains, tune_pid

@@ -345,7 +345,7 @@ def train(args):
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
-    from .cli import check_out_dir
+    from sls_env.cli.checks import check_out_dir
     from .seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 
     check_args(args)

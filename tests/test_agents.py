@@ -7,10 +7,10 @@ import pytest
 
 from sls_agents.best_fixed import sweep_constant_powers
 from sls_agents.evaluate import committed_model_path, main as eval_main
-from sls_agents.fixed_power import FixedPowerAgent
 from sls_agents.pid import PIDAgent, stored_gains
 from sls_agents.rollouts import run_episodes
 from sls_agents.train_ppo import main as train_main
+from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
 SEEDS = [20_000, 20_001, 20_002, 20_003]

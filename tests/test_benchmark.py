@@ -11,7 +11,7 @@ import pytest
 
 from sls_agents import benchmark
 from sls_agents.benchmark import REQUIRED_COLUMNS, bootstrap_interval, main
-from sls_agents.fixed_power import FixedPowerAgent
+from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"

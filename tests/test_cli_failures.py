@@ -79,7 +79,7 @@ def test_sls_train_refuses_an_unwritable_out_before_training(a_file, monkeypatch
 
 
 def test_the_output_check_leaves_nothing_behind(tmp_path):
-    from sls_agents.cli import check_out_dir
+    from sls_env.cli.checks import check_out_dir
 
     check_out_dir(tmp_path / "a" / "b" / "c")
     assert list(tmp_path.iterdir()) == []

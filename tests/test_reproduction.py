@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import sls_env  # noqa: F401  (registers the envs)
-from sls_agents.fixed_power import FixedPowerAgent
 from sls_env.cli import reproduce
 from sls_env.dem.calibration import CONVERGED_STEP_S, center_temperature_history_c
 from sls_env.dem.material import PA12
 from sls_env.dem.paper import CALIBRATED_ABSORBED_FRACTION, PAPER_PREHEAT_C, paper_scene
+from sls_env.envs.fixed_power import FixedPowerAgent
 
 MAX_POWER_W = 2.0
 SEED = 0  # fixes the env's ±2 K preheat jitter

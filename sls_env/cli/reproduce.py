@@ -3,7 +3,7 @@ physically grounded 3D bed that uses no calibration.
 
 Every number it writes comes from one of four kinds of run, each named in the CSV:
 
-- ``calibrated_env_paper_step``: :class:`~sls_agents.fixed_power.FixedPowerAgent`
+- ``calibrated_env_paper_step``: :class:`~sls_env.envs.fixed_power.FixedPowerAgent`
   through ``gym.make("sls_env/StaticSpot-v1", max_power_w=2.0, control_dt=1e-3,
   integration_step_s=1e-3, fidelity=None)``: one explicit-Euler step of the paper's Δτ = 1 ms per
   action, the paper's own numerics;
@@ -32,9 +32,6 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from sls_agents.cli import check_out_dir
-from sls_agents.fixed_power import FixedPowerAgent
-
 from ..dem.beds import PAPER_BED_COLUMNS, PAPER_BED_ROWS, PAPER_PARTICLE_RADIUS_M, regular_bed_3d
 from ..dem.calibration import CONVERGED_STEP_S, center_temperature_history_c, fit_absorbed_fraction
 from ..dem.material import PA12
@@ -49,7 +46,9 @@ from ..dem.paper import (
     paper_scene,
 )
 from ..dem.simulator import Simulator
+from ..envs.fixed_power import FixedPowerAgent
 from ..tasks.reward import SINTERING_WINDOW_C
+from .checks import check_out_dir
 
 ENV_ID = "sls_env/StaticSpot-v1"
 """Registered by the sls_env package, which importing this module has already imported."""

@@ -3,11 +3,14 @@
 The paper runs every simulation at a fixed power (1.7, 0.9 and 0.6 W). Through the
 public env API that is a constant action: the envs map an action a ∈ [−1, 1] to
 P = max_power_w · (a + 1) / 2, whose inverse is :func:`sls_env.envs.base.power_to_action`.
+
+It lives with the envs rather than with the agents because ``sls-reproduce`` runs the
+paper's experiment with it, and the env package does not depend on the agents.
 """
 
 import numpy as np
 
-from sls_env.envs.base import power_to_action
+from .base import power_to_action
 
 
 class FixedPowerAgent:
