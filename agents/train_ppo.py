@@ -197,7 +197,8 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residua
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
     import sls_env  # noqa: F401
-    from sls_env.envs.sb3_vec_env import SB3VecEnv
+
+    from .sb3_vec_env import SB3VecEnv
 
     if int(frame_stack) != frame_stack or frame_stack < 1:
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")

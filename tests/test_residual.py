@@ -61,7 +61,7 @@ def test_the_training_wrapper_with_a_zero_residual_replays_the_base_across_autor
     from stable_baselines3.common.vec_env import VecMonitor
 
     from sls_agents.residual import residual_vec_env
-    from sls_env.envs.sb3_vec_env import SB3VecEnv
+    from sls_agents.sb3_vec_env import SB3VecEnv
 
     vector = gym.make_vec(ENV_ID, num_envs=len(SEEDS), vectorization_mode="vector_entry_point",
                           difficulty=DIFFICULTY, split="train")

@@ -19,7 +19,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
 
-from sls_env.envs.sb3_vec_env import SB3VecEnv, split_batched_info  # noqa: E402
+from sls_agents.sb3_vec_env import SB3VecEnv, split_batched_info  # noqa: E402
 
 
 class RecordStepObservation(gym.Wrapper):

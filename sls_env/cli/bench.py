@@ -333,33 +333,6 @@ def backend_speedups(repeats, large_bed=(50, 40)):
     return rows
 
 
-# ---------------------------------------------------------------------------- e: PPO
-def ppo_steps_per_s(repeats, timesteps):
-    import gymnasium as gym
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
-
-    import sls_env  # noqa: F401
-    from sls_env.envs.sb3_vec_env import SB3VecEnv
-
-    torch.set_num_threads(1)
-    settings = {"n_steps": 128, "batch_size": 256, "n_epochs": 10, "device": "cpu", "verbose": 0, "seed": 0}
-    ours = PPO("MlpPolicy", SB3VecEnv(gym.make_vec("sls_env/StaticSpot-v1", num_envs=8, vectorization_mode="vector_entry_point")), **settings)
-    pendulum = PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **settings)
-
-    def train(model):
-        def work():
-            model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
-            return timesteps
-        # one rollout and update outside the timing, as the other rows warm up: the first
-        # learn() also builds SB3's logger and buffers and resets the envs
-        model.learn(total_timesteps=settings["n_steps"] * model.n_envs)
-        return work
-
-    return interleaved_rates({"StaticSpot-v1": train(ours), "Pendulum-v1": train(pendulum)}, repeats)
-
-
 # ---------------------------------------------------------------------------- report
 def run(quick=False, repeats=5):
     rows = []
@@ -390,6 +363,11 @@ def run(quick=False, repeats=5):
                  1.0 / ordered_s, 1.0 / shuffled_s, "random order"))
     rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
     if training_available():
+        # the SB3 adapter row e trains through belongs to the agents, and SB3 to the train
+        # extra: imported here, once both are known to be there, so that sls_env loads
+        # without either
+        from sls_agents.throughput import ppo_steps_per_s
+
         rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096)
         rows.append(("e", "SB3 PPO training steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"], "Pendulum-v1"))
     return rows

@@ -23,8 +23,8 @@ The two APIs disagree in three places, and each is handled here:
 * **Done flags.** SB3 has one ``done`` flag plus ``info["TimeLimit.truncated"]``,
   which its off-policy algorithms use to bootstrap through time-limit ends.
 
-This module imports SB3 (and therefore torch) at import time, so it is deliberately
-not imported by ``sls_env`` or ``sls_env.envs``: users import it explicitly.
+It sits with the agents, not in ``sls_env``, because it imports SB3 (and therefore
+torch) at import time: the env itself needs neither.
 """
 
 from __future__ import annotations
