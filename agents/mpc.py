@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from sls_env.dem.units import ZERO_CELSIUS_K, celsius_to_kelvin
 from sls_env.dem.validation import require_non_negative, require_positive
+from sls_env.envs.base import power_to_action
 from sls_env.tasks.observation import (
     MAX_SENSOR_DELAY_STEPS,
     PATCH_SAMPLES,
@@ -441,8 +442,8 @@ class MPCAgent:
         return np.unique(particle)
 
     def _actions(self, powers_w):
-        shares = np.clip(np.asarray(powers_w, dtype=float) / self.max_power_w, 0.0, 1.0)
-        return (2.0 * shares - 1.0).astype(np.float32)[:, None]
+        powers_w = np.clip(np.asarray(powers_w, dtype=float), 0.0, self.max_power_w)
+        return power_to_action(powers_w, self.max_power_w).astype(np.float32)[:, None]
 
 
 class PrivilegedMPCAgent(MPCAgent):

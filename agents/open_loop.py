@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from sls_env.envs.base import power_to_action
 from sls_env.tasks.observation import TIME_LEFT_SHARE
 
 from .best_fixed import SCORE_TIE, score_candidates, tuning_record, validation_seeds
@@ -86,7 +87,8 @@ class OpenLoopAgent:
     def act(self, observations):
         observations = np.atleast_2d(observations)
         progress = 1.0 - observations[:, TIME_LEFT_SHARE].astype(float)
-        return (2.0 * schedule_shares(self.knot_shares, progress) - 1.0).astype(np.float32)[:, None]
+        # a share is a power in units of max_power_w
+        return power_to_action(schedule_shares(self.knot_shares, progress), 1.0).astype(np.float32)[:, None]
 
 
 def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, settings=None, start_share=None,
