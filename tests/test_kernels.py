@@ -59,7 +59,7 @@ def test_the_threaded_pass_computes_what_the_serial_one_does(threaded):
     simulator = Simulator(paper_scene(), batch_size=5)
     simulator.advance(1e-3, laser_power_w=np.linspace(0.5, 2.0, 5))
     arguments = simulator.heat_model.kernel_arguments()
-    deposit, _ = simulator._laser_deposit_w()
+    deposit = simulator._laser_deposit_w()
     laser = _laser_arrays(deposit, 5)
     source = simulator._temperature_k
     results = []
@@ -95,7 +95,7 @@ def test_a_dense_laser_array_and_the_sparse_deposit_heat_alike():
     sparse = Simulator(paper_scene())
     dense = Simulator(paper_scene())
     sparse.advance(1e-3, laser_power_w=1.2)
-    deposit, _ = dense._laser_deposit_w()
+    deposit = dense._laser_deposit_w()
     deposit.power_w = np.array([1.2])
     as_array = deposit.dense(dense.particles.count)
     dense._temperature_k = dense.integrator.advance(dense.heat_model, dense._temperature_k, 1e-3, as_array, dense.ledger)

@@ -269,13 +269,13 @@ def large_bed_step(side_columns, layers, repeats, bandwidth, scene=None, backend
     resident = resident_bytes() - before
     step = 0.9 * simulator.stability_limit_s()
     model = simulator.heat_model
-    laser_w, laser_total = simulator._laser_deposit_w()
+    laser_w = simulator._laser_deposit_w()
     temperature = simulator._temperature_k
-    temperature = simulator.integrator.advance(model, temperature, step, laser_w, simulator.ledger, laser_total)
+    temperature = simulator.integrator.advance(model, temperature, step, laser_w, simulator.ledger)
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
-        temperature = simulator.integrator.advance(model, temperature, step, laser_w, simulator.ledger, laser_total)
+        temperature = simulator.integrator.advance(model, temperature, step, laser_w, simulator.ledger)
         times.append(time.perf_counter() - started)
     matrix = model.laplacian
     # the floor: the conduction matrix once (values and column indices), T read and written,

@@ -63,7 +63,7 @@ class ExplicitEuler:
 
     name = "explicit_euler"
 
-    def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+    def advance(self, model, temperature_k, duration_s, laser_w, ledger):
         limit = model.stability_limit_s(temperature_k)
         if duration_s > limit * (1.0 + 1e-12):
             raise ValueError(
@@ -73,7 +73,7 @@ class ExplicitEuler:
             )
         if model.compiled:
             return _compiled_euler(model, temperature_k, float(duration_s), np.inf, 0.0, laser_w, ledger)[0]
-        return forward_euler_step(model, temperature_k, duration_s, laser_w, ledger, _laser_total(laser_w, laser_total_w))
+        return forward_euler_step(model, temperature_k, duration_s, laser_w, ledger, _laser_total(laser_w))
 
 
 _NO_LASER = (np.empty((2, 0), dtype=np.int64), np.empty(0))
@@ -88,14 +88,14 @@ def _laser_arrays(laser_w, members):
     return laser_w.rows, laser_w.share, laser_w.power_w
 
 
-def _laser_total(laser_w, laser_total_w):
-    """The absorbed power per member the numpy paths book, from the source if not given
-    (a sparse deposit or a dense ``(N, B)`` array of absorbed heat)."""
-    if laser_total_w is None and isinstance(laser_w, LaserDeposit):
+def _laser_total(laser_w):
+    """The absorbed power per member the numpy paths book (a sparse deposit or a dense
+    ``(N, B)`` array of absorbed heat), None without a laser."""
+    if isinstance(laser_w, LaserDeposit):
         return laser_w.total_w
-    if laser_total_w is None and laser_w is not None:
+    if laser_w is not None:
         return np.asarray(laser_w, dtype=float).sum(axis=0)
-    return laser_total_w
+    return None
 
 
 def _ledger_rows(model, ledger, laser_w):
@@ -170,13 +170,13 @@ class SubsteppedEuler:
         self.max_step_s = _require_step("substepped_euler", max_step_s)
         self.substeps_taken = 0
 
-    def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+    def advance(self, model, temperature_k, duration_s, laser_w, ledger):
         if model.compiled:
             temperature_k, taken = _compiled_euler(model, temperature_k, float(duration_s), float(self.max_step_s),
                                                    float(self.safety), laser_w, ledger)
             self.substeps_taken += taken
             return temperature_k
-        laser_total_w = _laser_total(laser_w, laser_total_w)
+        laser_total_w = _laser_total(laser_w)
         remaining = duration_s
         while remaining > 0.0:
             limit = min(self.safety * model.stability_limit_s(temperature_k), self.max_step_s)
@@ -274,12 +274,11 @@ class RKL2:
         self._shared = _KernelArguments()
         self._work = None  # the kernel's stage buffers, kept between calls
 
-    def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+    def advance(self, model, temperature_k, duration_s, laser_w, ledger):
         count, step = equal_steps(duration_s, self.max_step_s)
         if model.compiled:
             return self._compiled_advance(model, temperature_k, count, step, laser_w, ledger)
-        return self._numpy_advance(model, temperature_k, count, step, laser_w, ledger,
-                                   _laser_total(laser_w, laser_total_w))
+        return self._numpy_advance(model, temperature_k, count, step, laser_w, ledger)
 
     def _compiled_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
         if not temperature_k.flags.c_contiguous:
@@ -297,9 +296,10 @@ class RKL2:
         self.steps_taken += rounds
         return out
 
-    def _numpy_advance(self, model, temperature_k, count, step_s, laser_w, ledger, laser_total_w):
+    def _numpy_advance(self, model, temperature_k, count, step_s, laser_w, ledger):
         """The kernel's rounds (:func:`~sls_env.dem.kernels.rkl2_advance`) in numpy: the
         same tests on the same numbers, so that both backends cut the same steps."""
+        laser_total_w = _laser_total(laser_w)
         members = temperature_k.shape[1]
         inverse_capacity = 1.0 / model.heat_capacity_j_k[:, None]
         rate_max = model.radiative_rate_max
@@ -477,10 +477,10 @@ class ThetaMethod:
         self._factors = []
         self.factorisations = 0
 
-    def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+    def advance(self, model, temperature_k, duration_s, laser_w, ledger):
         count, step = equal_steps(duration_s, self.max_step_s)
         for _ in range(count):
-            temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
+            temperature_k = self._step(model, temperature_k, step, laser_w, ledger)
         return temperature_k
 
     def _factorisation(self, model, step_s, temperature_k, conductivity_scale=1.0, scales_in_use=(1.0,)):
@@ -507,8 +507,8 @@ class ThetaMethod:
         self.factorisations += 1
         return factor
 
-    def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w):
-        laser_total_w = _laser_total(laser_w, laser_total_w)
+    def _step(self, model, temperature_k, step_s, laser_w, ledger):
+        laser_total_w = _laser_total(laser_w)
         theta = self.theta
         groups = model.conductivity_groups()
         rate_w = model.heat_rate_w(temperature_k, laser_w)
@@ -667,12 +667,12 @@ class Exponential:
         self._patterns = patterns
         return patterns
 
-    def advance(self, model, temperature_k, duration_s, laser_w, ledger, laser_total_w=None):
+    def advance(self, model, temperature_k, duration_s, laser_w, ledger):
         self._patterns_for(model)
         count, step = equal_steps(duration_s, self.max_step_s if model.radiates else np.inf)
         if not model.radiates or self.tolerance_k == math.inf:
             for _ in range(count):
-                temperature_k = self._step(model, temperature_k, step, laser_w, ledger, laser_total_w)
+                temperature_k = self._step(model, temperature_k, step, laser_w, ledger)
                 self.steps_taken += 1
             return temperature_k
         members = temperature_k.shape[1]
@@ -690,17 +690,17 @@ class Exponential:
                                               size[b], self.tolerance_k)
             # no member cut and none finished: the step every member takes without control
             whole = step if np.all(piece == step) else piece
-            temperature_k = self._step(model, temperature_k, whole, laser_w, ledger, laser_total_w, source)
+            temperature_k = self._step(model, temperature_k, whole, laser_w, ledger, source)
             self.steps_taken += 1
             finished = active & (piece == left)
             steps_left[finished] -= 1
             left = np.where(finished, step, np.where(active, left - piece, left))
         return temperature_k
 
-    def _step(self, model, temperature_k, step_s, laser_w, ledger, laser_total_w, source=None):
+    def _step(self, model, temperature_k, step_s, laser_w, ledger, source=None):
         """One step of ``step_s`` (a number, or one per member, 0 for a member that stays
         put), from the heat rate C⁻¹q at the start if given."""
-        laser_total_w = _laser_total(laser_w, laser_total_w)
+        laser_total_w = _laser_total(laser_w)
         count, members = temperature_k.shape
         inverse_capacity = 1.0 / model.heat_capacity_j_k
         if source is None:

@@ -235,13 +235,11 @@ class Simulator:
         duration_s = require_positive("duration_s", duration_s, "s")
         if self.footprint is not None:
             self.set_laser(laser_power_w, beam_center_m)
-        laser_w, laser_total_w = self._laser_deposit_w()
+        laser_w = self._laser_deposit_w()
         if self.moves:
-            self._advance_moving(duration_s, laser_w, laser_total_w)
+            self._advance_moving(duration_s, laser_w)
         elif self.runs_heat:
-            self._temperature_k = self.integrator.advance(
-                self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, laser_total_w
-            )
+            self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger)
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         self._tick(duration_s)
 
@@ -254,10 +252,8 @@ class Simulator:
         self._laser_power_w = laser_power_w
         if beam_center_m is not None:
             self._beam_center_m = beam_center_m
-        laser_w, _ = self._laser_deposit_w()
-        self._temperature_k = self.integrator.advance(
-            self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger, None
-        )
+        laser_w = self._laser_deposit_w()
+        self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, duration_s, laser_w, self.ledger)
         self._tick(duration_s)
 
     def _tick(self, duration_s):
@@ -358,11 +354,10 @@ class Simulator:
 
     def _laser_deposit_w(self):
         """Absorbed laser heat (a sparse :class:`LaserDeposit`, made once per set of beam
-        positions: a beam on a fixed path finds it made the next time round) and ``None``
-        for its total, which the integrators take from it; or ``(None, None)`` without a
-        laser."""
+        positions: a beam on a fixed path finds it made the next time round), or None
+        without a laser."""
         if self.footprint is None:
-            return None, None
+            return None
         centers = self._beam_center_m
         if centers is not self._deposit_centers:  # the centres are replaced, never written to
             self._deposit = self._deposits.get(
@@ -374,11 +369,11 @@ class Simulator:
         deposit = self._deposit
         if self._absorption_field is not None:  # a fresh deposit: the memo holds the even bed's
             field = self._absorption_field[deposit.particle, deposit.member]
-            return LaserDeposit(deposit.particle, deposit.member, deposit.share * field, self._laser_power_w), None
+            return LaserDeposit(deposit.particle, deposit.member, deposit.share * field, self._laser_power_w)
         # in place: a deposit's arrays stay the same objects, so an integrator may keep
         # them packed between calls
         deposit.power_w[...] = self._laser_power_w
-        return deposit, None
+        return deposit
 
     # ------------------------------------------------------------------ mechanics
     def _set_up_mechanics(self, mechanical_step_s):
@@ -415,7 +410,7 @@ class Simulator:
         reach = (self.particles.radii_m[pairs[:, 0]] + self.particles.radii_m[pairs[:, 1]]) * contact_search.CONTACT_TOLERANCE
         return pairs[gaps <= reach]
 
-    def _advance_moving(self, duration_s, laser_w, laser_total_w):
+    def _advance_moving(self, duration_s, laser_w):
         scene = self.scene
         steps, step = equal_steps(duration_s, self.mechanical_step_s)
         gravity = np.asarray(scene.gravity_m_s2, dtype=float)
@@ -438,7 +433,5 @@ class Simulator:
                 forces -= scene.mechanics.background_damping_per_s * self.particles.masses_kg[:, None] * self.particles.velocities_m_s
             if self.runs_heat:
                 self._build_heat_model(pairs)
-                self._temperature_k = self.integrator.advance(
-                    self.heat_model, self._temperature_k, step, laser_w, self.ledger, laser_total_w
-                )
+                self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, step, laser_w, self.ledger)
             mechanics.integrate_motion(self.particles, forces, step, scene.mechanics.integrator)
