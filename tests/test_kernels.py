@@ -8,7 +8,6 @@ import pytest
 from sls_env.dem import kernels
 from sls_env.dem.heat import padded_rows
 from sls_env.dem.integrators import RKL2, ExplicitEuler, SubsteppedEuler
-from sls_env.dem.laser import LaserDeposit
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
 
@@ -91,16 +90,17 @@ def test_a_scene_without_radiation_packs_no_radiating_particle():
     assert "radiation" not in simulator.ledger.entries_j and "wall_conduction" not in simulator.ledger.entries_j
 
 
-def test_a_dense_laser_array_and_the_sparse_deposit_heat_alike():
-    sparse = Simulator(paper_scene())
-    dense = Simulator(paper_scene())
-    sparse.advance(1e-3, laser_power_w=1.2)
-    deposit = dense._laser_deposit_w()
+def test_the_deposit_heats_as_the_simulator_does_and_books_its_dense_heat_as_its_total():
+    simulator = Simulator(paper_scene())
+    direct = Simulator(paper_scene())
+    simulator.advance(1e-3, laser_power_w=1.2)
+    deposit = direct._laser_deposit_w()
     deposit.power_w = np.array([1.2])
-    as_array = deposit.dense(dense.particles.count)
-    dense._temperature_k = dense.integrator.advance(dense.heat_model, dense._temperature_k, 1e-3, as_array, dense.ledger)
-    np.testing.assert_allclose(dense._temperature_k[:, 0], sparse.temperature_k, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(LaserDeposit.from_dense(as_array).total_w, deposit.total_w, rtol=1e-14)
+    direct._temperature_k = direct.integrator.advance(direct.heat_model, direct._temperature_k, 1e-3, deposit, direct.ledger)
+    np.testing.assert_allclose(direct._temperature_k[:, 0], simulator.temperature_k, rtol=0, atol=1e-12)
+    heat_w = np.zeros((direct.particles.count, 1))
+    deposit.add_to(heat_w)
+    np.testing.assert_allclose(heat_w.sum(axis=0), deposit.total_w, rtol=1e-14)
 
 
 def test_equal_width_rows_reproduce_the_sparse_product():

@@ -31,7 +31,6 @@ import scipy.sparse as sp
 from .constants import STEFAN_BOLTZMANN_W_M2K4
 from .energy import FLOW_EFFECTS
 from .kernels import NO_BOUNDARY_SLOT, SCALAR_NAMES
-from .laser import LaserDeposit
 from .validation import require_choice, require_non_negative, require_positive, require_positive_array
 
 SCALAR_INDEX = {name: index for index, name in enumerate(SCALAR_NAMES)}
@@ -147,10 +146,8 @@ class HeatModel:
         if self._constant is not None:
             where, values = self._constant
             rate[where] += values
-        if isinstance(laser_w, LaserDeposit):
+        if laser_w is not None:
             laser_w.add_to(rate)
-        elif laser_w is not None:
-            rate += laser_w
         if self._radiation is not None:
             where, coefficient, ambient_fourth = self._radiation
             rate[where] += coefficient * (ambient_fourth - temperature_k[where] ** 4)

@@ -37,7 +37,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import kernels
-from .laser import LaserDeposit
 
 STABILITY_SAFETY = 0.9
 """Share of the monotone forward-Euler bound that substeps use (dimensionless): margin for
@@ -83,19 +82,12 @@ def _laser_arrays(laser_w, members):
     """A laser source as the kernels' three arrays (none: empty, zero power)."""
     if laser_w is None:
         return (*_NO_LASER, np.zeros(members))
-    if not isinstance(laser_w, LaserDeposit):
-        laser_w = LaserDeposit.from_dense(laser_w)
     return laser_w.rows, laser_w.share, laser_w.power_w
 
 
 def _laser_total(laser_w):
-    """The absorbed power per member the numpy paths book (a sparse deposit or a dense
-    ``(N, B)`` array of absorbed heat), None without a laser."""
-    if isinstance(laser_w, LaserDeposit):
-        return laser_w.total_w
-    if laser_w is not None:
-        return np.asarray(laser_w, dtype=float).sum(axis=0)
-    return None
+    """The absorbed power per member the numpy paths book, None without a laser."""
+    return None if laser_w is None else laser_w.total_w
 
 
 def _ledger_rows(model, ledger, laser_w):

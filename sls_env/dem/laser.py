@@ -123,13 +123,6 @@ class LaserDeposit:
         self.share = np.ascontiguousarray(share, dtype=float)
         self.power_w = np.ascontiguousarray(power_w, dtype=float)
 
-    @classmethod
-    def from_dense(cls, heat_w):
-        """The deposit of a dense ``(N, B)`` array of absorbed heat, W."""
-        heat_w = np.asarray(heat_w, dtype=float)
-        particle, member = np.nonzero(heat_w)
-        return cls(particle, member, heat_w[particle, member], np.ones(heat_w.shape[1]))
-
     @property
     def total_w(self):
         """Absorbed power per batch member, W."""
@@ -138,8 +131,3 @@ class LaserDeposit:
     def add_to(self, rate_w):
         """Adds the deposit to a ``(N, B)`` heat rate in place (the rows are distinct)."""
         rate_w[self.particle, self.member] += self.share * self.power_w[self.member]
-
-    def dense(self, count):
-        heat = np.zeros((count, len(self.power_w)))
-        self.add_to(heat)
-        return heat
