@@ -16,7 +16,7 @@ import numpy as np
 from . import contacts as contact_search
 from . import mechanics
 from .conductance import conduction_laplacian
-from .effects import HEAT_EFFECTS, KNOWN_EFFECTS, MECHANICAL_EFFECTS
+from .effects import HEAT_EFFECTS, KNOWN_EFFECTS
 from .energy import EnergyLedger
 from .geometry import visible_fraction_from_above
 from .heat import BACKENDS, HeatModel
@@ -46,7 +46,7 @@ class Simulator:
         self.effects = scene.effects
         self.batch_size = batch_size
         self._members = 1 if batch_size is None else int(batch_size)
-        self.moves = any(name in MECHANICAL_EFFECTS for name in self.effects)
+        self.moves = not scene.is_static
         if self.moves and batch_size is not None:
             raise ValueError("batch_size needs a static bed: a moving bed cannot be shared by a batch")
         self.particles = scene.particles.copy()
