@@ -7,10 +7,16 @@ import pytest
 import sls_env  # noqa: F401
 from sls_env.dem.units import ZERO_CELSIUS_K
 from sls_env.envs.tracking import COUNTER_NAMES, SETTING_NAMES, STAT_NAMES, count_events, summarise, track
-from sls_env.tasks.observation import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K, theta
+from sls_env.tasks.observation import THETA_CENTER_C, THETA_HIGH, THETA_LOW, THETA_SCALE_K
 from sls_env.tasks.reward import REWARD_TERMS, SINTERING_WINDOW_C, RewardWeights
 
 LOW_C, HIGH_C = SINTERING_WINDOW_C
+
+
+def theta(temperature_c):
+    """The observed temperature as sls_env.tasks.observation documents it, written out here
+    so that the compiled observation is checked against the formula, not against itself."""
+    return np.clip((np.asarray(temperature_c) - THETA_CENTER_C) / THETA_SCALE_K, THETA_LOW, THETA_HIGH)
 
 
 def random_state(members, seed, rows=300, patch=9):

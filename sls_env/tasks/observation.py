@@ -55,11 +55,6 @@ MAX_SENSOR_DELAY_STEPS = 2
 """The longest sensor delay any randomisation may draw, control steps."""
 
 
-def theta(temperature_c):
-    """θ = (T − 240 °C) / 60 K, clipped to [−2, 6]."""
-    return np.clip((np.asarray(temperature_c) - THETA_CENTER_C) / THETA_SCALE_K, THETA_LOW, THETA_HIGH)
-
-
 def observation_names(task):
     """Every observation entry's name, in order."""
     patch = [f"patch_theta[{row},{col}]" for row in range(PATCH_SIZE) for col in range(PATCH_SIZE)]
