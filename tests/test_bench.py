@@ -44,3 +44,21 @@ def test_repeats_must_be_positive(capsys):
     with pytest.raises(SystemExit) as error:
         main(["--repeats", "0"])
     assert error.value.code == 2 and "--repeats must be a whole number ≥ 1, got 0" in capsys.readouterr().err
+
+
+def test_a_summary_of_runs_gives_medians_and_the_ratio_range():
+    from sls_env.cli.bench import format_summary
+
+    runs = [[("a", "single env steps/s", ours, 100.0, "Pendulum-v1")] for ours in (20.0, 40.0, 35.0)]
+    table = format_summary(runs)
+    row = table.splitlines()[-1]
+    assert "| 35 | 100 (Pendulum-v1) | 0.35 [0.2, 0.4] | ≥ 0.3 ✓ |" in row
+    assert "last of 3 runs" in table.splitlines()[0]
+
+
+def test_runs_must_be_positive(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as error:
+        main(["--runs", "0"])
+    assert error.value.code == 2 and "--runs must be a whole number ≥ 1, got 0" in capsys.readouterr().err

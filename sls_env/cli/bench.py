@@ -381,17 +381,37 @@ def training_available():
     return all(importlib.util.find_spec(name) is not None for name in TRAINING_MODULES)
 
 
+def _bound(key, ratio):
+    target = TARGETS.get(key)
+    if target is None:  # a measurement behind a design choice, with no target of its own
+        return "(speed-up)"
+    met = ratio <= target if key == "d" else ratio >= target
+    return f"{'≤' if key == 'd' else '≥'} {target:g} {'✓' if met else '✗'}"
+
+
 def format_rows(rows):
     lines = ["| | measurement | ours | baseline | ratio | target |", "|---|---|---|---|---|---|"]
     for key, what, ours, baseline, baseline_name in rows:
         ratio = ours / baseline
-        target = TARGETS.get(key)
-        if target is None:  # a measurement behind a design choice, with no target of its own
-            bound = "(speed-up)"
-        else:
-            met = ratio <= target if key == "d" else ratio >= target
-            bound = f"{'≤' if key == 'd' else '≥'} {target:g} {'✓' if met else '✗'}"
-        lines.append(f"| {key} | {what} | {ours:.4g} | {baseline:.4g} ({baseline_name}) | {ratio:.3g} | {bound} |")
+        lines.append(f"| {key} | {what} | {ours:.4g} | {baseline:.4g} ({baseline_name}) | {ratio:.3g} | "
+                     f"{_bound(key, ratio)} |")
+    return "\n".join(lines)
+
+
+def format_summary(runs):
+    """One table over several whole runs (lists of rows in the same order): each figure
+    as the median over the runs and the ratio's range, ``median [min, max]``; the
+    measurement text is the last run's, the target judged on the median."""
+    lines = [f"| | measurement (last of {len(runs)} runs) | ours, median | baseline, median | "
+             f"ratio, median [min, max] | target |", "|---|---|---|---|---|---|"]
+    for same_row in zip(*runs):
+        key, what, _, _, baseline_name = same_row[-1]
+        ratios = [ours / baseline for _, _, ours, baseline, _ in same_row]
+        ours = median(row[2] for row in same_row)
+        baseline = median(row[3] for row in same_row)
+        ratio = median(ratios)
+        lines.append(f"| {key} | {what} | {ours:.4g} | {baseline:.4g} ({baseline_name}) | {ratio:.3g} "
+                     f"[{min(ratios):.3g}, {max(ratios):.3g}] | {_bound(key, ratio)} |")
     return "\n".join(lines)
 
 
@@ -406,13 +426,23 @@ def main(argv=None):
     )
     parser.add_argument("--quick", action="store_true", help="tiny sizes, one repeat: checks that it runs")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved repeats per figure (default: %(default)s)")
+    parser.add_argument("--runs", type=int, default=1,
+                        help="whole runs, one after the other; more than 1 prints each figure as the median over "
+                        "the runs and each ratio's range (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be a whole number ≥ 1, got {args.repeats}")
+    if args.runs < 1:
+        parser.error(f"--runs must be a whole number ≥ 1, got {args.runs}")
     if not training_available():
         print("sls-bench: row e (SB3 PPO) left out: torch and stable-baselines3 come with the 'train' extra, "
               "pip install 'sls_env[train]'", file=sys.stderr)
-    print(format_rows(run(quick=args.quick, repeats=1 if args.quick else args.repeats)))
+    runs = []
+    for index in range(args.runs):
+        runs.append(run(quick=args.quick, repeats=1 if args.quick else args.repeats))
+        if args.runs > 1:
+            print(f"run {index + 1} of {args.runs}:\n{format_rows(runs[-1])}\n", flush=True)
+    print(format_rows(runs[0]) if args.runs == 1 else format_summary(runs))
     return 0
 
 
