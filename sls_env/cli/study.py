@@ -36,7 +36,7 @@ from tqdm import tqdm
 from ..dem.beds import PAPER_PARTICLE_RADIUS_M
 from ..dem.conductance import ContactConductance
 from ..dem.fidelity import FIDELITY_PRESETS
-from ..dem.integrators import make_integrator
+from ..dem.integrators import equal_steps, make_integrator
 from ..dem.paper import paper_scene
 from ..dem.simulator import Simulator
 from ..tasks.scan_track import SCAN_SPEED_M_S, ScanTrackTask
@@ -137,7 +137,7 @@ def scenarios(episode_s=None):
 
     def steps(duration_s):
         duration_s = duration_s if episode_s is None else min(episode_s, duration_s)
-        return max(1, math.ceil(duration_s / CONTROL_DT_S - 1e-9))
+        return equal_steps(duration_s, CONTROL_DT_S)[0]
 
     static_steps = steps(static.default_episode_time_s)
     bang = np.where((np.arange(static_steps) // BANG_BANG_HALF_PERIOD_STEPS) % 2 == 0, BANG_BANG_POWER_W, 0.0)
@@ -392,7 +392,7 @@ def mechanics_comparison(window_s=MECHANICS_WINDOW_S):
     on.advance(window_s, laser_power_w=STATIC_POWER_W)
     on_wall = time.perf_counter() - start
     step = on.mechanical_step_s
-    count = max(1, math.ceil(window_s / step - 1e-9))
+    count = equal_steps(window_s, step)[0]
     start = time.perf_counter()
     off = Simulator(scene, integrator="substepped_euler")
     for _ in range(count):

@@ -15,7 +15,7 @@ import numbers
 import numpy as np
 
 from ..dem.fidelity import fidelity_preset
-from ..dem.integrators import NON_FINITE_TEMPERATURE, SubsteppedEuler
+from ..dem.integrators import NON_FINITE_TEMPERATURE, SubsteppedEuler, equal_steps
 from ..dem.memo import ArrayMemo
 from ..dem.simulator import Simulator
 from ..dem.validation import require_in_range, require_positive
@@ -267,8 +267,7 @@ class EpisodeBatch:
             self.beam_substeps = self.task.beam_substeps(self.control_dt, self.ranges)
             # every integration substep is tracked: a beam substep longer than the
             # integrator's step is cut into several
-            per_beam = 1.0 if math.isinf(self.integration_step_s) else max(
-                1.0, math.ceil(self.control_dt / self.beam_substeps / self.integration_step_s - 1e-9))
+            per_beam = equal_steps(self.control_dt / self.beam_substeps, self.integration_step_s)[0]
         except OverflowError:
             per_beam = math.inf
         if not self.beam_substeps * per_beam <= MAX_SUBSTEPS_PER_STEP:

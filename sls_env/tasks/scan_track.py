@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from ..dem.beds import PAPER_PARTICLE_RADIUS_M
+from ..dem.integrators import equal_steps
 from ..dem.paper import PAPER_BED_SIZE_M, paper_scene
 from . import randomization
 from .hatch import HATCH_SPACING_M, PATH_FEATURES, HatchLayout, ScanPath
@@ -117,7 +118,7 @@ class ScanTrackTask(TaskBase):
     def episode_steps(self, control_dt_s, params, episode_time_s=None):
         """The path's duration and the cool-down, or ``episode_time_s`` if given."""
         duration = self.path(params).duration_s + COOLDOWN_S if episode_time_s is None else episode_time_s
-        return max(1, int(np.ceil(duration / control_dt_s - 1e-9)))
+        return equal_steps(duration, control_dt_s)[0]
 
     def plan_episode(self, params, control_dt_s, substeps, steps):
         path = self.path(params)

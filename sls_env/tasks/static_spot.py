@@ -3,6 +3,7 @@ degrading any of the bed."""
 
 import numpy as np
 
+from ..dem.integrators import equal_steps
 from ..dem.paper import PAPER_BEAM_CENTER_M, PAPER_BEAM_RADIUS_M, paper_scene
 from .protocol import EpisodePlan, TaskBase
 
@@ -30,7 +31,7 @@ class StaticSpotTask(TaskBase):
     def episode_steps(self, control_dt_s, params, episode_time_s=None):
         """The hold lasts ``episode_time_s`` (default 50 ms)."""
         duration = self.default_episode_time_s if episode_time_s is None else episode_time_s
-        return max(1, int(np.ceil(duration / control_dt_s - 1e-9)))
+        return equal_steps(duration, control_dt_s)[0]
 
     def plan_episode(self, params, control_dt_s, substeps, steps):
         center = np.asarray(PAPER_BEAM_CENTER_M, dtype=float)
