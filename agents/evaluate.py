@@ -15,6 +15,7 @@ import numpy as np
 
 from sls_env.cli.checks import check_out_dir
 from sls_env.envs.fixed_power import FixedPowerAgent
+from sls_env.tasks.reward import SINTERING_WINDOW_C
 
 from .best_fixed import best_fixed_power_agent
 from .cli import check_env_id, needs_train_extra
@@ -180,7 +181,8 @@ def plot_traces(results, env_id, out):
     import matplotlib.pyplot as plt
 
     figure, (temperature_axes, power_axes) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True)
-    temperature_axes.axhspan(180.0, 300.0, color="tab:green", alpha=0.12, label="window 180–300 °C")
+    low_c, high_c = SINTERING_WINDOW_C
+    temperature_axes.axhspan(low_c, high_c, color="tab:green", alpha=0.12, label=f"window {low_c:g}–{high_c:g} °C")
     for index, (name, records) in enumerate(results.items()):
         colour = f"C{index}"
         time_ms = records.time_s[0] * 1e3

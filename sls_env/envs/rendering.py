@@ -51,6 +51,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..tasks.reward import SINTERING_WINDOW_C
+
 __all__ = [
     "BACKGROUND_RGB",
     "BEAM_RGB",
@@ -161,7 +163,7 @@ class BedRenderer:
         radii_m: np.ndarray,
         bounds_m: Sequence[Sequence[float]],
         width_px: int = 480,
-        window_c: tuple[float, float] = (180.0, 300.0),
+        window_c: tuple[float, float] = SINTERING_WINDOW_C,
         display_range_c: tuple[float, float] = (160.0, 340.0),
         beam_outline_px: float = 2.0,
         caption_height_px: int = 0,
