@@ -374,7 +374,9 @@ class EpisodeBatch:
             self.targets[rows, member] = True
             self._target_rows[member] = rows
             self.target_count[member] = len(rows)
-        self._watched_rows = np.unique(np.concatenate(self._target_rows))
+        # one member's target rows are already unique and sorted
+        self._watched_rows = (self._target_rows[0] if len(self._target_rows) == 1 else
+                              np.unique(np.concatenate(self._target_rows)))
         self._mark_active(self._observation_centers(), self._laser_on_now())
         self._summarise(self.temperature_c.max(axis=1))
         for member in chosen:
@@ -412,9 +414,10 @@ class EpisodeBatch:
         lit = plan.centers_m[plan.laser_on]
         if len(lit) == 0:
             return np.empty(0, dtype=np.int64)
-        centers = np.unique(lit, axis=0)
-        return self._targets.get(centers, lambda: np.unique(
-            self._footprint.particles_within(centers, self.task.beam_radius_m)[0]))
+        # keyed by the lit centres as they come: a path seen before (StaticSpot's, every
+        # episode) skips the row-wise unique, which costs more than the lookup
+        return self._targets.get(lit, lambda: np.unique(
+            self._footprint.particles_within(np.unique(lit, axis=0), self.task.beam_radius_m)[0]))
 
     def step(self, power_w):
         """Advance every member by one control interval at its own commanded power;
