@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sls_env.cli.checks import check_out_dir as shared_check_out_dir
+
 from .cli import needs_train_extra
 from .seeds import TEST_SEED_BASE
 
@@ -103,30 +105,21 @@ def parse_seed_range(text, option="--seeds", minimum=TEST_SEED_BASE):
 
 
 def check_env_id(env_id):
-    import gymnasium as gym
+    from .cli import sls_env_ids
 
-    import sls_env  # noqa: F401  (registers the ids)
-
-    known = sorted(name for name in gym.registry if name.startswith("sls_env/"))
+    known = sls_env_ids()
     if env_id not in known:
         raise UsageError(f"unknown env id {env_id!r}; known ids are {', '.join(known)}")
     return env_id
 
 
 def check_out_dir(path, option="--out"):
-    """``path`` can be made a writable directory: it is one, or its nearest existing
-    ancestor is a writable directory. Nothing is created yet."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"{option} {str(path)!r} is a file, not a directory")
-    ancestor = path
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise UsageError(f"{option} {str(path)!r} cannot be a directory: {str(ancestor)!r} is a file")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise UsageError(f"{option} {str(path)!r} is not writable (no write permission on {str(ancestor)!r})")
-    return path
+    """``path`` is, or can be made, a writable directory (the commands' shared check), as
+    a usage error."""
+    try:
+        return shared_check_out_dir(path, option)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
 
 
 def check_out_file(path, option="--out"):

@@ -22,7 +22,7 @@ def check_out_dir(path, flag="--out"):
         with tempfile.TemporaryFile(dir=path):
             pass
     except OSError as error:
-        raise ValueError(f"{flag} must be a writable directory, but {str(path)!r} is not "
+        raise ValueError(f"{flag} must be a writable directory, but {str(path)!r} is not writable "
                          f"({error.strerror or error})") from None
     finally:
         for folder in missing:  # deepest first; anything written there meanwhile stays
