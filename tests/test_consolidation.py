@@ -5,10 +5,12 @@ the members' states kept apart in a batch, and the books."""
 import math
 from dataclasses import replace
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy.integrate import quad
 
+import sls_env  # noqa: F401 (registers the envs)
 from sls_env.dem import consolidation as consolidation_module, simulator as simulator_module
 from sls_env.dem.beds import regular_bed_3d
 from sls_env.dem.conductance import ContactConductance
@@ -237,6 +239,22 @@ def test_each_members_conductances_stay_within_the_tolerance_of_its_state():
             true = np.array([necked_pair_w_k(neck, spacing) for neck in necks[hot]])
             assert np.all(np.abs(in_use[hot, member] - true) <= tolerance * true)
     assert simulator.consolidation.max() > 0.0
+
+
+def test_necks_refreshed_only_where_due_stay_within_the_tolerance_on_the_physical_bed():
+    # a scanning beam melts particles at every rate at once, so most refreshes recompute
+    # only a few particles' contacts: each contact must still hold its state's value
+    env = gym.make("sls_env/LayerScan-v0", difficulty="hard")
+    env.reset(seed=3)
+    state = env.unwrapped._batch.simulator._consolidation
+    tolerance = state.params.conductance_tolerance
+    refreshes, worst = state.refreshes, 0.0
+    for _ in range(30):
+        env.step(np.array([0.6], dtype=np.float32))
+        truth = state.conductance_at_states_w_k()
+        worst = max(worst, float(np.max(np.abs(state.conductance_in_use_w_k() - truth) / truth)))
+    assert worst <= tolerance
+    assert state.consolidation.max() > 0.5 and state.refreshes - refreshes >= 30
 
 
 def test_a_reset_returns_members_to_loose_powder_and_the_operator_to_the_powders():

@@ -73,6 +73,7 @@ last computed, and the operator is rebuilt only when its base has grown by more 
 ``rebuild_tolerance`` (or fallen, after a reset).
 """
 
+import copy
 import math
 import numbers
 from dataclasses import dataclass
@@ -287,7 +288,7 @@ class ConsolidationState:
         self._conductance = np.repeat(base_w_k[:, None], members, axis=1)
         self.operator_w_k = base_w_k.copy()
         self._lowest = base_w_k.copy()
-        self._moved = np.ones(count, dtype=np.bool_)  # whose C moved since the last refresh
+        self._due = np.ones(count, dtype=np.bool_)  # whose √C outgrew its allowance since the last refresh
         self._melting = np.zeros(count, dtype=np.bool_)  # which some member has melted
         self._root_at_refresh = np.zeros((count, members))
         self._allowance = np.full((count, members), np.inf)
@@ -313,6 +314,15 @@ class ConsolidationState:
         in_use[self._active] += self._excess
         return in_use
 
+    def conductance_at_states_w_k(self):
+        """What each contact would conduct for each member at the states now, computed
+        afresh at every contact, ``(contacts, B)`` W/K: the truth that the held
+        conductances track within ``conductance_tolerance``."""
+        fresh = copy.deepcopy(self)
+        fresh._due[:] = True
+        fresh._refresh()
+        return fresh._conductance
+
     # ------------------------------------------------------------------ stepping
     def advance(self, temperature_k, duration_s, conductivity_scale, melted_fraction=None):
         """After an advance of ``duration_s``: exchange over it what the members' contacts
@@ -326,7 +336,7 @@ class ConsolidationState:
                              float(duration_s), temperature_k)
         given = melted_fraction is not None
         grew = _grow(temperature_k, float(duration_s), self._kinetics, self._radii, self.consolidation, self.melt,
-                     self._rate, self._root_at_refresh, self._allowance, self._moved, self._melting,
+                     self._rate, self._root_at_refresh, self._allowance, self._due, self._melting,
                      melted_fraction if given else self.melt, given)
         return self._refresh() if grew else False
 
@@ -340,15 +350,17 @@ class ConsolidationState:
         self.melt[:, members] = melt
         self._rate[:, members] = self.params.growth_rate_per_s(temperature_k[:, members], melt, self._radii[:, None])
         self._melting = np.any(self.melt > 0.0, axis=1)
-        self._moved[:] = True
+        self._due[:] = True
         return self._refresh()
 
     # ------------------------------------------------------------------ conductances
     def _refresh(self):
-        """Necks and conductances from the states; a new base when it moved past the
-        tolerance (the caller then rebuilds the operator); the members' excess over it."""
+        """Necks and conductances from the states, at the contacts of the particles whose
+        √C outgrew its allowance (every other contact is still within the tolerance of
+        what it conducts); a new base when it moved past the tolerance (the caller then
+        rebuilds the operator); the members' excess over it."""
         self.refreshes += 1
-        _update_necks(self._contacts, self._geometry, self.consolidation, self._moved, self._neck_radius,
+        _update_necks(self._contacts, self._geometry, self.consolidation, self._due, self._neck_radius,
                       self._conductance, self._conductivity, self._gas, *STEP_NODES, self._lowest)
         tolerance = self.params.conductance_tolerance
         lowest, operator = self._lowest, self.operator_w_k
@@ -359,8 +371,8 @@ class ConsolidationState:
         active = _split_excess(self._conductance, self.operator_w_k, self._rows, self._excess_buffer)
         self._active, self._excess = self._rows[:active], self._excess_buffer[:active]
         _set_allowance(self._contacts, self._conductance, self._radii, tolerance / (2.0 * self._conductivity),
-                       self.consolidation, self._moved, self._allowance, self._root_at_refresh)
-        self._moved[:] = False
+                       self.consolidation, self._due, self._allowance, self._root_at_refresh)
+        self._due[:] = False
         return rebuild
 
 
@@ -371,16 +383,16 @@ def _opening_radii(radius_i, radius_j, distance, out):
 
 
 @njit(cache=True, nogil=True)
-def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, rate, root_at_refresh, allowance, moved,
+def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, rate, root_at_refresh, allowance, due,
           melting, melted, follow_melted):
     """One advance of every particle's melt and consolidation state, in place: M rises to
     the melted share of the new T (never falls; with ``follow_melted``, M is ``melted``,
     the latent-heat model's melt, itself one-way), k is the law's rate at the new (T, M),
     and ∫k dt is taken by the trapezoid rule between the advance's start and end rates
     (exact at constant T and M): Childs–Tontowi's C relaxes by exp(−∫k dt), Frenkel's
-    grows by ∫k dt up to 1. ``melting`` marks the
-    particles some member has melted, ``moved`` those whose C moved; returns whether some particle's √C has grown past its allowance
-    since the conductances were last computed."""
+    grows by ∫k dt up to 1. ``melting`` marks the particles some member has melted,
+    ``due`` those whose √C has grown past its allowance for some member since their
+    contacts were last computed; returns whether any has."""
     constant, activation, coefficient, exponent, onset, span, frenkel = kinetics
     grew = False
     for i in range(temperature.shape[0]):
@@ -414,25 +426,27 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, rate, r
                 c = c - (1.0 - c) * math.expm1(-0.5 * (rate[i, b] + new_rate) * duration_s)
             rate[i, b] = new_rate
             consolidation[i, b] = c
-            moved[i] = True
             if math.sqrt(c) - root_at_refresh[i, b] > allowance[i, b]:
+                due[i] = True
                 grew = True
     return grew
 
 
 @njit(cache=True, nogil=True)
-def _update_necks(contacts, geometry, consolidation, moved, neck, conductance, solid_w_mk, gas, nodes, weights,
+def _update_necks(contacts, geometry, consolidation, due, neck, conductance, solid_w_mk, gas, nodes, weights,
                   lowest):
     """Each contact's neck x = max(a₀, r_min·√min(C_i, C_j)) for each member and, where it
     moved, its conductance: 2·k_s·x plus what is left of the gas lens, updated by the
     stretch of lens the neck took over (or the contact's own value, back at a₀). Writes
-    each contact's smallest conductance over the members into ``lowest``. Contacts whose
-    particles' C did not move are skipped."""
+    each contact's smallest conductance over the members into ``lowest``. Only the
+    contacts of ``due`` particles are visited: x = r_min·√min(C_i, C_j) moves by at most
+    r_min·max(Δ√C_i, Δ√C_j), so a contact neither of whose particles outgrew its
+    allowance is still within the tolerance of the value it holds."""
     radius_i, radius_j, distance, smaller, base_radius, base_w_k, opening = geometry
     has_gas, gas_w_mk, jump_m = gas[0] > 0.0, gas[1], gas[2]
     for p in range(contacts.shape[0]):
         i, j = contacts[p, 0], contacts[p, 1]
-        if not (moved[i] or moved[j]):
+        if not (due[i] or due[j]):
             continue
         least = np.inf
         for b in range(consolidation.shape[1]):
@@ -473,30 +487,32 @@ def _split_excess(conductance, operator, rows, excess):
 
 
 @njit(cache=True, nogil=True)
-def _set_allowance(contacts, conductance, radii, factor, consolidation, moved, allowance, root_at_refresh):
+def _set_allowance(contacts, conductance, radii, factor, consolidation, due, allowance, root_at_refresh):
     """How far √C_i may grow before some contact of particle i may have gained more than
     the tolerance: x grows by at most r_min·Δ√C, and G by at most 2·k_s·Δx (the gas lens
     outside a neck only shrinks as it widens), so a growth of √C_i below
     tolerance·min_j G_ij / (2·k_s·r_i) at every particle keeps every contact within it.
     ``factor`` is tolerance / (2·k_s); particles without contacts may grow without limit.
-    Set afresh for the particles whose C moved; the others' allowance stays as it was,
-    which their contacts' growth since (G only grows) leaves on the safe side."""
+    Set afresh for the ``due`` particles, whose contacts were all just computed; the
+    others' allowance and √C at refresh stay as they were: a contact of theirs computed
+    since (for a due neighbour) holds a value nearer the truth, and G only grows, which
+    leaves the old allowance on the safe side."""
     for i in range(allowance.shape[0]):
-        if moved[i]:
+        if due[i]:
             for b in range(allowance.shape[1]):
                 allowance[i, b] = np.inf
     for p in range(contacts.shape[0]):
         i, j = contacts[p, 0], contacts[p, 1]
-        if not (moved[i] or moved[j]):
+        if not (due[i] or due[j]):
             continue
         for b in range(conductance.shape[1]):
             value = conductance[p, b]
-            if moved[i]:
+            if due[i]:
                 allowance[i, b] = min(allowance[i, b], value)
-            if moved[j]:
+            if due[j]:
                 allowance[j, b] = min(allowance[j, b], value)
     for i in range(allowance.shape[0]):
-        if moved[i]:
+        if due[i]:
             for b in range(allowance.shape[1]):
                 allowance[i, b] *= factor / radii[i]
                 root_at_refresh[i, b] = math.sqrt(consolidation[i, b])
