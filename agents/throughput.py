@@ -2,6 +2,33 @@
 trains through their SB3 adapter; ``sls-bench`` imports it only when the train extra is
 installed, so that the env package loads without SB3 or torch."""
 
+PPO_SETTINGS = {"n_steps": 128, "batch_size": 256, "n_epochs": 10, "device": "cpu", "verbose": 0, "seed": 0}
+"""The PPO settings of rows e and f, alike for every env (8 envs each)."""
+
+
+def _training_work(model, timesteps):
+    """A callable training ``model`` for ``timesteps`` more steps and returning them, after
+    one rollout and update outside the timing, as the other rows warm up: the first learn()
+    also builds SB3's logger and buffers and resets the envs."""
+    def work():
+        model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
+        return timesteps
+
+    model.learn(total_timesteps=PPO_SETTINGS["n_steps"] * model.n_envs)
+    return work
+
+
+def pendulum_ppo_training(timesteps):
+    """The baseline of rows e and f as a workload: SB3 PPO on Pendulum-v1 through SB3's own
+    vector env, ``timesteps`` steps a call (torch on one thread, as every training here)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from .threads import one_torch_thread
+
+    one_torch_thread()
+    return _training_work(PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **PPO_SETTINGS), timesteps)
+
 
 def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
     """SB3 PPO training steps/s on each of ``env_ids`` through
@@ -10,7 +37,6 @@ def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
     ...): rows e and f of ``sls-bench`` (:mod:`sls_env.cli.bench`)."""
     import gymnasium as gym
     from stable_baselines3 import PPO
-    from stable_baselines3.common.env_util import make_vec_env
 
     import sls_env  # noqa: F401
     from sls_env.cli.bench import interleaved_rates
@@ -19,19 +45,7 @@ def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
     from .threads import one_torch_thread
 
     one_torch_thread()
-    settings = {"n_steps": 128, "batch_size": 256, "n_epochs": 10, "device": "cpu", "verbose": 0, "seed": 0}
-    ours = {env_id.split("/")[-1]: PPO("MlpPolicy", SB3VecEnv(gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point")),
-                                       **settings) for env_id in env_ids}
-    pendulum = PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **settings)
-
-    def train(model):
-        def work():
-            model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
-            return timesteps
-        # one rollout and update outside the timing, as the other rows warm up: the first
-        # learn() also builds SB3's logger and buffers and resets the envs
-        model.learn(total_timesteps=settings["n_steps"] * model.n_envs)
-        return work
-
-    return interleaved_rates({**{name: train(model) for name, model in ours.items()}, "Pendulum-v1": train(pendulum)},
-                             repeats)
+    ours = {env_id.split("/")[-1]: _training_work(
+        PPO("MlpPolicy", SB3VecEnv(gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point")),
+            **PPO_SETTINGS), timesteps) for env_id in env_ids}
+    return interleaved_rates({**ours, "Pendulum-v1": pendulum_ppo_training(timesteps)}, repeats)

@@ -1,15 +1,19 @@
 """``sls-study``: measured studies of the engine. ``sls-study accuracy`` asks what accuracy
 costs in time: it runs :mod:`sls_env.accuracy` over its three scenarios and writes a CSV of
 every run, a log-log error-versus-time plot per scenario with the Pareto front marked, and
-a Markdown report (table, presets, targets, recommendation).
+a Markdown report (table, presets, targets, recommendation). ``sls-study substeps`` asks
+the same of LayerScan-v0's beam substeps (:mod:`sls_env.accuracy.beam_substeps`), and how
+fast PPO could train at each.
 """
 
 import argparse
 import sys
+from statistics import median
 from pathlib import Path
 
 from tqdm import tqdm
 
+from ..accuracy import beam_substeps, substeps_report
 from ..accuracy.costs import MECHANICS_WINDOW_S, env_steps_per_s, mechanics_comparison
 from ..accuracy.pareto import pareto_front
 from ..accuracy.report import format_ms, plot, write_csv, write_report
@@ -66,6 +70,39 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     return studies, presets, throughput, mechanics
 
 
+SUBSTEPS_PPO_TIMESTEPS = 4096
+"""Pendulum-v1 PPO steps per timed round of ``sls-study substeps``: row f's."""
+
+
+def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, progress=True, command="sls-study substeps"):
+    """The beam-substep study; returns it. The PPO baseline is timed where SB3 is installed."""
+    from .bench import training_available
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    seeds = (0,) if quick else (0, 1, 2)
+    travels = beam_substeps.QUICK_TRAVELS_M if quick else beam_substeps.TRAVELS_M
+    pendulum_ppo = None
+    if training_available():
+        from sls_agents.throughput import pendulum_ppo_training
+
+        pendulum_ppo = pendulum_ppo_training(256 if quick else SUBSTEPS_PPO_TIMESTEPS)
+    total = len(seeds) * len(beam_substeps.POLICIES) * (len(travels) + 1) + repeats
+    with tqdm(total=total, desc="sls-study substeps", unit="run", disable=not progress) as bar:
+        def report(label):
+            bar.set_postfix_str(label)
+            bar.update()
+
+        study = beam_substeps.run_study(difficulty, seeds, travels, vector_steps=3 if quick else 102, repeats=repeats,
+                                        pendulum_ppo=pendulum_ppo, progress=report)
+    csv_path = out_dir / f"substeps_{difficulty}.csv"
+    figure_path = out_dir / f"substeps_{difficulty}.png"
+    substeps_report.write_csv(csv_path, study)
+    substeps_report.plot(figure_path, study)
+    substeps_report.write_report(doc_path, study, figure_path, csv_path, command)
+    return study
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="sls-study", description="Measured studies of the sls_env engine.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -84,6 +121,28 @@ def build_parser():
     accuracy.add_argument("--repeats", type=int, default=3, help="timed repeats per setting; the median is kept (default: %(default)s)")
     accuracy.add_argument("--quick", action="store_true", help="4 ms episodes and a coarse matrix: a smoke run, not a measurement")
     accuracy.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    substeps = commands.add_parser(
+        "substeps",
+        help="LayerScan-v0's beam substeps: deviation from a finer split versus time per step, and the bound "
+             "this puts on PPO's speed",
+        description=(
+            "Run the same LayerScan-v0 episodes (three seeds, random power and a constant 15 W) with the beam "
+            "moved 15, 30 (the env's), 60, 100 and 200 µm per substep, each against a 7.5 µm split: the largest "
+            "temperature deviation over the bed and the episode, the change in the episode's outcome, and the "
+            "wall time per step of the single and the vector env. Where SB3 is installed, SB3 PPO on Pendulum-v1 "
+            "is timed in turns with the vector envs, and the vector env's env-steps/s over its training steps/s "
+            "is reported as the most sls-bench's row f could reach at each split. Writes a CSV, a figure and a "
+            "Markdown report."
+        ),
+    )
+    substeps.add_argument("--out", default="docs/figures/substeps", help="folder for the CSV and the figure (default: %(default)s)")
+    substeps.add_argument("--doc", default="docs/substeps.md", help="Markdown report to write (default: %(default)s)")
+    substeps.add_argument("--difficulty", choices=("easy", "medium", "hard"), default="easy",
+                          help="the episodes' randomisation preset (default: %(default)s)")
+    substeps.add_argument("--repeats", type=int, default=3, help="timed rounds of the vector envs and the PPO baseline; "
+                          "the median is kept (default: %(default)s)")
+    substeps.add_argument("--quick", action="store_true", help="one seed and two splits: a smoke run, not a measurement")
+    substeps.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
     return parser
 
 
@@ -97,6 +156,18 @@ def main(argv=None):
         for study in studies:
             run = presets[study.scenario.name]["balanced"]
             print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
+        print(f"wrote {args.doc} and {args.out}")
+    elif args.command == "substeps":
+        if args.repeats < 1:
+            print(f"sls-study substeps: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
+            return 2
+        command = "sls-study " + " ".join(argv if argv is not None else sys.argv[1:])
+        study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
+                             progress=not args.no_progress, command=command)
+        for split in study.splits:
+            bound = study.bound_on_row_f(split)
+            print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): max |ΔT| {max(split.deviation_k):.2f} K, "
+                  f"{median(split.step_s) * 1e3:.2f} ms/step" + ("" if bound is None else f", bound on row f {bound:.3f}"))
         print(f"wrote {args.doc} and {args.out}")
     return 0
 
