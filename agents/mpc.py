@@ -6,17 +6,18 @@ control steps is solved with OSQP and its first power is applied (receding horiz
     minimise    Σ_t (w_z z_t² + v_z z_t)  +  Σ_k (w_σ σ_k² + v_σ σ_k)  +  ε Σ_k p_k  +  ½ r Σ_k p_k²
     over        p_k ∈ [0, 1]  (commanded power / max_power_w, one per step k < H),
                 σ_k ≥ 0, z_t ≥ 0
-    subject to  T̂_m,i(p) − σ_k(m) ≤ 300 °C − hot margin       every substep end m, particle i near the beam path
-                T̂_m_t,t(p) + z_t ≥ 180 °C + sinter margin      target t not yet sintered
+    subject to  T̂_m,i(p) − σ_k(m) ≤ T_high − hot margin       every substep end m, particle i near the beam path
+                T̂_m_t,t(p) + z_t ≥ T_low + sinter margin      target t not yet sintered
 
-with T̂ = free + gain·p the prediction of :class:`~sls_agents.linear_model.LinearThermalModel`
+with (T_low, T_high) the task's window (PA12's 180–300 °C; 198–300 °C on LayerScan, whose
+targets must melt through) and T̂ = free + gain·p the prediction of :class:`~sls_agents.linear_model.LinearThermalModel`
 (affine in the powers; see :mod:`sls_agents.linear_model`). The hot slacks σ make the
 limit soft, so the programme is always feasible, at a price (v_σ per K) no shortfall
 can outbid. m_t is the first substep end at which full power from now on could
 sinter target t (or, if none can, the one where it comes closest): asked for later,
 every plan would put the heating off to its last steps, where less of it leaks away,
 and the receding horizon, which applies only first steps, would never heat. A target
-once sintered (180 °C reached) drops out: the window's lower edge is met once, so heat
+once sintered (T_low reached) drops out: the window's lower edge is met once, so heat
 spent on it afterwards is waste.
 
 Two agents act through the repository's agent interface (``reset(num_envs)``,
@@ -50,12 +51,8 @@ from sls_env.tasks.observation import (
     THETA_SCALE_K,
     UNSINTERED_SHARE,
 )
-from sls_env.tasks.reward import SINTERING_WINDOW_C
 
 from .linear_model import HorizonResponse, LinearThermalModel
-
-SINTERING_K, DEGRADATION_K = (float(celsius_to_kelvin(value)) for value in SINTERING_WINDOW_C)
-"""PA12's sintering window, K: 180 °C sinters, above 300 °C degrades (paper Table 1, §4)."""
 
 
 WORKING_BAND_K = 3.0
@@ -89,8 +86,9 @@ class MPCSettings:
     ``horizon_steps`` control steps ahead (8 ms at the envs' 1 ms: longer than the
     ≈ 2.5 ms a moving beam takes to pass a particle, short next to the ≈ 8 ms a heated
     particle takes to share its heat with its neighbours, C/G, so later steps add little).
-    ``hot_margin_k`` below 300 °C is the predicted peak allowed; ``sinter_margin_k``
-    above 180 °C the temperature a target is asked to reach. ``guard_m`` widens the
+    ``hot_margin_k`` below the task's T_high (300 °C) is the predicted peak allowed;
+    ``sinter_margin_k`` above its T_low (180 °C, 198 °C on LayerScan) the temperature a
+    target is asked to reach. ``guard_m`` widens the
     beam's reach for the constrained particles: heat a particle takes from a lit
     neighbour. The weights of the module docstring's objective, in units of one
     target's squared kelvin of shortfall: ``shortfall_quadratic`` w_z (per K²) and
@@ -352,6 +350,9 @@ class MPCAgent:
         self.physics = physics
         self.max_power_w = float(physics.max_power_w)
         self.control_dt_s = float(physics.control_dt)
+        # the task's window, K: PA12's 180–300 °C (paper Table 1, §4), or 198–300 °C where
+        # a target must melt through (LayerScan)
+        self.sintering_k, self.degradation_k = (float(celsius_to_kelvin(value)) for value in physics.sintering_window_c)
         self.scene = physics.scene
         self.footprint = physics.footprint
         self.beam_radius_m = float(self.scene.laser.radius_m)
@@ -427,7 +428,7 @@ class MPCAgent:
         previous = self.plans[member]
         result = self._qp.solve(
             response, self.max_power_w, np.ones(len(rows), dtype=bool), unsintered[rows],
-            DEGRADATION_K - self.settings.hot_margin_k, SINTERING_K + self.settings.sinter_margin_k,
+            self.degradation_k - self.settings.hot_margin_k, self.sintering_k + self.settings.sinter_margin_k,
             previous_share=self._previous[member], hot_response=hot_response,
             first_substep=step * centers.shape[1],
             binding_hint=None if previous is None else previous.binding_keys,
@@ -677,7 +678,7 @@ class ObservedMPCAgent(MPCAgent):
     is unseen) above its estimate or above nominal, whichever is higher, and adds what
     that gain would have put into the bed in the steps the late camera has not shown
     yet; it counts a target as sintered once its
-    estimate reaches 180 °C plus the sinter margin (or once the observation says none
+    estimate reaches T_low plus the sinter margin (or once the observation says none
     is left), and keeps wider margins than the privileged variant for what the
     observer cannot see (the heat under the beam since the delayed image, the bed's
     absorptance ahead of the beam).
@@ -742,7 +743,7 @@ class ObservedMPCAgent(MPCAgent):
             if observations[member, UNSINTERED_SHARE] <= 0.0:
                 sintered[watched] = True  # the camera says every target has sintered
             elif len(watched):
-                sintered[watched[temperature_k[watched] >= SINTERING_K + self.settings.sinter_margin_k]] = True
+                sintered[watched[temperature_k[watched] >= self.sintering_k + self.settings.sinter_margin_k]] = True
             # the hot constraints plan on a pessimistic gain, never below nominal, and add
             # what the steps the camera has not shown yet would have heated at it
             spread = max(float(np.sqrt(best.gain_variance)), PRIOR_GAIN_SIGMA)

@@ -137,6 +137,15 @@ def test_mpc_agents_act_through_the_agent_interface(env_id, variant):
         agent.reset(3)
 
 
+@pytest.mark.parametrize("env_id, window_c", [("sls_env/ScanTrack-v1", (180.0, 300.0)),
+                                              ("sls_env/LayerScan-v0", (198.0, 300.0))])
+def test_mpc_plans_to_the_task_s_own_window(env_id, window_c):
+    # LayerScan's targets count only once melted through (198 °C): a plan to 180 °C would
+    # stop heating them short of it
+    agent = PrivilegedMPCAgent.from_env(make_batch_env(env_id, 1))
+    assert (agent.sintering_k, agent.degradation_k) == pytest.approx(tuple(t + 273.15 for t in window_c))
+
+
 def test_horizon_qp_keeps_the_power_within_its_bounds():
     """Targets far below 180 °C ask for more than full power, a bed already above the
     hot limit for less than none: the plan stays in [0, max_power_w] either way."""

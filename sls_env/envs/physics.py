@@ -57,6 +57,13 @@ class EpisodePhysics:
         return self._batch.max_power_w
 
     @property
+    def sintering_window_c(self):
+        """The task's window, ``(low, high)`` °C: a target sinters once it reaches low, and
+        every particle above high counts as degraded (180–300 °C, and 198–300 °C on
+        LayerScan, whose targets must melt through)."""
+        return tuple(float(value) for value in self._batch.task.sintering_window_c)
+
+    @property
     def footprint(self):
         """The scene's :class:`~sls_env.dem.laser.BeamFootprint` (the nominal absorbed
         share of every particle for any beam centre)."""
