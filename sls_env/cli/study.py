@@ -103,6 +103,16 @@ def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, p
     return study
 
 
+def _add_outputs(command, name, files, repeats, quick):
+    """The options every study takes: where its files and report go, its timed repeats,
+    a smoke run, and the progress bar."""
+    command.add_argument("--out", default=f"docs/figures/{name}", help=f"folder for {files} (default: %(default)s)")
+    command.add_argument("--doc", default=f"docs/{name}.md", help="Markdown report to write (default: %(default)s)")
+    command.add_argument("--repeats", type=int, default=3, help=f"{repeats}; the median is kept (default: %(default)s)")
+    command.add_argument("--quick", action="store_true", help=f"{quick}: a smoke run, not a measurement")
+    command.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="sls-study", description="Measured studies of the sls_env engine.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -116,11 +126,8 @@ def build_parser():
             "write a CSV, a log-log error-versus-time plot with the Pareto front, and a Markdown report."
         ),
     )
-    accuracy.add_argument("--out", default="docs/figures/accuracy", help="folder for the CSV and the plot (default: %(default)s)")
-    accuracy.add_argument("--doc", default="docs/accuracy.md", help="Markdown report to write (default: %(default)s)")
-    accuracy.add_argument("--repeats", type=int, default=3, help="timed repeats per setting; the median is kept (default: %(default)s)")
-    accuracy.add_argument("--quick", action="store_true", help="4 ms episodes and a coarse matrix: a smoke run, not a measurement")
-    accuracy.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    _add_outputs(accuracy, "accuracy", "the CSV and the plot", "timed repeats per setting",
+                 "4 ms episodes and a coarse matrix")
     substeps = commands.add_parser(
         "substeps",
         help="LayerScan-v0's beam substeps: deviation from a finer split versus time per step, and the bound "
@@ -135,32 +142,24 @@ def build_parser():
             "Markdown report."
         ),
     )
-    substeps.add_argument("--out", default="docs/figures/substeps", help="folder for the CSV and the figure (default: %(default)s)")
-    substeps.add_argument("--doc", default="docs/substeps.md", help="Markdown report to write (default: %(default)s)")
+    _add_outputs(substeps, "substeps", "the CSV and the figure", "timed rounds of the vector envs and the PPO baseline",
+                 "one seed and two splits")
     substeps.add_argument("--difficulty", choices=("easy", "medium", "hard"), default="easy",
                           help="the episodes' randomisation preset (default: %(default)s)")
-    substeps.add_argument("--repeats", type=int, default=3, help="timed rounds of the vector envs and the PPO baseline; "
-                          "the median is kept (default: %(default)s)")
-    substeps.add_argument("--quick", action="store_true", help="one seed and two splits: a smoke run, not a measurement")
-    substeps.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
     return parser
 
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    if args.repeats < 1:
+        print(f"sls-study {args.command}: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
+        return 2
     if args.command == "accuracy":
-        if args.repeats < 1:
-            print(f"sls-study accuracy: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
-            return 2
         studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick, progress=not args.no_progress)
         for study in studies:
             run = presets[study.scenario.name]["balanced"]
             print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
-        print(f"wrote {args.doc} and {args.out}")
     elif args.command == "substeps":
-        if args.repeats < 1:
-            print(f"sls-study substeps: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
-            return 2
         command = "sls-study " + " ".join(argv if argv is not None else sys.argv[1:])
         study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
                              progress=not args.no_progress, command=command)
@@ -168,7 +167,7 @@ def main(argv=None):
             bound = study.bound_on_row_f(split)
             print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): max |ΔT| {max(split.deviation_k):.2f} K, "
                   f"{median(split.step_s) * 1e3:.2f} ms/step" + ("" if bound is None else f", bound on row f {bound:.3f}"))
-        print(f"wrote {args.doc} and {args.out}")
+    print(f"wrote {args.doc} and {args.out}")
     return 0
 
 
