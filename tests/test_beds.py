@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sls_env.dem.beds import paper_bed_2d, polydisperse_radii_m, regular_bed_3d
+from sls_env.dem.geometry import depth_below_surface_m
 from sls_env.dem.material import PA12
 from sls_env.dem.particles import Particles
 from sls_env.dem.simulator import Simulator
@@ -37,6 +38,22 @@ def test_only_the_top_layer_of_a_3d_bed_faces_the_laser():
     top = particles.positions_m[:, 2] > 100e-6
     assert np.all(simulator.exposed_area_m2[~top] == 0.0)
     np.testing.assert_allclose(simulator.exposed_area_m2[top], np.pi * (25e-6) ** 2)
+
+
+def test_a_sphere_s_depth_is_measured_from_the_local_surface_above_it():
+    # simple-cubic stack: the layer k below the top has its centres r + 2r·k below it, and
+    # a column cut short carries its own, lower surface
+    radius = 30e-6
+    particles, _ = regular_bed_3d(PA12.density_kg_m3, 6, 3, 4, radius_m=radius)
+    positions = particles.positions_m
+    layer = np.rint((positions[:, 2] - radius) / (2 * radius)).astype(int)
+    depth = depth_below_surface_m(positions, particles.radii_m, reach_m=radius)
+    np.testing.assert_allclose(depth, radius + 2 * radius * (3 - layer), rtol=1e-12)
+    short = (positions[:, 0] > 6 * radius) | (layer < 3)  # the top sphere of the first three columns gone
+    depth = depth_below_surface_m(positions[short], particles.radii_m[short], reach_m=radius)
+    lowered = positions[short, 0] < 6 * radius
+    np.testing.assert_allclose(depth[lowered], radius + 2 * radius * (2 - layer[short][lowered]), rtol=1e-12)
+    np.testing.assert_allclose(depth[~lowered], radius + 2 * radius * (3 - layer[short][~lowered]), rtol=1e-12)
 
 
 def test_polydisperse_radii_are_reproducible_and_pa12_like():

@@ -6,7 +6,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import sls_env  # noqa: F401 (registers the envs)
-from sls_env.tasks.layer_scan import MELTED_THROUGH_C
+from sls_env.dem.geometry import depth_below_surface_m
+from sls_env.tasks.layer_scan import FRESH_LAYER_M, FRESH_LAYER_SURFACE_REACH_M, MELTED_THROUGH_C
 
 ENV_ID = "sls_env/LayerScan-v0"
 
@@ -44,6 +45,20 @@ def test_an_episode_ends_terminally_and_its_energy_is_accounted_for():
     assert 0.85 <= share <= 0.97  # 5 % reflected; what passes below the bed, the powder substrate absorbs
     assert 0.0 < info["energy_absorbed_substrate_j"] < 0.5 * info["energy_absorbed_j"]
     assert abs(env.unwrapped.physics.energy_balance_error_j[0]) <= 1e-9 * info["energy_delivered_j"]
+
+
+def test_the_targets_are_the_fresh_layer_under_the_lit_beam():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    physics = env.unwrapped.physics
+    targets = np.flatnonzero(physics.targets[0])
+    depth = depth_below_surface_m(physics.positions_m, physics.radii_m, FRESH_LAYER_SURFACE_REACH_M)
+    assert len(targets) > 500 and depth[targets].max() <= FRESH_LAYER_M
+    # the beam reaches deeper powder through the gaps of the top particles; that powder
+    # is the earlier layers', not a target
+    lit = env.unwrapped._batch.schedule.footprint.particles_within(physics.beam_centers_m(0).reshape(-1, 2),
+                                                                    physics.scene.laser.radius_m)[0]
+    assert np.any(depth[np.unique(lit)] > 2 * FRESH_LAYER_M)
 
 
 def test_more_power_consolidates_more_and_degrades_more():

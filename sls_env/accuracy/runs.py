@@ -64,7 +64,7 @@ def simulate(scenario, setting, powers_w, reading):
     ``(targets, N)`` reading matrix."""
     start, cpu = time.perf_counter(), time.process_time()
     simulator = Simulator(setting.scene(scenario), integrator=setting.make_integrator())
-    schedule = scenario.schedule(simulator.footprint)
+    schedule = scenario.schedule(simulator.footprint, simulator.particles)
     reader = reading(simulator)
     samples = np.empty((len(powers_w), reader.shape[0]))
     substeps, interval_s = scenario.substeps, scenario.interval_s

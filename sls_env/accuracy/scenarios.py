@@ -61,11 +61,11 @@ class Scenario:
         (0 where the plan holds the laser off)."""
         return (self.powers_w[:, None] * self.plan().laser_on).ravel()
 
-    def schedule(self, footprint):
-        """The env's beam schedule of this scenario's plan on the bed of ``footprint``:
-        the deposit of every interval and the targets, as the env looks them up."""
+    def schedule(self, footprint, particles):
+        """The env's beam schedule of this scenario's plan on the bed of ``footprint`` and
+        ``particles``: the deposit of every interval and the targets, as the env looks them up."""
         plan = self.plan()
-        schedule = BeamSchedule.for_task(self.task, footprint, 1, plan.laser_on.shape[1])
+        schedule = BeamSchedule.for_task(self.task, footprint, 1, plan.laser_on.shape[1], particles)
         schedule.start({0: plan}, {0: None})
         return schedule
 
@@ -105,4 +105,4 @@ def scenarios(episode_s=None):
 
 def target_particles(scenario, simulator):
     """The env's targets: particles whose centres the lit beam came within its radius of."""
-    return scenario.schedule(simulator.footprint).targets(0)
+    return scenario.schedule(simulator.footprint, simulator.particles).targets(0)

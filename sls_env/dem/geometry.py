@@ -71,3 +71,17 @@ def visible_fraction_from_above(positions_m, radii_m, pixels_per_radius=4):
         covered += inside
         owned += inside & (height == best_height[flat])
     return np.divide(owned, covered, out=np.zeros_like(owned), where=covered > 0)
+
+
+def depth_below_surface_m(positions_m, radii_m, reach_m):
+    """How far each sphere's centre lies below the bed's local surface, m: the highest
+    sphere top whose centre lies within ``reach_m`` of it in plan (its own included), so
+    that a rough bed's hollows and heaps each carry their own surface."""
+    from scipy.spatial import cKDTree
+
+    positions_m = np.asarray(positions_m, dtype=float)
+    tops = positions_m[:, 2] + np.asarray(radii_m, dtype=float)
+    plan = positions_m[:, :2]
+    neighbours = cKDTree(plan).query_ball_point(plan, float(reach_m))
+    surface = np.fromiter((tops[near].max() for near in neighbours), dtype=float, count=len(tops))
+    return surface - positions_m[:, 2]

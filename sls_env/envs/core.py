@@ -215,7 +215,8 @@ class EpisodeBatch:
         self.count = self.simulator.particles.count
         self.positions_m = self.simulator.particles.positions_m
         self._footprint = self.simulator.footprint
-        self.schedule = BeamSchedule.for_task(task, self._footprint, batch_size, self.beam_substeps)
+        self.schedule = BeamSchedule.for_task(task, self._footprint, batch_size, self.beam_substeps,
+                                              self.simulator.particles)
 
         settings = pack_settings(
             window_low_c=task.sintering_window_c[0], window_high_c=task.sintering_window_c[1], preheat_c=self.preheat_c,

@@ -16,9 +16,12 @@ _DOC = """
     0.2 m/s at the corners (10⁴ m/s²). The power is set every 0.1 ms, the time the beam
     takes to move one beam radius. Harder levels draw the number, length, spacing,
     orientation and order of the vectors and the top speed (0.8–3.5 m/s in test).
-    A target counts as consolidated once it has melted through: its temperature has
-    passed 198 °C, the end of PA12's DSC peak (molten powder then densifies over the
-    seconds the bed is held hot); every particle above 300 °C counts as degraded. The
+    The targets are the particles of the fresh layer, the 0.12 mm under the bed's local
+    surface, that the lit beam passes over (the powder below shows through gaps between
+    the top particles, but it is the earlier layers'). A target counts as consolidated
+    once it has melted through: its temperature has passed 198 °C, the end of PA12's DSC
+    peak (molten powder then densifies over the seconds the bed is held hot); every
+    particle above 300 °C counts as degraded. The
     window in the observation and the reward below is therefore 198–300 °C.
 """ + _docs.ACTION + _docs.OBSERVATION + """    LayerScan adds the path features of ScanTrack (`sls_env.tasks.hatch.PATH_FEATURES`,
     entries 55–59; speed over the scanner's top speed of 5 m/s).
@@ -40,7 +43,9 @@ _DOC = """
     ## Version History
     - v0: initial release. Revised before any result for it was published:
       `energy_absorbed_j` counts the substrate's share, `absorption_scale` draws stop at
-      1/0.95, and an uneven bed's field lifts no particle's absorptance past 1.
+      1/0.95, an uneven bed's field lifts no particle's absorptance past 1, and the
+      targets are the fresh layer's (before, every lit particle that showed from above
+      through the gaps, down to the bed's bottom, was one).
 """
 
 

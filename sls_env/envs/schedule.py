@@ -90,8 +90,10 @@ class BeamSchedule:
     ``patch_offsets_m`` the camera patch's ``(P², 2)`` sample offsets from the beam
     centre, m."""
 
-    def __init__(self, footprint, beam_radius_m, beam_moves, patch_offsets_m, batch_size, substeps, features):
+    def __init__(self, footprint, beam_radius_m, beam_moves, patch_offsets_m, batch_size, substeps, features,
+                 targetable=None):
         self.footprint = footprint
+        self._targetable = None if targetable is None else np.asarray(targetable, dtype=bool)
         self.beam_radius_m = float(beam_radius_m)
         self.beam_moves = bool(beam_moves)
         self.size = batch_size
@@ -105,10 +107,11 @@ class BeamSchedule:
         self._allocate(1, features)
 
     @classmethod
-    def for_task(cls, task, footprint, batch_size, substeps):
-        """An empty schedule for ``batch_size`` members of ``task`` on the bed of ``footprint``."""
+    def for_task(cls, task, footprint, batch_size, substeps, particles):
+        """An empty schedule for ``batch_size`` members of ``task`` on the bed of ``footprint``
+        (``particles``: the bed's, of which the task says which may be targets)."""
         return cls(footprint, task.beam_radius_m, task.beam_moves, patch_offsets_m(task.beam_radius_m), batch_size,
-                   substeps, len(task.path_features))
+                   substeps, len(task.path_features), task.targetable(particles))
 
     # ------------------------------------------------------------------ set-up
     def _allocate(self, steps, features):
@@ -147,7 +150,7 @@ class BeamSchedule:
             patch = self.footprint.nearest_particles(center + self._patch_offsets_m)
             self._still = (center.copy(), MemberLookups(
                 particle=particle, share=share, deposit_offsets=np.array([0, len(particle)]), active=within,
-                active_offsets=None, patch=patch, targets=np.unique(within), remainder=remainder))
+                active_offsets=None, patch=patch, targets=self._allowed(np.unique(within)), remainder=remainder))
         lookups = self._still[1]
         return lookups._replace(active=lookups.active if plan.laser_on[0, 0] else lookups.active[:0],
                                 targets=lookups.targets if plan.laser_on.any() else lookups.targets[:0])
@@ -164,11 +167,15 @@ class BeamSchedule:
         patch = self.footprint.nearest_particles(
             (observed[:, None, :] + self._patch_offsets_m[None, :, :]).reshape(-1, 2)).reshape(len(observed), -1)
         lit_centers = plan.centers_m[plan.laser_on]
-        targets = (np.unique(self.footprint.particles_within(lit_centers, self.beam_radius_m)[0])
-                   if len(lit_centers) else np.empty(0, dtype=np.int64))
+        targets = self._allowed(np.unique(self.footprint.particles_within(lit_centers, self.beam_radius_m)[0])
+                                if len(lit_centers) else np.empty(0, dtype=np.int64))
         return MemberLookups(particle=particle, share=share, deposit_offsets=_offsets(beam, steps * substeps),
                              active=within[keep], active_offsets=_offsets(at[keep], len(observed)), patch=patch,
                              targets=targets, remainder=remainder)
+
+    def _allowed(self, particles):
+        """Those of ``particles`` the task allows as targets."""
+        return particles if self._targetable is None else particles[self._targetable[particles]]
 
     def _store(self, member):
         plan, lookups = self._plans[member], self._lookups[member]
@@ -233,7 +240,7 @@ class BeamSchedule:
     # ------------------------------------------------------------------ queries
     def targets(self, member):
         """``member``'s target particles: those whose centres the lit beam passes within
-        its radius of at some substep (sorted, unique)."""
+        its radius of at some substep, of the particles the task allows (sorted, unique)."""
         return self._lookups[member].targets
 
     @property

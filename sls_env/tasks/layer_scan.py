@@ -2,7 +2,9 @@
 
 The beam scans the process-scale PA12 bed (:func:`~sls_env.dem.physical.physical_scene`)
 at 2 m/s, and the controller sets its power every 0.1 ms, the time the beam takes to
-move one beam radius. A target counts as consolidated once it has melted through (its
+move one beam radius. The targets are the fresh layer's particles under the lit beam
+(:data:`FRESH_LAYER_M`, 0.12 mm below the bed's local surface). A target counts as
+consolidated once it has melted through (its
 temperature has passed the end of PA12's DSC peak, 198 °C, so its whole latent heat is
 in): molten powder then densifies over the seconds the bed is held hot, which an episode
 of milliseconds does not simulate (consolidation reaches C ≈ 0.5 after about 8 s at
@@ -11,6 +13,7 @@ of milliseconds does not simulate (consolidation reaches C ≈ 0.5 after about 8
 
 
 from ..dem.beds import PA12_MEDIAN_DIAMETER_M
+from ..dem.geometry import depth_below_surface_m
 from ..dem.latent_heat import PA12_MELTING
 from ..dem.material import PA12
 from ..dem.physical import (
@@ -41,6 +44,17 @@ LAYER_BED_MARGIN_M = 60e-6
 
 LAYER_SUBSTEP_TRAVEL_M = 0.5 * PA12_MEDIAN_DIAMETER_M
 """The farthest the beam moves in one beam substep, m: one median particle radius."""
+
+FRESH_LAYER_M = 0.12e-3
+"""Thickness of the layer a hatch builds, m: a target's centre lies at most this far below
+the bed's local surface. SLS machines spread PA12 in layers of 0.1–0.15 mm; 0.12 mm is
+EOS's standard PA 2200 setting (EOS PA 2200 material data sheet). The powder below it is
+the earlier layers' and the substrate, which the beam heats but need not melt."""
+
+FRESH_LAYER_SURFACE_REACH_M = PA12_MEDIAN_DIAMETER_M
+"""How far in plan a particle looks for the highest sphere top above it, m (one median
+particle): the local surface its depth is measured from
+(:func:`~sls_env.dem.geometry.depth_below_surface_m`)."""
 
 MELTED_THROUGH_C = float(kelvin_to_celsius(PA12_MELTING.end_k))
 """A target is consolidated once it reaches this, °C: the end of the DSC peak (198 °C),
@@ -95,6 +109,13 @@ class LayerScanTask(ScanTrackTask):
         cap = self.max_absorption_scale
         ranges["absorption_scale"] = (min(low, cap), min(high, cap))
         return ranges
+
+    def targetable(self, particles):
+        """The fresh layer: particles whose centres lie within :data:`FRESH_LAYER_M` of the
+        bed's local surface. The deeper powder shows through gaps between the top
+        particles, so the beam reaches some of it, but it is not the layer being built."""
+        depth = depth_below_surface_m(particles.positions_m, particles.radii_m, FRESH_LAYER_SURFACE_REACH_M)
+        return depth <= FRESH_LAYER_M
 
     def build_scene(self, preheat_c):
         first = self.path(self.nominal_path).waypoints_m[0]

@@ -16,7 +16,8 @@ A task defines:
 - **the plan of an episode**: :meth:`Task.plan_episode` gives, for every control step
   and beam substep, where the beam is and whether the laser may fire, the path features
   the controller sees, how many steps the episode has and whether its end is terminal;
-  the targets are the particles the lit beam covers at some point of the plan;
+  the targets are the particles the lit beam covers at some point of the plan (of those
+  :meth:`TaskBase.targetable` allows: on a layer task, the fresh layer's);
 - **the observation**: :mod:`.observation` (the layout, shared by every task, plus the
   task's ``path_features``) and the sensor model;
 - **the reward and the cost**: :mod:`.reward`;
@@ -106,6 +107,11 @@ class TaskBase:
     """The largest ``absorption_scale`` an episode may draw (dimensionless): unbounded
     where the scene's absorbed fraction is a fit, 1/A where the scale multiplies a
     measured absorptance A, which cannot pass 1."""
+
+    def targetable(self, particles):
+        """Which particles may be targets, ``(N,)`` bool, or None for all of them: a task
+        whose bed holds layers below the one it builds counts the fresh layer only."""
+        return None
 
     def ranges(self, difficulty=randomization.DEFAULT_DIFFICULTY, split="train"):
         return randomization.physics_ranges(difficulty, split)
