@@ -141,7 +141,7 @@ def write_report(doc_path, study, figure_path, csv_path, command):
         f"step of the single env and, over {len(study.splits[0].vector_step_s) or 0} rounds, per env-step of the "
         f"vector env with {VECTOR_ENVS} members (random power, through two episodes and their resets).",
         "",
-        "| travel per substep | substeps | max \\|T − T_ref\\| (K) | Δ sintered without degradation | "
+        "| travel per substep | substeps | largest deviation from T_ref (K) | Δ sintered without degradation | "
         "Δ degraded fraction | energy | single env (ms/step) | vector env (ms/env-step) | bound on row f |",
         "|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
     ]
