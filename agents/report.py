@@ -1,5 +1,5 @@
 """The training curves and training times of the committed learned agents:
-``python -m sls_agents.report [FIGURES_DIR]``.
+``python -m sls_agents.report [--out FIGURES_DIR]``.
 
 For each task × difficulty with committed models, the validation return (the train
 split's validation seeds, 10000 onwards) against env steps of every training seed, one
@@ -8,6 +8,7 @@ panel per task × difficulty and one colour per algorithm, written to
 training wall time per seed (median and range over its seeds, from the run records).
 """
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -16,7 +17,7 @@ import numpy as np
 
 from .benchmark import committed_models
 
-TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
+TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1", "sls_env/LayerScan-v0")
 DIFFICULTIES = ("easy", "medium", "hard")
 
 
@@ -79,12 +80,23 @@ def training_time_table(table):
     return "\n".join(lines)
 
 
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="python -m sls_agents.report",
+        description="Draw the validation return against env steps of every committed learned model (one panel per "
+                    "task × difficulty) and print a Markdown table of their training wall times per seed, from the "
+                    "run records beside the models.")
+    parser.add_argument("--out", type=Path, default=Path("docs/figures/agents"),
+                        help="folder for training_curves.png (default: %(default)s)")
+    return parser
+
+
 def main(argv=None):
-    out = Path(argv[0]) if argv else Path("docs/figures/agents")
-    print(f"wrote {plot_training_curves(out)}")
+    args = build_parser().parse_args(argv)
+    print(f"wrote {plot_training_curves(args.out)}")
     print(training_time_table(training_times()))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
