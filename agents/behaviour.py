@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sls_env.tasks.reward import SINTERING_WINDOW_C
 
 from .feedforward import speed_column
-from .rollouts import make_batch_env
+from .rollouts import make_batch_env, sintering_window_c
 
 DEFAULT_AGENTS = ("best-constant", "pid", "mpc", "ppo")
 
@@ -72,7 +71,7 @@ def plot(records, env_id, difficulty, seed, out):
     columns = len(records)
     figure, axes = plt.subplots(3, columns, figsize=(3.6 * columns, 7.6), squeeze=False,
                                 gridspec_kw={"height_ratios": [1, 1, 1.1]})
-    low, high = SINTERING_WINDOW_C
+    low, high = sintering_window_c(env_id)
     top_power = 1.05 * max(run["power"].max() for run in records.values()) or 1.0
     for column, (name, run) in enumerate(records.items()):
         time_ms = (np.arange(len(run["power"])) + 1) * run["dt"] * 1e3

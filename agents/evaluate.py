@@ -15,11 +15,10 @@ import numpy as np
 
 from sls_env.cli.checks import check_out_dir
 from sls_env.envs.fixed_power import FixedPowerAgent
-from sls_env.tasks.reward import SINTERING_WINDOW_C
 
 from .best_fixed import best_fixed_power_agent
 from .cli import check_env_id, needs_train_extra
-from .rollouts import make_batch_env, run_episodes
+from .rollouts import make_batch_env, run_episodes, sintering_window_c
 from .seeds import TEST_SEED_BASE
 
 DEFAULT_AGENTS = ("best-fixed", "pid", "ppo")
@@ -187,7 +186,7 @@ def plot_traces(results, env_id, out):
     import matplotlib.pyplot as plt
 
     figure, (temperature_axes, power_axes) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True)
-    low_c, high_c = SINTERING_WINDOW_C
+    low_c, high_c = sintering_window_c(env_id)
     temperature_axes.axhspan(low_c, high_c, color="tab:green", alpha=0.12, label=f"window {low_c:g}–{high_c:g} °C")
     for index, (name, records) in enumerate(results.items()):
         colour = f"C{index}"

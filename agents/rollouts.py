@@ -48,6 +48,16 @@ class EpisodeRecords:
         return {name: mean_se(getattr(self, name)) for name in self.SUMMARY_METRICS}
 
 
+def sintering_window_c(env_id):
+    """The window of ``env_id``'s task, ``(low, high)`` °C, read from its registered class
+    without building the env (180–300 °C; 198–300 °C on LayerScan)."""
+    from gymnasium.envs.registration import load_env_creator
+
+    entry_point = gym.spec(env_id).entry_point
+    env_class = load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
+    return tuple(float(value) for value in env_class.task_class.sintering_window_c)
+
+
 def make_batch_env(env_id, num_envs, **env_kwargs):
     return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
 
