@@ -128,14 +128,15 @@ def test_bad_agent_specs_are_refused(capsys):
     assert "power_w" in capsys.readouterr().err
 
 
-def test_the_training_report_draws_every_committed_task_and_explains_itself(tmp_path, capsys):
+def test_the_training_report_draws_every_committed_task_and_explains_itself(tmp_path, capsys, monkeypatch):
     from sls_agents import report
 
+    monkeypatch.chdir(tmp_path)  # --help once wrote a folder of that name where it ran
     with pytest.raises(SystemExit) as exit_info:
         report.main(["--help"])
     assert exit_info.value.code == 0 and "training wall times" in " ".join(capsys.readouterr().out.split())
     assert not any(tmp_path.iterdir())
-    assert report.main(["--out", str(tmp_path)]) == 0
+    assert report.main(["--out", str(tmp_path / "figures")]) == 0
     out = capsys.readouterr().out
-    assert (tmp_path / "training_curves.png").stat().st_size > 10_000
+    assert (tmp_path / "figures" / "training_curves.png").stat().st_size > 10_000
     assert "| LayerScan-v0 | easy | ppo | 200,000 | 5 |" in out

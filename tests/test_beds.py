@@ -54,6 +54,12 @@ def test_a_sphere_s_depth_is_measured_from_the_local_surface_above_it():
     lowered = positions[short, 0] < 6 * radius
     np.testing.assert_allclose(depth[lowered], radius + 2 * radius * (2 - layer[short][lowered]), rtol=1e-12)
     np.testing.assert_allclose(depth[~lowered], radius + 2 * radius * (3 - layer[short][~lowered]), rtol=1e-12)
+    # reaching past the neighbouring column, the cut column's edge sees its neighbour's top
+    wide = depth_below_surface_m(positions[short], particles.radii_m[short], reach_m=2.5 * radius)
+    beside = np.isclose(positions[short, 0], 5 * radius)  # the cut column next to a full one
+    np.testing.assert_allclose(wide[beside], radius + 2 * radius * (3 - layer[short][beside]), rtol=1e-12)
+    inner = np.isclose(positions[short, 0], radius)  # two columns from the full ones
+    np.testing.assert_allclose(wide[inner], radius + 2 * radius * (2 - layer[short][inner]), rtol=1e-12)
 
 
 def test_polydisperse_radii_are_reproducible_and_pa12_like():

@@ -56,9 +56,10 @@ def test_the_targets_are_the_fresh_layer_under_the_lit_beam():
     assert len(targets) > 500 and depth[targets].max() <= FRESH_LAYER_M
     # the beam reaches deeper powder through the gaps of the top particles; that powder
     # is the earlier layers', not a target
-    lit = env.unwrapped._batch.schedule.footprint.particles_within(physics.beam_centers_m(0).reshape(-1, 2),
-                                                                    physics.scene.laser.radius_m)[0]
-    assert np.any(depth[np.unique(lit)] > 2 * FRESH_LAYER_M)
+    lit_centers = physics.beam_centers_m(0)[physics.laser_on(0)]
+    lit = np.unique(physics.footprint.particles_within(lit_centers, physics.scene.laser.radius_m)[0])
+    assert np.any(depth[lit] > 2 * FRESH_LAYER_M)
+    np.testing.assert_array_equal(targets, lit[depth[lit] <= FRESH_LAYER_M])
 
 
 def test_more_power_consolidates_more_and_degrades_more():

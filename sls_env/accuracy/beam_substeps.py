@@ -15,7 +15,8 @@ The timings answer a second question: how fast could SB3 PPO train on LayerScan 
 split, if its own updates and rollout bookkeeping cost nothing? PPO cannot take env steps
 faster than the env makes them, so the vector env's env-steps/s ÷ Pendulum-v1's PPO
 training steps/s (the baseline of ``sls-bench`` row f, measured in turns with it) bounds
-row f's ratio from above.
+row f's ratio from above, for a policy whose powers cost the env what random ones do
+(lower powers melt less, which consolidation then has less to follow).
 """
 
 import time
@@ -112,13 +113,15 @@ class SplitResult:
 
 @dataclass
 class SubstepStudy:
-    """Every split's results, the reference first, and the PPO baseline's training
-    steps/s in repeats (empty when SB3 is not installed)."""
+    """Every split's results, the reference first, the PPO baseline's training steps/s
+    in repeats (empty when SB3 is not installed), and the vector env steps each timed
+    round took."""
 
     difficulty: str
     seeds: tuple
     splits: list
     pendulum_ppo_steps_per_s: list
+    vector_steps: int = 0
 
     def bound_on_row_f(self, split):
         """The split's vector env-steps/s ÷ Pendulum-v1 PPO training steps/s (medians), or
@@ -188,4 +191,4 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
                 progress("vector env timings")
         for env in vectors.values():
             env.close()
-    return SubstepStudy(difficulty, tuple(seeds), [splits[t] for t in travels], ppo_rates)
+    return SubstepStudy(difficulty, tuple(seeds), [splits[t] for t in travels], ppo_rates, vector_steps)

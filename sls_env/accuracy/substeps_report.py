@@ -95,17 +95,19 @@ def plot(path, study):
 def _reading(study):
     """What the table says about the env's split and row f, in numbers."""
     by_travel = {split.travel_m: split for split in study.splits}
-    own = by_travel[LAYER_SUBSTEP_TRAVEL_M]
+    own = by_travel.get(LAYER_SUBSTEP_TRAVEL_M)
+    bounds = {split.travel_m: study.bound_on_row_f(split) for split in study.splits}
+    if own is None or any(bound is None for bound in bounds.values()):
+        return ""  # a study without the env's own split or a PPO baseline says nothing of row f
     finer = [split for split in study.splits if not split.reference and split.travel_m < LAYER_SUBSTEP_TRAVEL_M]
     coarsest = max(study.splits, key=lambda split: split.travel_m)
-    bounds = {split.travel_m: study.bound_on_row_f(split) for split in study.splits}
     reaching = [travel for travel, bound in bounds.items() if bound >= ROW_F_TARGET]
     text = f"At the env's {LAYER_SUBSTEP_TRAVEL_M * 1e6:g} µm the largest deviation is {max(own.deviation_k):.2f} K"
     if finer:
-        half = finer[-1]
-        text += (f", against {max(half.deviation_k):.2f} K at {half.travel_m * 1e6:g} µm, which costs "
-                 f"{median(half.step_s) / median(own.step_s):.2f}× the time")
-    text += (f". With PPO free, row f could reach {bounds[LAYER_SUBSTEP_TRAVEL_M]:.3f} at the env's split, "
+        nearest = finer[-1]
+        text += (f", against {max(nearest.deviation_k):.2f} K at {nearest.travel_m * 1e6:g} µm, which costs "
+                 f"{median(nearest.step_s) / median(own.step_s):.2f}× the time")
+    text += (f". With PPO free and the power random, row f could reach {bounds[LAYER_SUBSTEP_TRAVEL_M]:.3f} at the env's split, "
              f"{ROW_F_TARGET / bounds[LAYER_SUBSTEP_TRAVEL_M]:.1f}× short of its target. ")
     if reaching:
         text += f"The target is in reach at {', '.join(f'{t * 1e6:g} µm' for t in sorted(reaching))}."
@@ -139,7 +141,8 @@ def write_report(doc_path, study, figure_path, csv_path, command):
         "",
         "Each cell is the median over the episodes and [min, max]; the wall times are the median per control "
         f"step of the single env and, over {len(study.splits[0].vector_step_s) or 0} rounds, per env-step of the "
-        f"vector env with {VECTOR_ENVS} members (random power, through two episodes and their resets).",
+        f"vector env with {VECTOR_ENVS} members (random power, {study.vector_steps} steps, through the episodes' "
+        "ends and their resets).",
         "",
         "| travel per substep | substeps | largest deviation from T_ref (K) | Δ sintered without degradation | "
         "Δ degraded fraction | energy | single env (ms/step) | vector env (ms/env-step) | bound on row f |",
@@ -161,10 +164,11 @@ def write_report(doc_path, study, figure_path, csv_path, command):
             f"The bound on row f is the vector env's env-steps/s ÷ SB3 PPO's training steps/s on Pendulum-v1 "
             f"(row f's baseline, {median(rates):,.0f} steps/s, [{min(rates):,.0f}, {max(rates):,.0f}], timed in turns "
             "with the vector envs). PPO cannot take env steps faster than its env makes them, so this is the "
-            "ratio row f would reach if PPO's updates and rollout bookkeeping cost nothing; the real ratio is "
-            f"lower. Row f's target is {ROW_F_TARGET:g}.",
+            "ratio row f would reach if PPO's updates and rollout bookkeeping cost nothing and its policy's powers "
+            "cost the env what random ones do; the real ratio is lower. Row f's target is "
+            f"{ROW_F_TARGET:g}.",
         ]
-        lines += ["", _reading(study)]
+        lines += ["", _reading(study)] if _reading(study) else []
     lines += ["", f"![Deviation and the bound on row f against the time per step]({relative(figure_path)})", "",
               f"Every episode: [{Path(csv_path).name}]({relative(csv_path)}).", ""]
     doc_path.parent.mkdir(parents=True, exist_ok=True)

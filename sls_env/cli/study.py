@@ -8,8 +8,8 @@ fast PPO could train at each.
 
 import argparse
 import sys
-from statistics import median
 from pathlib import Path
+from statistics import median
 
 from tqdm import tqdm
 

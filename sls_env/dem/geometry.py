@@ -1,6 +1,7 @@
 """Plane geometry the laser and the upper surface need: lens areas and what is visible from above."""
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def circle_overlap_area_m2(distance_m, radius_a_m, radius_b_m):
@@ -77,8 +78,6 @@ def depth_below_surface_m(positions_m, radii_m, reach_m):
     """How far each sphere's centre lies below the bed's local surface, m: the highest
     sphere top whose centre lies within ``reach_m`` of it in plan (its own included), so
     that a rough bed's hollows and heaps each carry their own surface."""
-    from scipy.spatial import cKDTree
-
     positions_m = np.asarray(positions_m, dtype=float)
     tops = positions_m[:, 2] + np.asarray(radii_m, dtype=float)
     plan = positions_m[:, :2]

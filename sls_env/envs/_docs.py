@@ -17,8 +17,9 @@ OBSERVATION = """
       the nearest particle to each sample; row 0 is the +y side; entry 24 is the centre);
     - 49: last commanded power / max_power_w;
     - 50: share of the episode left;
-    - 51: share of the particles under the lit beam now that are inside the window;
-    - 52: share of the episode's targets not yet sintered (never reached 180 °C);
+    - 51: share of the targets under the lit beam now that are inside the window;
+    - 52: share of the episode's targets not yet sintered (never reached the window's
+      lower edge);
     - 53: particles degraded anywhere (above 300 °C) / targets, clipped to [0, 1];
     - 54: θ of the hottest target.
     Entries 0–48 and 51–54 come from the camera: they arrive `sensor_delay_steps` steps

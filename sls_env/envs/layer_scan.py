@@ -45,7 +45,8 @@ _DOC = """
       `energy_absorbed_j` counts the substrate's share, `absorption_scale` draws stop at
       1/0.95, an uneven bed's field lifts no particle's absorptance past 1, and the
       targets are the fresh layer's (before, every lit particle that showed from above
-      through the gaps, down to the bed's bottom, was one).
+      through the gaps, down to the bed's bottom, was one), which entry 51 and
+      `info["window_fraction"]` count under the beam.
 """
 
 

@@ -192,7 +192,9 @@ def summarise(temperature_k, book, watched_rows, patch_index, power_w):
     :data:`~sls_env.tasks.observation.SUMMARY_NAMES`). ``book`` is the batch's
     :class:`EpisodeBook`, whose ``hottest`` holds each member's hottest particle from
     :func:`track`; the centre particle is the patch's middle sample; the counts of
-    particles under the beam look only at ``watched_rows``."""
+    particles under the beam look only at ``watched_rows``, the targets: the window share
+    is that of the targets under the lit beam (on LayerScan, the fresh layer's, not the
+    deeper powder the beam also reaches)."""
     masks, settings, counters, credited = book.masks, book.settings, book.counters, book.credited
     target_count, episode_steps, step_count, hottest = book.target_count, book.episode_steps, book.step_count, book.hottest
     observation, stats, terms, reward, cost = book.observation, book.stats, book.terms, book.reward, book.cost

@@ -35,8 +35,9 @@ SUMMARY_NAMES = ("power_share", "time_left_share", "window_share", "unsintered_s
 
 - ``power_share``: last commanded power / max power, in [0, 1];
 - ``time_left_share``: share of the episode left, in [0, 1];
-- ``window_share``: share of the particles under the beam now that are inside the window;
-- ``unsintered_share``: share of the episode's targets that never reached 180 °C;
+- ``window_share``: share of the targets under the lit beam now that are inside the window;
+- ``unsintered_share``: share of the episode's targets that never reached the window's
+  lower edge (180 °C; 198 °C on LayerScan);
 - ``degraded_share``: particles degraded anywhere (above 300 °C) / number of targets,
   clipped to [0, 1];
 - ``max_target_theta``: θ of the hottest target."""
