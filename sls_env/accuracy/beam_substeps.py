@@ -43,6 +43,9 @@ POLICIES = ("random", "constant")
 """The power sequences every split runs: uniform random actions in [−1, 1] from the
 episode's seed, and a constant half of the maximum power (15 W)."""
 
+PENDULUM_PPO = "Pendulum-v1 PPO"
+"""The PPO baseline's name among the timed workloads."""
+
 VECTOR_ENVS = 8
 """Members of the vector env whose env-steps/s are timed: row f's eight."""
 
@@ -134,15 +137,14 @@ class SubstepStudy:
 def _vector_work(env, steps):
     """A callable stepping ``env`` ``steps`` times (through its episodes' ends, so that its
     resets count as they do in training) with random actions of a fixed stream; returns the
-    wall time per env-step."""
+    env-steps it made."""
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1.0, 1.0, size=(steps, env.num_envs, 1)).astype(np.float32)
 
     def work():
-        started = time.perf_counter()
         for action in actions:
             env.step(action)
-        return (time.perf_counter() - started) / (steps * env.num_envs)
+        return steps * env.num_envs
 
     env.reset(seed=0)
     work()  # a first pass outside the timing fills the caches and starts the episodes anew
@@ -178,17 +180,16 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
         env.close()
     ppo_rates = []
     if vector_steps:
+        from ..cli.bench import interleaved_samples
+
         vectors = {travel: layer_scan_env(travel, num_envs=VECTOR_ENVS, difficulty=difficulty) for travel in travels}
         works = {travel: _vector_work(env, vector_steps) for travel, env in vectors.items()}
-        for _ in range(repeats):
-            for travel, work in works.items():
-                splits[travel].vector_step_s.append(work())
-            if pendulum_ppo is not None:
-                started = time.perf_counter()
-                steps = pendulum_ppo()
-                ppo_rates.append(steps / (time.perf_counter() - started))
-            if progress:
-                progress("vector env timings")
+        if pendulum_ppo is not None:
+            works[PENDULUM_PPO] = pendulum_ppo
+        samples = interleaved_samples(works, repeats, (lambda: progress("vector env timings")) if progress else None)
+        for travel in travels:
+            splits[travel].vector_step_s = [1.0 / rate for rate in samples[travel]]
+        ppo_rates = samples.get(PENDULUM_PPO, [])
         for env in vectors.values():
             env.close()
     return SubstepStudy(difficulty, tuple(seeds), [splits[t] for t in travels], ppo_rates, vector_steps)

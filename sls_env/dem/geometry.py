@@ -80,7 +80,8 @@ def depth_below_surface_m(positions_m, radii_m, reach_m):
     that a rough bed's hollows and heaps each carry their own surface."""
     positions_m = np.asarray(positions_m, dtype=float)
     tops = positions_m[:, 2] + np.asarray(radii_m, dtype=float)
-    plan = positions_m[:, :2]
-    neighbours = cKDTree(plan).query_ball_point(plan, float(reach_m))
-    surface = np.fromiter((tops[near].max() for near in neighbours), dtype=float, count=len(tops))
+    pairs = cKDTree(positions_m[:, :2]).query_pairs(float(reach_m), output_type="ndarray")
+    surface = tops.copy()
+    np.maximum.at(surface, pairs[:, 0], tops[pairs[:, 1]])
+    np.maximum.at(surface, pairs[:, 1], tops[pairs[:, 0]])
     return surface - positions_m[:, 2]
