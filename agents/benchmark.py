@@ -198,7 +198,7 @@ def load_learned_agent(path, algo, env, env_id, difficulty):
     """The committed model at ``path`` as an agent on ``env``; a residual one (by its
     folder's name) on the tuned base of ``env_id`` at ``difficulty``."""
     from .evaluate import load_ppo_agent
-    from .residual import ResidualPPOAgent, augmented_space, build_base
+    from .residual import augmented_space
 
     seen = augmented_space(env.single_observation_space) if is_residual(algo) else None
     agent = load_ppo_agent(path, algo, env, seen)
@@ -206,6 +206,14 @@ def load_learned_agent(path, algo, env, env_id, difficulty):
     if agent.frame_stack != expected:
         raise ValueError(f"model {str(path)!r} stacks {agent.frame_stack} observations, but its folder {algo!r} "
                          f"says {expected}")
+    return on_its_base(agent, algo, env, env_id, difficulty)
+
+
+def on_its_base(agent, algo, env, env_id, difficulty):
+    """A learned ``agent`` as the benchmark runs it: a residual one (by its algo's name) on
+    the tuned base of ``env_id`` at ``difficulty``, any other as it is."""
+    from .residual import ResidualPPOAgent, build_base
+
     return ResidualPPOAgent(agent, build_base(env_id, difficulty, env), algo) if is_residual(algo) else agent
 
 

@@ -109,13 +109,12 @@ def _plain(value):
 def validation_agent(model, algo, env, env_id, difficulty):
     """The model being trained as the agent the benchmark would make of it once saved
     (:func:`sls_agents.benchmark.load_learned_agent`), acting on the batched ``env``."""
-    from .benchmark import is_residual
+    from .benchmark import is_residual, on_its_base
     from .evaluate import PPOAgent
-    from .residual import ResidualPPOAgent, augmented_space, build_base
+    from .residual import augmented_space
 
     space = augmented_space(env.single_observation_space) if is_residual(algo) else env.single_observation_space
-    agent = PPOAgent(model, algo, space.shape[0])
-    return ResidualPPOAgent(agent, build_base(env_id, difficulty, env), algo) if is_residual(algo) else agent
+    return on_its_base(PPOAgent(model, algo, space.shape[0]), algo, env, env_id, difficulty)
 
 
 def validation_score(agent, env_id, env, seeds):
