@@ -32,6 +32,8 @@ In pvpython the same is ``SetRepresentationType("Point Gaussian")``, ``ShaderPre
 """
 
 import math
+import os
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -48,7 +50,11 @@ POINT_ARRAYS = ("radius_m", "temperature_c", "peak_temperature_c", "consolidated
 
 class ParticleSeriesWriter:
     """Writes ``<stem>_<frame>.vtu`` files into ``directory`` (created if missing) and, on
-    :meth:`close`, ``<stem>.pvd``. Files of the same names already there are overwritten.
+    :meth:`close`, ``<stem>.pvd``. Files of the same names already there are overwritten,
+    and on :meth:`close` the frames of an older, longer series of the same stem are
+    removed, so that the folder holds this series alone. Each file is written under a
+    temporary name and renamed into place, so that a failed write (a full disk) leaves
+    no truncated frame or index.
 
     ``positions_m`` is ``(N, 2)`` or ``(N, 3)``, ``radii_m`` ``(N,)`` or a scalar. The
     thresholds are in K and default to PA12's (:data:`~sls_env.dem.material.PA12`: 180 °C
@@ -106,7 +112,8 @@ class ParticleSeriesWriter:
         time_s = float(time_s)
         if not math.isfinite(time_s) or (self.frames and not time_s > self.frames[-1][0]):
             previous = self.frames[-1][0] if self.frames else None
-            raise ValueError(f"time_s must be finite and later than the previous frame's {previous!r} s, got {time_s!r}")
+            raise ValueError(f"time_s must be finite and later than the previous frame's {previous!r} s, "
+                             f"got {time_s!r}")
         self.observe(temperature_k)
         if positions_m is not None:
             points = self._points(positions_m)
@@ -123,7 +130,8 @@ class ParticleSeriesWriter:
         }
         name = f"{self.stem}_{len(self.frames):06d}.vtu"
         path = self.directory / name
-        meshio.write(path, meshio.Mesh(self.points_m, self._cells, point_data=point_data), file_format="vtu")
+        mesh = meshio.Mesh(self.points_m, self._cells, point_data=point_data)
+        _write_whole(path, lambda partial: meshio.write(partial, mesh, file_format="vtu"))
         self.frames.append((time_s, name))
         return path
 
@@ -135,9 +143,19 @@ class ParticleSeriesWriter:
             # repr keeps every digit: the index's times are the simulator's clock
             ElementTree.SubElement(collection, "DataSet", timestep=repr(time_s), group="", part="0", file=name)
         ElementTree.indent(root)
-        ElementTree.ElementTree(root).write(self.pvd_path, encoding="utf-8", xml_declaration=True)
         self.closed = True
+        tree = ElementTree.ElementTree(root)
+        _write_whole(self.pvd_path, lambda partial: tree.write(partial, encoding="utf-8", xml_declaration=True))
+        self._remove_stale_frames()
         return self.pvd_path
+
+    def _remove_stale_frames(self):
+        """Delete ``<stem>_<frame>.vtu`` files that an earlier series left beyond this one's."""
+        ours = {name for _, name in self.frames}
+        pattern = re.compile(re.escape(self.stem) + r"_\d{6}\.vtu")
+        for path in self.directory.glob(f"{self.stem}_*.vtu"):
+            if pattern.fullmatch(path.name) and path.name not in ours:
+                path.unlink(missing_ok=True)
 
     def __enter__(self):
         return self
@@ -158,6 +176,18 @@ class ParticleSeriesWriter:
             # a 2D bed is the paper's top view: its plane is z = 0
             positions = np.column_stack([positions, np.zeros(positions.shape[0])])
         return np.ascontiguousarray(positions)
+
+
+def _write_whole(path, write):
+    """``write(partial_path)`` into a hidden file beside ``path``, renamed onto ``path`` only
+    once it is complete; on any failure the partial file is removed and the error raised."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        write(partial)
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
 
 
 def read_pvd(path):
