@@ -114,3 +114,4 @@ def test_the_writer_removes_a_partial_frame(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         writer.write(0.0, [300.0])
     assert list(tmp_path.iterdir()) == []
+
