@@ -113,6 +113,32 @@ def test_the_quick_run_writes_the_page_and_its_figures(tmp_path, capsys):
         assert (figures / name).stat().st_size > 1000
         assert f"figures/{name}" in text
     assert "balance error / heat moved" in capsys.readouterr().out
+    assert text.splitlines()[2].startswith(
+        f"Written by `sls-physics --quick --out {figures.as_posix()} --doc {doc.as_posix()}` in its quick mode")
+
+
+def test_by_default_the_command_writes_nothing_into_docs():
+    """Run from a checkout, a default run (a --quick one above all) must leave the tracked
+    page alone: regenerating docs/physics.md takes --doc docs/physics.md."""
+    args = physics_cli.build_parser().parse_args(["--quick"])
+    for path in (args.out, args.doc):
+        assert not path.is_absolute() and path.parts[0] == "runs", path
+
+
+@pytest.mark.parametrize("flag", ["--out", "--doc"])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys, monkeypatch, flag):
+    def no_work(*args, **kwargs):
+        raise AssertionError("a check ran for a refused output")
+
+    monkeypatch.setattr(checks, "energy_closure", no_work)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    outputs = {"--out": str(tmp_path / "figures"), "--doc": str(tmp_path / "physics.md")}
+    outputs[flag] = str(blocker / "inside")  # under a file: no folder can be made there
+    with pytest.raises(SystemExit) as exit_info:
+        physics_cli.main(["--quick", "--out", outputs["--out"], "--doc", outputs["--doc"]])
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith(f"sls-physics: error: {flag}")
 
 
 def test_the_hatch_across_the_energy_density_window_melts_more_and_deeper_with_more_energy():

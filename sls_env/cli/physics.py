@@ -1,10 +1,18 @@
 """sls-physics: validate the physical scene and write docs/physics.md with its figures."""
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
 from tqdm import tqdm
+
+from .checks import check_out_dir
+
+DEFAULT_OUT = Path("runs/physics/figures")
+DEFAULT_DOC = Path("runs/physics/physics.md")
+"""Where a run writes unless told otherwise: runs/ is git-ignored, so that a run in a
+checkout never rewrites the tracked docs/physics.md (that takes an explicit --doc)."""
 
 
 def build_parser():
@@ -22,15 +30,37 @@ def build_parser():
     )
     parser.add_argument("--quick", action="store_true",
                         help="short runs (a smoke test of the command: the numbers are not the validation's)")
-    parser.add_argument("--out", type=Path, default=Path("docs/figures/physics"),
-                        help="folder for the figures (default: docs/figures/physics)")
-    parser.add_argument("--doc", type=Path, default=Path("docs/physics.md"),
-                        help="markdown page to write (default: docs/physics.md)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"folder for the figures (default: {DEFAULT_OUT}; the committed page's are "
+                        "docs/figures/physics)")
+    parser.add_argument("--doc", type=Path, default=DEFAULT_DOC,
+                        help=f"markdown page to write (default: {DEFAULT_DOC}; the committed page is docs/physics.md, "
+                        "rewritten only when named)")
     return parser
 
 
+def _check_outputs(parser, args):
+    """Refuse, before the minute of work, outputs that could not be written."""
+    if args.doc.is_dir():
+        parser.error(f"--doc must be a markdown file, but {str(args.doc)!r} is a directory")
+    for path, flag in ((args.out, "--out"), (args.doc.parent, "--doc's folder")):
+        try:
+            check_out_dir(path, flag)
+        except ValueError as error:
+            parser.error(str(error))
+
+
+def command_line(args):
+    """The command that wrote the page, as the page states it."""
+    words = ["sls-physics"] + (["--quick"] if args.quick else [])
+    words += ["--out", args.out.as_posix(), "--doc", args.doc.as_posix()]
+    return shlex.join(words)
+
+
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _check_outputs(parser, args)
     from ..validation import checks, report
 
     steps = ["energy closure", "continuum check", "melting plateau", "neck growth", "energy-density window", "document"]
@@ -53,7 +83,7 @@ def main(argv=None):
         results["hatches"] = checks.energy_density_scan(quick=args.quick)
         progress.update()
         progress.set_postfix_str(steps[5])
-        path = report.write_document(args.doc, args.out, quick=args.quick, **results)
+        path = report.write_document(args.doc, args.out, quick=args.quick, command=command_line(args), **results)
         progress.update()
     for run in results["energy"]:
         print(f"{run.name}: balance error / heat moved {run.relative_error:.2e}")

@@ -62,8 +62,10 @@ def _mj(value_j):
     return f"{value_j * 1e3:.4g}"
 
 
-def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, childs_tontowi, hatches, quick):
-    """Writes the markdown page; figures are linked relative to the page."""
+def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, childs_tontowi, hatches, quick,
+                   command="sls-physics"):
+    """Writes the markdown page, which names the ``command`` that wrote it; figures are
+    linked relative to the page."""
     doc_path = Path(doc_path)
     figure_folder = Path(figure_folder)
     figure_folder.mkdir(parents=True, exist_ok=True)
@@ -82,7 +84,7 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
     lines = [
         "# Validation of the physical scene",
         "",
-        "Written by `sls-physics`" + (" in its quick mode (short runs: these are smoke numbers)" if quick else "")
+        f"Written by `{command}`" + (" in its quick mode (short runs: these are smoke numbers)" if quick else "")
         + "; every number below is the one the command computed. The scene is `physical_scene()`: "
         "5000 settled PA12 spheres (d50 60 µm, about 0.5 mm deep), a 0.4 mm CO₂ beam of 15 W at 2 m/s, "
         "preheat 172 °C, every effect on unless a section says otherwise.",
