@@ -308,6 +308,59 @@ def test_a_caption_is_drawn_in_its_band_only(grid_renderer: BedRenderer) -> None
         BedRenderer(positions_m, np.full(len(positions_m), RADIUS_M), BOUNDS_M, caption_height_px=3)
 
 
+def inked_runs(band: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) columns of each run of columns where the band is not background."""
+    inked = np.flatnonzero((band != np.array(BACKGROUND_RGB)).any(axis=(0, 2)))
+    if not inked.size:
+        return []
+    breaks = np.flatnonzero(np.diff(inked) > 8)  # a glyph gap is narrower than 8 px
+    starts = np.concatenate([[inked[0]], inked[breaks + 1]])
+    ends = np.concatenate([inked[breaks], [inked[-1]]])
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def test_the_ticks_are_labelled_with_the_window_s_temperatures(grid_renderer: BedRenderer) -> None:
+    positions_m = grid_positions_m()
+    radii_m = np.full(len(positions_m), RADIUS_M)
+    renderer = BedRenderer(positions_m, radii_m, BOUNDS_M, label_height_px=14, caption_height_px=18)
+    temperature_c = np.full(1200, 250.0)
+    image = renderer.render(temperature_c, caption="t = 1 ms")
+    band = renderer.colorbar_label_rows
+    assert band.start == renderer.colorbar_tick_rows.stop and band.stop - band.start == 14
+    assert renderer.caption_rows.start == band.stop
+    # one label under each tick, centred on it, in the tick colour's shades
+    runs = inked_runs(image[band, : renderer.width_px])
+    assert len(runs) == 2
+    for (first, last), cols in zip(runs, renderer.colorbar_tick_cols):
+        assert abs(0.5 * (first + last) - 0.5 * (cols[0] + cols[-1])) <= 2.0
+        assert 15 <= last - first <= 60  # "180 °C" at 10 px is some 35 px wide
+    assert (image[band] >= np.array(TICK_RGB) - 40).all(axis=-1).any()
+    # the labels are fixed: every frame has them, whatever the temperatures
+    assert np.array_equal(renderer.render(np.full(1200, 20.0))[band], image[band])
+    # above them, the image is the unlabelled renderer's
+    assert np.array_equal(image[: band.start], grid_renderer.render(temperature_c)[: band.start])
+    # other edges, other text
+    other = BedRenderer(positions_m, radii_m, BOUNDS_M, window_c=(198.0, 300.0), label_height_px=14)
+    assert not np.array_equal(other.render(temperature_c)[band], renderer.render(temperature_c)[band])
+    # without labels the band is empty
+    assert grid_renderer.colorbar_label_rows.stop == grid_renderer.colorbar_label_rows.start
+    with pytest.raises(ValueError, match="label_height_px"):
+        BedRenderer(positions_m, radii_m, BOUNDS_M, label_height_px=5)
+
+
+def test_an_env_s_frames_label_its_task_s_window() -> None:
+    import gymnasium as gym
+
+    import sls_env  # noqa: F401
+
+    env = gym.make("sls_env/StaticSpot-v1", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    renderer = env.unwrapped._renderer
+    assert renderer.window_c == env.unwrapped.task.sintering_window_c
+    assert len(inked_runs(frame[renderer.colorbar_label_rows, : renderer.width_px])) == 2
+
+
 def test_record_video_writes_a_playable_yuv420p_mp4(tmp_path) -> None:
     """What browsers and QuickTime play: H.264 in 4:2:0 chroma, which the encoder picks
     only for even frame sizes, at the env's slow-motion frame rate."""

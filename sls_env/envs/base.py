@@ -186,6 +186,7 @@ class _BatchBacked:
             self._renderer = BedRenderer(
                 self._batch.positions_m, self._batch.simulator.particles.radii_m,
                 ((box.lower_m[0], box.upper_m[0]), (box.lower_m[1], box.upper_m[1])), caption_height_px=18,
+                label_height_px=14, window_c=self._batch.task.sintering_window_c,
             )
         time_ms = self._batch.step_count[member] * self._batch.control_dt * 1e3
         speed = self._batch.control_dt * RENDER_FPS

@@ -34,8 +34,10 @@ Image orientation: the bed is seen from above, with x to the right and y up,
 so row 0 of the image is the bed's ``y_max`` edge. The colour bar is a strip
 along the bottom of the image, below the bed, spanning ``display_range_c`` from
 left to right, with white ticks under it at the two window edges. A renderer
-built with ``caption_height_px`` adds a band of that height under the ticks for
-a line of text per frame (the envs write the episode's time and the playback
+built with ``label_height_px`` labels the ticks with their temperatures
+("180 °C", "300 °C") in a band of that height under them, drawn once with the
+layout; one built with ``caption_height_px`` adds a band of that height below
+for a line of text per frame (the envs write the episode's time and the playback
 speed there).
 
 Both image dimensions are even, padded with background where the bed's size
@@ -96,6 +98,9 @@ _DISPLAY_LUT_SIZE = 1024
 _MAX_CANDIDATES_PER_CHUNK = 2_000_000
 # Captions drawn, kept for reuse: an episode's frames repeat them episode after episode.
 _MAX_CACHED_CAPTIONS = 4096
+# The tick labels are part of the fixed layout, so their antialiased edges are palette
+# entries too: this many shades from the background to the tick colour.
+_LABEL_SHADES = 16
 
 
 class BedRenderer:
@@ -131,6 +136,9 @@ class BedRenderer:
     caption_height_px:
         Height of a band under the colour bar for the ``caption`` text of
         :meth:`render`; 0 (the default) for none.
+    label_height_px:
+        Height of a band under the tick marks that names their temperatures
+        (the window's edges, in °C); 0 (the default) for none.
 
     Attributes
     ----------
@@ -142,6 +150,8 @@ class BedRenderer:
         ``width_px`` rounded up to even).
     caption_rows:
         ``slice`` of the image rows of the caption band (empty without one).
+    colorbar_label_rows:
+        ``slice`` of the image rows of the tick labels' band (empty without one).
     index_map:
         (bed_height_px, width_px) int array: the particle shown at each pixel,
         ``-1`` for background. Read-only.
@@ -167,6 +177,7 @@ class BedRenderer:
         display_range_c: tuple[float, float] = (160.0, 340.0),
         beam_outline_px: float = 2.0,
         caption_height_px: int = 0,
+        label_height_px: int = 0,
     ) -> None:
         positions_m = np.asarray(positions_m, dtype=np.float64)
         radii_m = np.asarray(radii_m, dtype=np.float64)
@@ -187,6 +198,10 @@ class BedRenderer:
         if caption_height_px != 0 and caption_height_px < 8:
             raise ValueError(f"caption_height_px must be 0 (no caption) or at least 8, got {caption_height_px}")
         self.caption_height_px = caption_height_px
+        label_height_px = int(label_height_px)
+        if label_height_px != 0 and label_height_px < 8:
+            raise ValueError(f"label_height_px must be 0 (no labels) or at least 8, got {label_height_px}")
+        self.label_height_px = label_height_px
         self._captions: dict[str, np.ndarray] = {}
         self._font = None
         window_lo_c, window_hi_c = map(float, window_c)
@@ -385,23 +400,29 @@ class BedRenderer:
         gap_px = max(2, strip_px // 6)
         tick_px = max(4, strip_px // 3)
         bar_px = strip_px - gap_px - tick_px
-        content_px = bed_h + strip_px + self.caption_height_px
+        labels_px = self.label_height_px
+        content_px = bed_h + strip_px + labels_px + self.caption_height_px
         self.height_px = content_px + content_px % 2
         self.image_width_px = width_px + width_px % 2
         self.image_shape = (self.height_px, self.image_width_px, 3)
         self.colorbar_rows = slice(bed_h + gap_px, bed_h + gap_px + bar_px)
         self.colorbar_tick_rows = slice(bed_h + gap_px + bar_px, bed_h + strip_px)
-        self.caption_rows = slice(bed_h + strip_px, bed_h + strip_px + self.caption_height_px)
+        self.colorbar_label_rows = slice(bed_h + strip_px, bed_h + strip_px + labels_px)
+        self.caption_rows = slice(bed_h + strip_px + labels_px, bed_h + strip_px + labels_px + self.caption_height_px)
 
         background_slot = n
         tick_slot = n + 1
         bar_slot0 = n + 2
+        shade_slot0 = bar_slot0 + width_px  # the labels' antialiasing, background to tick colour
         display_lo_c, display_hi_c = self.display_range_c
         column_c = display_lo_c + (np.arange(width_px) + 0.5) * (display_hi_c - display_lo_c) / width_px
-        self._palette = np.empty((bar_slot0 + width_px, 3), dtype=np.uint8)
+        self._palette = np.empty((shade_slot0 + _LABEL_SHADES, 3), dtype=np.uint8)
         self._palette[background_slot] = BACKGROUND_RGB
         self._palette[tick_slot] = TICK_RGB
-        self._palette[bar_slot0:] = self.temperature_to_rgb(column_c)
+        self._palette[bar_slot0:shade_slot0] = self.temperature_to_rgb(column_c)
+        weight = np.linspace(0.0, 1.0, _LABEL_SHADES)[:, None]
+        self._palette[shade_slot0:] = np.round(np.asarray(BACKGROUND_RGB, dtype=np.float64) * (1.0 - weight)
+                                               + np.asarray(TICK_RGB, dtype=np.float64) * weight)
 
         full_index = np.full((self.height_px, self.image_width_px), background_slot, dtype=np.intp)
         bed_index = full_index[:bed_h, :width_px]
@@ -419,7 +440,24 @@ class BedRenderer:
             tick_cols.append(tuple(int(c) for c in cols))
             full_index[self.colorbar_tick_rows, col0 : col0 + tick_width_px] = tick_slot
         self.colorbar_tick_cols = tuple(tick_cols)
+        if labels_px:
+            band = full_index[self.colorbar_label_rows, :width_px]
+            for edge_c, cols in zip(self.window_c, tick_cols):
+                self._place_label(band, f"{edge_c:g} °C", 0.5 * (cols[0] + cols[-1]), shade_slot0)
         self._full_index = full_index
+
+    def _place_label(self, band: np.ndarray, text: str, centre_col: float, shade_slot0: int) -> None:
+        """Set ``text``, centred on ``centre_col`` and kept inside the image, into the
+        labels' band of the palette index, as shades of the tick colour."""
+        alpha = self._rasterise_text(text, 0.7 * self.label_height_px)
+        height_px, width_px = min(alpha.shape[0], band.shape[0]), min(alpha.shape[1], band.shape[1])
+        left = int(round(centre_col - 0.5 * width_px))
+        left = min(max(left, 0), band.shape[1] - width_px)
+        top = (band.shape[0] - height_px) // 2
+        shade = np.rint(alpha[:height_px, :width_px] * (_LABEL_SHADES - 1)).astype(np.intp)
+        region = band[top:top + height_px, left:left + width_px]
+        inked = shade > 0  # where the glyphs leave the background untouched, so do we
+        region[inked] = shade_slot0 + shade[inked]
 
     # ------------------------------------------------------------------ frames
 
@@ -478,16 +516,17 @@ class BedRenderer:
         weight = alpha[:height_px, :width_px, None]
         region[...] = np.round(region * (1.0 - weight) + np.asarray(TICK_RGB, dtype=np.float64) * weight)
 
-    def _rasterise_text(self, text: str) -> np.ndarray:
+    def _rasterise_text(self, text: str, size_px: float | None = None) -> np.ndarray:
         """Coverage (0–1) of ``text`` set in matplotlib's own DejaVu Sans, ``(h, w)``, at
-        about 60 % of the caption band's height."""
+        ``size_px`` (by default about 60 % of the caption band's height)."""
         from matplotlib import font_manager, ft2font  # lazy, as in _build_lut
 
         if self._font is None:
             path = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
             self._font = ft2font.FT2Font(path)
         font = self._font
-        font.set_size(0.6 * self.caption_height_px, 72)  # at 72 dpi a point is a pixel
+        size_px = 0.6 * self.caption_height_px if size_px is None else size_px
+        font.set_size(size_px, 72)  # at 72 dpi a point is a pixel
         font.set_text(text, 0.0)
         font.draw_glyphs_to_bitmap(antialiased=True)
         return np.asarray(font.get_image(), dtype=np.float64) / 255.0
