@@ -2,7 +2,14 @@
 
 ``physical_scene`` (the process-scale PA12 scene) is importable from here; it is loaded on
 first use, so that importing one engine module does not read the shipped bed.
+
+Importing the engine installs the notice a terminal shows while its kernels compile
+(:mod:`.compilation`).
 """
+
+from .compilation import announce_compilation
+
+announce_compilation()
 
 
 def __getattr__(name):
