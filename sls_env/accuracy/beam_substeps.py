@@ -27,6 +27,7 @@ import numpy as np
 
 from ..envs.layer_scan import LayerScanEnv, LayerScanVectorEnv
 from ..tasks.layer_scan import LAYER_SUBSTEP_TRAVEL_M, LayerScanTask
+from .timing import interleaved_samples
 
 REFERENCE_TRAVEL_M = 7.5e-6
 """The finest split, m of beam travel per substep (a quarter of the env's): every other
@@ -180,8 +181,6 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
         env.close()
     ppo_rates = []
     if vector_steps:
-        from ..cli.bench import interleaved_samples
-
         vectors = {travel: layer_scan_env(travel, num_envs=VECTOR_ENVS, difficulty=difficulty) for travel in travels}
         works = {travel: _vector_work(env, vector_steps) for travel, env in vectors.items()}
         if pendulum_ppo is not None:

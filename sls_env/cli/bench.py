@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..accuracy.timing import interleaved_rates
 from .region import region_shares
 
 
@@ -67,27 +68,6 @@ class Row(NamedTuple):
     @property
     def ratio(self):
         return self.ours / self.baseline
-
-
-# ---------------------------------------------------------------------------- timing
-def interleaved_samples(workloads, repeats, after_round=None):
-    """``{name: [rate of each round]}`` of ``workloads`` (name → callable returning the
-    units it did), run in turns so that background load hits them alike; ``after_round``,
-    if given, is called after each round."""
-    samples = {name: [] for name in workloads}
-    for _ in range(repeats):
-        for name, work in workloads.items():
-            started = time.perf_counter()
-            units = work()
-            samples[name].append(units / (time.perf_counter() - started))
-        if after_round:
-            after_round()
-    return samples
-
-
-def interleaved_rates(workloads, repeats):
-    """``{name: median rate}`` of :func:`interleaved_samples`."""
-    return {name: median(values) for name, values in interleaved_samples(workloads, repeats).items()}
 
 
 def single_env_steps(env_id, steps):
