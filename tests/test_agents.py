@@ -4,12 +4,13 @@ import json
 
 import numpy as np
 import pytest
+from sls_agents.benchmark.compare import main as eval_main
+from sls_agents.benchmark.models import committed_model_path
+from sls_agents.common.rollouts import run_episodes
+from sls_agents.controllers.best_fixed import sweep_constant_powers
+from sls_agents.controllers.pid import PIDAgent, stored_gains
+from sls_agents.learning.train_ppo import main as train_main
 
-from sls_agents.best_fixed import sweep_constant_powers
-from sls_agents.evaluate import committed_model_path, main as eval_main
-from sls_agents.pid import PIDAgent, stored_gains
-from sls_agents.rollouts import run_episodes
-from sls_agents.train_ppo import main as train_main
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
@@ -33,7 +34,7 @@ def test_tuned_pid_beats_the_best_constant_power(env_id):
 
 
 def committed_models():
-    from sls_agents.benchmark import committed_models as find
+    from sls_agents.benchmark.models import committed_models as find
 
     return [(env_id, difficulty, algo, seed, path) for env_id in ENV_IDS for difficulty in ("easy", "medium", "hard")
             for algo, seeds in find(env_id, difficulty).items() for seed, path in seeds.items()]
@@ -54,9 +55,9 @@ def test_every_committed_model_loads_acts_and_on_the_hard_scan_beats_the_best_co
     physical score, sintered cleanly minus degraded (docs/benchmark.md has the scores).
     The StaticSpot models do not, so nothing is claimed for them beyond acting. Residual
     models act on their tuned base, as the benchmark loads them."""
-    from sls_agents.benchmark import load_learned_agent
-    from sls_agents.registry import BASELINES
-    from sls_agents.rollouts import make_batch_env
+    from sls_agents.common.rollouts import make_batch_env
+    from sls_agents.controllers.registry import BASELINES
+    from sls_agents.learning.ppo_agent import load_learned_agent
 
     settings = dict(difficulty=difficulty, split="test")
     env = make_batch_env(env_id, len(SEEDS), **settings)
@@ -129,7 +130,7 @@ def test_bad_agent_specs_are_refused(capsys):
 
 
 def test_the_training_report_draws_every_committed_task_and_explains_itself(tmp_path, capsys, monkeypatch):
-    from sls_agents import report
+    from sls_agents.benchmark import training_curves as report
 
     monkeypatch.chdir(tmp_path)  # --help once wrote a folder of that name where it ran
     with pytest.raises(SystemExit) as exit_info:

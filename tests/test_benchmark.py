@@ -8,9 +8,12 @@ import re
 
 import numpy as np
 import pytest
+from sls_agents.benchmark import cli as benchmark
+from sls_agents.benchmark import report
+from sls_agents.benchmark.bootstrap import bootstrap_interval
+from sls_agents.benchmark.cli import main
+from sls_agents.benchmark.run import REQUIRED_COLUMNS
 
-from sls_agents import benchmark
-from sls_agents.benchmark import REQUIRED_COLUMNS, bootstrap_interval, main
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_ID = "sls_env/ScanTrack-v1"
@@ -45,9 +48,8 @@ def stand_in_baselines(include_privileged=True):
 def models_root(tmp_path_factory):
     """Untrained PPO policies saved where committed ones would lie: loading, frame
     stacking and the per-training-seed rows are what is tested, not their skill."""
+    from sls_agents.learning.train_ppo import make_vec_env
     from stable_baselines3 import PPO
-
-    from sls_agents.train_ppo import make_vec_env
 
     root = tmp_path_factory.mktemp("models")
     venv = make_vec_env(ENV_ID, 1, 0, {"difficulty": DIFFICULTY})
@@ -188,7 +190,7 @@ def test_the_report_tables_render_and_state_the_verdicts(run_dir, tmp_path):
 
 
 def test_the_report_shows_the_behaviour_figure_where_one_is_drawn(run_dir, tmp_path):
-    from sls_agents.benchmark import BEHAVIOUR_FIGURE
+    from sls_agents.benchmark.report import BEHAVIOUR_FIGURE
 
     out = tmp_path / "docs" / "benchmark.md"
     behaviour = tmp_path / "docs" / "figures" / "benchmark" / BEHAVIOUR_FIGURE
@@ -207,7 +209,7 @@ def one_line_error(capsys):
 
 
 @pytest.mark.parametrize("change, needle", [
-    ({"--env-id": "sls_env/Nope-v9"}, "unknown env id"),
+    ({"--env-id": "sls_env/Nope-v9"}, "--env-id must be a registered sls_env id"),
     ({"--seeds": "20000"}, "--seeds must be A:B"),
     ({"--seeds": "5:10"}, "20000 ≤ A < B"),
     ({"--seeds": "20010:20000"}, "half-open"),
@@ -282,24 +284,24 @@ def test_run_trains_what_is_missing_then_evaluates_and_reuses_it(tmp_path, monke
 
 def summary(name, score, learned=False, privileged=False, sintered=None):
     intervals = {"score": score, "sintered_without_degradation": sintered or score}
-    return benchmark.AgentSummary(name, learned, privileged, 1, 20, intervals)
+    return report.AgentSummary(name, learned, privileged, 1, 20, intervals)
 
 
 def test_the_statements_say_who_beats_whom_and_whether_feedback_is_needed():
     separated = [summary("pid", (0.9, 0.88, 0.92)), summary("ppo", (0.7, 0.6, 0.8), learned=True),
                  summary("best-constant", (0.5, 0.4, 0.6)), summary("mpc-privileged", (0.95, 0.94, 0.96), privileged=True)]
-    text = benchmark.comparison_statement(separated)
+    text = report.comparison_statement(separated)
     assert "`pid` (non-learned" in text and "beats every other observation-only agent" in text
     assert "the non-learned one is better" in text and "stays above all of them" in text
     overlapping = [summary("pid", (0.9, 0.8, 0.95)), summary("ppo", (0.85, 0.7, 0.9), learned=True)]
-    text = benchmark.comparison_statement(overlapping)
+    text = report.comparison_statement(overlapping)
     assert text.startswith("**No observation-only agent beats") and "overlap" in text
     tied = [summary("pid", (1.0, 1.0, 1.0)), summary("feedforward", (1.0, 1.0, 1.0))]
-    assert "tie at s = 1.000" in benchmark.comparison_statement(tied)
+    assert "tie at s = 1.000" in report.comparison_statement(tied)
 
     open_loop = [summary("best-constant", (0.7, 0.6, 0.8)), summary("open-loop-cem", (0.79, 0.7, 0.85)),
                  summary("pid", (0.95, 0.9, 0.99))]
-    assert "Task needs feedback: yes" in benchmark.feedback_statement(open_loop)
+    assert "Task needs feedback: yes" in report.feedback_statement(open_loop)
     open_loop[1] = summary("open-loop-cem", (0.81, 0.75, 0.86))
-    assert "Task needs feedback: not shown" in benchmark.feedback_statement(open_loop)
-    assert "cannot be made" in benchmark.feedback_statement(open_loop[2:])
+    assert "Task needs feedback: not shown" in report.feedback_statement(open_loop)
+    assert "cannot be made" in report.feedback_statement(open_loop[2:])

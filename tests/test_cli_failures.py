@@ -12,9 +12,9 @@ from dataclasses import fields
 from pathlib import Path
 
 import pytest
+from sls_agents.benchmark import compare as evaluate_module
+from sls_agents.learning import train_ppo
 
-from sls_agents import evaluate as evaluate_module
-from sls_agents import train_ppo
 from sls_env.cli import reproduce
 
 ENV_ID = "sls_env/StaticSpot-v1"
@@ -170,10 +170,9 @@ def test_the_help_says_what_resuming_keeps(capsys):
 # ------------------------------------------------------------------ periodic evaluation
 
 def test_every_evaluation_reruns_the_same_validation_episodes(tmp_path):
+    from sls_agents.common.seeds import VALIDATION_SEED_BASE
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import configure
-
-    from sls_agents.seeds import VALIDATION_SEED_BASE
 
     settings = {"difficulty": "easy", "split": "train"}
     training = train_ppo.make_vec_env(ENV_ID, 1, 0, settings)
@@ -216,7 +215,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def test_default_outputs_lie_under_runs_which_git_ignores(capsys):
-    from sls_agents import pid
+    from sls_agents.tuning import pid
 
     assert evaluate_module.build_parser().get_default("out") == Path("runs/eval")
     assert reproduce.build_parser().get_default("out") == Path("runs/reproduction")
@@ -233,10 +232,10 @@ def test_default_outputs_lie_under_runs_which_git_ignores(capsys):
 # ------------------------------------------------------------------ the train extra missing
 
 BLOCKED = [
-    ("sls-train", "sls_agents.train_ppo", ["torch"], ["--out", "{tmp}/run", "--no-progress-bar"]),
-    ("sls-eval", "sls_agents.evaluate", ["osqp"], ["--agents", "fixed:0.3", "--episodes", "2", "--out", "{tmp}/e"]),
-    ("sls-tune-pid", "sls_agents.pid", ["osqp"], ["--out", "{tmp}/t"]),
-    ("sls-benchmark", "sls_agents.benchmark", ["stable_baselines3", "torch"],
+    ("sls-train", "sls_agents.learning.train_ppo", ["torch"], ["--out", "{tmp}/run", "--no-progress-bar"]),
+    ("sls-eval", "sls_agents.benchmark.compare", ["osqp"], ["--agents", "fixed:0.3", "--episodes", "2", "--out", "{tmp}/e"]),
+    ("sls-tune-pid", "sls_agents.tuning.pid", ["osqp"], ["--out", "{tmp}/t"]),
+    ("sls-benchmark", "sls_agents.benchmark.cli", ["stable_baselines3", "torch"],
      ["evaluate", "--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--out", "{tmp}/b"]),
 ]
 

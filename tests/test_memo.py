@@ -1,8 +1,7 @@
 """The MPC model's memo: one computation per distinct key array, and bounded."""
 
 import numpy as np
-
-from sls_agents.memo import ArrayMemo
+from sls_agents.controllers.memo import ArrayMemo
 
 
 def test_a_memo_computes_once_per_content_and_stays_bounded():

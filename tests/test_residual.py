@@ -4,11 +4,11 @@ a zero residual reproduces the tuned pid+feedforward exactly, across autoresets.
 import gymnasium as gym
 import numpy as np
 import pytest
+from sls_agents.common.rollouts import make_batch_env, run_episodes
+from sls_agents.controllers.pid import PIDAgent, PIDGains
+from sls_agents.learning.residual import RESIDUAL_SCALE, ResidualPPOAgent, augment, build_base, compose
 
 import sls_env  # noqa: F401 (registers the envs)
-from sls_agents.pid import PIDAgent, PIDGains
-from sls_agents.residual import RESIDUAL_SCALE, ResidualPPOAgent, augment, build_base, compose
-from sls_agents.rollouts import make_batch_env, run_episodes
 
 ENV_ID, DIFFICULTY = "sls_env/ScanTrack-v1", "hard"
 SEEDS = [10_000, 10_001, 10_002]
@@ -58,10 +58,9 @@ def test_a_zero_residual_agent_is_its_base():
 
 def test_the_training_wrapper_with_a_zero_residual_replays_the_base_across_autoresets():
     pytest.importorskip("stable_baselines3")
+    from sls_agents.learning.residual import residual_vec_env
+    from sls_agents.learning.sb3_vec_env import SB3VecEnv
     from stable_baselines3.common.vec_env import VecMonitor
-
-    from sls_agents.residual import residual_vec_env
-    from sls_agents.sb3_vec_env import SB3VecEnv
 
     vector = gym.make_vec(ENV_ID, num_envs=len(SEEDS), vectorization_mode="vector_entry_point",
                           difficulty=DIFFICULTY, split="train")
@@ -94,7 +93,7 @@ def test_truncated_episodes_bootstrap_from_an_augmented_terminal_observation(tmp
     # StaticSpot truncates after 50 steps: SB3 then evaluates the value of the terminal
     # observation, which must have the policy's input size
     pytest.importorskip("stable_baselines3")
-    from sls_agents.train_ppo import main
+    from sls_agents.learning.train_ppo import main
 
     assert main(["--env-id", "sls_env/StaticSpot-v1", "--difficulty", "hard", "--residual", "--num-envs", "2",
                  "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--total-timesteps", "128",
@@ -104,8 +103,9 @@ def test_truncated_episodes_bootstrap_from_an_augmented_terminal_observation(tmp
 
 def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agent(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from sls_agents.benchmark import is_residual, load_learned_agent, training_flags
-    from sls_agents.train_ppo import main
+    from sls_agents.common.names import is_residual, training_flags
+    from sls_agents.learning.ppo_agent import load_learned_agent
+    from sls_agents.learning.train_ppo import main
 
     assert is_residual("ppo-residual") and is_residual("ppo-residual-stack4") and not is_residual("ppo-stack4")
     assert training_flags("ppo-residual-stack4") == ["--frame-stack", "4", "--residual"]
@@ -126,7 +126,7 @@ def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agen
 
 def test_the_behaviour_figure_builds_committed_residual_agents():
     pytest.importorskip("stable_baselines3")
-    from sls_agents.behaviour import build
+    from sls_agents.benchmark.behaviour import build
 
     env = make_batch_env(ENV_ID, 1, difficulty=DIFFICULTY, split="test")
     assert isinstance(build("ppo-residual", ENV_ID, DIFFICULTY, env), ResidualPPOAgent)

@@ -10,11 +10,11 @@ import textwrap
 from pathlib import Path
 
 import pytest
-
 import stand_in_agents
-from sls_agents import benchmark
-from sls_agents.benchmark import main
-from sls_agents.distributed import progress_wanted
+from sls_agents.benchmark import cli as benchmark
+from sls_agents.benchmark.cli import main
+from sls_agents.benchmark.executors import progress_wanted
+from sls_agents.benchmark.report import read_run
 
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"
@@ -39,7 +39,7 @@ def cell_records(out):
 
 
 def result_agents(out):
-    _, rows = benchmark.read_run(out)
+    _, rows = read_run(out)
     return {row["agent"] for row in rows}
 
 
@@ -117,7 +117,7 @@ def test_a_finished_cell_is_kept_for_the_same_cell_only(tmp_path, monkeypatch, c
     argv[argv.index("--seeds") + 1] = "20000:20002"
     assert main(argv) == 0
     assert set(stand_in_agents.marks_of(marks).values()) == {2}
-    _, rows = benchmark.read_run(out)
+    _, rows = read_run(out)
     assert {row["seed"] for row in rows} == {20000, 20001}
 
 
@@ -146,7 +146,7 @@ def run_sweep_in_a_process(out, marks, killing=None):
     script = textwrap.dedent(f"""
         import sys
         import stand_in_agents
-        from sls_agents import benchmark
+        from sls_agents.benchmark import cli as benchmark
         benchmark.load_baselines = lambda: stand_in_agents.baselines({str(marks)!r}, {str(out)!r},
                                                                      killing={killing!r}, kill_after_records=2)
         sys.exit(benchmark.main({evaluate_argv(out)!r}))
@@ -193,7 +193,7 @@ def test_ray_started_by_the_command_is_shut_down_with_nothing_left_running(tmp_p
         import ray
         import stand_in_agents
         from test_scale_out import children_of
-        from sls_agents import benchmark
+        from sls_agents.benchmark import cli as benchmark
         ray.cloudpickle.register_pickle_by_value(stand_in_agents)
         benchmark.load_baselines = lambda: stand_in_agents.baselines({str(marks)!r})
         status = benchmark.main({evaluate_argv(out, "--ray", "--num-cpus", "2")!r})
@@ -210,9 +210,9 @@ def test_ray_started_by_the_command_is_shut_down_with_nothing_left_running(tmp_p
 
 
 MISSING_RAY = [
-    ("sls-benchmark", "sls_agents.benchmark",
+    ("sls-benchmark", "sls_agents.benchmark.cli",
      ["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", "{tmp}/b", "--ray"], "--ray needs Ray"),
-    ("sls-tune", "sls_agents.tune", ["--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", "{tmp}/t"],
+    ("sls-tune", "sls_agents.tuning.search", ["--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", "{tmp}/t"],
      "sls-tune needs Ray"),
 ]
 
@@ -222,7 +222,8 @@ def test_without_ray_the_package_works_and_asking_for_ray_is_one_line(prog, modu
     script = textwrap.dedent(f"""
         import sys
         sys.modules["ray"] = None  # as if not installed: importing it fails
-        import sls_agents.benchmark, sls_agents.cells, sls_agents.distributed, sls_agents.tune  # lazily: no ray yet
+        import sls_agents.benchmark.cells, sls_agents.benchmark.cli, sls_agents.benchmark.executors  # lazily: no ray yet
+        import sls_agents.tuning.search
         from {module} import main
         sys.exit(main({[value.format(tmp=tmp_path) for value in argv]!r}))
     """)

@@ -2,7 +2,7 @@
 
 torch's CPU build and numba's OpenMP threading layer share one OpenMP runtime; numba
 launching its threads sets that runtime's thread count to every core, which undid the
-one thread sls-train had given torch before its first env step (sls_agents.threads).
+one thread sls-train had given torch before its first env step (sls_agents.learning.threads).
 Each check runs in a new interpreter, where numba's threads are not yet launched, as in
 a fresh Ray worker."""
 
@@ -35,7 +35,7 @@ def test_launching_numba_s_threads_resets_torch_s_count_which_one_torch_thread_p
     torch_at_work = "import torch, numba; torch.ones(1_000_000).sum(); "
     plain = fresh_interpreter(torch_at_work + "torch.set_num_threads(1); numba.get_num_threads(); "
                               "torch.ones(4).sum(); print(torch.get_num_threads())", tmp_path)
-    guarded = fresh_interpreter(torch_at_work + "from sls_agents.threads import one_torch_thread; one_torch_thread(); "
+    guarded = fresh_interpreter(torch_at_work + "from sls_agents.learning.threads import one_torch_thread; one_torch_thread(); "
                                 "numba.get_num_threads(); torch.ones(4).sum(); print(torch.get_num_threads())",
                                 tmp_path)
     assert plain == [str(max(2, os.cpu_count()))] and guarded == ["1"]
@@ -46,7 +46,7 @@ def test_sls_train_s_updates_run_on_one_torch_thread_from_the_first_run_of_a_pro
     code = (
         "import torch\n"
         "from stable_baselines3 import PPO\n"
-        "from sls_agents import train_ppo\n"
+        "from sls_agents.learning import train_ppo\n"
         "seen = []\n"
         "train = PPO.train\n"
         "def watched(self):\n"

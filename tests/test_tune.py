@@ -8,10 +8,12 @@ import io
 import json
 
 import pytest
-
-from sls_agents import benchmark, train_ppo, tune
-from sls_agents.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
-from sls_agents.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
+from sls_agents.benchmark import cli as benchmark
+from sls_agents.benchmark.plan import plan_training
+from sls_agents.common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
+from sls_agents.learning import train_ppo
+from sls_agents.learning.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
+from sls_agents.tuning import search as tune
 
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"
@@ -69,7 +71,7 @@ def test_the_best_settings_round_trip_through_sls_train_and_sls_benchmark(tuned,
     args = train_ppo.parse_args(["--hyperparams", str(path), "--gamma", "0.5"])
     assert args.gamma == 0.5 and args.learning_rate == values["learning_rate"]
 
-    plan = benchmark.plan_training(ENV_ID, DIFFICULTY, ["ppo"], range(3, 4), 64, tmp_path / "bench",
+    plan = plan_training(ENV_ID, DIFFICULTY, ["ppo"], range(3, 4), 64, tmp_path / "bench",
                                    root=tmp_path / "no-models", hyperparams={"ppo": path})
     planned = plan["ppo"][3].args
     assert planned.seed == 3 and planned.total_timesteps == 64

@@ -392,7 +392,7 @@ def run(quick=False, repeats=5, groups=GROUPS):
         # the SB3 adapter rows e and f train through belongs to the agents, and SB3 to the train
         # extra: imported here, once both are known to be there, so that sls_env loads
         # without either
-        from sls_agents.throughput import ppo_steps_per_s
+        from sls_agents.benchmark.throughput import ppo_steps_per_s
 
         env_ids = ("sls_env/StaticSpot-v1",) * ("e" in groups) + ("sls_env/LayerScan-v0",) * ("f" in groups)
         rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096, env_ids)

@@ -84,7 +84,7 @@ def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, p
     travels = beam_substeps.QUICK_TRAVELS_M if quick else beam_substeps.TRAVELS_M
     pendulum_ppo = None
     if training_available():
-        from sls_agents.throughput import pendulum_ppo_training
+        from sls_agents.benchmark.throughput import pendulum_ppo_training
 
         pendulum_ppo = pendulum_ppo_training(256 if quick else SUBSTEPS_PPO_TIMESTEPS)
     total = len(seeds) * len(beam_substeps.POLICIES) * (len(travels) + 1) + repeats

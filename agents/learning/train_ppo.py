@@ -8,18 +8,29 @@ run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
 same validation episodes; no saved model stores the TensorBoard folder.
 """
 
+import argparse
 import ast
 import inspect
 import io
 import json
 import math
+import shlex
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from .atomic import write_bytes_atomically, write_text_atomically
-from .cli import needs_train_extra
+from sls_env.cli.checks import check_out_dir
+from sls_env.tasks.randomization import DIFFICULTIES
+
+from ..common.atomic import write_bytes_atomically, write_text_atomically
+from ..common.cli import OneLineParser, check_env_id, check_number, needs_train_extra
+from ..common.names import frame_stack_of, is_residual
+from ..common.seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
+from .hyperparams import read_hyperparams
+from .residual import RESIDUAL_LOG_STD_INIT, build_base, residual_vec_env
+from .threads import one_torch_thread
 
 
 @dataclass
@@ -27,17 +38,23 @@ class Args:
     env_id: str = "sls_env/StaticSpot-v1"
     """Registered sls_env id to train on."""
     difficulty: str = "easy"
-    """Randomisation preset of the env (easy, medium or hard); training and its periodic evaluation use the train split."""
+    """Randomisation preset of the env (easy, medium or hard); training and its periodic evaluation use the train
+    split."""
     env_kwargs: str = ""
-    """Any further env keywords as a JSON object, e.g. '{"max_power_w": 3.0, "randomize": {"sensor_delay_steps": [0, 2]}}'."""
+    """Any further env keywords as a JSON object, e.g. '{"max_power_w": 3.0, "randomize": {"sensor_delay_steps": [0,
+    2]}}'."""
     frame_stack: int = 1
-    """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and the drift of the physics."""
+    """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and
+    the drift of the physics."""
     residual: bool = False
-    """Learn a residual on the tuned pid+feedforward of the same task and difficulty (sls_agents.residual): the policy sees the observation and that controller's action, and adds up to 0.5 action units to it."""
+    """Learn a residual on the tuned pid+feedforward of the same task and difficulty (sls_agents.learning.residual):
+    the policy sees the observation and that controller's action, and adds up to 0.5 action units to it."""
     log_std_init: float = None
-    """Initial log standard deviation of the policy's actions (default: SB3's 0, or -1 with --residual, so that exploration starts near the base controller)."""
+    """Initial log standard deviation of the policy's actions (default: SB3's 0, or -1 with --residual, so that
+    exploration starts near the base controller)."""
     total_timesteps: int = 200_000
-    """Environment steps to train for (summed over the parallel envs); with --resume-from, the steps trained on top of the checkpoint's."""
+    """Environment steps to train for (summed over the parallel envs); with --resume-from, the steps trained on top
+    of the checkpoint's."""
     seed: int = 0
     """Seed of the policy and of the training envs (env i uses seed + i)."""
     num_envs: int = 16
@@ -61,7 +78,8 @@ class Args:
     net_arch: str = "64,64"
     """Hidden layer sizes of the policy and value networks, comma separated."""
     hyperparams: str = ""
-    """A hyperparameter file (JSON, as sls-tune writes): its settings, and its task, difficulty and agent (frame stack, residual), replace the defaults; flags given on the command line still win."""
+    """A hyperparameter file (JSON, as sls-tune writes): its settings, and its task, difficulty and agent (frame
+    stack, residual), replace the defaults; flags given on the command line still win."""
     eval_every_steps: int = 20_000
     """Evaluate on validation seeds, the same episodes each time, every this many env steps (0: never)."""
     eval_episodes: int = 16
@@ -71,7 +89,9 @@ class Args:
     out: str = "runs/ppo"
     """Directory the run writes to."""
     resume_from: str = ""
-    """Checkpoint (.zip) to continue from: its step count carries on, --total-timesteps more are trained, and its own hyperparameters are kept, whatever --n-steps, --batch-size, --n-epochs, --learning-rate, --gamma, --gae-lambda, --clip-range, --ent-coef and --net-arch say; the run prints the ones it uses."""
+    """Checkpoint (.zip) to continue from: its step count carries on, --total-timesteps more are trained, and its own
+    hyperparameters are kept, whatever --n-steps, --batch-size, --n-epochs, --learning-rate, --gamma, --gae-lambda,
+    --clip-range, --ent-coef and --net-arch say; the run prints the ones it uses."""
     progress_bar: bool = True
     """Show a progress bar (tqdm + rich)."""
 
@@ -82,16 +102,13 @@ def field_help(cls):
     body = tree.body[0].body
     helps = {}
     for node, following in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant):
+        documented = isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+        if isinstance(node, ast.AnnAssign) and documented:
             helps[node.target.id] = following.value.value
     return helps
 
 
 def parse_args(argv=None):
-    import argparse
-
-    from .cli import OneLineParser
-
     parser = OneLineParser(
         prog="sls-train",
         description="Train a PPO controller (stable-baselines3) on an sls_env task, natively batched.",
@@ -100,10 +117,13 @@ def parse_args(argv=None):
     for spec in fields(Args):
         flag = "--" + spec.name.replace("_", "-")
         if spec.type is bool or spec.type == "bool":
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=spec.default, help=helps[spec.name])
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=spec.default,
+                                help=helps[spec.name])
         else:
-            kind = {"int": int, "float": float, "str": str}.get(spec.type, spec.type) if isinstance(spec.type, str) else spec.type
-            parser.add_argument(flag, type=kind, default=spec.default, help=f"{helps[spec.name]} (default: %(default)s)")
+            kind = ({"int": int, "float": float, "str": str}.get(spec.type, spec.type) if isinstance(spec.type, str)
+                    else spec.type)
+            parser.add_argument(flag, type=kind, default=spec.default,
+                                help=f"{helps[spec.name]} (default: %(default)s)")
     namespace = parser.parse_args(argv)
     if namespace.hyperparams:
         try:
@@ -125,9 +145,6 @@ def hyperparams_defaults(path):
     """The sls-train settings a hyperparameter file stands for: its hyperparameters, and
     the task, difficulty, frame stack and residual flag of the agent it was tuned for.
     Checked as a run of their own, so that a bad value names the file."""
-    from .benchmark import frame_stack_of, is_residual
-    from .hyperparams import read_hyperparams
-
     header, values = read_hyperparams(path)
     settings = {"env_id": header["env_id"], "difficulty": header["difficulty"],
                 "frame_stack": frame_stack_of(header["algo"]), "residual": is_residual(header["algo"]), **values}
@@ -142,7 +159,8 @@ def warn_if_retargeted(namespace, from_file):
     """A warning when the command line trains another task or agent than the file's
     hyperparameters were tuned for: allowed, but rarely meant."""
     changed = [f"--{name.replace('_', '-')} {getattr(namespace, name)} (the file's: {from_file[name]})"
-               for name in ("env_id", "difficulty", "frame_stack", "residual") if getattr(namespace, name) != from_file[name]]
+               for name in ("env_id", "difficulty", "frame_stack", "residual")
+               if getattr(namespace, name) != from_file[name]]
     if changed:
         print(f"sls-train: warning: the hyperparameters in {namespace.hyperparams} were tuned for another run than "
               f"this one: {', '.join(changed)}", file=sys.stderr)
@@ -150,8 +168,6 @@ def warn_if_retargeted(namespace, from_file):
 
 def command_line(args):
     """The sls-train command that makes ``args``: the flags that differ from the defaults."""
-    import shlex
-
     words = ["sls-train"]
     for spec in fields(Args):
         value = getattr(args, spec.name)
@@ -199,10 +215,6 @@ def net_arch_layers(text):
 def check_args(args):
     """Every argument of a run is one sls-train accepts, else a ValueError naming the
     flag, its value and what is allowed. Checks only: nothing is built or written."""
-    from sls_env.tasks.randomization import DIFFICULTIES
-
-    from .cli import check_env_id, check_number
-
     for name, (low, high, low_open, high_open) in NUMERIC_LIMITS.items():
         value = getattr(args, name)
         if value is None:
@@ -247,7 +259,7 @@ def env_settings(args):
 
 def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False):
     """The native vector env behind SB3's VecEnv interface, with episode statistics,
-    if ``residual`` as a residual policy meets it (:func:`sls_agents.residual.residual_vec_env`
+    if ``residual`` as a residual policy meets it (:func:`~sls_agents.learning.residual.residual_vec_env`
     on the tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last
     ``frame_stack`` observations stacked."""
     import gymnasium as gym
@@ -255,15 +267,13 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residua
 
     import sls_env  # noqa: F401
 
-    from .sb3_vec_env import SB3VecEnv
+    from .sb3_vec_env import SB3VecEnv  # imported here: it imports SB3, of the train extra
 
     if int(frame_stack) != frame_stack or frame_stack < 1:
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
     vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     venv = VecMonitor(SB3VecEnv(vector))
     if residual:
-        from .residual import build_base, residual_vec_env
-
         venv = residual_vec_env(venv, build_base(env_id, (env_kwargs or {}).get("difficulty", "easy"), vector))
     if frame_stack > 1:
         venv = VecFrameStack(venv, n_stack=int(frame_stack))
@@ -281,7 +291,8 @@ def load_model(path, env=None):
     try:
         model = PPO.load(path, env=env, device="cpu")
     except Exception as error:  # SB3 raises many kinds for a corrupt or foreign file
-        raise ValueError(f"model file {str(path)!r} is not a loadable PPO model ({type(error).__name__}: {error})") from None
+        raise ValueError(f"model file {str(path)!r} is not a loadable PPO model "
+                         f"({type(error).__name__}: {error})") from None
     return model
 
 
@@ -387,12 +398,10 @@ def resume_message(args, model):
 
 def log_std_init(args):
     """The policy's initial log standard deviation: the flag's, else SB3's default (0),
-    or :data:`sls_agents.residual.RESIDUAL_LOG_STD_INIT` for a residual policy."""
+    or :data:`sls_agents.learning.residual.RESIDUAL_LOG_STD_INIT` for a residual policy."""
     if args.log_std_init is not None:
         return float(args.log_std_init)
     if args.residual:
-        from .residual import RESIDUAL_LOG_STD_INIT
-
         return RESIDUAL_LOG_STD_INIT
     return 0.0
 
@@ -416,10 +425,6 @@ def train(args, command=None):
     run.json (default: this process's own, as sls-train)."""
     import tensorboard  # noqa: F401  (SB3 needs it for the logs in --out; checked before any work)
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-
-    from sls_env.cli.checks import check_out_dir
-    from .seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
-    from .threads import one_torch_thread
 
     check_args(args)
     out = check_out_dir(args.out)
@@ -478,7 +483,7 @@ def train(args, command=None):
 
 
 @needs_train_extra("sls-train")
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     import gymnasium as gym
 
     args = parse_args(argv)

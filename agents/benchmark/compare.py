@@ -8,18 +8,19 @@ averaged over the episodes) into ``--out``.
 import argparse
 import csv
 import sys
-from importlib import resources
+from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
 
 from sls_env.cli.checks import check_out_dir
 from sls_env.envs.fixed_power import FixedPowerAgent
 
-from .best_fixed import best_fixed_power_agent
-from .cli import check_env_id, needs_train_extra
-from .rollouts import make_batch_env, run_episodes, sintering_window_c
-from .seeds import TEST_SEED_BASE
+from ..common.cli import check_env_id, needs_train_extra
+from ..common.names import BASELINE_NAMES
+from ..common.rollouts import make_batch_env, run_episodes, sintering_window_c
+from ..common.seeds import TEST_SEED_BASE
+from ..controllers.best_fixed import best_fixed_power_agent
+from ..learning.ppo_agent import load_ppo_agent
+from .models import committed_model_path
 
 DEFAULT_AGENTS = ("best-fixed", "pid", "ppo")
 
@@ -30,44 +31,6 @@ METRICS = (
     ("peak_temperature_c", "peak T (°C)", "{:.1f} ± {:.1f}"),
     ("energy_j", "energy (J)", "{:.4f} ± {:.4f}"),
 )
-
-
-class PPOAgent:
-    """A saved stable-baselines3 PPO policy, acting deterministically. A policy trained on
-    ``frame_stack`` stacked observations (its input is that many times the env's) is
-    fed the last ``frame_stack`` observations, oldest first, zeros before the episode's
-    first, as SB3's VecFrameStack does."""
-
-    learned = True
-    privileged = False
-
-    def __init__(self, model, name, observation_size=None):
-        self.model = model
-        self.name = name
-        size = model.observation_space.shape[0]
-        self.frame_stack = 1 if observation_size is None else size // observation_size
-        self._frames = None
-
-    def reset(self, num_envs=1):
-        self._frames = None
-
-    def act(self, observations):
-        observations = np.atleast_2d(observations)
-        if self.frame_stack > 1:
-            if self._frames is None or len(self._frames) != len(observations):
-                self._frames = np.zeros((len(observations), self.frame_stack * observations.shape[1]), np.float32)
-            width = observations.shape[1]
-            self._frames[:, :-width] = self._frames[:, width:]
-            self._frames[:, -width:] = observations
-            observations = self._frames
-        return self.model.predict(observations, deterministic=True)[0]
-
-
-def committed_model_path(env_id, difficulty="hard", algo="ppo", training_seed=0):
-    """Where a trained model shipped for ``env_id`` lies:
-    ``models/<EnvName>/<difficulty>/<algo>/seed<k>.zip``."""
-    return resources.files(__package__).joinpath("models", env_id.split("/")[-1], difficulty, algo,
-                                                 f"seed{training_seed}.zip")
 
 
 def ppo_model_path(argument, env_id, difficulty):
@@ -81,7 +44,8 @@ def agent_builder(spec, env_id=None, difficulty="easy"):
     only, before any episode is run (with ``env_id``, also that a ppo agent's model file
     is there). Imports what the agent needs (the baselines' registry, SB3 for ppo), so
     that a missing package shows before the work too."""
-    from .registry import BASELINES
+    # imported here: the MPC baselines solve with osqp, of the train extra
+    from ..controllers.registry import BASELINES
 
     kind, _, argument = spec.partition(":")
     if kind in BASELINES and not argument:
@@ -116,31 +80,9 @@ def check_agent_spec(spec, env_id=None, difficulty="easy"):
 
 def build_agent(spec, env_id, env, difficulty="easy"):
     """An agent from its command-line name: fixed:<W>, best-fixed, ppo, ppo:<path>, or a
-    baseline of :data:`sls_agents.registry.BASELINES` (pid among them) with the
+    baseline of :data:`sls_agents.controllers.registry.BASELINES` (pid among them) with the
     parameters tuned for ``env_id`` at ``difficulty``."""
     return agent_builder(spec)(env_id, env, difficulty)
-
-
-def load_ppo_agent(path, name, env, observation_space=None):
-    """The PPO model saved at ``path`` as an agent called ``name``, once it is checked to
-    fit the single-env spaces of the vector env ``env`` (or ``observation_space``, where
-    the model sees more than the env's observation)."""
-    from .train_ppo import check_matches, load_model
-
-    model = load_model(path)
-    spaces = _SingleSpaces(env)
-    if observation_space is not None:
-        spaces.observation_space = observation_space
-    check_matches(model, spaces, path)
-    return PPOAgent(model, name, spaces.observation_space.shape[0])
-
-
-class _SingleSpaces:
-    """The single-env spaces of a vector env, under the names a model checks against."""
-
-    def __init__(self, env):
-        self.observation_space = env.single_observation_space
-        self.action_space = env.single_action_space
 
 
 def label(spec, agent):
@@ -191,8 +133,10 @@ def plot_traces(results, env_id, out):
     for index, (name, records) in enumerate(results.items()):
         colour = f"C{index}"
         time_ms = records.time_s[0] * 1e3
-        temperature_axes.plot(time_ms, records.center_temperature_c.mean(axis=0), color=colour, label=f"{name}: beam centre")
-        temperature_axes.plot(time_ms, records.max_temperature_c.mean(axis=0), color=colour, ls="--", lw=1, label=f"{name}: hottest")
+        temperature_axes.plot(time_ms, records.center_temperature_c.mean(axis=0), color=colour,
+                              label=f"{name}: beam centre")
+        temperature_axes.plot(time_ms, records.max_temperature_c.mean(axis=0), color=colour, ls="--", lw=1,
+                              label=f"{name}: hottest")
         power_axes.step(time_ms, records.power_w.mean(axis=0), where="pre", color=colour, label=name)
     temperature_axes.set(ylabel="temperature (°C)", title=f"{env_id}: means over the test episodes")
     power_axes.set(xlabel="time (ms)", ylabel="laser power (W)")
@@ -211,12 +155,12 @@ def build_parser():
         "(mean ± s.e. of return, window fraction, share sintered without degradation, peak temperature, "
         "energy) and temperature/power traces.",
     )
-    parser.add_argument("--env-id", default="sls_env/StaticSpot-v1", help="registered sls_env id (default: %(default)s)")
+    parser.add_argument("--env-id", default="sls_env/StaticSpot-v1",
+                        help="registered sls_env id (default: %(default)s)")
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS),
                         help="agents: fixed:<W>, best-fixed (sweep on validation seeds), ppo (the committed model), "
-                        "ppo:<model.zip>, or a tuned baseline of sls_agents.registry (best-constant, feedforward, pid, "
-                        "pid+feedforward, open-loop-cem, mpc, mpc-privileged; parameters tuned at difficulty 'easy') "
-                        "(default: %(default)s)")
+                        "ppo:<model.zip>, or a tuned baseline of sls_agents.controllers.registry "
+                        f"({', '.join(BASELINE_NAMES)}; parameters tuned at difficulty 'easy') (default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("runs/eval"),
                         help="output directory, created if missing (default: %(default)s)")
@@ -224,7 +168,7 @@ def build_parser():
 
 
 @needs_train_extra("sls-eval")
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     import gymnasium as gym
 
     args = build_parser().parse_args(argv)

@@ -14,7 +14,7 @@ trials or ``--time-limit-s`` seconds, whichever comes first. Test seeds (20000 o
 are never run.
 
 It writes ``--out/<Env>-<difficulty>-<algo>.json``, a hyperparameter file
-(:mod:`sls_agents.hyperparams`) that ``sls-train --hyperparams`` and ``sls-benchmark run
+(:mod:`sls_agents.learning.hyperparams`) that ``sls-train --hyperparams`` and ``sls-benchmark run
 --hyperparams`` read, ``--out/trials.csv`` (every trial's settings, steps and last
 score) and Ray Tune's own records in ``--out/ray_tune/``.
 """
@@ -24,11 +24,24 @@ import os
 import shlex
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from .cli import OneLineParser, needs_train_extra
-from .seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
+from sls_env.cli.checks import check_out_dir
+from sls_env.tasks.randomization import DIFFICULTIES
+
+from ..common.cli import OneLineParser, check_env_id, check_number, needs_train_extra
+from ..common.names import ALGO_NAMES, algo_match, frame_stack_of, is_residual
+from ..common.ray_session import RayMissing, import_ray, ray_session
+from ..common.rollouts import make_batch_env, run_episodes
+from ..common.seeds import TEST_SEED_BASE, TRAIN_SEED_BASE, VALIDATION_SEED_BASE
+from ..controllers.best_fixed import OBJECTIVE
+from ..learning.hyperparams import HYPERPARAMETER_FIELDS, write_hyperparams
+from ..learning.ppo_agent import PPOAgent, on_its_base
+from ..learning.residual import augmented_space
+from ..learning.threads import one_torch_thread
+from ..learning.train_ppo import Args, check_args, env_settings, make_vec_env, new_model
 
 PROG = "sls-tune"
 
@@ -60,7 +73,8 @@ def search_space(tune):
 
 
 def describe_space():
-    words = {"loguniform": "log-uniform in [{}, {}]", "uniform": "uniform in [{}, {}]", "randint": "integer in [{}, {})",
+    words = {"loguniform": "log-uniform in [{}, {}]", "uniform": "uniform in [{}, {}]",
+             "randint": "integer in [{}, {})",
              "choice": "one of {}"}
     return {name: words[kind].format(*bounds) for name, (kind, *bounds) in SEARCH_SPACE.items()}
 
@@ -78,9 +92,6 @@ def tuning_seeds(episodes):
 def trial_args(settings, config):
     """sls-train's arguments for a trial: the search's fixed settings and the sampled
     hyperparameters, checked by sls-train's own rules."""
-    from .benchmark import frame_stack_of, is_residual
-    from .train_ppo import Args, check_args
-
     args = replace(Args(), env_id=settings["env_id"], difficulty=settings["difficulty"], seed=settings["seed"],
                    num_envs=settings["num_envs"], frame_stack=frame_stack_of(settings["algo"]),
                    residual=is_residual(settings["algo"]), total_timesteps=settings["total_timesteps"],
@@ -92,8 +103,6 @@ def trial_args(settings, config):
 def train_settings(config, num_envs):
     """A sampled configuration as sls-train's settings: ``minibatches`` becomes
     ``batch_size``, numpy scalars Python numbers."""
-    from .hyperparams import HYPERPARAMETER_FIELDS
-
     settings = {name: _plain(value) for name, value in config.items() if name != "minibatches"}
     if "minibatches" in config:
         rollout = settings.get("n_steps", 128) * num_envs
@@ -108,19 +117,13 @@ def _plain(value):
 
 def validation_agent(model, algo, env, env_id, difficulty):
     """The model being trained as the agent the benchmark would make of it once saved
-    (:func:`sls_agents.benchmark.load_learned_agent`), acting on the batched ``env``."""
-    from .benchmark import is_residual, on_its_base
-    from .evaluate import PPOAgent
-    from .residual import augmented_space
-
+    (:func:`sls_agents.learning.ppo_agent.load_learned_agent`), acting on the batched ``env``."""
     space = augmented_space(env.single_observation_space) if is_residual(algo) else env.single_observation_space
     return on_its_base(PPOAgent(model, algo, space.shape[0]), algo, env, env_id, difficulty)
 
 
 def validation_score(agent, env_id, env, seeds):
     """The mean s and its two parts over the validation episodes ``seeds``."""
-    from .rollouts import run_episodes
-
     records = run_episodes(agent, env_id, seeds, env=env)
     sintered, degraded = records.sintered_without_degradation, records.degraded_fraction
     return {METRIC: float((sintered - degraded).mean()), "sintered_without_degradation": float(sintered.mean()),
@@ -131,11 +134,6 @@ def run_trial(config, settings):
     """A Ray Tune trainable: train in steps of ``eval_every_steps`` and report the
     validation score after each, until the budget is spent or ASHA stops the trial."""
     from ray import tune
-
-    from .rollouts import make_batch_env
-    from .seeds import TRAIN_SEED_BASE
-    from .threads import one_torch_thread
-    from .train_ppo import env_settings, make_vec_env, new_model
 
     one_torch_thread()
     args = trial_args(settings, config)
@@ -175,7 +173,8 @@ def trial_lines(total_timesteps, num_envs, budget):
                 print(f"[{self.ended}/{budget}] trial {trial.trial_id}: ended before its first evaluation", flush=True)
                 return
             stopped = "" if steps >= total_timesteps else f", stopped early at {steps} of {total_timesteps} steps"
-            print(f"[{self.ended}/{budget}] trial {trial.trial_id}: s = {result[METRIC]:.3f} (sintered without degradation "
+            print(f"[{self.ended}/{budget}] trial {trial.trial_id}: s = {result[METRIC]:.3f} "
+                  f"(sintered without degradation "
                   f"{result['sintered_without_degradation']:.3f}, degraded {result['degraded_fraction']:.3f}) after "
                   f"{steps} steps{stopped}; {format_config(trial.config, num_envs)}", flush=True)
 
@@ -205,9 +204,6 @@ def tune_agent(settings, out, trials, time_limit_s, search_seed=0, command=None)
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search.optuna import OptunaSearch
 
-    from .best_fixed import OBJECTIVE
-    from .hyperparams import write_hyperparams
-
     out = Path(out)
     seeds = tuning_seeds(settings["eval_episodes"])
     total = settings["total_timesteps"]
@@ -220,7 +216,8 @@ def tune_agent(settings, out, trials, time_limit_s, search_seed=0, command=None)
         tune_config=tune.TuneConfig(metric=METRIC, mode="max", search_alg=OptunaSearch(seed=search_seed),
                                     scheduler=scheduler, num_samples=trials, time_budget_s=time_limit_s,
                                     trial_dirname_creator=lambda trial: f"trial_{trial.trial_id}"),
-        run_config=tune.RunConfig(name=name, storage_path=str(out.resolve() / "ray_tune"), verbose=0,  # absolute, as Tune wants
+        # the storage path absolute, as Tune wants
+        run_config=tune.RunConfig(name=name, storage_path=str(out.resolve() / "ray_tune"), verbose=0,
                                   callbacks=[trial_lines(total, settings["num_envs"], trials)]),
     )
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # the trial lines say what matters
@@ -285,10 +282,6 @@ def write_trials(path, results, num_envs):
 # ---------------------------------------------------------------------------- command line
 
 def build_parser():
-    from sls_env.tasks.randomization import DIFFICULTIES
-
-    from .benchmark import ALGO_NAMES
-
     parser = OneLineParser(
         prog=PROG,
         description="Search PPO's hyperparameters for a learned agent on an sls_env task × difficulty with Ray Tune: "
@@ -327,14 +320,9 @@ def build_parser():
 
 def check_arguments(args):
     """Every argument is one sls-tune accepts, else a ValueError naming the flag."""
-    from sls_env.cli.checks import check_out_dir
-
-    from .benchmark import _algo_match
-    from .cli import check_env_id, check_number
-
     check_env_id(args.env_id)
     try:
-        _algo_match(args.algo)
+        algo_match(args.algo)
     except ValueError as error:
         raise ValueError(f"--algo: {error}") from None
     check_number("--trials", args.trials, 1, integer=True)
@@ -361,9 +349,7 @@ def settings_of(args):
 
 
 @needs_train_extra(PROG)
-def main(argv=None):
-    from .distributed import RayMissing, import_ray, ray_session
-
+def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:

@@ -31,7 +31,11 @@ import traceback
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from .atomic import partial_folder, replace_folder, write_text_atomically
+from ..common.atomic import partial_folder, replace_folder, write_text_atomically
+from ..common.rollouts import make_batch_env, run_episodes
+from ..learning.ppo_agent import load_learned_agent
+from ..learning.threads import one_torch_thread
+from ..learning.train_ppo import Args, command_line, train
 
 MODEL_FILE = "final_model.zip"
 
@@ -42,7 +46,7 @@ class Cell:
 
     A baseline has its ``builder`` (``(env_id, difficulty, env) -> agent``). A learned
     agent has its saved ``model`` as bytes, or the sls-train
-    :class:`~sls_agents.train_ppo.Args` of the model to train first as ``training``, or
+    :class:`~sls_agents.learning.train_ppo.Args` of the model to train first as ``training``, or
     both: the model an earlier run trained with those arguments, taken up untrained."""
 
     env_id: str
@@ -130,9 +134,6 @@ def failed_outcome(error, trace, wall_time_s, worker=None):
 
 
 def _evaluate(cell):
-    from .rollouts import make_batch_env, run_episodes
-    from .threads import one_torch_thread
-
     training_wall_s, trained_steps, archive = 0.0, None, None
     with tempfile.TemporaryDirectory(prefix="sls-cell-") as scratch:
         scratch = Path(scratch)
@@ -143,8 +144,6 @@ def _evaluate(cell):
             path = scratch / MODEL_FILE
             path.write_bytes(cell.model)
         elif cell.training is not None:
-            from .train_ppo import command_line, train
-
             started = time.perf_counter()
             run_dir = scratch / "run"
             path, record = train(replace(cell.training, out=str(run_dir), progress_bar=False),
@@ -155,8 +154,6 @@ def _evaluate(cell):
         env = make_batch_env(cell.env_id, len(cell.seeds), difficulty=cell.difficulty, split=cell.split)
         try:
             if cell.learned:
-                from .benchmark import load_learned_agent
-
                 agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
             else:
                 agent = cell.builder(cell.env_id, cell.difficulty, env)
@@ -268,8 +265,6 @@ def reusable_model(folder, args):
         record = json.loads((folder / "run.json").read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    from .train_ppo import Args
-
     try:
         earlier = Args(**record["args"])
     except (KeyError, TypeError):

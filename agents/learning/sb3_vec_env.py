@@ -356,7 +356,8 @@ class SB3VecEnv(VecEnv):
         self._require_all_indices(indices, f"set_attr({attr_name!r})")
         setattr(self.vector_env, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
         """Call a method of the vector env once and return its result per requested index.
 
         The method acts on the whole batch, so calling it once per index would repeat
@@ -388,7 +389,9 @@ class SB3VecEnv(VecEnv):
         """Per-env RGB frames, as SB3's base ``render`` tiles them (``rgb_array`` mode only)."""
         if self.render_mode != "rgb_array":
             warnings.warn(
-                f"get_images() needs render_mode='rgb_array', but the vector env's render_mode is {self.render_mode!r}."
+                f"get_images() needs render_mode='rgb_array', but the vector env's render_mode is "
+                f"{self.render_mode!r}.",
+                stacklevel=2,
             )
             return [None for _ in range(self.num_envs)]
         frames = self._render_vector_env()
@@ -412,7 +415,8 @@ class SB3VecEnv(VecEnv):
         if mode is not None and mode != self.render_mode:
             warnings.warn(
                 f"render(mode={mode!r}) ignored: the render mode is fixed when the env is built "
-                f"and this vector env's is {self.render_mode!r}."
+                f"and this vector env's is {self.render_mode!r}.",
+                stacklevel=2,
             )
             return None
         if self.render_mode is None:

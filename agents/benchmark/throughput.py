@@ -1,6 +1,12 @@
-"""Training throughput for rows e and f of ``sls-bench``. It lives with the agents because it
-trains through their SB3 adapter; ``sls-bench`` imports it only when the train extra is
-installed, so that the env package loads without SB3 or torch."""
+"""Training throughput for rows e and f of ``sls-bench`` and the PPO bound of ``sls-study
+substeps``. It lives with the agents because it trains through their SB3 adapter; ``sls-bench``
+imports it only when the train extra is installed, so that the env package loads without SB3
+or torch."""
+
+import sls_env  # noqa: F401  (registers the env ids)
+from sls_env.accuracy.timing import interleaved_rates
+
+from ..learning.threads import one_torch_thread
 
 PPO_SETTINGS = {"n_steps": 128, "batch_size": 256, "n_epochs": 10, "device": "cpu", "verbose": 0, "seed": 0}
 """The PPO settings of rows e and f, alike for every env (8 envs each)."""
@@ -24,25 +30,19 @@ def pendulum_ppo_training(timesteps):
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from .threads import one_torch_thread
-
     one_torch_thread()
     return _training_work(PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **PPO_SETTINGS), timesteps)
 
 
 def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
     """SB3 PPO training steps/s on each of ``env_ids`` through
-    :class:`~sls_agents.sb3_vec_env.SB3VecEnv` and on Pendulum-v1 through SB3's own
+    :class:`~sls_agents.learning.sb3_vec_env.SB3VecEnv` and on Pendulum-v1 through SB3's own
     vector env, same settings, interleaved, keyed by the ids' names ("StaticSpot-v1",
     ...): rows e and f of ``sls-bench`` (:mod:`sls_env.cli.bench`)."""
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    import sls_env  # noqa: F401
-    from sls_env.cli.bench import interleaved_rates
-
-    from .sb3_vec_env import SB3VecEnv
-    from .threads import one_torch_thread
+    from ..learning.sb3_vec_env import SB3VecEnv  # imports SB3 too
 
     one_torch_thread()
     ours = {env_id.split("/")[-1]: _training_work(

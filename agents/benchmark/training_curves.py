@@ -1,5 +1,5 @@
 """The training curves and training times of the committed learned agents:
-``python -m sls_agents.report [--out FIGURES_DIR]``.
+``python -m sls_agents.benchmark.training_curves [--out FIGURES_DIR]``.
 
 For each task × difficulty with committed models, the validation return (the train
 split's validation seeds, 10000 onwards) against env steps of every training seed, one
@@ -11,11 +11,12 @@ training wall time per seed (median and range over its seeds, from the run recor
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from .benchmark import committed_models
+from .models import committed_models
 
 TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1", "sls_env/LayerScan-v0")
 DIFFICULTIES = ("easy", "medium", "hard")
@@ -38,7 +39,7 @@ def plot_training_curves(out):
         axis.set_visible(False)
     for axis, (env_id, difficulty, models) in zip(axes.flat, panels):
         for colour, (algo, seeds) in enumerate(sorted(models.items())):
-            for index, (seed, path) in enumerate(sorted(seeds.items())):
+            for index, (_, path) in enumerate(sorted(seeds.items())):
                 record = Path(str(path)).with_suffix(".evaluations.npz")
                 if not record.is_file():
                     continue
@@ -82,7 +83,7 @@ def training_time_table(table):
 
 def build_parser():
     parser = argparse.ArgumentParser(
-        prog="python -m sls_agents.report",
+        prog="python -m sls_agents.benchmark.training_curves",
         description="Draw the validation return against env steps of every committed learned model (one panel per "
                     "task × difficulty) and print a Markdown table of their training wall times per seed, from the "
                     "run records beside the models.")
@@ -91,7 +92,7 @@ def build_parser():
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     print(f"wrote {plot_training_curves(args.out)}")
     print(training_time_table(training_times()))

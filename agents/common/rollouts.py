@@ -43,7 +43,8 @@ class EpisodeRecords:
     def summary(self):
         """Mean and standard error of each per-episode metric."""
         def mean_se(values):
-            return float(np.mean(values)), float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
+            error = float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
+            return float(np.mean(values)), error
 
         return {name: mean_se(getattr(self, name)) for name in self.SUMMARY_METRICS}
 
@@ -72,7 +73,8 @@ def run_episodes(agent, env_id, seeds, env_kwargs=None, env=None):
     params = {name: np.asarray(values, dtype=float).copy() for name, values in reset_info["params"].items()}
     running = np.ones(count, dtype=bool)
     returns, costs, steps = np.zeros(count), np.zeros(count), np.zeros(count, dtype=np.int64)
-    final = {key: np.zeros(count) for key in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")}
+    final = {key: np.zeros(count)
+             for key in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")}
     traces = {key: [] for key in TRACE_KEYS}
     while running.any():
         actions = np.asarray(agent.act(observations), dtype=np.float32).reshape(count, -1)

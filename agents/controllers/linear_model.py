@@ -41,10 +41,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .memo import ArrayMemo
 from sls_env.dem.simulator import Simulator
 from sls_env.dem.units import celsius_to_kelvin
 from sls_env.dem.validation import require_positive
+
+from .memo import ArrayMemo
 
 LINEARISATION_TEMPERATURE_K = float(celsius_to_kelvin(240.0))
 """T_ref of the radiative tangent, K: the middle of PA12's sintering window 180–300 °C
@@ -96,7 +97,8 @@ class LinearThermalModel:
                  linearisation_temperature_k=LINEARISATION_TEMPERATURE_K):
         self.control_dt_s = require_positive("control_dt_s", control_dt_s, "s")
         self.conductivity_scale = require_positive("conductivity_scale", conductivity_scale)
-        self.linearisation_temperature_k = require_positive("linearisation_temperature_k", linearisation_temperature_k, "K")
+        self.linearisation_temperature_k = require_positive("linearisation_temperature_k",
+                                                            linearisation_temperature_k, "K")
         if not scene.is_static:
             raise ValueError(f"scene {scene.name!r} moves (effects {scene.effects}); a linear model needs a static bed")
         if "laser" not in scene.effects:
@@ -176,7 +178,8 @@ class LinearThermalModel:
         particle, beam, share = self.footprint.absorbed_share(centers)
         if absorption_field is not None:
             share = share * np.asarray(absorption_field, dtype=float)[particle]
-        deposit = sp.csr_matrix((share / self._root_capacity[particle], (beam, particle)), shape=(len(centers), self.count))
+        deposit = sp.csr_matrix((share / self._root_capacity[particle], (beam, particle)),
+                                shape=(len(centers), self.count))
         return np.asarray((deposit @ self._modes).T)
 
     def substep_factors(self, substeps):

@@ -11,8 +11,8 @@ import numpy as np
 
 from sls_env.envs.fixed_power import FixedPowerAgent
 
-from .rollouts import make_batch_env, run_episodes
-from .seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
+from ..common.rollouts import make_batch_env, run_episodes
+from ..common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 
 SWEEP_POINTS = 41
 """Powers tried, evenly spaced from 0 to the env's max_power_w."""
@@ -38,9 +38,10 @@ def physical_score(records):
 
 
 def validation_seeds(count):
-    """``count`` validation seeds, 10000 onwards (:mod:`sls_agents.seeds`)."""
+    """``count`` validation seeds, 10000 onwards (:mod:`sls_agents.common.seeds`)."""
     if int(count) != count or count < 1 or VALIDATION_SEED_BASE + count > TEST_SEED_BASE:
-        raise ValueError(f"seeds must be a number of validation seeds from 1 to {TEST_SEED_BASE - VALIDATION_SEED_BASE}, "
+        raise ValueError(f"seeds must be a number of validation seeds from 1 to "
+                         f"{TEST_SEED_BASE - VALIDATION_SEED_BASE}, "
                          f"got {count!r}")
     return [VALIDATION_SEED_BASE + i for i in range(int(count))]
 
@@ -91,7 +92,7 @@ def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, mem
 
 
 def tuning_record(parameters, procedure, scores, candidate, started_s, env_kwargs):
-    """What a tuned file keeps of one baseline (:mod:`sls_agents.registry`)."""
+    """What a tuned file keeps of one baseline (:mod:`sls_agents.controllers.tuned`)."""
     return {
         "parameters": parameters,
         "procedure": procedure,
@@ -127,6 +128,6 @@ def tune_best_constant(env_id, seeds, env_kwargs=None, points=SWEEP_POINTS):
     scores = score_candidates(lambda members, env: FixedPowerAgent(np.array(members), env.max_power_w),
                               powers, env_id, seeds, env_kwargs)
     best = scores.best()
-    procedure = (f"sls_agents.best_fixed.tune_best_constant: {points} powers evenly spaced from 0 to "
+    procedure = (f"sls_agents.controllers.best_fixed.tune_best_constant: {points} powers evenly spaced from 0 to "
                  f"{max_power_w:g} W, each on {len(scores.seeds)} validation seeds; the best mean score wins")
     return tuning_record({"power_w": float(powers[best])}, procedure, scores, best, started, env_kwargs)

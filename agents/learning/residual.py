@@ -59,7 +59,9 @@ def augmented_space(space):
 
 def build_base(env_id, difficulty, env):
     """The tuned :data:`RESIDUAL_BASE` of ``env_id`` at ``difficulty``, on ``env``."""
-    from .registry import BASELINES
+    # imported here: the registry builds the MPC baselines too, which solve with osqp (the
+    # train extra), and a residual policy's base needs none of it
+    from ..controllers.registry import BASELINES
 
     return BASELINES[RESIDUAL_BASE](env_id, difficulty, env)
 
@@ -121,7 +123,7 @@ def _residual_vec_env_class():
 
 
 class ResidualPPOAgent:
-    """A trained residual policy (a :class:`sls_agents.evaluate.PPOAgent` on augmented
+    """A trained residual policy (a :class:`sls_agents.learning.ppo_agent.PPOAgent` on augmented
     observations, frame-stacked or not) acting on top of its base."""
 
     learned = True

@@ -11,8 +11,8 @@ with the integral clamped so that its share of the action stays within [−2, 2]
 (anti-windup: a saturated laser must not accumulate error it cannot act on).
 
 Gains are tuned per task and difficulty by :func:`tune_pid` on the train split's
-validation seeds, scored by the physical outcome (:data:`sls_agents.best_fixed.OBJECTIVE`),
-and shipped in ``agents/tuned/<EnvName>-<difficulty>.json`` (:mod:`sls_agents.registry`).
+validation seeds, scored by the physical outcome (:data:`sls_agents.controllers.best_fixed.OBJECTIVE`),
+and shipped in ``agents/tuned/<EnvName>-<difficulty>.json`` (:mod:`sls_agents.controllers.tuned`).
 ``sls-tune-pid`` re-runs the search and writes ``./runs/tuned/`` unless told otherwise;
 to refresh a shipped file, point ``--out`` at the package's own folder:
 
@@ -20,17 +20,15 @@ to refresh a shipped file, point ``--out`` at the package's own folder:
 """
 
 import itertools
-import sys
 import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from sls_env.cli.checks import check_out_dir
 from sls_env.tasks.observation import PATCH_CENTER_INDEX, PATCH_SAMPLES
 
 from .best_fixed import score_candidates, tuning_record, validation_seeds
-from .cli import check_env_id, needs_train_extra
+from .tuned import tuned_parameters
 
 MEASUREMENTS = ("patch_max", "patch_center")
 
@@ -86,7 +84,8 @@ class PIDAgent:
         for gain in many:
             if gain.measurement not in MEASUREMENTS:
                 raise ValueError(f"PID measurement must be one of {MEASUREMENTS}, got {gain.measurement!r}")
-        self._columns = {name: np.array([getattr(g, name) for g in many], dtype=float) for name in ("setpoint_theta", "kp", "ki", "kd")}
+        self._columns = {name: np.array([getattr(g, name) for g in many], dtype=float)
+                         for name in ("setpoint_theta", "kp", "ki", "kd")}
         self._by_max = np.array([g.measurement == "patch_max" for g in many])
         self.reset(len(many))
 
@@ -134,64 +133,15 @@ def tune_pid(env_id, difficulty="easy", seeds=None, grid=TUNING_GRID, env_kwargs
     env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
     seeds = validation_seeds(TUNING_SEEDS[difficulty] if seeds is None else seeds)
     candidates = grid_candidates(grid)
-    scores = score_candidates(lambda members, env: PIDAgent(members, env.control_dt), candidates, env_id, seeds, env_kwargs)
+    scores = score_candidates(lambda members, env: PIDAgent(members, env.control_dt), candidates, env_id, seeds,
+                              env_kwargs)
     best = scores.best()
     sizes = " × ".join(f"{len(values)} {name}" for name, values in grid.items())
-    procedure = (f"sls_agents.pid.tune_pid: grid search over TUNING_GRID ({sizes} = {len(candidates)} candidates), "
-                 f"each on {len(seeds)} validation seeds; the best mean score wins")
+    procedure = (f"sls_agents.controllers.pid.tune_pid: grid search over TUNING_GRID ({sizes} = {len(candidates)} "
+                 f"candidates), each on {len(seeds)} validation seeds; the best mean score wins")
     return tuning_record(asdict(candidates[best]), procedure, scores, best, started, env_kwargs)
 
 
 def stored_gains(env_id, difficulty="easy"):
     """The tuned gains shipped with the package for ``env_id`` at ``difficulty``."""
-    # imported here: the registry builds every baseline, this one included
-    from .registry import tuned_parameters
-
     return PIDGains(**tuned_parameters(env_id, difficulty, "pid"))
-
-
-TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
-
-
-@needs_train_extra("sls-tune-pid")
-def main(argv=None):
-    """``sls-tune-pid``: re-run the grid search and write the gains into the tuned files."""
-    import argparse
-    from pathlib import Path
-
-    from sls_env.tasks.randomization import DIFFICULTIES
-
-    from .registry import update_tuned_file
-
-    parser = argparse.ArgumentParser(
-        prog="sls-tune-pid",
-        description="Tune the PID controller's gains per task and difficulty by a grid search on the train "
-        "split's validation seeds, scored by the mean of sintered_without_degradation − degraded_fraction, and "
-        "write them as the 'pid' entry of <out>/<EnvName>-<difficulty>.json (other entries are kept).",
-    )
-    parser.add_argument("--env-id", nargs="+", default=list(TUNED_ENV_IDS), help="env ids (default: %(default)s)")
-    parser.add_argument("--difficulty", nargs="+", default=["easy"], choices=DIFFICULTIES,
-                        help="difficulties (default: %(default)s)")
-    parser.add_argument("--seeds", type=int, default=None,
-                        help="validation seeds per candidate (default: 8 at easy, 16 at medium and hard)")
-    parser.add_argument("--out", type=Path, default=Path("runs/tuned"),
-                        help="folder of the tuned files, created if missing (default: ./%(default)s; the shipped ones "
-                        "are in agents/tuned)")
-    args = parser.parse_args(argv)
-    try:
-        if args.seeds is not None and args.seeds < 1:
-            raise ValueError(f"--seeds must be an integer ≥ 1, got {args.seeds}")
-        for env_id in args.env_id:
-            check_env_id(env_id)
-        check_out_dir(args.out)
-    except ValueError as error:
-        print(f"sls-tune-pid: error: {error}", file=sys.stderr)
-        return 2
-    for env_id in args.env_id:
-        for difficulty in args.difficulty:
-            record = tune_pid(env_id, difficulty, args.seeds)
-            path = update_tuned_file(args.out, env_id, difficulty, {"pid": record})
-            score = record["validation"]["score"]
-            print(f"{env_id} {difficulty}: {record['parameters']} (validation score {score:.3f}, "
-                  f"{record['wall_time_s']:.0f} s) -> {path}")
-    return 0

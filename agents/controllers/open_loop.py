@@ -10,7 +10,7 @@ the reference a feedback controller has to beat.
 The knots are optimised by the cross-entropy method (Rubinstein 1999; de Boer et al.,
 "A tutorial on the cross-entropy method", Ann. Oper. Res. 134, 2005): sample a
 population from a Gaussian per knot, score every member on the same validation seeds
-of the train split (:data:`sls_agents.best_fixed.OBJECTIVE`), refit the Gaussian to the
+of the train split (:data:`sls_agents.controllers.best_fixed.OBJECTIVE`), refit the Gaussian to the
 elite, repeat. The best schedule ever scored is kept.
 """
 
@@ -112,7 +112,7 @@ def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, setti
     def make(members, env):
         return OpenLoopAgent(np.array(members))
 
-    for iteration in range(settings.iterations):
+    for _ in range(settings.iterations):
         population = np.clip(rng.normal(mean, std, size=(settings.population, knots)), 0.0, 1.0)
         population[0] = np.clip(mean, 0.0, 1.0)  # the current mean is always scored
         scores = score_candidates(make, list(population), env_id, seeds, env_kwargs)
@@ -128,7 +128,7 @@ def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, setti
         mean = settings.smoothing * elite.mean(axis=0) + (1.0 - settings.smoothing) * mean
         std = np.maximum(settings.smoothing * elite.std(axis=0) + (1.0 - settings.smoothing) * std, settings.min_std)
         history.append(round(float(means[order[0]]), 4))
-    procedure = (f"sls_agents.open_loop.tune_open_loop: cross-entropy method over {knots} knot shares, "
+    procedure = (f"sls_agents.controllers.open_loop.tune_open_loop: cross-entropy method over {knots} knot shares, "
                  f"{settings.iterations} iterations of {settings.population} schedules, each on {len(seeds)} "
                  f"validation seeds, starting from every knot at {start_share:.3f}; the best schedule ever scored "
                  f"wins (settings {settings.as_dict()}; best score per iteration {history})")

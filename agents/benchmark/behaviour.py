@@ -1,7 +1,7 @@
 """What each controller actually does on one episode: its power, the hottest target it
 makes, and where on the bed it sinters, misses and burns.
 
-``python -m sls_agents.behaviour --env-id sls_env/ScanTrack-v1 --difficulty hard --seed 20000
+``python -m sls_agents.benchmark.behaviour --env-id sls_env/ScanTrack-v1 --difficulty hard --seed 20000
 --out docs/figures/benchmark`` writes ``behaviour_<EnvName>_<difficulty>.png``: one
 column per agent, run on the same test episode (the same draw of physics, sensor and
 path), with the power and beam speed against time on top, the hottest target's
@@ -11,13 +11,15 @@ never sintered, and particles degraded (above 300 °C), targets or not.
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-
-from .feedforward import speed_column
-from .rollouts import make_batch_env, sintering_window_c
+from ..common.rollouts import make_batch_env, sintering_window_c
+from ..controllers.feedforward import speed_column
+from ..learning.ppo_agent import load_learned_agent
+from .models import committed_models
 
 DEFAULT_AGENTS = ("best-constant", "pid", "mpc", "ppo")
 
@@ -25,16 +27,16 @@ DEFAULT_AGENTS = ("best-constant", "pid", "mpc", "ppo")
 def build(name, env_id, difficulty, env):
     """A registered baseline, or a committed learned agent (``ppo``, ``ppo-stack4``,
     ``ppo-residual``: training seed 0's model)."""
-    from .registry import BASELINES
+    # imported here: the MPC baselines solve with osqp, of the train extra
+    from ..controllers.registry import BASELINES
 
     if name in BASELINES:
         return BASELINES[name](env_id, difficulty, env)
-    from .benchmark import committed_models, load_learned_agent
-
     path = committed_models(env_id, difficulty).get(name, {}).get(0)
     if path is not None:
         return load_learned_agent(path, name, env, env_id, difficulty)
-    raise ValueError(f"agent {name!r} is neither a registered baseline nor a committed model of {env_id} at {difficulty}")
+    raise ValueError(f"agent {name!r} is neither a registered baseline nor a committed model of {env_id} at "
+                     f"{difficulty}")
 
 
 def record(agent, env_id, difficulty, seed, split):
@@ -110,8 +112,9 @@ def plot(records, env_id, difficulty, seed, out):
     return path
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m sls_agents.behaviour", description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sls_agents.benchmark.behaviour",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("--env-id", default="sls_env/ScanTrack-v1")
     parser.add_argument("--difficulty", default="hard")
     parser.add_argument("--split", default="test")
@@ -129,7 +132,8 @@ def main(argv=None):
             continue
         records[name] = record(agent, args.env_id, args.difficulty, args.seed, args.split)
         summary = records[name]["summary"]
-        print(f"{name}: clean {summary['sintered_without_degradation']:.3f}, degraded {summary['degraded_fraction']:.3f}, "
+        print(f"{name}: clean {summary['sintered_without_degradation']:.3f}, "
+              f"degraded {summary['degraded_fraction']:.3f}, "
               f"energy {summary['energy_delivered_j'] * 1e3:.1f} mJ")
     print(f"wrote {plot(records, args.env_id, args.difficulty, args.seed, args.out)}")
     return 0

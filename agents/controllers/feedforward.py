@@ -17,11 +17,11 @@ and the feedforward is the constant ``power_at_top_speed_w``. After the path end
 laser is off whatever is commanded.
 
 :class:`PIDFeedforwardAgent` adds a PID correction on a patch temperature
-(:class:`sls_agents.pid.PIDAgent`) to the feedforward's action: the feedforward takes
+(:class:`sls_agents.controllers.pid.PIDAgent`) to the feedforward's action: the feedforward takes
 the expected dose, the feedback what the episode's physics draws made of it.
 
 Both are tuned by grid searches on the train split's validation seeds, scored by
-:data:`sls_agents.best_fixed.OBJECTIVE`.
+:data:`sls_agents.controllers.best_fixed.OBJECTIVE`.
 """
 
 import itertools
@@ -33,9 +33,9 @@ import numpy as np
 from sls_env.envs.base import power_to_action
 from sls_env.tasks.observation import observation_names
 
+from ..common.rollouts import make_batch_env
 from .best_fixed import score_candidates, tuning_record, validation_seeds
-from .pid import PIDAgent, PIDGains, TUNING_SEEDS
-from .rollouts import make_batch_env
+from .pid import TUNING_SEEDS, PIDAgent, PIDGains
 
 SPEED_FEATURE = "speed_share"
 """The observation entry of the beam's speed over the scanner's top speed."""
@@ -56,7 +56,7 @@ PID_FEEDFORWARD_GRID = {
 }
 """The PID-plus-feedforward search (360 candidates): the tuned feedforward's power at top
 speed times ``feedforward_scale`` (its floor kept), and PID gains on top. The gains are
-smaller than the PID's own grid (:data:`sls_agents.pid.TUNING_GRID`): the feedforward
+smaller than the PID's own grid (:data:`sls_agents.controllers.pid.TUNING_GRID`): the feedforward
 already carries the bulk of the power, and a correction that swings the laser across its
 range undoes it."""
 
@@ -124,7 +124,7 @@ class FeedforwardAgent:
 
 class PIDFeedforwardAgent(PIDAgent):
     """The feedforward's action plus a PID correction: a = clip(a_ff + kp·e + ki·Σe·Δt +
-    kd·Δe/Δt, −1, 1), with e as in :class:`~sls_agents.pid.PIDAgent` (one unit of action
+    kd·Δe/Δt, −1, 1), with e as in :class:`~sls_agents.controllers.pid.PIDAgent` (one unit of action
     is max_power_w / 2 of power). ``feedforward`` is a :class:`FeedforwardAgent`."""
 
     name = "pid+feedforward"
@@ -162,9 +162,9 @@ def tune_feedforward(env_id, difficulty="easy", seeds=None, env_kwargs=None, pow
 
     scores = score_candidates(make, candidates, env_id, seeds, env_kwargs)
     best = scores.best()
-    procedure = (f"sls_agents.feedforward.tune_feedforward: grid of {power_points} powers at top speed from 0 to "
-                 f"{probe.max_power_w:g} W × {len(floors)} floor shares {list(floors)}, each on {len(seeds)} "
-                 "validation seeds; the best mean score wins")
+    procedure = (f"sls_agents.controllers.feedforward.tune_feedforward: grid of {power_points} powers at top speed "
+                 f"from 0 to {probe.max_power_w:g} W × {len(floors)} floor shares {list(floors)}, each on "
+                 f"{len(seeds)} validation seeds; the best mean score wins")
     power, floor = candidates[best]
     return tuning_record({"power_at_top_speed_w": power, "floor_share": floor}, procedure, scores, best, started,
                          env_kwargs)
@@ -198,7 +198,7 @@ def tune_pid_feedforward(env_id, feedforward, difficulty="easy", seeds=None, env
     chosen = combos[best]
     gains = PIDGains(**{key: value for key, value in chosen.items() if key != "feedforward_scale"})
     sizes = " × ".join(f"{len(values)} {name}" for name, values in grid.items())
-    procedure = (f"sls_agents.feedforward.tune_pid_feedforward: grid over PID_FEEDFORWARD_GRID ({sizes} = "
+    procedure = (f"sls_agents.controllers.feedforward.tune_pid_feedforward: grid over PID_FEEDFORWARD_GRID ({sizes} = "
                  f"{len(combos)} candidates) around the tuned feedforward ({top_w:g} W at top speed, floor "
                  f"{floor:g}), each on {len(seeds)} validation seeds; the best mean score wins")
     parameters = {"gains": asdict(gains), "power_at_top_speed_w": scaled(chosen),

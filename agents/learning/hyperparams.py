@@ -17,7 +17,8 @@ for the reader: nothing reads it back.
 import json
 from pathlib import Path
 
-from .atomic import write_text_atomically
+from ..common.atomic import write_text_atomically
+from ..common.names import ALGO_NAMES, ALGO_PATTERN
 
 FORMAT = "sls-train hyperparameters"
 
@@ -30,9 +31,7 @@ learns on (the task, difficulty, seed and budget are the command line's)."""
 def read_hyperparams(path):
     """``(header, hyperparameters)`` of the file at ``path``; a ValueError names the file
     and what is wrong with it. The values are checked by sls-train's own rules where they
-    are used (:func:`sls_agents.train_ppo.check_args`)."""
-    from .benchmark import ALGO_NAMES, _ALGO_PATTERN
-
+    are used (:func:`sls_agents.learning.train_ppo.check_args`)."""
     path = Path(path)
     shown = repr(str(path))
     if not path.is_file():
@@ -52,7 +51,7 @@ def read_hyperparams(path):
         raise ValueError(f"hyperparameter file {shown} sets {', '.join(unknown)}, which it may not; it may set "
                          f"{', '.join(HYPERPARAMETER_FIELDS)}")
     algo = table.get("algo")
-    if not isinstance(algo, str) or not _ALGO_PATTERN.match(algo):
+    if not isinstance(algo, str) or not ALGO_PATTERN.match(algo):
         raise ValueError(f"hyperparameter file {shown}: \"algo\" must be {ALGO_NAMES}, got {algo!r}")
     for key in ("env_id", "difficulty"):
         if not isinstance(table.get(key), str):

@@ -1,4 +1,4 @@
-"""How much faster a sweep runs on Ray than in this process: ``python -m sls_agents.scale_out_bench``.
+"""How much faster a sweep runs on Ray than in this process: ``python -m sls_agents.benchmark.scale_out``.
 
 Times the same sweep of PPO training cells (one per training seed, each trained and
 then evaluated on the test seeds as ``sls-benchmark run`` does) in this process, one
@@ -15,6 +15,13 @@ import os
 import statistics
 import tempfile
 import time
+from collections.abc import Sequence
+
+from ..common.ray_session import ray_session
+from ..common.seeds import TEST_SEED_BASE
+from ..learning.train_ppo import parse_args
+from .cells import Cell, model_folder
+from .executors import InProcess, OnRay, run_sweep
 
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"
@@ -22,9 +29,6 @@ DIFFICULTY = "hard"
 
 def sweep_cells(out, training_seeds, total_timesteps, test_seeds):
     """One PPO cell per training seed, trained with sls-train's defaults into ``out``."""
-    from .cells import Cell, model_folder
-    from .train_ppo import parse_args
-
     cells = []
     for seed in training_seeds:
         folder = model_folder(out, ENV_ID, DIFFICULTY, "ppo", seed)
@@ -36,8 +40,6 @@ def sweep_cells(out, training_seeds, total_timesteps, test_seeds):
 
 
 def timed_sweep(cells, out, executor):
-    from .distributed import run_sweep
-
     started = time.perf_counter()
     records, failures = run_sweep(cells, out, executor, progress=False)
     if failures:
@@ -45,11 +47,9 @@ def timed_sweep(cells, out, executor):
     return time.perf_counter() - started, {key: record["rows"] for key, record in records.items()}
 
 
-def main(argv=None):
-    from .distributed import InProcess, OnRay, ray_session
-    from .seeds import TEST_SEED_BASE
-
-    parser = argparse.ArgumentParser(prog="python -m sls_agents.scale_out_bench", description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m sls_agents.benchmark.scale_out",
+                                     description=__doc__.split("\n\n")[0])
     parser.add_argument("--cells", type=int, default=4, help="training seeds, one cell each (default: %(default)s)")
     parser.add_argument("--total-timesteps", type=int, default=98_304,
                         help="env steps each cell trains (default: %(default)s)")
@@ -58,8 +58,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     test_seeds = range(TEST_SEED_BASE, TEST_SEED_BASE + 20)
     ratios, local_times, ray_times = [], [], []
-    print(f"{args.cells} cells of PPO on {ENV_ID} {DIFFICULTY}, {args.total_timesteps} training steps each (sls-train's "
-          f"defaults otherwise) and 20 test episodes; Ray with {args.num_cpus} CPUs; {os.cpu_count()} cores here")
+    print(f"{args.cells} cells of PPO on {ENV_ID} {DIFFICULTY}, {args.total_timesteps} training steps each "
+          f"(sls-train's defaults otherwise) and 20 test episodes; Ray with {args.num_cpus} CPUs; "
+          f"{os.cpu_count()} cores here")
     for repeat in range(1, args.repeats + 1):
         load_before = os.getloadavg()[0]
         with tempfile.TemporaryDirectory(prefix="scale-out-bench-") as scratch:

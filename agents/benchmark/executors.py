@@ -1,53 +1,17 @@
-"""Running a sweep's cells (:mod:`sls_agents.cells`): in this process one after the
-other, or as Ray tasks on a local Ray instance or a cluster, with one progress bar over
-the cells and one line per cell as it finishes.
+"""Running a sweep's cells (:mod:`sls_agents.benchmark.cells`): in this process one after
+the other, or as Ray tasks on a local Ray instance or a cluster
+(:func:`sls_agents.common.ray_session.ray_session`), with one progress bar over the cells
+and one line per cell as it finishes.
 
-Ray is optional (``pip install 'sls_env[ray]'``) and imported only when asked for. Each
-cell is one Ray task of one CPU, run once (``max_retries=0``): a cell whose worker dies
+Each cell is one Ray task of one CPU, run once (``max_retries=0``): a cell whose worker dies
 is reported as failed like any other, and running the sweep again redoes it and only it.
 """
 
-import contextlib
 import os
 import sys
 import time
 
 from .cells import RunFolder, failed_outcome, run_cell
-
-RAY_EXTRA = "pip install 'sls_env[ray]'"
-
-
-class RayMissing(Exception):
-    """Ray was asked for but does not import; the message says how to install it."""
-
-
-def import_ray(flag="--ray"):
-    """The ``ray`` module, or :class:`RayMissing` naming ``flag`` and the extra."""
-    try:
-        import ray
-    except ImportError as error:
-        raise RayMissing(f"{flag} needs Ray, which is not installed (or does not import: {error}); install it with: "
-                         f"{RAY_EXTRA}") from None
-    return ray
-
-
-@contextlib.contextmanager
-def ray_session(address=None, num_cpus=None, flag="--ray"):
-    """Ray, connected: to the cluster at ``address``, else to a new local instance of
-    ``num_cpus`` CPUs (default: every core), which is shut down on leaving. A Ray already
-    initialised in this process (a test's, a notebook's) is used as it is and left up."""
-    ray = import_ray(flag)
-    if ray.is_initialized():
-        yield ray
-        return
-    # one line per worker line: Ray's de-duplication would fold the cells' lines together
-    os.environ.setdefault("RAY_DEDUP_LOGS", "0")
-    options = {"address": address} if address else {"num_cpus": num_cpus or os.cpu_count()}
-    ray.init(**options, include_dashboard=False, log_to_driver=True, logging_level="warning")
-    try:
-        yield ray
-    finally:
-        ray.shutdown()
 
 
 class InProcess:
@@ -105,7 +69,7 @@ def progress_wanted(progress):
 def run_sweep(cells, out, executor, progress=True, announce=None):
     """Run the cells of ``cells`` that the run folder ``out`` holds no record of, with
     ``executor``, keeping each as it finishes. Returns ``(records, failures)``, both by
-    :attr:`~sls_agents.cells.Cell.key`: every finished cell's record (earlier ones
+    :attr:`~sls_agents.benchmark.cells.Cell.key`: every finished cell's record (earlier ones
     included) and the failed cells' outcomes. ``announce(cell)`` gives a line to print for each cell about to run, or
     None."""
     from tqdm import tqdm

@@ -1,0 +1,248 @@
+"""``sls-benchmark``: every committed controller on the same test seeds, and the report.
+
+Three subcommands:
+
+- ``evaluate`` runs every registered baseline (:data:`sls_agents.controllers.registry.BASELINES`)
+  and every committed learned model of one task × difficulty, each training seed
+  apart, on test seeds nothing was trained or tuned on, and writes ``results.csv`` (one
+  row per agent × training seed × episode) and ``benchmark.json`` (what was run and
+  skipped, and the references of the normalised score).
+- ``report`` turns one or more such directories into a markdown page with a table and a
+  figure per task × difficulty, 95 % bootstrap intervals, and plain statements of who
+  beats whom and whether the scan task needs feedback at all.
+- ``run`` trains the learned agents a directory lacks (``sls-train``'s own ``train``),
+  using committed models where they exist, and then evaluates as ``evaluate`` does.
+
+``evaluate`` and ``run`` work in cells (:mod:`sls_agents.benchmark.cells`): one per baseline and
+one per learned agent × training seed, each trained (where ``run`` must) and evaluated
+on its own. They run in this process, or as Ray tasks with ``--ray`` or
+``--ray-address`` (:mod:`sls_agents.benchmark.executors`), to the same results bit for bit;
+each finished cell is kept under ``--out/cells/`` at once, and a command run again
+skips the cells it finished.
+
+The score of an episode is s = sintered_without_degradation − degraded_fraction: what
+was sintered cleanly minus what was burnt (per target; burnt particles outside the
+targets count too, so s can fall below −1). ``normalized_score`` rescales it so that the
+best constant power's mean is 0 and the privileged MPC's mean is 1 on the same seeds:
+a controller's share of the gap between doing nothing clever and knowing everything.
+"""
+
+import argparse
+import contextlib
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
+
+from ..common.cli import check_env_id, needs_train_extra
+from ..common.names import (
+    ALGO_NAMES,
+    ALGO_PATTERN,
+    BASELINE_NAMES,
+    CONSTANT_REFERENCE,
+    LEARNED_ALGOS,
+    PRIVILEGED_REFERENCE,
+)
+from ..common.ray_session import RayMissing, import_ray, ray_session
+from ..common.seeds import TEST_SEED_BASE
+from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
+from .bootstrap import BOOTSTRAP_RESAMPLES
+from .executors import InProcess, OnRay
+from .models import MODELS_ROOT, committed_models
+from .plan import check_agent_names, check_hyperparams, check_train_args, load_baselines, plan_training
+from .report import build_report
+from .run import run_benchmark
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are the project's one line, ``sls-benchmark: error: …``."""
+
+    def error(self, message):
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def build_parser():
+    parser = _Parser(
+        prog=PROG,
+        description="Benchmark the committed controllers of an sls_env task on test seeds, and report the results "
+        "with bootstrap intervals. Run '%(prog)s <command> --help' for each command.",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="{evaluate,report,run}", required=True)
+
+    def task_arguments(sub):
+        sub.add_argument("--env-id", required=True, help="registered sls_env id, e.g. sls_env/ScanTrack-v1")
+        sub.add_argument("--difficulty", required=True, choices=DIFFICULTIES, help="randomisation preset")
+        sub.add_argument("--seeds", default=f"{TEST_SEED_BASE}:{TEST_SEED_BASE + 20}",
+                         help=f"test seeds as A:B, half-open (A … B−1), with {TEST_SEED_BASE} ≤ A < B; seeds below "
+                         f"{TEST_SEED_BASE} train and tune the agents (default: %(default)s)")
+        sub.add_argument("--split", default="test", choices=SPLITS,
+                         help="the env's randomisation split; 'test' has the wider ranges (default: %(default)s)")
+        sub.add_argument("--agents", nargs="+", metavar="NAME",
+                         help=f"evaluate only these (baselines: {', '.join(BASELINE_NAMES)}; learned: the algo "
+                         f"folder names, e.g. ppo, ppo-stack4); {CONSTANT_REFERENCE} and {PRIVILEGED_REFERENCE} are "
+                         "evaluated whenever available, since the normalized score is defined by them "
+                         "(default: every registered baseline and every committed model)")
+        sub.add_argument("--out", required=True, type=Path, help="directory for results.csv and benchmark.json")
+        sub.add_argument("--models-root", type=Path, default=MODELS_ROOT, help=argparse.SUPPRESS)
+        sub.add_argument("--no-progress", action="store_true",
+                         help="no progress bar (there is none either where stderr is not a terminal, or with CI=true); "
+                         "the line of each finished cell is printed all the same")
+        where = sub.add_argument_group(
+            "where the cells run",
+            "A cell is one baseline, or one learned agent at one training seed (trained first where 'run' must), "
+            "evaluated on the test seeds. Without these options the cells run one after the other in this process; "
+            "with them, each is a Ray task of one CPU (pip install 'sls_env[ray]'). Either way each cell is seeded "
+            "by the protocol's seeds alone, so the results are the same to the last bit; each finished cell is "
+            "kept in DIR/cells/ at once, a command run again skips the cells it finished, and a failed cell "
+            "(its traceback in DIR/cells/) leaves the others running and the exit status 1.")
+        ray = where.add_mutually_exclusive_group()
+        ray.add_argument("--ray", action="store_true", help="run the cells on a new local Ray instance")
+        ray.add_argument("--ray-address", metavar="ADDR",
+                         help="run the cells on the Ray cluster at ADDR (host:port of its head, as 'ray start --head' "
+                         "prints, or 'auto'); every node needs this package installed alike")
+        where.add_argument("--num-cpus", type=int, metavar="N",
+                           help="CPUs of the local instance --ray starts, one cell each at a time "
+                           "(default: every core)")
+
+    evaluate = commands.add_parser(
+        "evaluate", help="evaluate the committed agents of one task × difficulty",
+        description="Evaluate every registered baseline and every committed learned model (each training seed "
+        "apart) of one task × difficulty on test seeds, and write DIR/results.csv (one row per agent × training seed "
+        "× episode: agent, learned, privileged, seed, sintered_without_degradation, degraded_fraction, "
+        "energy_delivered_j, normalized_score, training_seed) and DIR/benchmark.json. The normalized score is 0 "
+        f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
+        "− degraded_fraction; it is empty when either is missing. Nothing is trained.")
+    task_arguments(evaluate)
+
+    run = commands.add_parser(
+        "run", help="train the learned agents that are missing, then evaluate",
+        description="For each learned agent and training seed: use the committed model if there is one, else the "
+        "one an earlier run left in DIR/models/, else train it with sls-train into DIR/models/<Env>/<difficulty>/"
+        "<algo>/seed<k>/. Then evaluate everything as 'evaluate' does, learned agents on the requested training "
+        "seeds only.")
+    task_arguments(run)
+    run.add_argument("--train-seeds", default="0:5",
+                     help="training seeds as A:B, half-open, with 0 ≤ A < B (default: %(default)s)")
+    run.add_argument("--algos", nargs="+", default=list(LEARNED_ALGOS), metavar="ALGO",
+                     help="learned agents: ppo, ppo-stack<N> for a policy on the last N observations, "
+                     "ppo-residual (or ppo-residual-stack<N>) for a residual on the tuned pid+feedforward "
+                     "(default: %(default)s)")
+    run.add_argument("--total-timesteps", type=int, default=200_000,
+                     help="env steps per training run (default: %(default)s)")
+    run.add_argument("--train-args", default="",
+                     help="further sls-train options for every training run, as one string, e.g. "
+                     "'--num-envs 8 --no-progress-bar' (not those this command sets itself)")
+    run.add_argument("--hyperparams", nargs="+", type=Path, metavar="FILE",
+                     help="hyperparameter files as sls-tune writes them, at most one per algo of --algos and each for "
+                     "this task × difficulty: that algo trains with its settings (--train-args still win)")
+
+    report = commands.add_parser(
+        "report", help="write the markdown report of one or more runs",
+        description="Read DIRs written by 'evaluate' or 'run' (one per task × difficulty) and write a markdown page: "
+        "per task × difficulty a table of sintered without degradation, degraded fraction, energy and normalized "
+        "score, each as mean and 95 % hierarchical bootstrap interval, statements of which agent beats which with "
+        "non-overlapping intervals and (ScanTrack hard) whether the task needs feedback, and a figure of sintered "
+        "without degradation against degraded fraction.")
+    report.add_argument("--runs", nargs="+", required=True, type=Path, metavar="DIR", help="run directories")
+    report.add_argument("--out", type=Path, default=Path("docs/benchmark.md"),
+                        help="markdown file to write (default: %(default)s)")
+    report.add_argument("--figures", type=Path,
+                        help="directory for the figures (default: figures/benchmark beside --out)")
+    report.add_argument("--resamples", type=int, default=BOOTSTRAP_RESAMPLES,
+                        help="bootstrap resamples, at least 2000 (default: %(default)s)")
+    return parser
+
+
+@needs_train_extra(PROG)
+def main(argv: Sequence[str] | None = None) -> int:
+    import gymnasium as gym
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exit:  # --help, or a usage error already reported on one line
+        return exit.code
+    command = " ".join([PROG] + [shlex.quote(argument) for argument in argv])
+    try:
+        if args.command == "report":
+            if args.resamples < 2000:
+                raise UsageError(f"--resamples must be at least 2000, got {args.resamples}")
+            for directory in args.runs:
+                if not directory.is_dir():
+                    raise UsageError(f"--runs {str(directory)!r} is not a directory")
+            check_out_file(args.out)
+            if args.figures:
+                check_out_dir(args.figures, "--figures")
+            build_report(args.runs, args.out, args.figures, args.resamples, command=command)
+            print(f"wrote {args.out}")
+            return 0
+        check_env_id(args.env_id)
+        seeds = parse_seed_range(args.seeds)
+        check_ray_arguments(args)
+        check_out_dir(args.out)
+        baselines = load_baselines()
+        if args.command == "evaluate":
+            models = committed_models(args.env_id, args.difficulty, args.models_root)
+            check_agent_names(args.agents, baselines, models)
+            if models and (args.agents is None or set(args.agents) & set(models)):
+                import stable_baselines3  # noqa: F401  (the learned agents need the train extra: fail before any work)
+        else:
+            train_seeds = parse_seed_range(args.train_seeds, "--train-seeds", minimum=0)
+            for algo in args.algos:
+                if not ALGO_PATTERN.match(algo):
+                    raise UsageError(f"--algos: learned agent names are {ALGO_NAMES} with N ≥ 1, got {algo!r}")
+            if args.total_timesteps < 1:
+                raise UsageError(f"--total-timesteps must be a positive number of env steps, "
+                                 f"got {args.total_timesteps}")
+            extra = check_train_args(args.train_args)
+            hyperparams = check_hyperparams(args.hyperparams, args.env_id, args.difficulty, args.algos)
+            check_agent_names(args.agents, baselines, dict.fromkeys(args.algos))
+            import stable_baselines3  # noqa: F401  (training needs the train extra: fail before any work)
+            models = plan_training(args.env_id, args.difficulty, args.algos, train_seeds, args.total_timesteps,
+                                   args.out, extra, args.models_root, hyperparams)
+        with executor_for(args) as executor:
+            _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
+                                        models=models, baselines=baselines, progress=not args.no_progress,
+                                        command=command, executor=executor)
+    except (UsageError, RayMissing) as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    except (ValueError, gym.error.Error) as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    return 1 if failures else 0
+
+
+def check_ray_arguments(args):
+    """``--num-cpus`` sizes only a local instance; Ray itself must import if asked for."""
+    if args.num_cpus is not None:
+        if not args.ray:
+            raise UsageError("--num-cpus sizes the local Ray instance of --ray; without --ray the cells run in this "
+                             "process, and a cluster (--ray-address) has the CPUs its nodes bring")
+        if args.num_cpus < 1:
+            raise UsageError(f"--num-cpus must be a positive number of CPUs, got {args.num_cpus}")
+    if args.ray or args.ray_address:
+        import_ray("--ray" if args.ray else "--ray-address")
+
+
+@contextlib.contextmanager
+def executor_for(args):
+    """Where the command's cells run: here, or on Ray as its options say."""
+    if not (args.ray or args.ray_address):
+        yield InProcess()
+        return
+    flag = "--ray" if args.ray else "--ray-address"
+    with contextlib.ExitStack() as stack:
+        try:
+            ray = stack.enter_context(ray_session(address=args.ray_address, num_cpus=args.num_cpus, flag=flag))
+        except (ConnectionError, RuntimeError, ValueError) as error:  # no cluster there, or a local start that failed
+            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+            raise UsageError(f"{flag}: cannot connect to Ray ({first})") from None
+        yield OnRay(ray)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

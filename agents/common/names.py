@@ -1,0 +1,93 @@
+"""Every agent of the benchmark by name, once: the lists the commands, the tuning and the
+report use are all read from :data:`AGENTS`.
+
+A baseline's name is the key of its builder (:data:`sls_agents.controllers.registry.BASELINES`)
+and of its entry in the tuned files; a learned agent's name is its model folder's
+(``models/<EnvName>/<difficulty>/<algo>/``) and says how it was trained:
+``ppo``, ``ppo-stack<N>`` (the last N observations stacked), ``ppo-residual`` (a
+residual on the tuned :data:`sls_agents.learning.residual.RESIDUAL_BASE`) or
+``ppo-residual-stack<N>``.
+"""
+
+import re
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class AgentName:
+    """One agent as the benchmark knows it."""
+
+    name: str
+    learned: bool = False
+    """A trained policy (its models committed per training seed), not a controller."""
+    tuned: bool = False
+    """Its parameters are tuned on validation seeds and shipped in ``agents/tuned``."""
+    open_loop: bool = False
+    """Its power never depends on a measured temperature (the feedforward follows the
+    beam's speed, which the scan path fixes in advance): a task it solves needs no feedback."""
+    privileged: bool = False
+    """It reads the simulator's true state and parameters: a reference, not deployable."""
+
+
+AGENTS = (
+    AgentName("best-constant", tuned=True, open_loop=True),
+    AgentName("feedforward", tuned=True, open_loop=True),
+    AgentName("pid", tuned=True),
+    AgentName("pid+feedforward", tuned=True),
+    AgentName("open-loop-cem", tuned=True, open_loop=True),
+    AgentName("mpc"),
+    AgentName("mpc-privileged", privileged=True),
+    AgentName("ppo", learned=True),
+    AgentName("ppo-stack4", learned=True),
+    AgentName("ppo-residual", learned=True),
+)
+"""The benchmark's agents in the order its tables list them. The tuned baselines are
+tuned in this order too: the PID-plus-feedforward starts from the tuned feedforward, the
+open-loop schedule from the best constant power."""
+
+BASELINE_NAMES = tuple(agent.name for agent in AGENTS if not agent.learned)
+"""The baselines the benchmark is defined with, in the order tables list them."""
+
+TUNED_BASELINES = tuple(agent.name for agent in AGENTS if agent.tuned)
+"""The baselines whose parameters are tuned and shipped, in the order they are tuned."""
+
+OPEN_LOOP_AGENTS = tuple(agent.name for agent in AGENTS if agent.open_loop)
+"""The agents whose power ignores the measured temperatures."""
+
+PRIVILEGED_AGENTS = tuple(agent.name for agent in AGENTS if agent.privileged)
+
+LEARNED_ALGOS = tuple(agent.name for agent in AGENTS if agent.learned)
+"""What ``sls-benchmark run`` trains by default: PPO on single observations, on the last
+four, and as a residual on the tuned pid+feedforward."""
+
+CONSTANT_REFERENCE = "best-constant"
+PRIVILEGED_REFERENCE = "mpc-privileged"
+"""The two baselines whose mean scores define the normalised score, 0 and 1."""
+
+assert CONSTANT_REFERENCE in TUNED_BASELINES and PRIVILEGED_REFERENCE in PRIVILEGED_AGENTS
+
+ALGO_PATTERN = re.compile(r"^ppo(-residual)?(?:-stack([1-9][0-9]*))?$")
+ALGO_NAMES = "'ppo', 'ppo-residual', 'ppo-stack<N>' or 'ppo-residual-stack<N>'"
+
+
+def algo_match(algo):
+    """The match of a learned agent's name, else a ValueError saying what names are."""
+    match = ALGO_PATTERN.match(algo)
+    if not match:
+        raise ValueError(f"learned agent name must be {ALGO_NAMES} with N ≥ 1, got {algo!r}")
+    return match
+
+
+def frame_stack_of(algo):
+    """The frame stack a learned agent's name implies: ``ppo`` 1, ``ppo-stack<N>`` N."""
+    return int(algo_match(algo).group(2) or 1)
+
+
+def is_residual(algo):
+    """Whether a learned agent's name says it is a residual policy (``ppo-residual…``)."""
+    return bool(algo_match(algo).group(1))
+
+
+def training_flags(algo):
+    """The sls-train flags a learned agent's name implies."""
+    return ["--frame-stack", str(frame_stack_of(algo))] + (["--residual"] if is_residual(algo) else [])

@@ -1,0 +1,102 @@
+"""The tuned baselines' parameters: ``agents/tuned/<EnvName>-<difficulty>.json`` (package
+data of ``sls_agents``), one file per task × difficulty holding every tuned baseline's
+parameters, the procedure that tuned them, the objective, the validation seeds and
+score and the tuning's wall time::
+
+    {"env_id": ..., "difficulty": ..., "split": "train", "objective": ...,
+     "baselines": {"pid": {"parameters": {...}, "procedure": ..., "validation": {...},
+                           "wall_time_s": ...}, ...}}
+
+Every baseline is tuned on the train split's validation seeds (10000 onwards) by the
+mean of ``sintered_without_degradation − degraded_fraction``
+(:data:`sls_agents.controllers.best_fixed.OBJECTIVE`), never on test seeds.
+:func:`sls_agents.tuning.baselines.tune_baselines` re-tunes all of them for one task ×
+difficulty; to refresh the shipped files, write into the package's folder::
+
+    python -c "from sls_agents.tuning.baselines import tune_baselines; \\
+               tune_baselines('sls_env/ScanTrack-v1', 'hard', 'agents/tuned')"
+
+(``sls-tune-pid --out agents/tuned`` refreshes only the PID's entry). Left to their
+defaults, both write into ``./runs/tuned``, so that tuning never changes an installed package
+or dirties a checkout (``runs/`` is git-ignored).
+"""
+
+import json
+from importlib import resources
+from pathlib import Path
+
+from sls_env.tasks.randomization import DIFFICULTIES
+
+from ..common.names import TUNED_BASELINES
+from .best_fixed import OBJECTIVE
+
+TUNED_FOLDER = "tuned"
+"""The shipped tuned files' folder inside the package."""
+
+DEFAULT_TUNING_OUT = "runs/tuned"
+"""Where re-tuning writes unless told otherwise."""
+
+def tuned_file_name(env_id, difficulty):
+    """``<EnvName>-<difficulty>.json``, e.g. ``ScanTrack-v1-hard.json``."""
+    if difficulty not in DIFFICULTIES:
+        raise ValueError(f"difficulty must be one of {', '.join(map(repr, DIFFICULTIES))}, got {difficulty!r}")
+    return f"{env_id.split('/')[-1]}-{difficulty}.json"
+
+
+def tuning_command(env_id, difficulty, out_dir="agents/tuned"):
+    return (f"python -c \"from sls_agents.tuning.baselines import tune_baselines; "
+            f"tune_baselines('{env_id}', '{difficulty}', '{out_dir}')\"")
+
+
+def _tuned_source(env_id, difficulty, directory):
+    name = tuned_file_name(env_id, difficulty)
+    if directory is None:
+        return resources.files("sls_agents").joinpath(TUNED_FOLDER, name), f"agents/{TUNED_FOLDER}/{name}"
+    path = Path(directory) / name
+    return path, str(path)
+
+
+def load_tuned(env_id, difficulty, directory=None):
+    """The tuned file of ``env_id`` at ``difficulty``, as a dict: the shipped one, or the
+    one in ``directory``. A missing file is a ValueError naming the tuning command."""
+    source, shown = _tuned_source(env_id, difficulty, directory)
+    if not source.is_file():
+        raise ValueError(f"no tuned parameters for {env_id!r} at difficulty {difficulty!r}: {shown} does not exist; "
+                         f"tune them with: {tuning_command(env_id, difficulty)}")
+    table = json.loads(source.read_text())
+    if table.get("env_id") != env_id or table.get("difficulty") != difficulty:
+        raise ValueError(f"{shown} holds env_id {table.get('env_id')!r} at difficulty {table.get('difficulty')!r}, "
+                         f"not {env_id!r} at {difficulty!r}; re-tune with: {tuning_command(env_id, difficulty)}")
+    return table
+
+
+def tuned_parameters(env_id, difficulty, baseline, directory=None):
+    """The tuned ``parameters`` of one baseline; a ValueError names what is missing."""
+    table = load_tuned(env_id, difficulty, directory)
+    entry = table.get("baselines", {}).get(baseline)
+    if entry is None:
+        _, shown = _tuned_source(env_id, difficulty, directory)
+        raise ValueError(f"{shown} has no tuned parameters for baseline {baseline!r} (it has "
+                         f"{sorted(table.get('baselines', {}))}); tune them with: {tuning_command(env_id, difficulty)}")
+    return entry["parameters"]
+
+
+def update_tuned_file(directory, env_id, difficulty, records):
+    """Write ``records`` (``{baseline: tuning record}``) into ``directory``'s tuned file of
+    the task × difficulty, keeping the entries of other baselines; returns its path."""
+    path = Path(directory) / tuned_file_name(env_id, difficulty)
+    table = json.loads(path.read_text()) if path.is_file() else {}
+    if table and (table.get("env_id"), table.get("difficulty")) != (env_id, difficulty):
+        raise ValueError(f"{path} holds env_id {table.get('env_id')!r} at difficulty {table.get('difficulty')!r}, "
+                         f"not {env_id!r} at {difficulty!r}")
+    baselines = {**table.get("baselines", {}), **records}
+    table = {"env_id": env_id, "difficulty": difficulty, "split": "train", "objective": OBJECTIVE,
+             "refresh": tuning_command(env_id, difficulty),
+             "baselines": {name: baselines[name] for name in sorted(baselines, key=_tuning_order)}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(table, indent=2, ensure_ascii=False) + "\n")
+    return path
+
+
+def _tuning_order(name):
+    return TUNED_BASELINES.index(name) if name in TUNED_BASELINES else len(TUNED_BASELINES)

@@ -1,0 +1,43 @@
+"""Every tuned baseline re-tuned for one task × difficulty, each by its own procedure, into
+the tuned file (:mod:`sls_agents.controllers.tuned`)."""
+
+from ..common.rollouts import make_batch_env
+from ..controllers.best_fixed import tune_best_constant, validation_seeds
+from ..controllers.feedforward import tune_feedforward, tune_pid_feedforward
+from ..controllers.open_loop import tune_open_loop
+from ..controllers.pid import TUNING_SEEDS, tune_pid
+from ..controllers.tuned import DEFAULT_TUNING_OUT, tuned_file_name, update_tuned_file
+
+
+def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, progress=print):
+    """Tune every baseline of :data:`TUNED_BASELINES` for ``env_id`` at ``difficulty`` on the
+    train split's validation seeds (``seeds``: how many, by default 8 at easy and 16
+    otherwise) and write ``out_dir/<EnvName>-<difficulty>.json`` after each, so that an
+    interrupted run keeps what it finished. Returns the file's path."""
+    tuned_file_name(env_id, difficulty)
+    count = TUNING_SEEDS[difficulty] if seeds is None else seeds
+    validation_seeds(count)
+    env_kwargs = {"difficulty": difficulty, "split": "train"}
+    records = {}
+
+    def done(name, record):
+        records[name] = record
+        path = update_tuned_file(out_dir, env_id, difficulty, {name: record})
+        if progress:
+            validation = record["validation"]
+            progress(f"{env_id} {difficulty} {name}: {record['parameters']} — score {validation['score']:.3f} "
+                     f"(sintered {validation['sintered_without_degradation']:.3f}, degraded "
+                     f"{validation['degraded_fraction']:.3f}) in {record['wall_time_s']:.0f} s")
+        return path
+
+    done("best-constant", tune_best_constant(env_id, validation_seeds(count), env_kwargs))
+    done("feedforward", tune_feedforward(env_id, difficulty, count))
+    done("pid", tune_pid(env_id, difficulty, count))
+    done("pid+feedforward", tune_pid_feedforward(env_id, records["feedforward"]["parameters"], difficulty, count))
+    max_power_w = _max_power_w(env_id, env_kwargs)
+    start = records["best-constant"]["parameters"]["power_w"] / max_power_w
+    return done("open-loop-cem", tune_open_loop(env_id, difficulty, count, start_share=start))
+
+
+def _max_power_w(env_id, env_kwargs):
+    return make_batch_env(env_id, 1, **env_kwargs).max_power_w

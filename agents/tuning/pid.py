@@ -1,0 +1,55 @@
+"""``sls-tune-pid``: the PID's grid search (:func:`sls_agents.controllers.pid.tune_pid`)
+re-run per task and difficulty, its gains written as the ``pid`` entry of the tuned files."""
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sls_env.cli.checks import check_out_dir
+from sls_env.tasks.randomization import DIFFICULTIES
+
+from ..common.cli import check_env_id, needs_train_extra
+from ..controllers.pid import tune_pid
+from ..controllers.tuned import update_tuned_file
+
+TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
+
+
+@needs_train_extra("sls-tune-pid")
+def main(argv: Sequence[str] | None = None) -> int:
+    """``sls-tune-pid``: re-run the grid search and write the gains into the tuned files."""
+    import osqp  # noqa: F401  (the agent commands need the train extra as a whole: fail before any work)
+
+    parser = argparse.ArgumentParser(
+        prog="sls-tune-pid",
+        description="Tune the PID controller's gains per task and difficulty by a grid search on the train "
+        "split's validation seeds, scored by the mean of sintered_without_degradation − degraded_fraction, and "
+        "write them as the 'pid' entry of <out>/<EnvName>-<difficulty>.json (other entries are kept).",
+    )
+    parser.add_argument("--env-id", nargs="+", default=list(TUNED_ENV_IDS), help="env ids (default: %(default)s)")
+    parser.add_argument("--difficulty", nargs="+", default=["easy"], choices=DIFFICULTIES,
+                        help="difficulties (default: %(default)s)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="validation seeds per candidate (default: 8 at easy, 16 at medium and hard)")
+    parser.add_argument("--out", type=Path, default=Path("runs/tuned"),
+                        help="folder of the tuned files, created if missing (default: ./%(default)s; the shipped ones "
+                        "are in agents/tuned)")
+    args = parser.parse_args(argv)
+    try:
+        if args.seeds is not None and args.seeds < 1:
+            raise ValueError(f"--seeds must be an integer ≥ 1, got {args.seeds}")
+        for env_id in args.env_id:
+            check_env_id(env_id)
+        check_out_dir(args.out)
+    except ValueError as error:
+        print(f"sls-tune-pid: error: {error}", file=sys.stderr)
+        return 2
+    for env_id in args.env_id:
+        for difficulty in args.difficulty:
+            record = tune_pid(env_id, difficulty, args.seeds)
+            path = update_tuned_file(args.out, env_id, difficulty, {"pid": record})
+            score = record["validation"]["score"]
+            print(f"{env_id} {difficulty}: {record['parameters']} (validation score {score:.3f}, "
+                  f"{record['wall_time_s']:.0f} s) -> {path}")
+    return 0
