@@ -273,9 +273,8 @@ class PrivilegedMPCAgent(MPCAgent):
 
 
 def _member_count(physics):
-    for name in ("members", "simulator_members"):
-        if hasattr(physics, name):
-            return int(getattr(physics, name))
+    if hasattr(physics, "members"):
+        return int(physics.members)
     return int(np.shape(physics.temperature_c)[0])
 
 
