@@ -1,7 +1,8 @@
 """Training throughput for rows e and f of ``sls-bench`` and the PPO bound of ``sls-study
-substeps``. It lives with the agents because it trains through their SB3 adapter; ``sls-bench``
-imports it only when the train extra is installed, so that the env package loads without SB3
-or torch."""
+substeps``. It lives with the agents because it trains through their SB3 adapter; sls_env
+finds these workloads through the entry points this package declares (group
+``sls_env.ppo_workloads`` in pyproject.toml, read by :func:`sls_env.cli.bench.ppo_workload`)
+and so never imports the agents, and loads them only where the train extra is installed."""
 
 import sls_env  # noqa: F401  (registers the env ids)
 from sls_env.accuracy.timing import interleaved_rates

@@ -98,8 +98,8 @@ class SplitResult:
     ``degraded`` the differences in the episode's share of targets sintered without
     degradation and its degraded fraction, ``energy`` the relative difference in the
     laser energy delivered (the laser fires or not by substep, so a split whose substeps
-    straddle the path's end delivers a little more or less); ``step_s`` the single env's wall time per step of each episode
-    and ``vector_step_s`` the vector env's per env-step, in repeats."""
+    straddle the path's end delivers a little more or less); ``step_s`` the single env's wall time per step of each
+    episode and ``vector_step_s`` the vector env's per env-step, in repeats."""
 
     travel_m: float
     substeps: int
@@ -173,7 +173,8 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
             for travel, (temperatures, info, step_s) in episodes.items():
                 split = splits[travel]
                 split.deviation_k.append(float(np.abs(temperatures - reference_t).max()))
-                split.sintered.append(info["sintered_without_degradation"] - reference_info["sintered_without_degradation"])
+                split.sintered.append(info["sintered_without_degradation"]
+                                      - reference_info["sintered_without_degradation"])
                 split.degraded.append(info["degraded_fraction"] - reference_info["degraded_fraction"])
                 split.energy.append(info["energy_delivered_j"] / reference_info["energy_delivered_j"] - 1.0)
                 split.step_s.append(step_s)

@@ -27,6 +27,7 @@ import importlib.util
 import os
 import sys
 import time
+from importlib.metadata import entry_points
 from statistics import median
 from typing import NamedTuple
 
@@ -128,7 +129,8 @@ class PaperStyleSimulation:
 
         laser = scene.laser
         distance = np.linalg.norm(self.positions - np.asarray(laser.center_m), axis=1)
-        self.laser_share = laser.absorbed_fraction * circle_overlap_area_m2(distance, self.radii, laser.radius_m) / laser.spot_area_m2
+        overlap_m2 = circle_overlap_area_m2(distance, self.radii, laser.radius_m)
+        self.laser_share = laser.absorbed_fraction * overlap_m2 / laser.spot_area_m2
         wall_distance = scene.box.plane_distances_m(self.positions)
         self.wall_contacts = np.count_nonzero(wall_distance <= self.radii[:, None] * (1 + 1e-9), axis=1)
 
@@ -141,7 +143,8 @@ class PaperStyleSimulation:
         np.fill_diagonal(contact, False)
         conductance = scene.conductance.constant_w_k
         flow = conductance * (contact @ self.temperature - contact.sum(axis=1) * self.temperature)
-        flow += surroundings.wall_conductance_w_k * self.wall_contacts * (surroundings.wall_temperature_k - self.temperature)
+        flow += (surroundings.wall_conductance_w_k * self.wall_contacts
+                 * (surroundings.wall_temperature_k - self.temperature))
         area = np.pi * self.radii**2
         ambient = surroundings.ambient_temperature_k
         flow += surroundings.convection_coefficient_w_m2k * area * (ambient - self.temperature)
@@ -153,7 +156,7 @@ class PaperStyleSimulation:
 def paper_scene_trace(advance, exposure_s=6e-3, samples=6):
     """Temperatures at ``samples`` evenly spaced times of a 1.7 W exposure, ``(samples, N)``."""
     out = []
-    for k in range(samples):
+    for _ in range(samples):
         out.append(advance(exposure_s / samples))
     return np.array(out)
 
@@ -185,7 +188,7 @@ def compare_with_paper_style(repeats, target_error_k):
     for name in ("fast", "balanced", "reference"):
         preset = FIDELITY_PRESETS[name]
         trial = Simulator(scene, integrator=preset.make_integrator())
-        trial_error = error(paper_scene_trace(lambda d: _advance_once(trial, d, power)))
+        trial_error = error(paper_scene_trace(lambda d, trial=trial: _advance_once(trial, d, power)))
         if trial_error <= paper_trace_error:
             engine_choice, engine_error = preset, trial_error
             break
@@ -317,8 +320,9 @@ def large_bed_step(side_columns, layers, repeats, bandwidth, scene=None, backend
 def particle_order_effect(side_columns, layers, repeats):
     """One thermal step of a bed numbered at random ÷ the same bed in cell order, and
     the share of contact pairs within 64 entries in each."""
-    from sls_env.dem.ordering import near_pair_share, sort_by_cell
     from dataclasses import replace
+
+    from sls_env.dem.ordering import near_pair_share, sort_by_cell
 
     shuffled = large_bed_scene(side_columns, layers, shuffled=True)
     ordered_particles, _ = sort_by_cell(shuffled.particles)
@@ -355,9 +359,10 @@ def backend_speedups(repeats, large_bed=(50, 40)):
         rows.append(Row("kernels", f"compiled kernels: paper scene RKL2 control steps/s, {members or 1} member(s)",
                         rates["compiled"] * (members or 1), rates["numpy"] * (members or 1), "numpy path"))
     columns, layers = large_bed
-    steps = {backend: large_bed_step(columns, layers, repeats, 1.0, backend=backend)["step_s"] for backend in ("compiled", "numpy")}
-    rows.append(Row("kernels", f"compiled kernels: explicit steps/s of a {columns * columns * layers:.0e}-particle 3D bed",
-                    1.0 / steps["compiled"], 1.0 / steps["numpy"], "numpy path"))
+    steps = {backend: large_bed_step(columns, layers, repeats, 1.0, backend=backend)["step_s"]
+             for backend in ("compiled", "numpy")}
+    rows.append(Row("kernels", f"compiled kernels: explicit steps/s of a {columns * columns * layers:.0e}-particle "
+                    "3D bed", 1.0 / steps["compiled"], 1.0 / steps["numpy"], "numpy path"))
     return rows
 
 
@@ -388,20 +393,16 @@ def run(quick=False, repeats=5, groups=GROUPS):
         rows.append(order_row(quick, repeats))
     if "kernels" in groups:
         rows += backend_speedups(1 if quick else repeats, (10, 10) if quick else (50, 40))
-    if training_available() and ("e" in groups or "f" in groups):
-        # the SB3 adapter rows e and f train through belongs to the agents, and SB3 to the train
-        # extra: imported here, once both are known to be there, so that sls_env loads
-        # without either
-        from sls_agents.benchmark.throughput import ppo_steps_per_s
-
+    ppo_steps_per_s = ppo_workload("ppo_steps_per_s") if "e" in groups or "f" in groups else None
+    if ppo_steps_per_s is not None:
         env_ids = ("sls_env/StaticSpot-v1",) * ("e" in groups) + ("sls_env/LayerScan-v0",) * ("f" in groups)
         rates = ppo_steps_per_s(1 if quick else repeats, 256 if quick else 4096, env_ids)
         if "e" in groups:
             rows.append(Row("e", "SB3 PPO training steps/s", rates["StaticSpot-v1"], rates["Pendulum-v1"],
                             "Pendulum-v1", PPO_TRAINING))
         if "f" in groups:
-            rows.append(Row("f", "SB3 PPO training steps/s on LayerScan-v0", rates["LayerScan-v0"], rates["Pendulum-v1"],
-                            "Pendulum-v1", PPO_PHYSICAL))
+            rows.append(Row("f", "SB3 PPO training steps/s on LayerScan-v0", rates["LayerScan-v0"],
+                            rates["Pendulum-v1"], "Pendulum-v1", PPO_PHYSICAL))
     if "g" in groups:
         rates = interleaved_rates({"ours": vector_env_steps("sls_env/ScanTrack-v1", envs, steps // 40),
                                    "cartpole": vector_env_steps("CartPole-v1", envs, steps)}, repeats)
@@ -483,6 +484,22 @@ def training_available():
     return all(importlib.util.find_spec(name) is not None for name in TRAINING_MODULES)
 
 
+PPO_WORKLOADS = "sls_env.ppo_workloads"
+"""The entry-point group through which the agents package (``sls_agents``, in
+pyproject.toml) lends rows e and f and ``sls-study substeps`` their PPO training: it
+trains through the agents' SB3 adapter, so sls_env finds it by name and imports nothing
+of the agents."""
+
+
+def ppo_workload(name):
+    """The PPO workload ``name`` of :data:`PPO_WORKLOADS`, loaded; None without the train
+    extra, or where no installed package declares it."""
+    if not training_available():
+        return None
+    declared = entry_points(group=PPO_WORKLOADS, name=name)
+    return next(iter(declared)).load() if declared else None
+
+
 def _bound(target, ratio):
     return "–" if target is None else target.judge(ratio)
 
@@ -537,7 +554,7 @@ def main(argv=None):
         parser.error(f"--repeats must be a whole number ≥ 1, got {args.repeats}")
     if args.runs < 1:
         parser.error(f"--runs must be a whole number ≥ 1, got {args.runs}")
-    if not training_available() and ("e" in groups or "f" in groups):
+    if ("e" in groups or "f" in groups) and ppo_workload("ppo_steps_per_s") is None:
         print("sls-bench: rows e and f (SB3 PPO) left out: torch and stable-baselines3 come with the 'train' extra, "
               "pip install 'sls_env[train]'", file=sys.stderr)
     runs = []

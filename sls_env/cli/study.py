@@ -40,7 +40,7 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
         bar.update()
         checks.append(study.check_reference(2 * REFERENCE_STEP_S))
         bar.update()
-        def report(setting):
+        def report(setting, scenario=scenario):
             bar.set_postfix_str(f"{scenario.name}: {setting.label}")
             bar.update()
 
@@ -54,7 +54,8 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     mechanics = mechanics_comparison(MECHANICS_WINDOW_S / (10 if quick else 1))
     bar.update()
     throughput = {}
-    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v1", 200), ("ScanTrack", "sls_env/ScanTrack-v1", 100)):
+    for task, env_id, steps in (("StaticSpot", "sls_env/StaticSpot-v1", 200),
+                                ("ScanTrack", "sls_env/ScanTrack-v1", 100)):
         throughput[task] = {}
         for name in (*FIDELITY_PRESETS, LEGACY_EULER):
             bar.set_postfix_str(f"env steps/s: {task} {name}")
@@ -74,19 +75,18 @@ SUBSTEPS_PPO_TIMESTEPS = 4096
 """Pendulum-v1 PPO steps per timed round of ``sls-study substeps``: row f's."""
 
 
-def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, progress=True, command="sls-study substeps"):
+def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, progress=True,
+                 command="sls-study substeps"):
     """The beam-substep study; returns it. The PPO baseline is timed where SB3 is installed."""
-    from .bench import training_available
+    from .bench import ppo_workload
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     seeds = (0,) if quick else (0, 1, 2)
     travels = beam_substeps.QUICK_TRAVELS_M if quick else beam_substeps.TRAVELS_M
-    pendulum_ppo = None
-    if training_available():
-        from sls_agents.benchmark.throughput import pendulum_ppo_training
-
-        pendulum_ppo = pendulum_ppo_training(256 if quick else SUBSTEPS_PPO_TIMESTEPS)
+    pendulum_ppo_training = ppo_workload("pendulum_ppo_training")
+    pendulum_ppo = None if pendulum_ppo_training is None else pendulum_ppo_training(
+        256 if quick else SUBSTEPS_PPO_TIMESTEPS)
     total = len(seeds) * len(beam_substeps.POLICIES) * (len(travels) + 1) + repeats
     with tqdm(total=total, desc="sls-study substeps", unit="run", disable=not progress) as bar:
         def report(label):
@@ -155,7 +155,8 @@ def main(argv=None):
         print(f"sls-study {args.command}: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
         return 2
     if args.command == "accuracy":
-        studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick, progress=not args.no_progress)
+        studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick,
+                                              progress=not args.no_progress)
         for study in studies:
             run = presets[study.scenario.name]["balanced"]
             print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
@@ -166,7 +167,8 @@ def main(argv=None):
         for split in study.splits:
             bound = study.bound_on_row_f(split)
             print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): max |ΔT| {max(split.deviation_k):.2f} K, "
-                  f"{median(split.step_s) * 1e3:.2f} ms/step" + ("" if bound is None else f", bound on row f {bound:.3f}"))
+                  f"{median(split.step_s) * 1e3:.2f} ms/step"
+                  + ("" if bound is None else f", bound on row f {bound:.3f}"))
     print(f"wrote {args.doc} and {args.out}")
     return 0
 
