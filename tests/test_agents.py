@@ -93,12 +93,13 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
     assert {"sintering/sintered_without_degradation", "sintering/degraded_fraction",
             "sintering/energy_delivered_j"} <= set(events.Tags()["scalars"])
     resumed = tmp_path / "resumed"
-    assert train_main(common + ["--total-timesteps", "256", "--out", str(resumed), "--resume-from", str(checkpoints[-1])]) == 0
+    assert train_main(common + ["--total-timesteps", "256", "--out", str(resumed),
+                                "--resume-from", str(checkpoints[-1])]) == 0
     assert json.loads((resumed / "run.json").read_text())["num_timesteps"] > record["num_timesteps"] - 1
 
     out = tmp_path / "eval"
-    assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", "fixed:0.3", "pid", f"ppo:{run / 'final_model.zip'}",
-                      "--episodes", "2", "--out", str(out)]) == 0
+    assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", "fixed:0.3", "pid",
+                      f"ppo:{run / 'final_model.zip'}", "--episodes", "2", "--out", str(out)]) == 0
     table = (out / "results.md").read_text()
     assert "pid" in table and "fixed:0.3" in table and "ppo:" in table
     assert (out / "traces.png").stat().st_size > 0

@@ -71,8 +71,8 @@ def test_open_loop_actions_ignore_every_entry_but_the_time_left():
     # the schedule runs through the knots: progress 0 is the first knot, the middle interpolates
     ends = np.zeros((2, observations.shape[1]), dtype=np.float32)
     ends[:, TIME_LEFT_SHARE] = [1.0, 0.5]
-    np.testing.assert_allclose((agent.act(ends)[:, 0] + 1.0) / 2.0, [knots[0], np.interp(0.5, np.linspace(0, 1, 16), knots)],
-                               rtol=1e-6)
+    np.testing.assert_allclose((agent.act(ends)[:, 0] + 1.0) / 2.0,
+                               [knots[0], np.interp(0.5, np.linspace(0, 1, 16), knots)], rtol=1e-6)
 
 
 @pytest.mark.parametrize("env_id, difficulty", SHIPPED)

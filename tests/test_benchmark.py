@@ -115,7 +115,8 @@ def test_normalized_score_is_zero_at_the_best_constant_and_one_at_the_privileged
     assert mean_of("mpc-privileged", "normalized_score") == pytest.approx(1.0, abs=1e-12)
     # and every row is the same affine map of its own physical score
     constant = mean_of("best-constant", "sintered_without_degradation") - mean_of("best-constant", "degraded_fraction")
-    privileged = mean_of("mpc-privileged", "sintered_without_degradation") - mean_of("mpc-privileged", "degraded_fraction")
+    privileged = (mean_of("mpc-privileged", "sintered_without_degradation")
+                  - mean_of("mpc-privileged", "degraded_fraction"))
     for row in rows:
         score = float(row["sintered_without_degradation"]) - float(row["degraded_fraction"])
         assert float(row["normalized_score"]) == pytest.approx((score - constant) / (privileged - constant))
@@ -289,7 +290,8 @@ def summary(name, score, learned=False, privileged=False, sintered=None):
 
 def test_the_statements_say_who_beats_whom_and_whether_feedback_is_needed():
     separated = [summary("pid", (0.9, 0.88, 0.92)), summary("ppo", (0.7, 0.6, 0.8), learned=True),
-                 summary("best-constant", (0.5, 0.4, 0.6)), summary("mpc-privileged", (0.95, 0.94, 0.96), privileged=True)]
+                 summary("best-constant", (0.5, 0.4, 0.6)),
+                 summary("mpc-privileged", (0.95, 0.94, 0.96), privileged=True)]
     text = report.comparison_statement(separated)
     assert "`pid` (non-learned" in text and "beats every other observation-only agent" in text
     assert "the non-learned one is better" in text and "stays above all of them" in text

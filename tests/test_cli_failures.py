@@ -206,7 +206,8 @@ def test_saved_models_carry_no_tensorboard_folder(tiny_run):
         data = saved_data(path)
         assert json.loads(data).get("tensorboard_log") is None and str(tiny_run.parent) not in data, path
         train_ppo.load_model(path)
-    assert list((tiny_run / "tensorboard").glob("ppo_*/events.out.tfevents.*")), "training no longer logs to TensorBoard"
+    logs = list((tiny_run / "tensorboard").glob("ppo_*/events.out.tfevents.*"))
+    assert logs, "training no longer logs to TensorBoard"
 
 
 # ------------------------------------------------------------------ defaults
@@ -233,7 +234,8 @@ def test_default_outputs_lie_under_runs_which_git_ignores(capsys):
 
 BLOCKED = [
     ("sls-train", "sls_agents.learning.train_ppo", ["torch"], ["--out", "{tmp}/run", "--no-progress-bar"]),
-    ("sls-eval", "sls_agents.benchmark.compare", ["osqp"], ["--agents", "fixed:0.3", "--episodes", "2", "--out", "{tmp}/e"]),
+    ("sls-eval", "sls_agents.benchmark.compare", ["osqp"],
+     ["--agents", "fixed:0.3", "--episodes", "2", "--out", "{tmp}/e"]),
     ("sls-tune-pid", "sls_agents.tuning.pid", ["osqp"], ["--out", "{tmp}/t"]),
     ("sls-benchmark", "sls_agents.benchmark.cli", ["stable_baselines3", "torch"],
      ["evaluate", "--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--out", "{tmp}/b"]),

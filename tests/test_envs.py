@@ -218,7 +218,7 @@ def test_vector_env_truncates_and_autoresets_in_the_same_step():
     vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point",
                           episode_time=5e-3)
     observations, _ = vector.reset(seed=0)
-    for step in range(5):
+    for _ in range(5):
         observations, _, _, truncated, info = vector.step(np.ones((2, 1), dtype=np.float32))
     assert truncated.all() and info["_final_obs"].all()
     assert "sintered_without_degradation" in info["final_info"]

@@ -76,7 +76,8 @@ def test_linear_model_follows_conductivity_and_laser_scales():
     theirs), laser_scale the absorbed share: as the envs draw them."""
     nominal = paper_scene(preheat_c=170.0, power_w=0.0)
     conductivity, absorption = 1.3, 1.25
-    drawn = replace(nominal, conductance=ContactConductance("constant", nominal.conductance.constant_w_k * conductivity))
+    drawn = replace(nominal,
+                    conductance=ContactConductance("constant", nominal.conductance.constant_w_k * conductivity))
     drawn = with_laser(drawn, absorbed_fraction=nominal.laser.absorbed_fraction * absorption)
     centers = _beam_plan(False)[:4]
     powers_w = np.array([1.5, 1.0, 0.5, 2.0])
@@ -84,7 +85,8 @@ def test_linear_model_follows_conductivity_and_laser_scales():
     model = LinearThermalModel(nominal, CONTROL_DT_S, conductivity_scale=conductivity)
     predicted = model.step(states[0], powers_w, centers, laser_scale=absorption, steps=4)
     assert np.abs(predicted - states[-1]).max() < 4 * ONE_STEP_TOLERANCE_K
-    unscaled = LinearThermalModel(nominal, CONTROL_DT_S).step(states[0], powers_w, centers, laser_scale=absorption, steps=4)
+    unscaled = LinearThermalModel(nominal, CONTROL_DT_S).step(states[0], powers_w, centers, laser_scale=absorption,
+                                                              steps=4)
     assert np.abs(unscaled - states[-1]).max() > 1.0  # the scale matters at this size
 
 

@@ -92,7 +92,8 @@ def make_cartpole_adapter(num_envs: int = 4, render_mode: str | None = None) -> 
 def make_short_pendulum_adapter(num_envs: int = 3, episode_steps: int = 5) -> SB3VecEnv:
     return SB3VecEnv(
         SyncVectorEnv(
-            [lambda: RecordStepObservation(gym.make("Pendulum-v1", max_episode_steps=episode_steps)) for _ in range(num_envs)],
+            [lambda: RecordStepObservation(gym.make("Pendulum-v1", max_episode_steps=episode_steps))
+             for _ in range(num_envs)],
             autoreset_mode=AutoresetMode.SAME_STEP,
         )
     )
@@ -213,7 +214,8 @@ def test_terminal_observation_matches_gymnasium_final_obs():
     num_envs, seed = 4, 11
 
     def make_vector_env():
-        return SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(num_envs)], autoreset_mode=AutoresetMode.SAME_STEP)
+        return SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(num_envs)],
+                             autoreset_mode=AutoresetMode.SAME_STEP)
 
     reference = make_vector_env()
     reference.reset(seed=seed)
@@ -228,7 +230,8 @@ def test_terminal_observation_matches_gymnasium_final_obs():
         _, _, dones, infos = adapter.step(actions)
         np.testing.assert_array_equal(dones, terminated | truncated)
         for env_index in np.flatnonzero(dones):
-            np.testing.assert_array_equal(infos[env_index]["terminal_observation"], reference_info["final_obs"][env_index])
+            np.testing.assert_array_equal(infos[env_index]["terminal_observation"],
+                                          reference_info["final_obs"][env_index])
             episode_ends += 1
     assert episode_ends > num_envs, "random CartPole episodes should end several times in 150 steps"
 
@@ -307,7 +310,8 @@ def test_seed_follows_sb3_convention_and_is_used_once():
     assert adapter.seed(seed) == [seed, seed + 1, seed + 2]
     seeded_observations = adapter.reset()
 
-    reference = SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(3)], autoreset_mode=AutoresetMode.SAME_STEP)
+    reference = SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(3)],
+                              autoreset_mode=AutoresetMode.SAME_STEP)
     reference_observations, _ = reference.reset(seed=[seed, seed + 1, seed + 2])
     np.testing.assert_array_equal(seeded_observations, reference_observations)
 
@@ -379,7 +383,8 @@ def test_attribute_access_delegates_to_the_vector_env():
     with pytest.raises(ValueError, match="shared"):
         adapter.set_attr("experiment_tag", "partial", indices=[0])
 
-    assert adapter.env_method("get_attr", "np_random_seed", indices=[1]) == [adapter.vector_env.get_attr("np_random_seed")]
+    expected = [adapter.vector_env.get_attr("np_random_seed")]
+    assert adapter.env_method("get_attr", "np_random_seed", indices=[1]) == expected
     assert len(adapter.env_method("get_attr", "np_random_seed")) == 3
 
     assert adapter.env_is_wrapped(gym.Wrapper) == [False, False, False]

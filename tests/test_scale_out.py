@@ -222,7 +222,8 @@ def test_without_ray_the_package_works_and_asking_for_ray_is_one_line(prog, modu
     script = textwrap.dedent(f"""
         import sys
         sys.modules["ray"] = None  # as if not installed: importing it fails
-        import sls_agents.benchmark.cells, sls_agents.benchmark.cli, sls_agents.benchmark.executors  # lazily: no ray yet
+        # none imports Ray until asked for it
+        import sls_agents.benchmark.cells, sls_agents.benchmark.cli, sls_agents.benchmark.executors
         import sls_agents.tuning.search
         from {module} import main
         sys.exit(main({[value.format(tmp=tmp_path) for value in argv]!r}))

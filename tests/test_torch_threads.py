@@ -35,9 +35,9 @@ def test_launching_numba_s_threads_resets_torch_s_count_which_one_torch_thread_p
     torch_at_work = "import torch, numba; torch.ones(1_000_000).sum(); "
     plain = fresh_interpreter(torch_at_work + "torch.set_num_threads(1); numba.get_num_threads(); "
                               "torch.ones(4).sum(); print(torch.get_num_threads())", tmp_path)
-    guarded = fresh_interpreter(torch_at_work + "from sls_agents.learning.threads import one_torch_thread; one_torch_thread(); "
-                                "numba.get_num_threads(); torch.ones(4).sum(); print(torch.get_num_threads())",
-                                tmp_path)
+    guarded = fresh_interpreter(torch_at_work + "from sls_agents.learning.threads import one_torch_thread; "
+                                "one_torch_thread(); numba.get_num_threads(); torch.ones(4).sum(); "
+                                "print(torch.get_num_threads())", tmp_path)
     assert plain == [str(max(2, os.cpu_count()))] and guarded == ["1"]
 
 

@@ -16,7 +16,6 @@ class UsageError(Exception):
     """A bad command line: reported as one line and exit status 2, before any work."""
 
 
-
 def parse_seed_range(text, option="--seeds", minimum=TEST_SEED_BASE):
     """``"A:B"`` → ``range(A, B)`` (half-open), with ``minimum ≤ A < B``."""
     allowed = f"A:B with integers {minimum} ≤ A < B (half-open: seeds A … B−1)"
@@ -27,7 +26,6 @@ def parse_seed_range(text, option="--seeds", minimum=TEST_SEED_BASE):
     if start < minimum or stop <= start:
         raise UsageError(f"{option} must be {allowed}, got {text!r}")
     return range(start, stop)
-
 
 
 def check_out_dir(path, option="--out"):
@@ -49,7 +47,5 @@ def check_out_file(path, option="--out"):
     return path
 
 
-
 def warn(message):
     print(f"{PROG}: warning: {message}", file=sys.stderr)
-

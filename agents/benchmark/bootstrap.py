@@ -40,4 +40,3 @@ def bootstrap_interval(groups, resamples=BOOTSTRAP_RESAMPLES, seed=BOOTSTRAP_SEE
     means = np.where(valid, values, 0.0).sum(axis=(1, 2)) / valid.sum(axis=(1, 2))
     low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0])
     return float(np.concatenate(groups).mean()), float(low), float(high)
-

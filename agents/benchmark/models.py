@@ -32,7 +32,6 @@ def committed_models(env_id, difficulty, root=MODELS_ROOT):
     return found
 
 
-
 def committed_model_path(env_id, difficulty="hard", algo="ppo", training_seed=0):
     """Where a trained model shipped for ``env_id`` lies:
     ``models/<EnvName>/<difficulty>/<algo>/seed<k>.zip``."""
@@ -46,4 +45,3 @@ def display_path(path):
         return str(path.relative_to(MODELS_ROOT.parent.parent))
     except ValueError:
         return str(path)
-

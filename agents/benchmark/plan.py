@@ -28,7 +28,6 @@ def load_baselines():
     return dict(BASELINES)
 
 
-
 @dataclass
 class Entry:
     """One agent of a benchmark: a baseline, or a learned algo with its training seeds."""
@@ -71,7 +70,6 @@ def plan_entries(names, baselines, models):
     wanted.sort(key=lambda name: (name not in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE),))
     entries = [Entry(name, builder=baselines.get(name), models=models.get(name, {})) for name in wanted]
     return entries, missing
-
 
 
 def plan_cells(entries, env_id, difficulty, split, seeds):
@@ -194,4 +192,3 @@ def check_train_args(text):
         reason = (captured.getvalue().strip().splitlines() or ["see sls-train --help"])[-1]
         raise UsageError(f"--train-args {text!r} is not a valid sls-train command line ({reason})") from None
     return arguments
-

@@ -347,4 +347,3 @@ def _rank(order, value):
 
 def _relative(path, markdown):
     return Path(os.path.relpath(Path(path).resolve(), Path(markdown).resolve().parent)).as_posix()
-

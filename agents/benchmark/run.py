@@ -56,7 +56,6 @@ def normalized_scores(rows):
     return reason
 
 
-
 def collect(entries, cells, records, failures, out, seeds):
     """The rows, the agents' descriptions and the skipped agents of a finished sweep.
     An agent with a failed cell is left out whole (its other cells' records stay in the
@@ -170,4 +169,3 @@ def _commit():
     if head.returncode != 0 or not head.stdout.strip():
         return None
     return head.stdout.strip() + ("-dirty" if changed.stdout.strip() else "")
-

@@ -70,4 +70,3 @@ def write_hyperparams(path, env_id, difficulty, algo, hyperparameters, tuning):
                                  if name in hyperparameters},
              "tuning": tuning}
     return write_text_atomically(path, json.dumps(table, indent=2, ensure_ascii=False) + "\n")
-

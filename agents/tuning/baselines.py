@@ -10,9 +10,9 @@ from ..controllers.tuned import DEFAULT_TUNING_OUT, tuned_file_name, update_tune
 
 
 def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, progress=print):
-    """Tune every baseline of :data:`TUNED_BASELINES` for ``env_id`` at ``difficulty`` on the
-    train split's validation seeds (``seeds``: how many, by default 8 at easy and 16
-    otherwise) and write ``out_dir/<EnvName>-<difficulty>.json`` after each, so that an
+    """Tune every baseline of :data:`sls_agents.common.names.TUNED_BASELINES` for ``env_id``
+    at ``difficulty`` on the train split's validation seeds (``seeds``: how many, by default
+    8 at easy and 16 otherwise) and write ``out_dir/<EnvName>-<difficulty>.json`` after each, so that an
     interrupted run keeps what it finished. Returns the file's path."""
     tuned_file_name(env_id, difficulty)
     count = TUNING_SEEDS[difficulty] if seeds is None else seeds
