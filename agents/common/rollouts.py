@@ -2,17 +2,21 @@
 
 One natively batched env holds all evaluation episodes, so an evaluation over 20 seeds
 costs about as much as one episode. An agent is anything with ``reset(num_envs)`` and
-``act(observations) -> actions`` on ``(B, obs_dim)`` arrays. Episodes may end at
+``act(observations) -> actions`` on ``(B, obs_dim)`` arrays
+(:class:`sls_agents.common.protocol.Agent`). Episodes may end at
 different steps (a randomised scan path has its own length): each member's first
 episode is recorded, and its traces are NaN after it ended.
 """
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
 import sls_env  # noqa: F401  (registers the env ids)
+
+from .protocol import Agent
 
 TRACE_KEYS = ("time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "cost")
 
@@ -63,7 +67,8 @@ def make_batch_env(env_id, num_envs, **env_kwargs):
     return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
 
 
-def run_episodes(agent, env_id, seeds, env_kwargs=None, env=None):
+def run_episodes(agent: Agent, env_id: str, seeds: Iterable[int], env_kwargs: dict | None = None,
+                 env: gym.vector.VectorEnv | None = None) -> EpisodeRecords:
     """One episode per seed, all in one batched env; returns :class:`EpisodeRecords`."""
     seeds = np.array([int(seed) for seed in seeds])
     count = len(seeds)

@@ -8,9 +8,12 @@ observation layout from it. The tuned ones read their parameters from the tuned 
 (:mod:`sls_agents.controllers.tuned`).
 """
 
+from collections.abc import Callable
+
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 from ..common.names import BASELINE_NAMES
+from ..common.protocol import Agent
 from .feedforward import FeedforwardAgent, PIDFeedforwardAgent
 from .mpc import ObservedMPCAgent, PrivilegedMPCAgent
 from .open_loop import OpenLoopAgent
@@ -76,7 +79,7 @@ _BUILDERS = {
     "mpc-privileged": _mpc_privileged,
 }
 
-BASELINES = {name: _BUILDERS[name] for name in BASELINE_NAMES}
+BASELINES: dict[str, Callable[..., Agent]] = {name: _BUILDERS[name] for name in BASELINE_NAMES}
 """Name → builder ``(env_id, difficulty, env, tuned_dir=None) -> agent``, in the
 benchmark's order; ``tuned_dir`` replaces the shipped tuned files' folder. The MPCs are
 not tuned: they plan on the engine's own linear model (:mod:`sls_agents.controllers.mpc`)."""

@@ -4,6 +4,7 @@ saved model and, for a residual one, put on its tuned base."""
 import numpy as np
 
 from ..common.names import frame_stack_of, is_residual
+from ..common.protocol import Agent
 from .residual import ResidualPPOAgent, augmented_space, build_base
 from .train_ppo import check_matches, load_model
 
@@ -24,10 +25,10 @@ class PPOAgent:
         self.frame_stack = 1 if observation_size is None else size // observation_size
         self._frames = None
 
-    def reset(self, num_envs=1):
+    def reset(self, num_envs: int = 1) -> None:
         self._frames = None
 
-    def act(self, observations):
+    def act(self, observations: np.ndarray) -> np.ndarray:
         observations = np.atleast_2d(observations)
         if self.frame_stack > 1:
             if self._frames is None or len(self._frames) != len(observations):
@@ -39,7 +40,7 @@ class PPOAgent:
         return self.model.predict(observations, deterministic=True)[0]
 
 
-def load_ppo_agent(path, name, env, observation_space=None):
+def load_ppo_agent(path, name, env, observation_space=None) -> PPOAgent:
     """The PPO model saved at ``path`` as an agent called ``name``, once it is checked to
     fit the single-env spaces of the vector env ``env`` (or ``observation_space``, where
     the model sees more than the env's observation)."""
@@ -59,7 +60,7 @@ class _SingleSpaces:
         self.action_space = env.single_action_space
 
 
-def load_learned_agent(path, algo, env, env_id, difficulty):
+def load_learned_agent(path, algo: str, env, env_id: str, difficulty: str) -> Agent:
     """The committed model at ``path`` as an agent on ``env``; a residual one (by its
     folder's name) on the tuned base of ``env_id`` at ``difficulty``."""
     seen = augmented_space(env.single_observation_space) if is_residual(algo) else None
@@ -71,7 +72,7 @@ def load_learned_agent(path, algo, env, env_id, difficulty):
     return on_its_base(agent, algo, env, env_id, difficulty)
 
 
-def on_its_base(agent, algo, env, env_id, difficulty):
+def on_its_base(agent: Agent, algo: str, env, env_id: str, difficulty: str) -> Agent:
     """A learned ``agent`` as the benchmark runs it: a residual one (by its algo's name) on
     the tuned base of ``env_id`` at ``difficulty``, any other as it is."""
     return ResidualPPOAgent(agent, build_base(env_id, difficulty, env), algo) if is_residual(algo) else agent

@@ -135,11 +135,11 @@ class ResidualPPOAgent:
         self.name = name
         self.frame_stack = policy.frame_stack
 
-    def reset(self, num_envs=1):
+    def reset(self, num_envs: int = 1) -> None:
         self.base.reset(num_envs)
         self.policy.reset(num_envs)
 
-    def act(self, observations):
+    def act(self, observations: np.ndarray) -> np.ndarray:
         observations = np.atleast_2d(observations)
         base_actions = self.base.act(observations)
         return compose(base_actions, self.policy.act(augment(observations, base_actions)))
