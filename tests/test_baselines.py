@@ -5,12 +5,14 @@ import json
 
 import numpy as np
 import pytest
+from sls_agents.common.names import TUNED_BASELINES
+from sls_agents.common.rollouts import make_batch_env, run_episodes
+from sls_agents.controllers.feedforward import FeedforwardAgent, speed_column
+from sls_agents.controllers.open_loop import OpenLoopAgent
+from sls_agents.controllers.registry import BASELINES
+from sls_agents.controllers.tuned import load_tuned, tuned_parameters
+from sls_agents.tuning.pid import main as tune_pid_main
 
-from sls_agents.feedforward import FeedforwardAgent, speed_column
-from sls_agents.open_loop import OpenLoopAgent
-from sls_agents.pid import main as tune_pid_main
-from sls_agents.registry import BASELINES, TUNED_BASELINES, load_tuned, tuned_parameters
-from sls_agents.rollouts import make_batch_env, run_episodes
 from sls_env.tasks.observation import PATCH_SAMPLES, TIME_LEFT_SHARE
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
@@ -69,8 +71,8 @@ def test_open_loop_actions_ignore_every_entry_but_the_time_left():
     # the schedule runs through the knots: progress 0 is the first knot, the middle interpolates
     ends = np.zeros((2, observations.shape[1]), dtype=np.float32)
     ends[:, TIME_LEFT_SHARE] = [1.0, 0.5]
-    np.testing.assert_allclose((agent.act(ends)[:, 0] + 1.0) / 2.0, [knots[0], np.interp(0.5, np.linspace(0, 1, 16), knots)],
-                               rtol=1e-6)
+    np.testing.assert_allclose((agent.act(ends)[:, 0] + 1.0) / 2.0,
+                               [knots[0], np.interp(0.5, np.linspace(0, 1, 16), knots)], rtol=1e-6)
 
 
 @pytest.mark.parametrize("env_id, difficulty", SHIPPED)

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..envs.layer_scan import LayerScanEnv, LayerScanVectorEnv
 from ..tasks.layer_scan import LAYER_SUBSTEP_TRAVEL_M, LayerScanTask
+from .timing import interleaved_samples
 
 REFERENCE_TRAVEL_M = 7.5e-6
 """The finest split, m of beam travel per substep (a quarter of the env's): every other
@@ -97,8 +98,8 @@ class SplitResult:
     ``degraded`` the differences in the episode's share of targets sintered without
     degradation and its degraded fraction, ``energy`` the relative difference in the
     laser energy delivered (the laser fires or not by substep, so a split whose substeps
-    straddle the path's end delivers a little more or less); ``step_s`` the single env's wall time per step of each episode
-    and ``vector_step_s`` the vector env's per env-step, in repeats."""
+    straddle the path's end delivers a little more or less); ``step_s`` the single env's wall time per step of each
+    episode and ``vector_step_s`` the vector env's per env-step, in repeats."""
 
     travel_m: float
     substeps: int
@@ -172,7 +173,8 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
             for travel, (temperatures, info, step_s) in episodes.items():
                 split = splits[travel]
                 split.deviation_k.append(float(np.abs(temperatures - reference_t).max()))
-                split.sintered.append(info["sintered_without_degradation"] - reference_info["sintered_without_degradation"])
+                split.sintered.append(info["sintered_without_degradation"]
+                                      - reference_info["sintered_without_degradation"])
                 split.degraded.append(info["degraded_fraction"] - reference_info["degraded_fraction"])
                 split.energy.append(info["energy_delivered_j"] / reference_info["energy_delivered_j"] - 1.0)
                 split.step_s.append(step_s)
@@ -180,8 +182,6 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
         env.close()
     ppo_rates = []
     if vector_steps:
-        from ..cli.bench import interleaved_samples
-
         vectors = {travel: layer_scan_env(travel, num_envs=VECTOR_ENVS, difficulty=difficulty) for travel in travels}
         works = {travel: _vector_work(env, vector_steps) for travel, env in vectors.items()}
         if pendulum_ppo is not None:

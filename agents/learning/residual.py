@@ -59,7 +59,9 @@ def augmented_space(space):
 
 def build_base(env_id, difficulty, env):
     """The tuned :data:`RESIDUAL_BASE` of ``env_id`` at ``difficulty``, on ``env``."""
-    from .registry import BASELINES
+    # imported here: the registry builds the MPC baselines too, which solve with osqp (the
+    # train extra), and a residual policy's base needs none of it
+    from ..controllers.registry import BASELINES
 
     return BASELINES[RESIDUAL_BASE](env_id, difficulty, env)
 
@@ -121,7 +123,7 @@ def _residual_vec_env_class():
 
 
 class ResidualPPOAgent:
-    """A trained residual policy (a :class:`sls_agents.evaluate.PPOAgent` on augmented
+    """A trained residual policy (a :class:`sls_agents.learning.ppo_agent.PPOAgent` on augmented
     observations, frame-stacked or not) acting on top of its base."""
 
     learned = True
@@ -133,11 +135,11 @@ class ResidualPPOAgent:
         self.name = name
         self.frame_stack = policy.frame_stack
 
-    def reset(self, num_envs=1):
+    def reset(self, num_envs: int = 1) -> None:
         self.base.reset(num_envs)
         self.policy.reset(num_envs)
 
-    def act(self, observations):
+    def act(self, observations: np.ndarray) -> np.ndarray:
         observations = np.atleast_2d(observations)
         base_actions = self.base.act(observations)
         return compose(base_actions, self.policy.act(augment(observations, base_actions)))
