@@ -13,9 +13,9 @@ on one shared bed.
 
 import numpy as np
 
-from . import absorption
+from . import absorption, mechanics
 from . import contacts as contact_search
-from . import mechanics
+from .beam_share import BeamShare, measured_absorptance
 from .conductance import LaplacianPattern, conduction_laplacian
 from .consolidation import ConsolidationState
 from .effects import HEAT_EFFECTS, KNOWN_EFFECTS
@@ -82,14 +82,20 @@ class Simulator:
             self._build_heat_model()
 
         self.footprint = None
+        self.beam_share = None
+        """Each member's share of its beam (:class:`~sls_env.dem.beam_share.BeamShare`):
+        the power gain, absorption scale and uneven bed of a caller that deposits through
+        :meth:`advance_deposit`; None without a laser."""
         self._deposit = None  # the absorbed shares at the beam centres now, made when first needed
         if "laser" in self.effects:
             if "depth_absorption" in self.effects:
-                self.footprint = absorption.DepthFootprint(scene.laser, scene.depth_absorption, self.particles.positions_m,
+                self.footprint = absorption.DepthFootprint(scene.laser, scene.depth_absorption,
+                                                           self.particles.positions_m,
                                                            self.particles.radii_m, self._visible_fraction)
             else:
                 self.footprint = BeamFootprint(scene.laser, self.particles.positions_m, self.particles.radii_m,
                                                self._visible_fraction)
+            self.beam_share = BeamShare(self._members, self.particles.count, measured_absorptance(scene), self.ledger)
             self._beam_center_m = np.tile(np.asarray(scene.laser.center_m, dtype=float), (self._members, 1))
             self._laser_power_w = np.full(self._members, float(scene.laser.power_w))
 
@@ -175,7 +181,8 @@ class Simulator:
             f"{len(scene.box.planes())} planes at {kelvin_to_celsius(scene.surroundings.wall_temperature_k):g} °C",
             "convection": f"h = {scene.surroundings.convection_coefficient_w_m2k:g} W/(m²·K) on "
             f"{int(np.count_nonzero(self.exposed_area_m2))} surface particles",
-            "radiation": f"ζ = {scene.material.emissivity:g} to {kelvin_to_celsius(scene.surroundings.ambient_temperature_k):g} °C",
+            "radiation": f"ζ = {scene.material.emissivity:g} to "
+            f"{kelvin_to_celsius(scene.surroundings.ambient_temperature_k):g} °C",
             "laser": (
                 f"r_l = {scene.laser.radius_m * 1e6:g} µm, absorbed through the depth (below)"
                 if "depth_absorption" in self.effects
@@ -185,7 +192,8 @@ class Simulator:
                 else ""
             ),
             "depth_absorption": self.footprint.describe() if "depth_absorption" in self.effects else "",
-            "contact_forces": f"{scene.mechanics.normal_model} normal, restitution {scene.mechanics.restitution_coefficient:g}, "
+            "contact_forces": f"{scene.mechanics.normal_model} normal, "
+            f"restitution {scene.mechanics.restitution_coefficient:g}, "
             f"μ = {scene.mechanics.friction_coefficient:g}",
             "wall_forces": f"k_b = {scene.mechanics.wall_stiffness_n_m:g} N/m",
             "gravity": f"g = {tuple(scene.gravity_m_s2)} m/s²",
@@ -197,7 +205,8 @@ class Simulator:
                 else ""
             ),
             "gas_conduction": (
-                f"k_g = {scene.gas_gap.gas_conductivity_w_mk:g} W/(m·K), ℓ = {scene.gas_gap.jump_length_m * 1e6:.3g} µm, "
+                f"k_g = {scene.gas_gap.gas_conductivity_w_mk:g} W/(m·K), "
+                f"ℓ = {scene.gas_gap.jump_length_m * 1e6:.3g} µm, "
                 f"reach {scene.gas_gap.reach_fraction:g}·r_min, {len(self._conducting.pairs)} pairs "
                 f"({len(self._conducting.pairs) - self._conducting.contact_count} beyond touching)"
                 if self._conducting is not None and scene.gas_gap is not None
@@ -403,8 +412,9 @@ class Simulator:
                                             scene.material.conductivity_w_mk, "conduction" in self.effects, gas)
         self._laplacian_pattern = LaplacianPattern(self.particles.count, self._conducting.pairs)
         if "consolidation" in self.effects:
-            self._consolidation = ConsolidationState(scene.consolidation, self._conducting, radii, self.heat_capacity_j_k,
-                                                     scene.material.conductivity_w_mk, gas, self._temperature_k)
+            self._consolidation = ConsolidationState(scene.consolidation, self._conducting, radii,
+                                                     self.heat_capacity_j_k, scene.material.conductivity_w_mk, gas,
+                                                     self._temperature_k)
             if self._melt is not None:  # start from the latent-heat model's melt, as every later step does
                 self._consolidation.reset(np.ones(self._members, dtype=bool), self._temperature_k, self._melt.fraction)
 
@@ -461,12 +471,15 @@ class Simulator:
     # ------------------------------------------------------------------ mechanics
     def _set_up_mechanics(self, mechanical_step_s):
         scene = self.scene
-        critical = mechanics.critical_step_s(scene.mechanics, scene.material, self.particles.masses_kg, self.particles.radii_m)
+        critical = mechanics.critical_step_s(scene.mechanics, scene.material, self.particles.masses_kg,
+                                             self.particles.radii_m)
         if mechanical_step_s is None:
             self.mechanical_step_s = critical
         else:
             step = require_positive("mechanical_step_s", mechanical_step_s, "s")
-            bound = critical / mechanics.SPRING_STEP_SAFETY if scene.mechanics.normal_model == "hooke" else critical / mechanics.RAYLEIGH_STEP_SAFETY
+            safety = (mechanics.SPRING_STEP_SAFETY if scene.mechanics.normal_model == "hooke"
+                      else mechanics.RAYLEIGH_STEP_SAFETY)
+            bound = critical / safety
             if step > bound:
                 raise ValueError(
                     f"mechanical_step_s {step:.3e} s exceeds the critical step {bound:.3e} s of these "
@@ -490,7 +503,8 @@ class Simulator:
         if len(pairs) == 0:
             return pairs
         gaps = -contact_search.overlaps_m(self.particles.positions_m, self.particles.radii_m, pairs)
-        reach = (self.particles.radii_m[pairs[:, 0]] + self.particles.radii_m[pairs[:, 1]]) * contact_search.CONTACT_TOLERANCE
+        radii = self.particles.radii_m
+        reach = (radii[pairs[:, 0]] + radii[pairs[:, 1]]) * contact_search.CONTACT_TOLERANCE
         return pairs[gaps <= reach]
 
     def _advance_moving(self, duration_s, laser_w):
@@ -513,10 +527,12 @@ class Simulator:
             if "gravity" in self.effects:
                 forces += self.particles.masses_kg[:, None] * gravity
             if scene.mechanics.background_damping_per_s > 0.0:
-                forces -= scene.mechanics.background_damping_per_s * self.particles.masses_kg[:, None] * self.particles.velocities_m_s
+                damping = scene.mechanics.background_damping_per_s
+                forces -= damping * self.particles.masses_kg[:, None] * self.particles.velocities_m_s
             if self.runs_heat:
                 self._build_heat_model(pairs)
-                self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, step, laser_w, self.ledger)
+                self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, step, laser_w,
+                                                              self.ledger)
                 if self._melt is not None:
                     self._melt.settle(self._temperature_k)
             mechanics.integrate_motion(self.particles, forces, step, scene.mechanics.integrator)

@@ -215,8 +215,9 @@ class EpisodeBatch:
         self.count = self.simulator.particles.count
         self.positions_m = self.simulator.particles.positions_m
         self._footprint = self.simulator.footprint
+        self.beam_share = self.simulator.beam_share
         self.schedule = BeamSchedule.for_task(task, self._footprint, batch_size, self.beam_substeps,
-                                              self.simulator.particles)
+                                              self.simulator.particles, self.beam_share)
 
         settings = pack_settings(
             window_low_c=task.sintering_window_c[0], window_high_c=task.sintering_window_c[1], preheat_c=self.preheat_c,
@@ -241,7 +242,6 @@ class EpisodeBatch:
         self.power_w = np.zeros(batch_size)
         self.energy_j = np.zeros(batch_size)
         self.params = {name: np.zeros(batch_size) for name in task.parameter_names}
-        self._absorbed_scale = np.ones(batch_size)  # power gain × absorption scale
         self._members = np.arange(batch_size)
         # per-particle arrays are (N, B), the layout of the temperatures they track
         self._masks = np.zeros((len(MASK_NAMES), self.count, batch_size), dtype=bool)
@@ -251,7 +251,6 @@ class EpisodeBatch:
         self._credited = np.zeros((2, batch_size), dtype=np.int64)
         self.target_count = np.zeros(batch_size, dtype=np.int64)
         self._watched_rows = np.empty(0, dtype=np.int64)
-        self._fields = None  # each member's absorbed-share multipliers (B, N) while some bed is uneven
         self.sensor = Sensor(batch_size, width, self.observation_low, self.observation_high)
         self._book = EpisodeBook(
             masks=self._masks, settings=settings, counters=self.counters, credited=self._credited,
@@ -334,10 +333,9 @@ class EpisodeBatch:
             # an episode cut short of the task's own end is truncated, whatever that end
             self.terminal_end[member] = plan.terminal and steps >= natural
             self.episode_steps[member] = steps
-        self._absorbed_scale = self.params["power_gain"] * self.params["absorption_scale"]
+        self.beam_share.set_scale(self.params["power_gain"], self.params["absorption_scale"])
         self._set_conductivity(mask)
-        self._draw_absorption_fields(chosen, rngs)
-        self.schedule.start(plans, {member: None if self._fields is None else self._fields[member] for member in chosen})
+        self.schedule.start(plans, self._draw_absorption_fields(chosen, rngs))
         self.simulator.reset_temperatures(mask, start_k)
         self.step_count[mask] = 0
         self.power_w[mask] = 0.0
@@ -375,21 +373,14 @@ class EpisodeBatch:
         self.simulator.set_conductivity_scale(scale[mask], members=mask)
 
     def _draw_absorption_fields(self, chosen, rngs):
-        """Each reset member's uneven bed, drawn after its parameters (none drawn, and no
-        field kept, while every member's bed is even)."""
+        """Each reset member's uneven bed, drawn after its parameters (none drawn while
+        every member's bed is even), for the beam share to take."""
         patchiness = self.params["absorption_patchiness"]
-        if not patchiness.any() and self._fields is None:
-            return
-        if self._fields is None:
-            self._fields = np.ones((self.size, self.count))
-        cap = self.task.max_absorption_scale
-        for member in chosen:
-            field = self._fields[member]
-            absorption_field(self.positions_m[:, :2], float(patchiness[member]), rngs[member], field)
-            if math.isfinite(cap):
-                # a measured absorptance cannot pass 1 anywhere: the field lifts no
-                # particle's absorptance A·scale·field above it
-                np.minimum(field, cap / float(self.params["absorption_scale"][member]), out=field)
+        if not patchiness.any() and self.beam_share.fields is None:
+            return dict.fromkeys(chosen)
+        xy_m = self.positions_m[:, :2]
+        return {member: absorption_field(xy_m, float(patchiness[member]), rngs[member], np.empty(self.count))
+                for member in chosen}
 
     def step(self, power_w):
         """Advance every member by one control interval at its own commanded power;
@@ -397,30 +388,20 @@ class EpisodeBatch:
         self.power_w = power_w
         simulator = self.simulator
         low_c, high_c = self.task.sintering_window_c
-        schedule = self.schedule
-        absorbed = power_w * self._absorbed_scale
+        schedule, share = self.schedule, self.beam_share
+        absorbed = share.absorbed_power_w(power_w)
         steps = np.minimum(self.step_count, schedule.laser_on.shape[1] - 1)
-        ledger = simulator.ledger
-        books_remainder = schedule.books_remainder
-        if books_remainder:
-            taken_before_j = ledger.laser_j + ledger.beam_remainder_j.sum(axis=0)
-        delivered_j = np.zeros(self.size)
+        share.open_step()
+        lit_substeps = np.zeros(self.size)
         for beam in range(self.beam_substeps):
             on = schedule.laser_on[self._members, steps, beam]
             deposit = schedule.deposit(steps, beam, absorbed * on)  # held over the beam substep's pieces
             for _ in range(self._substeps_per_beam):
                 simulator.advance_deposit(self._substep_s, deposit)
-                delivered_j += on
+                lit_substeps += on
                 if not track(simulator.temperatures_k_view(), self._masks, self.peak_k, low_c, high_c, self._hottest):
                     raise FloatingPointError(NON_FINITE_TEMPERATURE)
-        step_delivered_j = delivered_j * power_w * self.params["power_gain"] * self._substep_s
-        self.energy_j += step_delivered_j
-        if books_remainder:
-            # the footprint's remainder shares are booked at the absorbed power, while the
-            # absorption scale and an uneven bed's field change what the particles take
-            # without re-tracing the rays: what the bed did not take is reflected
-            taken_j = ledger.laser_j + ledger.beam_remainder_j.sum(axis=0) - taken_before_j
-            ledger.beam_remainder_j[0] += step_delivered_j - taken_j
+        self.energy_j += share.close_step(lit_substeps, power_w, self._substep_s)
         self.step_count += 1
         ended = self.step_count >= self.episode_steps
         terminated = ended & self.terminal_end
@@ -440,8 +421,8 @@ class EpisodeBatch:
     @property
     def absorption_fields(self):
         """Each member's absorbed-share multiplier of every particle, ``(B, N)`` (the
-        array itself, written at resets), or None while every bed has been even."""
-        return self._fields
+        beam share's, read-only), or None while every bed has been even."""
+        return self.beam_share.fields
 
     def beam_centers(self):
         """Every member's beam centre now, ``(B, 2)`` m."""

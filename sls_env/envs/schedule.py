@@ -6,20 +6,30 @@ substep, the particles the beam heats and their absorbed shares; each observatio
 particles under the lit beam and the camera patch's particles; the reward, the
 episode's targets. All of these follow from the plan alone, so they are looked up here
 when an episode starts, one grid query each for the whole episode, and kept read-only:
-a step only indexes them. A beam that never moves (``task.beam_moves`` false) stands at
-one place in every episode, and its lookups are made once, at construction.
+a step only indexes them. The beam's heat is handed to the bed's
+:class:`~sls_env.dem.beam_share.BeamShare`, which builds each substep's deposit. A beam
+that never moves (``task.beam_moves`` false) stands at one place in every episode, and
+its lookups are made once, at construction.
 
 Member tables are padded to the longest episode of the batch: a member indexed past its
 own end reads its last entry (an empty deposit, for a moving beam's heat).
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from ..dem.laser import LaserDeposit
+from ..dem.beam_share import BeamLookup, BeamShare
 from ..tasks.observation import patch_offsets_m
+
+if TYPE_CHECKING:
+    from ..dem.laser import BeamFootprint, LaserDeposit
+    from ..dem.particles import Particles
+    from ..tasks.protocol import EpisodePlan, Task
 
 
 def _read_only(array):
@@ -35,83 +45,69 @@ def _offsets(groups, count):
 
 
 class MemberLookups(NamedTuple):
-    """One member's lookups for its whole episode (read-only arrays). The beam's heat:
-    rows ``deposit_offsets[c]`` to ``deposit_offsets[c + 1]`` of ``particle`` and
-    ``share`` (the footprint's absorbed shares, before the member's field) at column
-    ``c = step · substeps + substep``; ``active`` likewise by observation (``active_offsets``,
-    None for a still beam, whose active particles are all of ``active``); ``patch`` the
-    camera patch's particles, ``(S + 1, P²)`` (``(P²,)`` for a still beam); ``targets``
-    sorted and unique; ``remainder`` the shares of each column's beam the particles do
-    not take (reflected, absorbed by the substrate), ``(2, columns)``, or None for a
-    footprint that books none (:meth:`~sls_env.dem.laser.BeamFootprint.deposit_shares`)."""
+    """One member's lookups for its whole episode (read-only arrays). ``beam`` the beam's
+    heat (:class:`~sls_env.dem.beam_share.BeamLookup`: the footprint's absorbed shares,
+    before the member's field); ``active`` the particles under the lit beam by
+    observation (rows ``active_offsets[s]`` to ``active_offsets[s + 1]``; None for a still
+    beam, whose active particles are all of ``active``); ``patch`` the camera patch's
+    particles, ``(S + 1, P²)`` (``(P²,)`` for a still beam); ``targets`` sorted and unique."""
 
-    particle: np.ndarray
-    share: np.ndarray
-    deposit_offsets: np.ndarray
+    beam: BeamLookup
     active: np.ndarray
-    active_offsets: np.ndarray
+    active_offsets: np.ndarray | None
     patch: np.ndarray
     targets: np.ndarray
-    remainder: np.ndarray = None
-
-
-@njit(cache=True, nogil=True)
-def gather_deposit(offsets, column, particle, share):
-    """Rows ``offsets[b, column[b]]`` to ``offsets[b, column[b] + 1]`` of every member b:
-    ``(2, n)`` (particle, member) rows and their ``(n,)`` shares, member by member."""
-    members = offsets.shape[0]
-    total = 0
-    for b in range(members):
-        total += offsets[b, column[b] + 1] - offsets[b, column[b]]
-    rows = np.empty((2, total), np.int64)
-    shares = np.empty(total)
-    k = 0
-    for b in range(members):
-        for r in range(offsets[b, column[b]], offsets[b, column[b] + 1]):
-            rows[0, k] = particle[r]
-            rows[1, k] = b
-            shares[k] = share[r]
-            k += 1
-    return rows, shares
 
 
 @njit(cache=True, nogil=True)
 def mark_rows(mask, offsets, column, particle):
-    """``mask[particle[r], b] = True`` for the rows of every member b at ``column[b]``
-    (the layout of :func:`gather_deposit`)."""
+    """``mask[particle[r], b] = True`` for the rows ``offsets[b, column[b]]`` to
+    ``offsets[b, column[b] + 1]`` of every member b."""
     for b in range(offsets.shape[0]):
         for r in range(offsets[b, column[b]], offsets[b, column[b] + 1]):
             mask[particle[r], b] = True
+
+
+def _frozen(lookups):
+    return lookups._replace(beam=BeamLookup(*(None if value is None else _read_only(value) for value in lookups.beam)),
+                            **{name: None if getattr(lookups, name) is None else _read_only(getattr(lookups, name))
+                               for name in ("active", "active_offsets", "patch", "targets")})
 
 
 class BeamSchedule:
     """The plans of a batch's members and every lookup they need (see the module
     docstring). ``footprint`` is the bed's :class:`~sls_env.dem.laser.BeamFootprint`,
     ``patch_offsets_m`` the camera patch's ``(P², 2)`` sample offsets from the beam
-    centre, m."""
+    centre, m; ``beam_share`` the bed's :class:`~sls_env.dem.beam_share.BeamShare` the
+    beam's heat is handed to."""
 
-    def __init__(self, footprint, beam_radius_m, beam_moves, patch_offsets_m, batch_size, substeps, features,
-                 targetable=None):
+    def __init__(self, footprint: BeamFootprint, beam_share: BeamShare, beam_radius_m: float, beam_moves: bool,
+                 patch_offsets_m: np.ndarray, batch_size: int, substeps: int, features: int,
+                 targetable: np.ndarray | None = None) -> None:
         self.footprint = footprint
         self._targetable = None if targetable is None else np.asarray(targetable, dtype=bool)
         self.beam_radius_m = float(beam_radius_m)
         self.beam_moves = bool(beam_moves)
         self.size = batch_size
         self.substeps = substeps
+        self.beam_share = beam_share
         self._patch_offsets_m = patch_offsets_m
         self._members = np.arange(batch_size)
         self._plans = [None] * batch_size
-        self._fields = [None] * batch_size
         self._lookups = [None] * batch_size
         self._still = None  # a still beam's centre and its lookups with the laser on
         self._allocate(1, features)
 
     @classmethod
-    def for_task(cls, task, footprint, batch_size, substeps, particles):
+    def for_task(cls, task: Task, footprint: BeamFootprint, batch_size: int, substeps: int, particles: Particles,
+                 beam_share: BeamShare | None = None) -> BeamSchedule:
         """An empty schedule for ``batch_size`` members of ``task`` on the bed of ``footprint``
-        (``particles``: the bed's, of which the task says which may be targets)."""
-        return cls(footprint, task.beam_radius_m, task.beam_moves, patch_offsets_m(task.beam_radius_m), batch_size,
-                   substeps, len(task.path_features), task.targetable(particles))
+        (``particles``: the bed's, of which the task says which may be targets), whose
+        beam heat goes to ``beam_share`` (the simulator's; None: a share of the schedule's
+        own, an even bed at unit scale, whose deposits carry the power they are given)."""
+        share = BeamShare(batch_size, particles.count) if beam_share is None else beam_share
+        return cls(footprint, share, task.beam_radius_m, task.beam_moves, patch_offsets_m(task.beam_radius_m),
+                   batch_size, substeps, len(task.path_features), task.targetable(particles))
 
     # ------------------------------------------------------------------ set-up
     def _allocate(self, steps, features):
@@ -126,15 +122,17 @@ class BeamSchedule:
             if plan is not None:
                 self._store(member)
 
-    def start(self, plans, fields):
+    def start(self, plans: Mapping[int, EpisodePlan], fields: Mapping[int, np.ndarray | None]) -> None:
         """New episodes for some members: ``plans`` and ``fields`` map each to its
-        :class:`~sls_env.tasks.protocol.EpisodePlan` and its absorbed-share multipliers
-        ``(N,)`` (None: an even bed)."""
+        :class:`~sls_env.tasks.protocol.EpisodePlan` and its uneven bed, ``(N,)``
+        multipliers of its absorbed shares (None: an even bed), which the beam share
+        takes (:meth:`~sls_env.dem.beam_share.BeamShare.set_field`) before the members'
+        beam heat is handed to it."""
         for member, plan in plans.items():
             self._plans[member] = plan
-            self._fields[member] = fields[member]
+            self.beam_share.set_field(member, fields[member])
             lookups = self._still_lookups(plan) if not self.beam_moves else self._path_lookups(plan)
-            self._lookups[member] = MemberLookups(*(None if value is None else _read_only(value) for value in lookups))
+            self._lookups[member] = _frozen(lookups)
         if max(plan.steps for plan in plans.values()) > self.centers_m.shape[1]:
             self._allocate(max(plan.steps for plan in plans.values()), self.features.shape[2])
         else:
@@ -149,8 +147,8 @@ class BeamSchedule:
             within = self.footprint.particles_within(center[None, :], self.beam_radius_m)[0]
             patch = self.footprint.nearest_particles(center + self._patch_offsets_m)
             self._still = (center.copy(), MemberLookups(
-                particle=particle, share=share, deposit_offsets=np.array([0, len(particle)]), active=within,
-                active_offsets=None, patch=patch, targets=self._allowed(np.unique(within)), remainder=remainder))
+                beam=BeamLookup(particle, share, np.array([0, len(particle)]), remainder), active=within,
+                active_offsets=None, patch=patch, targets=self._allowed(np.unique(within))))
         lookups = self._still[1]
         return lookups._replace(active=lookups.active if plan.laser_on[0, 0] else lookups.active[:0],
                                 targets=lookups.targets if plan.laser_on.any() else lookups.targets[:0])
@@ -169,9 +167,9 @@ class BeamSchedule:
         lit_centers = plan.centers_m[plan.laser_on]
         targets = self._allowed(np.unique(self.footprint.particles_within(lit_centers, self.beam_radius_m)[0])
                                 if len(lit_centers) else np.empty(0, dtype=np.int64))
-        return MemberLookups(particle=particle, share=share, deposit_offsets=_offsets(beam, steps * substeps),
+        return MemberLookups(beam=BeamLookup(particle, share, _offsets(beam, steps * substeps), remainder),
                              active=within[keep], active_offsets=_offsets(at[keep], len(observed)), patch=patch,
-                             targets=targets, remainder=remainder)
+                             targets=targets)
 
     def _allowed(self, particles):
         """Those of ``particles`` the task allows as targets."""
@@ -198,44 +196,24 @@ class BeamSchedule:
 
     def _join(self):
         """The members' lookups as one batch table each (members' rows one after the
-        other, their offsets shifted to match)."""
+        other, their offsets shifted to match); the beam's heat goes to the beam share."""
+        beams = [lookups.beam for lookups in self._lookups]
         if not self.beam_moves:
-            particle = np.concatenate([lookups.particle for lookups in self._lookups])
-            member = np.repeat(self._members, [len(lookups.particle) for lookups in self._lookups])
-            share = np.concatenate([self._field_share(b, lookups) for b, lookups in enumerate(self._lookups)])
-            remainder = (None if self._lookups[0].remainder is None else
-                         np.concatenate([lookups.remainder for lookups in self._lookups], axis=1))
-            self._still_deposit = LaserDeposit(particle, member, share, np.zeros(self.size), remainder)
+            self.beam_share.load(beams)
             self._still_active = (np.concatenate([lookups.active for lookups in self._lookups]),
                                   np.repeat(self._members, [len(lookups.active) for lookups in self._lookups]))
             self._still_patch = _read_only(np.stack([lookups.patch for lookups in self._lookups]))
             return
-        columns = self.laser_on.shape[1] * self.substeps
-        self._deposit_offsets = self._joined_offsets("deposit_offsets", "particle", columns)
-        self._deposit_particle = np.concatenate([lookups.particle for lookups in self._lookups])
-        self._deposit_share = np.concatenate([self._field_share(b, lookups) for b, lookups in enumerate(self._lookups)])
-        self._active_offsets = self._joined_offsets("active_offsets", "active", self.observed_centers_m.shape[1])
-        self._active_particle = np.concatenate([lookups.active for lookups in self._lookups])
-        self._deposit_remainder = None
-        if self._lookups[0].remainder is not None:
-            # (2, B, columns); past a member's end no beam fires, and nothing is booked
-            self._deposit_remainder = np.zeros((2, self.size, columns))
-            for member, lookups in enumerate(self._lookups):
-                self._deposit_remainder[:, member, :lookups.remainder.shape[1]] = lookups.remainder
-
-    def _joined_offsets(self, key, rows, columns):
-        joined = np.empty((self.size, columns + 1), dtype=np.int64)
+        self.beam_share.load(beams, self.laser_on.shape[1] * self.substeps)
+        columns = self.observed_centers_m.shape[1]
+        self._active_offsets = np.empty((self.size, columns + 1), dtype=np.int64)
         start = 0
         for member, lookups in enumerate(self._lookups):
-            own = getattr(lookups, key)
-            joined[member, :len(own)] = own + start
-            joined[member, len(own):] = own[-1] + start  # past the member's end: no rows
-            start += len(getattr(lookups, rows))
-        return joined
-
-    def _field_share(self, member, lookups):
-        field = self._fields[member]
-        return lookups.share if field is None else lookups.share * field[lookups.particle]
+            own = lookups.active_offsets
+            self._active_offsets[member, :len(own)] = own + start
+            self._active_offsets[member, len(own):] = own[-1] + start  # past the member's end: no rows
+            start += len(lookups.active)
+        self._active_particle = np.concatenate([lookups.active for lookups in self._lookups])
 
     # ------------------------------------------------------------------ queries
     def targets(self, member):
@@ -243,25 +221,11 @@ class BeamSchedule:
         its radius of at some substep, of the particles the task allows (sorted, unique)."""
         return self._lookups[member].targets
 
-    @property
-    def books_remainder(self):
-        """Whether the deposits carry the shares the particles do not take (the depth
-        footprint's reflected and transmitted light) for the energy books."""
-        if not self.beam_moves:
-            return self._still_deposit.remainder is not None
-        return self._deposit_remainder is not None
-
-    def deposit(self, steps, substep, power_w):
+    def deposit(self, steps: np.ndarray, substep: int, power_w: np.ndarray) -> LaserDeposit:
         """The absorbed heat of every member at ``substep`` of its step ``steps[b]``, each
-        beam carrying ``power_w[b]`` W. A still beam's deposit is one object whose power
-        is rewritten in place (an integrator may then keep its arrays packed)."""
-        if not self.beam_moves:
-            self._still_deposit.power_w[...] = power_w
-            return self._still_deposit
-        column = steps * self.substeps + substep
-        rows, share = gather_deposit(self._deposit_offsets, column, self._deposit_particle, self._deposit_share)
-        remainder = None if self._deposit_remainder is None else self._deposit_remainder[:, self._members, column]
-        return LaserDeposit.from_rows(rows, share, power_w, remainder)
+        beam carrying ``power_w[b]`` W (built by the beam share: a still beam's is one
+        object whose power is rewritten in place)."""
+        return self.beam_share.deposit(steps * self.substeps + substep, power_w)
 
     def patch_particles_at(self, step_count):
         """The camera patch's particles of every member after ``step_count`` steps,

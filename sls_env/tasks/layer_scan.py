@@ -12,6 +12,7 @@ of milliseconds does not simulate (consolidation reaches C ≈ 0.5 after about 8
 """
 
 
+from ..dem.beam_share import highest_absorption_scale
 from ..dem.beds import PA12_MEDIAN_DIAMETER_M
 from ..dem.geometry import depth_below_surface_m
 from ..dem.latent_heat import PA12_MELTING
@@ -98,7 +99,7 @@ class LayerScanTask(ScanTrackTask):
     scanner_top_speed_m_s = LAYER_SCANNER_TOP_SPEED_M_S
     substep_travel_m = LAYER_SUBSTEP_TRAVEL_M
     cooldown_s = LAYER_COOLDOWN_S
-    max_absorption_scale = 1.0 / PA12.absorptance
+    max_absorption_scale = highest_absorption_scale(PA12.absorptance)  # the physical scene's measured A
 
     def ranges(self, difficulty=randomization.DEFAULT_DIFFICULTY, split="train"):
         """ScanTrack's ranges, with ``absorption_scale`` capped at 1/A: on this scene it

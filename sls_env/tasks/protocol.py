@@ -30,6 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ..dem.beam_share import highest_absorption_scale
 from ..dem.units import celsius_to_kelvin
 from . import randomization
 from .reward import SINTERING_WINDOW_C
@@ -103,9 +104,10 @@ class TaskBase:
     sintering_window_c = SINTERING_WINDOW_C
     """(low, high) °C: a target counts as sintered once it reaches low, and every particle
     above high counts as degraded."""
-    max_absorption_scale = float("inf")
-    """The largest ``absorption_scale`` an episode may draw (dimensionless): unbounded
-    where the scene's absorbed fraction is a fit, 1/A where the scale multiplies a
+    max_absorption_scale = highest_absorption_scale(None)
+    """The largest ``absorption_scale`` an episode may draw (dimensionless):
+    :func:`~sls_env.dem.beam_share.highest_absorption_scale` of the scene's absorptance,
+    unbounded where its absorbed fraction is a fit, 1/A where the scale multiplies a
     measured absorptance A, which cannot pass 1."""
 
     def targetable(self, particles):
