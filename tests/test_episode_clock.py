@@ -8,7 +8,7 @@ import pytest
 from gymnasium.wrappers import TimeAwareObservation, TimeLimit
 
 import sls_env  # noqa: F401  (registers the ids)
-from sls_env.envs.core import longest_episode
+from sls_env.envs.settings import longest_episode
 from sls_env.tasks.scan_track import ScanTrackTask
 
 IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]

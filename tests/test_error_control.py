@@ -24,7 +24,7 @@ from sls_env.dem.integrators import RKL2, Exponential, equal_steps
 from sls_env.dem.kernels import SPREAD_SCALE_K
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
-from sls_env.envs.core import MAX_POWER_W
+from sls_env.envs.settings import MAX_POWER_W
 
 TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 POWERS_W = (1.0, 10.0, 100.0, 1e3, 1e4)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sls_env  # noqa: F401  (registers the ids)
-from sls_env.envs.core import MAX_EPISODE_STEPS, MAX_POWER_W, MAX_SUBSTEPS_PER_STEP
+from sls_env.envs.settings import MAX_EPISODE_STEPS, MAX_POWER_W, MAX_SUBSTEPS_PER_STEP
 
 from helpers import assert_message_names
 

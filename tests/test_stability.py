@@ -394,8 +394,8 @@ def run_physical_hard_case(kind, power_w, control_dt, fidelity):
     from sls_env.envs.core import EpisodeBatch
 
     steps = ON_STEPS + OFF_STEPS
-    batch = EpisodeBatch(physical_task(kind), 1, max_power_w=power_w, control_dt=control_dt, fidelity=fidelity,
-                         max_episode_steps=steps, episode_time=steps * control_dt)
+    batch = EpisodeBatch.for_task(physical_task(kind), 1, max_power_w=power_w, control_dt=control_dt,
+                                  fidelity=fidelity, max_episode_steps=steps, episode_time=steps * control_dt)
     observation = batch.reset(np.ones(1, dtype=bool), [np.random.default_rng(0)])
     simulator = batch.simulator
     melted, consolidation = simulator.melted_fraction.copy(), simulator.consolidation.copy()
@@ -437,7 +437,7 @@ def test_bang_bang_at_ten_kilowatts_on_the_physical_bed_for_a_batch_of_kinds():
     from sls_env.envs.core import EpisodeBatch
     from sls_env.tasks.layer_scan import LayerScanTask
 
-    batch = EpisodeBatch(LayerScanTask(), 4, max_power_w=1e4)
+    batch = EpisodeBatch.for_task(LayerScanTask(), 4, max_power_w=1e4)
     batch.reset(np.ones(4, dtype=bool), [np.random.default_rng(seed) for seed in range(4)])
     rng = np.random.default_rng(0)
     simulator = batch.simulator
@@ -456,8 +456,8 @@ def physical_hottest_k(kind, power_w, control_dt, fidelity):
     from sls_env.envs.core import EpisodeBatch
 
     steps = ON_STEPS + OFF_STEPS
-    batch = EpisodeBatch(physical_task(kind), 1, max_power_w=power_w, control_dt=control_dt, fidelity=fidelity,
-                         max_episode_steps=steps, episode_time=steps * control_dt)
+    batch = EpisodeBatch.for_task(physical_task(kind), 1, max_power_w=power_w, control_dt=control_dt,
+                                  fidelity=fidelity, max_episode_steps=steps, episode_time=steps * control_dt)
     batch.reset(np.ones(1, dtype=bool), [np.random.default_rng(0)])
     hottest = 0.0
     for step in range(steps):

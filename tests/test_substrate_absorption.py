@@ -90,8 +90,8 @@ def test_over_a_layer_scan_episode_the_bed_absorbs_its_share_and_the_books_close
 
 
 def test_a_still_beam_on_the_physical_bed_absorbs_its_share_and_the_books_close():
-    batch = EpisodeBatch(physical_spot_task(), 2, max_power_w=15.0, control_dt=1e-4, episode_time=1e-3,
-                         preheat_c=172.0)
+    batch = EpisodeBatch.for_task(physical_spot_task(), 2, max_power_w=15.0, control_dt=1e-4, episode_time=1e-3,
+                                  preheat_c=172.0)
     assert isinstance(batch.simulator.footprint, DepthFootprint)
     batch.reset(np.ones(2, dtype=bool), [np.random.default_rng(seed) for seed in (0, 1)])
     for _ in range(10):

@@ -15,8 +15,9 @@ from gymnasium.wrappers import TimeLimit
 
 from ..tasks import randomization
 from ..tasks.observation import observation_bounds
-from .core import DEFAULT_FIDELITY, EpisodeBatch, require_count
+from .core import EpisodeBatch
 from .physics import EpisodePhysics
+from .settings import DEFAULT_FIDELITY, EpisodeSettings, require_count
 
 RENDER_MODES = ("human", "rgb_array")
 
@@ -101,7 +102,7 @@ def _build_batch(env, batch_size, render_mode, **keywords):
     _check_render_mode(render_mode)
     env.task = env.task_class()
     env.render_mode = render_mode
-    batch = EpisodeBatch(env.task, batch_size, **keywords)
+    batch = EpisodeBatch(EpisodeSettings.from_keywords(env.task, **keywords), batch_size)
     env.metadata = dict(type(env).metadata)
     return batch
 

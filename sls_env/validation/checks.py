@@ -9,7 +9,6 @@
   Childs–Tontowi closed form).
 """
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -220,7 +219,7 @@ def continuum_check(quick=False, spot_power_w=2.0, spot_duration_s=4e-3):
         ("static spot", spot_power_w, 0.0, 1e-3 if quick else spot_duration_s, 2e-5),
         ("moving beam", PHYSICAL_POWER_W, PHYSICAL_SCAN_SPEED_M_S, 3e-4 if quick else 1e-3, 2.5e-6),
     ]
-    for name, power, speed, duration, step in cases:
+    for _name, power, speed, duration, step in cases:
         centres = (np.repeat(centre[None], int(round(duration / step)), axis=0) if speed == 0.0
                    else beam_path(simulator, speed, duration, step))
         simulator.reset_temperatures()
@@ -404,7 +403,7 @@ def energy_density_scan(quick=False, energy_densities_j_mm2=ENERGY_DENSITIES_J_M
     runs = []
     for density in densities:
         power = density * 1e6 * speed * hatch  # J/mm² → J/m², times m/s and m: W
-        batch = EpisodeBatch(LayerScanTask(), 1, max_power_w=max(power, 1e-3))
+        batch = EpisodeBatch.for_task(LayerScanTask(), 1, max_power_w=max(power, 1e-3))
         batch.reset(np.ones(1, dtype=bool), [np.random.default_rng(0)])
         for _ in range(int(batch.episode_steps[0])):
             batch.step(np.array([power]))
