@@ -22,8 +22,9 @@ _ENVS = {
 # every env in a TimeLimit of that count, right only at the default control_dt (50 steps
 # of StaticSpot are 25 ms at control_dt=0.5e-3), while an env counts its own episode in
 # time. Each env's spec.max_episode_steps is set instead to the longest episode of its
-# settings, and a max_episode_steps given to gym.make, make_vec or the env itself
-# becomes the env's own limit.
+# settings. The env's own max_episode_steps keyword reaches it from make_vec or a spec's
+# kwargs; gym.make keeps its own max_episode_steps for the TimeLimit it wraps around the
+# env, which the env cannot see.
 for _env_id, _target in _ENVS.items():
     if _env_id not in registry:
         register(

@@ -1,10 +1,15 @@
-"""One episode clock: however the length is set (the env's keyword, gym.make's
-max_episode_steps through its TimeLimit, make_vec's), the env truncates the episode
-itself, and ``spec.max_episode_steps`` says how long episodes can be."""
+"""One episode clock: however the env's own max_episode_steps reaches it (its
+constructor's keyword, make_vec's, a spec's kwargs given to gym.make), the env truncates
+the episode itself, and ``spec.max_episode_steps`` says how long episodes can be.
+gym.make's own max_episode_steps goes to the TimeLimit it wraps around the env, which
+the env cannot see: that wrapper truncates the episode, the env's clock runs on."""
+
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.envs.registration import load_env_creator
 from gymnasium.wrappers import TimeAwareObservation, TimeLimit
 
 import sls_env  # noqa: F401  (registers the ids)
@@ -26,20 +31,46 @@ def run_episode(env, seed=0):
             return steps, observation, terminated, truncated, info
 
 
+def make_limited(env_id, steps, **kwargs):
+    """``gym.make`` of a spec whose kwargs hold the env's own ``max_episode_steps``."""
+    spec = gym.spec(env_id)
+    return gym.make(dataclasses.replace(spec, kwargs={**spec.kwargs, "max_episode_steps": steps}), **kwargs)
+
+
 @pytest.mark.parametrize("env_id", IDS)
-def test_gym_makes_max_episode_steps_is_the_envs_own_limit(env_id):
-    env = gym.make(env_id, max_episode_steps=10)
+def test_a_spec_s_max_episode_steps_is_the_envs_own_limit(env_id):
+    env = make_limited(env_id, 10)
     assert env.spec.max_episode_steps == 10
+    assert not any(isinstance(layer, TimeLimit) for layer in _layers(env))  # the env's clock alone
     steps, observation, terminated, truncated, info = run_episode(env)
     assert (steps, terminated, truncated) == (10, False, True)
     assert observation[50] == 0.0  # no share of the episode left
     assert SUMMARY <= set(info)
     assert env.unwrapped.physics.episode_steps[0] == 10
     assert env.unwrapped.spec.max_episode_steps == 10
-    # the next episode keeps the limit, and a reset past the wrapper restores the env's own
+    # the next episode keeps the limit, and the spec recreates it
     assert run_episode(env, seed=1)[0] == 10
-    env.unwrapped.reset(seed=2)
-    assert env.unwrapped.physics.episode_steps[0] > 10
+    assert run_episode(gym.make(env.spec))[0] == 10
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_the_constructor_s_max_episode_steps_is_the_envs_own_limit(env_id):
+    env = load_env_creator(gym.spec(env_id).entry_point)(max_episode_steps=10)
+    steps, observation, terminated, truncated, info = run_episode(env)
+    assert (steps, terminated, truncated) == (10, False, True)
+    assert observation[50] == 0.0 and SUMMARY <= set(info)
+    assert env.physics.episode_steps[0] == 10 and env.spec is None  # built by hand: no spec
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gym_makes_max_episode_steps_goes_to_its_time_limit_which_the_env_cannot_see(env_id):
+    env = gym.make(env_id, max_episode_steps=10)
+    assert env.spec.max_episode_steps == 10
+    steps, observation, terminated, truncated, info = run_episode(env)
+    assert (steps, terminated, truncated) == (10, False, True)  # truncated by the wrapper
+    natural = env.unwrapped.physics.episode_steps[0]
+    assert natural > 10 and env.unwrapped.spec.max_episode_steps == natural  # the env's own clock runs on
+    assert observation[50] == pytest.approx(1 - 10 / natural) and not SUMMARY & set(info)
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -77,12 +108,14 @@ def _layers(env):
         env = env.env
 
 
-def test_the_tightest_of_nested_time_limits_holds():
-    env = TimeLimit(gym.make("sls_env/StaticSpot-v1", max_episode_steps=20), max_episode_steps=7)
+def test_the_tightest_of_a_time_limit_and_the_envs_own_holds():
+    env = TimeLimit(make_limited("sls_env/StaticSpot-v1", 20), max_episode_steps=7)
     assert env.spec.max_episode_steps == 7
     steps, observation, _, truncated, info = run_episode(env)
-    assert (steps, truncated, observation[50]) == (7, True, 0.0) and SUMMARY <= set(info)
-    assert run_episode(TimeLimit(gym.make("sls_env/StaticSpot-v1", max_episode_steps=5), 30))[0] == 5
+    assert (steps, truncated) == (7, True)  # the wrapper's, which the env's clock does not see
+    assert observation[50] == pytest.approx(1 - 7 / 20) and not SUMMARY & set(info)
+    steps, observation, _, truncated, info = run_episode(TimeLimit(make_limited("sls_env/StaticSpot-v1", 5), 30))
+    assert (steps, truncated, observation[50]) == (5, True, 0.0) and SUMMARY <= set(info)
 
 
 def test_a_time_limit_longer_than_the_episode_changes_nothing():
@@ -103,11 +136,13 @@ def test_time_aware_observation_works(env_id):
         if terminated or truncated:
             break
     assert observation[-1] <= horizon
-    limited = TimeAwareObservation(gym.make(env_id, max_episode_steps=10), normalize_time=True)
-    limited.reset(seed=0)
-    for _ in range(10):
-        observation, *_ = limited.step(ACTION)
-    assert observation[-1] == pytest.approx(1.0) and observation[50] == 0.0
+    for limited in (gym.make(env_id, max_episode_steps=10), make_limited(env_id, 10)):
+        limited = TimeAwareObservation(limited, normalize_time=True)
+        limited.reset(seed=0)
+        for _ in range(10):
+            observation, *_ = limited.step(ACTION)
+        assert observation[-1] == pytest.approx(1.0)
+    assert observation[50] == 0.0  # the env's own clock: no share of the episode left
 
 
 @pytest.mark.parametrize("difficulty, split", [("medium", "test"), ("hard", "train"), ("hard", "test")])

@@ -1,4 +1,13 @@
-"""The parts of the env docstrings that both tasks share."""
+"""The parts of the env docstrings that the tasks share; the Arguments section's
+defaults are read from the code (:func:`arguments`)."""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+
+from ..tasks.protocol import PREHEAT_RANGE_C, Task
+from .base import RENDER_FPS, SinterEnv, SinterVectorEnv
 
 ACTION = """
     ## Action Space
@@ -50,17 +59,18 @@ RANDOMISATION = """
     `reset` and of the last step holds what the episode drew.
 """
 
-ARGUMENTS = """
-    - `max_power_w` (2.0 W), `control_dt` (1e-3 s of physical time per step),
-      `preheat_c` (allowed 20–179 °C), `render_mode` (None, "rgb_array" or "human";
-      frames play at 20 fps, one control step each, captioned with the slow-down),
-      `reward_weights` (dict or RewardWeights), `max_episode_steps` (truncates the
-      episode), `fidelity` ("fast", the default: one RKL2 super-step per control step
-      or beam substep; "balanced", "reference": the presets of docs/accuracy.md;
-      "legacy-euler": the first versions' substepped Euler, without error control), `integration_step_s` (the longest
-      temperature step; by default the preset's), `difficulty`, `split`, `randomize`;
-      the vector env also `autoreset_mode` (Gymnasium's `AutoresetMode`, SAME_STEP by
-      default).
+EPISODE_CLOCK = """
+    `max_episode_steps` is the env's own keyword: passed to the env's constructor, to
+    `gym.make_vec` (which hands its keywords to the vector env) or in the `kwargs` of a
+    spec given to `gym.make`, it sets the env's clock, and the env truncates the episode
+    itself (entry 50 reaches 0; the last info holds the summary). `gym.make(id,
+    max_episode_steps=n)` keeps n for the `TimeLimit` wrapper it puts around the env,
+    which truncates at step n unseen by the env: its clock runs to its own end, so entry
+    50 stays above 0 and the last info holds no summary. `spec.max_episode_steps` is the
+    most steps an episode of the env's settings takes.
+"""
+
+INFO = """
     Every `info` holds `time_s`, `laser_power_w`, `center_temperature_c`,
     `max_temperature_c`, `window_fraction`, `cost` and `reward_terms`; the last step's
     also `sintered_without_degradation`, `degraded_fraction`, `energy_delivered_j`,
@@ -70,3 +80,41 @@ ARGUMENTS = """
     a bed without depth absorption, such as the paper's monolayer) and `params`.
     `env.unwrapped.physics` is a read-only view of the bed and its state.
 """
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+def _shown(value: object) -> str:
+    """A default as the docstrings write it: strings in double quotes."""
+    return f'"{value}"' if isinstance(value, str) else repr(value)
+
+
+def _keyword_defaults(function: Callable[..., object]) -> dict[str, object]:
+    return {name: parameter.default for name, parameter in inspect.signature(function).parameters.items()
+            if parameter.default is not inspect.Parameter.empty}
+
+
+def arguments(task: Task) -> str:
+    """The Arguments section's shared keywords, each with its default as the code has it:
+    ``task``'s (power, control step, preheat) and the env constructors' (the rest)."""
+    single = _keyword_defaults(SinterEnv.__init__)
+    vector = _keyword_defaults(SinterVectorEnv.__init__)
+    low, high = PREHEAT_RANGE_C
+    return f"""    - `max_power_w` (default {_number(task.default_max_power_w)} W): the top of the power range;
+    - `control_dt` (default {_number(task.default_control_dt_s)} s): physical time per step;
+    - `preheat_c` (default {_number(task.default_preheat_c)} °C; allowed {_number(low)}–{_number(high)} °C);
+    - `render_mode` (default {_shown(single["render_mode"])}; "rgb_array" or "human": frames play at
+      {RENDER_FPS} fps, one control step each, captioned with the slow-down);
+    - `reward_weights` (default {_shown(single["reward_weights"])}: `RewardWeights()`; a dict or RewardWeights);
+    - `max_episode_steps` (default {_shown(single["max_episode_steps"])}): truncates the episode (see Episode End);
+    - `fidelity` (default {_shown(single["fidelity"])}: one RKL2 super-step per control step or beam
+      substep; "balanced", "reference": the presets of docs/accuracy.md; "legacy-euler": the
+      first versions' substepped Euler, without error control);
+    - `integration_step_s` (default {_shown(single["integration_step_s"])}: the preset's): the longest temperature step;
+    - `difficulty` (default {_shown(single["difficulty"])}), `split` (default {_shown(single["split"])}),
+      `randomize` (default {_shown(single["randomize"])});
+    - the vector env also `num_envs` (default {_shown(vector["num_envs"])}) and `autoreset_mode` (default
+      {vector["autoreset_mode"].name}: Gymnasium's `AutoresetMode`).
+""" + INFO

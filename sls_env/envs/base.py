@@ -3,15 +3,13 @@ natively batched vector env that share every line of episode logic."""
 
 import dataclasses
 import math
-import sys
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from gymnasium.wrappers import TimeLimit
 
 from ..tasks import randomization
 from ..tasks.observation import observation_bounds
@@ -112,29 +110,6 @@ def _single_observation_space(task):
     return spaces.Box(low, high, dtype=np.float32)
 
 
-_TIME_LIMIT_RESET = TimeLimit.reset.__code__
-
-
-def _time_limit_over(env):
-    """The tightest ``max_episode_steps`` of the TimeLimit wrappers resetting ``env`` now,
-    or None.
-
-    ``gym.make(id, max_episode_steps=n)`` gives n to a TimeLimit wrapped around the env
-    after it is built, never to the env (Gymnasium leaves ``env.unwrapped.spec`` without
-    it), so the env finds the wrapper among the callers of its own reset: the wrapper's
-    limit holds for exactly the episodes it resets."""
-    limit = None
-    frame = sys._getframe(2)
-    while frame is not None:
-        if frame.f_code is _TIME_LIMIT_RESET:
-            wrapper = frame.f_locals.get("self")
-            if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
-                steps = wrapper._max_episode_steps
-                limit = steps if limit is None else min(limit, steps)
-        frame = frame.f_back
-    return limit
-
-
 def _tile(frames, columns):
     """Frames of one shape in a grid, row by row, the empty cells black."""
     rows = -(-len(frames) // columns)
@@ -231,11 +206,11 @@ class SinterEnv(_BatchBacked, gym.Env):
     before anything changes. Integers are refused too: an action is a share of the power
     range, and a uint8 255 or a True taken as one would command full power.
 
-    ``max_episode_steps`` (the keyword, or ``gym.make``'s, which reaches the env through
-    its TimeLimit wrapper) cuts the episode short: the env truncates it itself, so the
-    observation's share of the episode left reaches 0 and the last info holds the episode
-    summary. ``spec.max_episode_steps`` is the most steps an episode takes. Keywords that
-    would give more than ``core.MAX_EPISODE_STEPS`` (10⁶) steps are refused.
+    The keyword ``max_episode_steps`` cuts the episode short: the env truncates it itself,
+    so the observation's share of the episode left reaches 0 and the last info holds the
+    episode summary (the routes that hand it to the env are each env's Episode End).
+    ``spec.max_episode_steps`` is the most steps an episode takes. Keywords that would
+    give more than ``settings.MAX_EPISODE_STEPS`` (10⁶) steps are refused.
 
     ``render_mode``: "rgb_array" frames (even-sized, captioned with the episode's time and
     the playback speed: :data:`RENDER_FPS` frames per second, one per control step), or
@@ -254,7 +229,6 @@ class SinterEnv(_BatchBacked, gym.Env):
             max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
             randomize=randomize,
         )
-        self._own_step_limit = self._batch.step_limit
         self.observation_space = _single_observation_space(self.task)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._renderer = None
@@ -263,9 +237,6 @@ class SinterEnv(_BatchBacked, gym.Env):
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        wrapper_limit = _time_limit_over(self)
-        own = self._own_step_limit
-        self._batch.step_limit = own if wrapper_limit is None else wrapper_limit if own is None else min(own, wrapper_limit)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)

@@ -29,7 +29,7 @@ from ..tasks.patches import absorption_field
 from ..tasks.protocol import Task
 from ..tasks.reward import REWARD_TERMS
 from .schedule import BeamSchedule
-from .settings import MAX_EPISODE_STEPS, EpisodeSettings, longest_episode
+from .settings import EpisodeSettings
 from .tracking import (
     CENTER_TEMPERATURE_C,
     COUNTER_NAMES,
@@ -59,7 +59,6 @@ class EpisodeBatch:
         self.ranges, self.weights = settings.ranges, settings.weights
         self.beam_substeps, self.tracked_substeps = settings.beam_substeps, settings.tracked_substeps
         self._substeps_per_beam, self._substep_s = settings.substeps_per_beam, settings.substep_s
-        self.step_limit = settings.step_limit
         self.size = batch_size
 
         self.simulator = Simulator(task.build_scene(settings.preheat_c), integrator=settings.make_integrator(),
@@ -121,11 +120,9 @@ class EpisodeBatch:
 
     @property
     def longest_episode(self) -> int:
-        """The most steps any episode of these settings can take: the longest the ranges
-        allow (:func:`~sls_env.envs.settings.longest_episode`), cut at ``step_limit`` and
-        at :data:`~sls_env.envs.settings.MAX_EPISODE_STEPS`. No episode runs longer."""
-        cap = MAX_EPISODE_STEPS if self.step_limit is None else min(self.step_limit, MAX_EPISODE_STEPS)
-        return min(longest_episode(self.task, self.control_dt, self.ranges, self.settings.episode_time), cap)
+        """The most steps any episode of these settings can take
+        (:attr:`~sls_env.envs.settings.EpisodeSettings.longest_episode`)."""
+        return self.settings.longest_episode
 
     # ------------------------------------------------------------------ episode
     def reset(self, members, generators):

@@ -23,9 +23,11 @@ _DOC = """
     peak (molten powder then densifies over the seconds the bed is held hot); every
     particle above 300 °C counts as degraded. The
     window in the observation and the reward below is therefore 198–300 °C.
-""" + _docs.ACTION + _docs.OBSERVATION + """    LayerScan adds the path features of ScanTrack (`sls_env.tasks.hatch.PATH_FEATURES`,
-    entries 55–59; speed over the scanner's top speed of 5 m/s).
-""" + _docs.REWARD + _docs.RANDOMISATION + """    On this bed `absorption_scale` multiplies a measured absorptance (0.95), so its
+""" + _docs.ACTION + _docs.OBSERVATION + """    LayerScan adds the path features of ScanTrack
+    (`sls_env.tasks.hatch.PATH_FEATURES`, entries 55–59; speed over the scanner's top
+    speed of 5 m/s).
+""" + _docs.REWARD + _docs.RANDOMISATION + """
+    On this bed `absorption_scale` multiplies a measured absorptance (0.95), so its
     draws stop at 1/0.95, where the bed would take all the light the beam delivers;
     what it does not take is booked as reflected.
 
@@ -36,10 +38,10 @@ _DOC = """
     ## Episode End
     Terminated 1 ms after the beam finishes its path; truncated earlier only by
     `max_episode_steps` or a shorter `episode_time`.
-
+""" + _docs.EPISODE_CLOCK + """
     ## Arguments
-    - `episode_time` (default: the path's duration plus 1 ms).
-""" + _docs.ARGUMENTS + """
+    - `episode_time` (default None: the path's duration plus """ + f"{LayerScanTask.cooldown_s * 1e3:g}" + """ ms);
+""" + _docs.arguments(LayerScanTask()) + """
     ## Version History
     - v0: initial release. Revised before any result for it was published:
       `energy_absorbed_j` counts the substrate's share, `absorption_scale` draws stop at

@@ -30,10 +30,10 @@ _DOC = """
     Terminated 2 ms after the beam finishes its path (the last particles peak about a
     millisecond after the beam leaves them); truncated earlier only by
     `max_episode_steps` or a shorter `episode_time`.
-
+""" + _docs.EPISODE_CLOCK + """
     ## Arguments
-    - `episode_time` (default: the path's duration plus 2 ms).
-""" + _docs.ARGUMENTS + """
+    - `episode_time` (default None: the path's duration plus """ + f"{ScanTrackTask.cooldown_s * 1e3:g}" + """ ms);
+""" + _docs.arguments(ScanTrackTask()) + """
     ## Version History
     - v1: as StaticSpot-v1, plus randomised hatches and terminal episode ends; path
       features now heading (x, y) and speed.

@@ -19,10 +19,10 @@ _DOC = """
 
     ## Episode End
     Never terminated; truncated after `episode_time` seconds (default 50 ms, 50 steps).
-
+""" + _docs.EPISODE_CLOCK + """
     ## Arguments
-    - `episode_time` (50e-3 s): the length of the hold.
-""" + _docs.ARGUMENTS + """
+    - `episode_time` (default """ + f"{StaticSpotTask.default_episode_time_s:g}" + """ s): the length of the hold;
+""" + _docs.arguments(StaticSpotTask()) + """
     ## Version History
     - v1: reward paid per target sintered and charged per particle degraded anywhere,
       normalised per episode; `info["cost"]`; damage tracked at every integration
