@@ -12,6 +12,8 @@ above (1 in a monolayer) and η the absorbed fraction. The total absorbed power 
 η · P times the covered share of the spot: energy is conserved by construction.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,12 +40,12 @@ class Laser:
     """
 
     radius_m: float
-    center_m: tuple
+    center_m: tuple[float, float]
     power_w: float = 0.0
     absorbed_fraction: float = 1.0
     footprint: str = "exact"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         require_positive("laser radius_m", self.radius_m, "m")
         require_finite("laser center_m", self.center_m)
         if np.asarray(self.center_m).shape != (2,):
@@ -54,7 +56,7 @@ class Laser:
         require_choice("laser footprint", self.footprint, FOOTPRINT_MODELS)
 
     @property
-    def spot_area_m2(self):
+    def spot_area_m2(self) -> float:
         return np.pi * self.radius_m**2
 
 
@@ -134,7 +136,8 @@ class LaserDeposit:
     absorbed by the substrate below the bed. Over an advance of Δt the books add
     ``remainder · power_w · Δt`` to :attr:`~sls_env.dem.energy.EnergyLedger.beam_remainder_j`."""
 
-    def __init__(self, particle, member, share, power_w, remainder=None):
+    def __init__(self, particle: np.ndarray, member: np.ndarray, share: np.ndarray, power_w: np.ndarray,
+                 remainder: np.ndarray | None = None) -> None:
         self.rows = np.ascontiguousarray(np.stack([particle, member]), dtype=np.int64)
         self.particle, self.member = self.rows
         self.share = np.ascontiguousarray(share, dtype=float)
@@ -142,7 +145,8 @@ class LaserDeposit:
         self.remainder = None if remainder is None else np.ascontiguousarray(remainder, dtype=float)
 
     @classmethod
-    def from_rows(cls, rows, share, power_w, remainder=None):
+    def from_rows(cls, rows: np.ndarray, share: np.ndarray, power_w: np.ndarray,
+                  remainder: np.ndarray | None = None) -> LaserDeposit:
         """A deposit of ready ``(2, n)`` int64 (particle, member) rows and their float
         shares, taken as they are (the envs' beam schedule gathers them so)."""
         deposit = cls.__new__(cls)
@@ -154,10 +158,10 @@ class LaserDeposit:
         return deposit
 
     @property
-    def total_w(self):
+    def total_w(self) -> np.ndarray:
         """Absorbed power per batch member, W."""
         return np.bincount(self.member, weights=self.share, minlength=len(self.power_w)) * self.power_w
 
-    def add_to(self, rate_w):
+    def add_to(self, rate_w: np.ndarray) -> None:
         """Adds the deposit to a ``(N, B)`` heat rate in place (the rows are distinct)."""
         rate_w[self.particle, self.member] += self.share * self.power_w[self.member]

@@ -1,10 +1,13 @@
 """A scene: what is simulated, declared as data (bed, material, laser, boundaries, effects)."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .absorption import DepthAbsorption, check_scene as check_depth_absorption
+from .absorption import DepthAbsorption
+from .absorption import check_scene as check_depth_absorption
 from .conductance import ContactConductance
 from .consolidation import Consolidation
 from .constants import STANDARD_GRAVITY_M_S2
@@ -36,21 +39,21 @@ class Scene:
     box: Box
     material: Material
     surroundings: ThermalSurroundings
-    initial_temperature_k: object
-    effects: tuple
-    laser: Laser = None
+    initial_temperature_k: float | np.ndarray
+    effects: tuple[str, ...]
+    laser: Laser | None = None
     conductance: ContactConductance = field(default_factory=ContactConductance)
     mechanics: ContactMechanics = field(default_factory=ContactMechanics)
     contact_search: str = "neighbour"
-    max_contacts_per_particle: int = None
-    gravity_m_s2: tuple = None
+    max_contacts_per_particle: int | None = None
+    gravity_m_s2: tuple[float, ...] | None = None
     name: str = "scene"
-    latent_heat: LatentHeat = None
-    gas_gap: GasGap = None
-    consolidation: Consolidation = None
-    depth_absorption: DepthAbsorption = None
+    latent_heat: LatentHeat | None = None
+    gas_gap: GasGap | None = None
+    consolidation: Consolidation | None = None
+    depth_absorption: DepthAbsorption | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "effects", validate_effects(self.effects))
         if not isinstance(self.particles, Particles):
             raise ValueError(f"particles must be a Particles record, got {type(self.particles).__name__}")
@@ -86,7 +89,8 @@ class Scene:
             )
         _require_record(self, "gas_conduction", "gas_gap", GasGap)
         _require_record(self, "consolidation", "consolidation", Consolidation)
-        if "consolidation" in self.effects and ("conduction" not in self.effects or self.conductance.model != "geometric"):
+        geometric = "conduction" in self.effects and self.conductance.model == "geometric"
+        if "consolidation" in self.effects and not geometric:
             raise ValueError(
                 "effects name 'consolidation', which grows the contact radius of the 'geometric' conductance "
                 f"model: it needs 'conduction' in effects and conductance=ContactConductance('geometric'); got "
@@ -100,15 +104,16 @@ class Scene:
             object.__setattr__(self, "gravity_m_s2", tuple(gravity))
 
     @property
-    def is_static(self):
+    def is_static(self) -> bool:
+        """Whether no mechanical effect moves the bed."""
         return is_static(self.effects)
 
-    def with_effects(self, *effects):
+    def with_effects(self, *effects: str) -> Scene:
         """The same scene calling for other effects."""
         return replace(self, effects=tuple(effects))
 
 
-def _require_record(scene, effect, field_name, kind):
+def _require_record(scene: Scene, effect: str, field_name: str, kind: type) -> None:
     """The parameters of ``effect`` are a ``kind`` record in ``field_name``, present when
     the effect is named; the effect runs on static beds only."""
     value = getattr(scene, field_name)
@@ -117,6 +122,8 @@ def _require_record(scene, effect, field_name, kind):
     if effect not in scene.effects:
         return
     if value is None:
-        raise ValueError(f"effects name {effect!r} but the scene has no {field_name}; pass {field_name}={kind.__name__}(...)")
+        raise ValueError(f"effects name {effect!r} but the scene has no {field_name}; "
+                         f"pass {field_name}={kind.__name__}(...)")
     if not is_static(scene.effects):
-        raise ValueError(f"effects name {effect!r}, which needs a static bed (no mechanical effect); got {scene.effects!r}")
+        raise ValueError(f"effects name {effect!r}, which needs a static bed (no mechanical effect); "
+                         f"got {scene.effects!r}")

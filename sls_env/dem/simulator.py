@@ -10,8 +10,12 @@ thermal histories (each with its own laser power, beam position and conductivity
 on one shared bed.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import absorption, mechanics
 from . import contacts as contact_search
@@ -29,6 +33,18 @@ from .latent_heat import MeltState
 from .units import kelvin_to_celsius
 from .validation import require_choice, require_positive
 
+if TYPE_CHECKING:
+    from .integrators import (
+        RKL2,
+        ExplicitEuler,
+        Exponential,
+        SubsteppedEuler,
+        ThetaMethod,
+    )
+    from .scene import Scene
+
+    Integrator = ExplicitEuler | SubsteppedEuler | RKL2 | ThetaMethod | Exponential
+
 VERLET_SKIN_FRACTION = 0.3
 """Verlet-list skin as a share of the smallest radius (dimensionless): candidate pairs
 are re-searched only after some particle has moved half of it."""
@@ -40,8 +56,8 @@ class Simulator:
     laws' safe step and may not exceed their critical step. ``backend`` picks how the
     explicit schemes evaluate the heat rate (see :data:`sls_env.dem.heat.BACKENDS`)."""
 
-    def __init__(self, scene, integrator="substepped_euler", batch_size=None, mechanical_step_s=None,
-                 backend="compiled"):
+    def __init__(self, scene: Scene, integrator: str | Integrator = "substepped_euler", batch_size: int | None = None,
+                 mechanical_step_s: float | None = None, backend: str = "compiled") -> None:
         if batch_size is not None and (int(batch_size) != batch_size or batch_size < 1):
             raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
         self.scene = scene
@@ -101,11 +117,11 @@ class Simulator:
 
     # ------------------------------------------------------------------ queries
     @property
-    def runs_heat(self):
+    def runs_heat(self) -> bool:
         return any(name in HEAT_EFFECTS for name in self.effects)
 
     @property
-    def temperature_k(self):
+    def temperature_k(self) -> NDArray[np.float64]:
         """``(N,)`` without a batch, ``(B, N)`` with one (a copy)."""
         return self._per_member(self._temperature_k)
 
@@ -114,29 +130,29 @@ class Simulator:
         without a batch, ``(B, N)`` with one."""
         return state[:, 0].copy() if self.batch_size is None else state.T.copy()
 
-    def temperatures_k_view(self):
+    def temperatures_k_view(self) -> NDArray[np.float64]:
         """The ``(N, B)`` temperature array itself, K (B = 1 without a batch), for
         per-step bookkeeping that must not pay for a copy: read it, never write it."""
         return self._temperature_k
 
     @property
-    def temperature_c(self):
+    def temperature_c(self) -> NDArray[np.float64]:
         return kelvin_to_celsius(self.temperature_k)
 
     @property
-    def melted_fraction(self):
+    def melted_fraction(self) -> NDArray[np.float64] | None:
         """Each particle's melted fraction f (dimensionless, 0–1), shaped as
         :attr:`temperature_k` (a copy); None for a scene without latent heat."""
         return None if self._melt is None else self._per_member(self._melt.fraction)
 
     @property
-    def consolidation(self):
+    def consolidation(self) -> NDArray[np.float64] | None:
         """Each particle's consolidation state C (0 loose powder, 1 fully dense), shaped as
         :attr:`temperature_k` (a copy); None for a scene without consolidation."""
         return None if self._consolidation is None else self._per_member(self._consolidation.consolidation)
 
     @property
-    def consolidated(self):
+    def consolidated(self) -> NDArray[np.bool_] | None:
         """Whether each particle has consolidated, C ≥ the scene's
         ``consolidation.consolidated_threshold``, shaped as :attr:`temperature_k`; None
         for a scene without consolidation."""
@@ -144,30 +160,30 @@ class Simulator:
         return None if state is None else state >= self.scene.consolidation.consolidated_threshold
 
     @property
-    def beam_center_m(self):
+    def beam_center_m(self) -> NDArray[np.float64]:
         return self._beam_center_m[0].copy() if self.batch_size is None else self._beam_center_m.copy()
 
     @property
-    def conductivity_scale(self):
+    def conductivity_scale(self) -> NDArray[np.float64]:
         """Each batch member's factor on its contact conductances, ``(B,)`` (B = 1 without
         a batch; a copy). All ones unless :meth:`set_conductivity_scale` changed it."""
         return self._conductivity_scale.copy()
 
-    def stability_limit_s(self):
+    def stability_limit_s(self) -> float | NDArray[np.float64]:
         """The forward-Euler bound of the current conductance graph and temperatures."""
         return self.heat_model.stability_limit_s(self._temperature_k)
 
-    def center_particle(self, beam_center_m=None):
+    def center_particle(self, beam_center_m: ArrayLike | None = None) -> int:
         """Index of the surface particle nearest the beam centre (where the paper measures)."""
         center = self.scene.laser.center_m if beam_center_m is None else beam_center_m
         return int(self.footprint.nearest_particles(center)[0])
 
-    def energy_balance_error_j(self):
+    def energy_balance_error_j(self) -> float | NDArray[np.float64]:
         """Stored heat gained minus heat booked for every effect, J per batch member."""
         error = self.ledger.balance_error_j(self._temperature_k)
         return float(error[0]) if self.batch_size is None else error
 
-    def describe(self):
+    def describe(self) -> str:
         """What this scene runs and what it skips, in words a user can check."""
         scene = self.scene
         lines = [
@@ -241,7 +257,7 @@ class Simulator:
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ stepping
-    def set_laser(self, power_w=None, beam_center_m=None):
+    def set_laser(self, power_w: ArrayLike | None = None, beam_center_m: ArrayLike | None = None) -> None:
         """Set the laser power (W; scalar or one per batch member) and beam centre (x, y in m)."""
         if power_w is not None:
             power = np.broadcast_to(np.asarray(power_w, dtype=float), (self._members,))
@@ -257,7 +273,7 @@ class Simulator:
                 self._beam_center_m = center.copy()
                 self._deposit = None  # the beam moved: its shares are looked up again
 
-    def set_conductivity_scale(self, scale, members=None):
+    def set_conductivity_scale(self, scale: ArrayLike, members: NDArray[np.bool_] | None = None) -> None:
         """Multiply each batch member's particle–particle contact conductances G_ij by its
         own factor s_b (dimensionless): the member then conducts like a material of
         conductivity s_b·λ (G is proportional to λ, see
@@ -306,7 +322,8 @@ class Simulator:
             self.heat_model.set_conductivity_scale(updated)
         self._conductivity_scale = updated
 
-    def advance(self, duration_s, laser_power_w=None, beam_center_m=None):
+    def advance(self, duration_s: float, laser_power_w: ArrayLike | None = None,
+                beam_center_m: ArrayLike | None = None) -> None:
         """Advance by ``duration_s`` seconds with the laser held at the given power and
         position over the whole interval (a piecewise-constant source)."""
         duration_s = require_positive("duration_s", duration_s, "s")
@@ -322,14 +339,14 @@ class Simulator:
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         self._tick(duration_s)
 
-    def advance_deposit(self, duration_s, deposit):
+    def advance_deposit(self, duration_s: float, deposit: LaserDeposit) -> None:
         """Advance a static bed by ``duration_s`` seconds with the absorbed heat given as a
         :class:`~sls_env.dem.laser.LaserDeposit`, for a caller that looked up the beam's
-        shares itself and checks its arguments and the result (the envs, whose beam
-        schedule holds every substep's deposit and whose bookkeeping tests the
-        temperatures for finiteness): ``duration_s`` a positive float, the deposit's
-        powers finite and non-negative, one per member. The simulator's own beam
-        (:meth:`set_laser`) is left as it was."""
+        shares once and checks its arguments and the result (the envs, whose beam
+        schedule hands every substep's lookups to :attr:`beam_share`, which builds the
+        deposits, and whose bookkeeping tests the temperatures for finiteness):
+        ``duration_s`` a positive float, the deposit's powers finite and non-negative, one
+        per member. The simulator's own beam (:meth:`set_laser`) is left as it was."""
         self._advance_static(duration_s, deposit)
         self._tick(duration_s)
 
@@ -369,7 +386,7 @@ class Simulator:
         self._time_carry_s = (total - self.time_s) - increment
         self.time_s = total
 
-    def reset_temperatures(self, members=None, temperature_k=None):
+    def reset_temperatures(self, members: ArrayLike | None = None, temperature_k: ArrayLike | None = None) -> None:
         """Return batch members (a boolean mask; all by default) to a uniform or
         per-particle temperature (their melted fractions to its melting curve, and to loose
         powder with consolidation), and open their energy books afresh."""

@@ -1,21 +1,31 @@
 """Gymnasium shells around :class:`~sls_env.envs.core.EpisodeBatch`: a single env and a
 natively batched vector env that share every line of episode logic."""
 
+from __future__ import annotations
+
 import dataclasses
 import math
+from collections.abc import Mapping
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..tasks import randomization
 from ..tasks.observation import observation_bounds
+from ..tasks.protocol import Task
+from ..tasks.reward import RewardWeights
 from .core import EpisodeBatch
 from .physics import EpisodePhysics
 from .settings import DEFAULT_FIDELITY, EpisodeSettings, require_count
+
+Observation = np.ndarray
+"""An observation: float32, ``(D,)`` for a single env and ``(num_envs, D)`` for a vector env."""
 
 RENDER_MODES = ("human", "rgb_array")
 
@@ -24,11 +34,12 @@ RENDER_FPS = 20
 so a video plays in slow motion (× control_dt · RENDER_FPS: ×0.02 at 1 ms steps); every
 frame says so, and shows the episode's time."""
 
+
 def _describe(value):
     return f"{value!r} ({type(value).__name__}{f', dtype {value.dtype}' if isinstance(value, np.ndarray) else ''})"
 
 
-def single_action_to_power_w(action, max_power_w):
+def single_action_to_power_w(action: np.ndarray, max_power_w: float) -> np.ndarray:
     """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1], for a single env's action:
     a floating-point array of shape (1,). Anything else, and a NaN or infinite action,
     is refused before anything changes."""
@@ -42,7 +53,7 @@ def single_action_to_power_w(action, max_power_w):
     raise ValueError(f"action must be a float array of shape (1,), got shape {array.shape}: {_describe(action)}")
 
 
-def batch_action_to_power_w(actions, max_power_w, num_envs):
+def batch_action_to_power_w(actions: np.ndarray, max_power_w: float, num_envs: int) -> np.ndarray:
     """:func:`single_action_to_power_w` for ``num_envs`` envs: a floating-point array of
     shape ``(num_envs, 1)`` or ``(num_envs,)``, one action per env."""
     array = _as_array(actions)
@@ -75,7 +86,7 @@ def _require_float_actions(array, given, shapes):
                          f"got {_describe(given)}; integers, bools, strings and complex numbers are refused")
 
 
-def power_to_action(power_w, max_power_w):
+def power_to_action(power_w: SupportsFloat | np.ndarray, max_power_w: float) -> np.ndarray:
     """The action that commands ``power_w`` W (scalar or array): the inverse of
     :func:`single_action_to_power_w`, a = 2·P / max_power_w − 1."""
     return 2.0 * np.asarray(power_w, dtype=float) / float(max_power_w) - 1.0
@@ -105,9 +116,16 @@ def _build_batch(env, batch_size, render_mode, **keywords):
     return batch
 
 
-def _single_observation_space(task):
+def single_observation_space(task: Task) -> spaces.Box:
+    """One env's observation space: every entry of :mod:`~sls_env.tasks.observation`
+    between its bounds, float32."""
     low, high = observation_bounds(task)
     return spaces.Box(low, high, dtype=np.float32)
+
+
+def single_action_space() -> spaces.Box:
+    """One env's action space: a share of the power range in [−1, 1], float32 ``(1,)``."""
+    return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
 def _tile(frames, columns):
@@ -125,21 +143,23 @@ class _BatchBacked:
     """What both shells read from their :class:`EpisodeBatch`."""
 
     @property
-    def max_power_w(self):
+    def max_power_w(self) -> float:
+        """The commanded power at the action 1, W."""
         return self._batch.max_power_w
 
     @property
-    def control_dt(self):
+    def control_dt(self) -> float:
+        """Physical time per step, s."""
         return self._batch.control_dt
 
     @property
-    def physics(self):
+    def physics(self) -> EpisodePhysics:
         """A read-only view of the bed, the temperatures and the episodes' draws
         (:class:`~sls_env.envs.physics.EpisodePhysics`)."""
         return EpisodePhysics(self._batch)
 
     @property
-    def spec(self):
+    def spec(self) -> EnvSpec | None:
         """The spec that ``gym.make`` or ``gym.make_vec`` gave, with ``max_episode_steps``
         the most steps an episode of this env takes (the env's own clock)."""
         spec = self.__dict__.get("_spec")
@@ -151,7 +171,7 @@ class _BatchBacked:
         return spec
 
     @spec.setter
-    def spec(self, value):
+    def spec(self, value: EnvSpec | None) -> None:
         self._spec = value
 
     def _frame(self, member):
@@ -219,23 +239,26 @@ class SinterEnv(_BatchBacked, gym.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
     task_class = None
 
-    def __init__(self, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
-                 render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
-                 randomize=None):
+    def __init__(self, max_power_w: float | None = None, control_dt: float | None = None,
+                 episode_time: float | None = None, preheat_c: float | None = None, render_mode: str | None = None,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 integration_step_s: float | None = None, max_episode_steps: int | None = None,
+                 fidelity: str | None = DEFAULT_FIDELITY, difficulty: str = randomization.DEFAULT_DIFFICULTY,
+                 split: str = "train", randomize: Mapping[str, float | tuple[float, float]] | None = None) -> None:
         self._batch = _build_batch(
             self, 1, render_mode, max_power_w=max_power_w, control_dt=control_dt, episode_time=episode_time,
             preheat_c=preheat_c, integration_step_s=integration_step_s, reward_weights=reward_weights,
             max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
             randomize=randomize,
         )
-        self.observation_space = _single_observation_space(self.task)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = single_observation_space(self.task)
+        self.action_space = single_action_space()
         self._renderer = None
         self._window = None
         self._needs_reset = True
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         super().reset(seed=seed)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
@@ -245,7 +268,7 @@ class SinterEnv(_BatchBacked, gym.Env):
             self._show(self._frame(0))
         return observation, info
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = single_action_to_power_w(action, self._batch.max_power_w)
@@ -260,7 +283,7 @@ class SinterEnv(_BatchBacked, gym.Env):
             self._show(self._frame(0))
         return observation, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         """An ``(H, W, 3)`` uint8 frame in "rgb_array" mode (H and W even, as video
         encoders need); None in "human" mode, whose window steps and resets update."""
         if self.render_mode != "rgb_array":
@@ -307,10 +330,13 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 "render_fps": RENDER_FPS}
     task_class = None
 
-    def __init__(self, num_envs=1, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
-                 render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
-                 randomize=None, autoreset_mode=AutoresetMode.SAME_STEP):
+    def __init__(self, num_envs: int = 1, max_power_w: float | None = None, control_dt: float | None = None,
+                 episode_time: float | None = None, preheat_c: float | None = None, render_mode: str | None = None,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 integration_step_s: float | None = None, max_episode_steps: int | None = None,
+                 fidelity: str | None = DEFAULT_FIDELITY, difficulty: str = randomization.DEFAULT_DIFFICULTY,
+                 split: str = "train", randomize: Mapping[str, float | tuple[float, float]] | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP) -> None:
         self.num_envs = require_count("num_envs", num_envs)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self._batch = _build_batch(
@@ -320,8 +346,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             difficulty=difficulty, split=split, randomize=randomize,
         )
         self.metadata["autoreset_mode"] = self.autoreset_mode
-        self.single_observation_space = _single_observation_space(self.task)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.single_observation_space = single_observation_space(self.task)
+        self.single_action_space = single_action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
@@ -331,7 +357,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         # NEXT_STEP: ended on the last step, reset on this one; DISABLED: ended, not yet reset
         self._ended = np.zeros(self.num_envs, dtype=bool)
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         mask = self._reset_mask(options)
         if mask is not None and self._needs_reset:
             raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
@@ -376,7 +403,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             raise ValueError(f"options['reset_mask'] must mask at least one env, got {mask!r}")
         return mask.copy()
 
-    def step(self, actions):
+    def step(self, actions: np.ndarray) -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = batch_action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
@@ -430,7 +457,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
     def _params(self):
         return {name: values.copy() for name, values in self._batch.params.items()}
 
-    def render(self):
+    def render(self) -> tuple[np.ndarray, ...] | None:
         """One frame per env in "rgb_array" mode; None in "human" mode, whose window
         (the first 16 envs' frames in a grid) steps and resets update."""
         if self.render_mode != "rgb_array":

@@ -10,9 +10,11 @@ observation are compiled passes (:mod:`.tracking`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..dem.integrators import NON_FINITE_TEMPERATURE
 from ..dem.simulator import Simulator
@@ -46,6 +48,9 @@ from .tracking import (
     summarise_spread,
     track,
 )
+
+Floats = NDArray[np.float64]
+Bools = NDArray[np.bool_]
 
 
 class EpisodeBatch:
@@ -125,7 +130,7 @@ class EpisodeBatch:
         return self.settings.longest_episode
 
     # ------------------------------------------------------------------ episode
-    def reset(self, members, generators):
+    def reset(self, members: Bools, generators: Sequence[np.random.Generator]) -> NDArray[np.float32]:
         """Start fresh episodes for the masked members, each drawing its initial state,
         its parameters and its sensor noise from its own generator, in that order."""
         mask = np.asarray(members, dtype=bool)
@@ -193,7 +198,7 @@ class EpisodeBatch:
         return {member: absorption_field(xy_m, float(patchiness[member]), rngs[member], np.empty(self.count))
                 for member in chosen}
 
-    def step(self, power_w):
+    def step(self, power_w: Floats) -> tuple[Floats, Floats, Bools, Bools]:
         """Advance every member by one control interval at its own commanded power;
         returns (reward, cost, terminated, truncated), each ``(B,)``."""
         self.power_w = power_w
@@ -225,31 +230,31 @@ class EpisodeBatch:
 
     # ------------------------------------------------------------------ observations
     @property
-    def temperature_c(self):
+    def temperature_c(self) -> Floats:
         """Every member's particle temperatures, °C, ``(B, N)`` (a copy)."""
         return self.simulator.temperature_c.reshape(self.size, self.count)
 
     @property
-    def absorption_fields(self):
+    def absorption_fields(self) -> Floats | None:
         """Each member's absorbed-share multiplier of every particle, ``(B, N)`` (the
         beam share's, read-only), or None while every bed has been even."""
         return self.beam_share.fields
 
-    def beam_centers(self):
+    def beam_centers(self) -> Floats:
         """Every member's beam centre now, ``(B, 2)`` m."""
         return self._observation_centers()
 
-    def observation(self, member=None):
+    def observation(self, member: int | None = None) -> NDArray[np.float32]:
         """The observations of the last reset or step, ``(B, D)`` float32, or one member's
         ``(D,)`` (a copy)."""
         return self._observation.copy() if member is None else self._observation[member].copy()
 
-    def reward_terms(self):
+    def reward_terms(self) -> dict[str, Floats]:
         """Each signed reward term of the last step, per member (views of one copy)."""
         terms = self._terms.copy()
         return {name: terms[:, column] for column, name in enumerate(REWARD_TERMS)}
 
-    def info(self, terms):
+    def info(self, terms: dict[str, Floats]) -> dict[str, Any]:
         return {
             "time_s": self.step_count * self.control_dt,
             "laser_power_w": self.power_w.copy(),
@@ -260,7 +265,7 @@ class EpisodeBatch:
             "reward_terms": terms,
         }
 
-    def member_info(self, member, with_terms=True):
+    def member_info(self, member: int, with_terms: bool = True) -> dict[str, Any]:
         """:meth:`info` of one member with plain floats: what a single env returns."""
         stats = self._stats[member]
         return {
@@ -273,11 +278,11 @@ class EpisodeBatch:
             "reward_terms": dict(zip(REWARD_TERMS, self._terms[member].tolist())) if with_terms else {},
         }
 
-    def member_params(self, member):
+    def member_params(self, member: int) -> dict[str, float]:
         """What ``member``'s episode drew, as plain numbers."""
         return {name: values[member].item() for name, values in self.params.items()}
 
-    def episode_summary(self):
+    def episode_summary(self) -> dict[str, Floats]:
         """Share of targets sintered without degradation, particles degraded anywhere per
         target (the episode's summed cost), the energy the laser delivered, the energy
         the bed absorbed of it (its particles and the substrate below them) and the

@@ -11,7 +11,15 @@ noise of ``sensor_noise_k`` kelvin (both drawn per episode, see
 features are the controller's own knowledge and are neither delayed nor noisy.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .protocol import Task
 
 PATCH_SIZE = 7
 """The thermal-camera patch is PATCH_SIZE × PATCH_SIZE samples around the beam."""
@@ -52,7 +60,7 @@ SENSED_COLUMNS = np.array([*range(PATCH_SAMPLES), WINDOW_SHARE, UNSINTERED_SHARE
 NOISY_COLUMNS = np.array([*range(PATCH_SAMPLES), MAX_TARGET_THETA])
 """Columns that are temperatures (θ): they carry the sensor's noise."""
 
-def patch_offsets_m(beam_radius_m):
+def patch_offsets_m(beam_radius_m: float) -> NDArray[np.float64]:
     """The camera patch's sample offsets from the beam centre, ``(PATCH_SAMPLES, 2)`` m:
     a PATCH_SIZE × PATCH_SIZE grid spanning ±PATCH_HALF_WIDTH_BEAMS beam radii, row 0 the
     far side in y, as a camera image would show it."""
@@ -65,13 +73,13 @@ MAX_SENSOR_DELAY_STEPS = 2
 """The longest sensor delay any randomisation may draw, control steps."""
 
 
-def observation_names(task):
+def observation_names(task: Task) -> list[str]:
     """Every observation entry's name, in order."""
     patch = [f"patch_theta[{row},{col}]" for row in range(PATCH_SIZE) for col in range(PATCH_SIZE)]
     return patch + list(SUMMARY_NAMES) + [name for name, _, _ in task.path_features]
 
 
-def observation_bounds(task):
+def observation_bounds(task: Task) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """``(low, high)`` float32 arrays of the observation's entries."""
     low = [THETA_LOW] * PATCH_SAMPLES + [0.0, 0.0, 0.0, 0.0, 0.0, THETA_LOW]
     high = [THETA_HIGH] * PATCH_SAMPLES + [1.0, 1.0, 1.0, 1.0, 1.0, THETA_HIGH]

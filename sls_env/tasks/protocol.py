@@ -25,15 +25,29 @@ A task defines:
   finished its path is a terminal state; a hold task just runs out of time).
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..dem.beam_share import highest_absorption_scale
 from ..dem.units import celsius_to_kelvin
 from . import randomization
 from .reward import SINTERING_WINDOW_C
+
+if TYPE_CHECKING:
+    from ..dem.particles import Particles
+    from ..dem.scene import Scene
+
+Ranges = Mapping[str, tuple[float, float]]
+"""``{parameter name: (low, high)}``: what an episode draws each parameter from."""
+
+Parameters = Mapping[str, float]
+"""``{parameter name: value}``: what one episode drew."""
 
 PREHEAT_JITTER_K = 2.0
 """Each episode's bed starts at its preheat + U(−2, 2) K (one draw per episode), as a
@@ -54,14 +68,14 @@ class EpisodePlan:
     after each step), ``features`` ``(S + 1, F)`` the path features observed then, and
     ``terminal``: whether the episode's end is a terminal state."""
 
-    centers_m: np.ndarray
-    laser_on: np.ndarray
-    observed_centers_m: np.ndarray
-    features: np.ndarray
+    centers_m: NDArray[np.float64]
+    laser_on: NDArray[np.bool_]
+    observed_centers_m: NDArray[np.float64]
+    features: NDArray[np.float32]
     terminal: bool
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         return self.centers_m.shape[0]
 
 
@@ -74,26 +88,36 @@ class Task(Protocol):
     default_preheat_c: float
     beam_radius_m: float
     beam_moves: bool
-    path_features: tuple
-    parameter_names: tuple
+    path_features: tuple[tuple[str, float, float], ...]
+    """Each path feature's (name, low, high): the observation's entries after the summary."""
+    parameter_names: tuple[str, ...]
+    sintering_window_c: tuple[float, float]
+    max_absorption_scale: float
 
-    def build_scene(self, preheat_c): ...
+    def build_scene(self, preheat_c: float) -> Scene:
+        """The task's bed at ``preheat_c`` °C, laser off."""
 
-    def ranges(self, difficulty, split): ...
+    def ranges(self, difficulty: str, split: str) -> dict[str, tuple[float, float]]:
+        """What the episodes of a difficulty and split draw their parameters from."""
 
-    def draw_parameters(self, ranges, rng): ...
+    def targetable(self, particles: Particles) -> NDArray[np.bool_] | None:
+        """Which particles may be targets, ``(N,)``, or None for all of them."""
 
-    def draw_episode(self, ranges, rng, preheat_c, out):
+    def draw_parameters(self, ranges: Ranges, rng: np.random.Generator | None) -> dict[str, float]:
+        """One episode's parameters drawn from ``ranges`` (None: the nominal ones)."""
+
+    def draw_episode(self, ranges: Ranges, rng: np.random.Generator, preheat_c: float,
+                     out: NDArray[np.float64]) -> dict[str, float]:
         """Draw an episode from ``rng``: its initial temperatures (K, into ``out``) and then
         its parameters (returned as a dict)."""
 
-    def beam_substeps(self, control_dt_s, ranges):
+    def beam_substeps(self, control_dt_s: float, ranges: Ranges) -> int:
         """Beam substeps per control step for every episode drawn from ``ranges``."""
 
-    def episode_steps(self, control_dt_s, params, episode_time_s=None):
+    def episode_steps(self, control_dt_s: float, params: Parameters, episode_time_s: float | None = None) -> int:
         """The control steps of an episode with these parameters."""
 
-    def plan_episode(self, params, control_dt_s, substeps, steps):
+    def plan_episode(self, params: Parameters, control_dt_s: float, substeps: int, steps: int) -> EpisodePlan:
         """The :class:`EpisodePlan` of an episode with these parameters."""
 
 
@@ -110,29 +134,30 @@ class TaskBase:
     unbounded where its absorbed fraction is a fit, 1/A where the scale multiplies a
     measured absorptance A, which cannot pass 1."""
 
-    def targetable(self, particles):
+    def targetable(self, particles: Particles) -> NDArray[np.bool_] | None:
         """Which particles may be targets, ``(N,)`` bool, or None for all of them: a task
         whose bed holds layers below the one it builds counts the fresh layer only."""
         return None
 
-    def ranges(self, difficulty=randomization.DEFAULT_DIFFICULTY, split="train"):
+    def ranges(self, difficulty: str = randomization.DEFAULT_DIFFICULTY,
+               split: str = "train") -> dict[str, tuple[float, float]]:
         return randomization.physics_ranges(difficulty, split)
 
-    def nominal_parameters(self):
+    def nominal_parameters(self) -> dict[str, float]:
         """The parameters of the fixed task (difficulty "easy"): no draw needed."""
         return randomization.draw(self.ranges("easy"), None, self.parameter_names)
 
-    def nominal_plan(self, control_dt_s, steps=None):
+    def nominal_plan(self, control_dt_s: float, steps: int | None = None) -> EpisodePlan:
         """The fixed task's plan; ``steps`` defaults to the episode's own length."""
         params = self.nominal_parameters()
         substeps = self.beam_substeps(control_dt_s, self.ranges("easy"))
         steps = self.episode_steps(control_dt_s, params) if steps is None else steps
         return self.plan_episode(params, control_dt_s, substeps, steps)
 
-    def draw_parameters(self, ranges, rng):
+    def draw_parameters(self, ranges: Ranges, rng: np.random.Generator | None) -> dict[str, float]:
         return randomization.draw(ranges, rng, self.parameter_names)
 
-    def initial_temperatures_k(self, preheat_c, rng, out):
+    def initial_temperatures_k(self, preheat_c: float, rng: np.random.Generator, out: NDArray[np.float64]) -> None:
         """Into ``out`` ``(N,)``: preheat + U(−2, 2) K + N(0, 0.5 K) per particle (clipped
         at 3σ) + the drawn ``preheat_offset_k``. These draws come first in an episode's
         stream, so a fixed-difficulty episode starts as the first versions' did."""
@@ -143,7 +168,8 @@ class TaskBase:
         np.minimum(out, 3 * PARTICLE_NOISE_K, out=out)
         out += celsius_to_kelvin(preheat_c) + offset
 
-    def draw_episode(self, ranges, rng, preheat_c, out):
+    def draw_episode(self, ranges: Ranges, rng: np.random.Generator, preheat_c: float,
+                     out: NDArray[np.float64]) -> dict[str, float]:
         """An episode's initial temperatures (into ``out``) and then its parameters, from
         one generator, in that order."""
         self.initial_temperatures_k(preheat_c, rng, out)
