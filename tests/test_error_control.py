@@ -38,7 +38,8 @@ error control (its arithmetic is what old results were computed with): the bound
 held to here is its measured envelope on this grid, 0.78 × max(1, ΔT / 100 K) × this at
 worst (docs/stability.md), not a promise."""
 
-BOUNDS_K = {**{name: preset.error_bound_k for name, preset in FIDELITY_PRESETS.items()}, "legacy-euler": LEGACY_ENVELOPE_K}
+BOUNDS_K = {**{name: preset.error_bound_k for name, preset in FIDELITY_PRESETS.items()},
+            "legacy-euler": LEGACY_ENVELOPE_K}
 
 REFERENCE_CELLS = {
     "sls_env/StaticSpot-v1": {1e-5: POWERS_W, 1e-3: POWERS_W, 1e-2: (1.0, 1e4), 5e-2: (1.0,)},

@@ -6,13 +6,12 @@ steps too long to run. What scenes and the simulator refuse is in test_scene_val
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import assert_message_names
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sls_env  # noqa: F401  (registers the ids)
 from sls_env.envs.settings import MAX_EPISODE_STEPS, MAX_POWER_W, MAX_SUBSTEPS_PER_STEP
-
-from helpers import assert_message_names
 
 BAD_ACTIONS = [
     ("0.5", "floating-point"),

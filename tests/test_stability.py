@@ -126,7 +126,8 @@ def env_rollout(env, actions, seed=0):
 
 
 # ---------------------------------------------------------------------- thermal cases
-@pytest.mark.parametrize("fidelity, integration_step_s", [("fast", None), ("legacy-euler", None), ("legacy-euler", 1.0)])
+@pytest.mark.parametrize("fidelity, integration_step_s",
+                         [("fast", None), ("legacy-euler", None), ("legacy-euler", 1.0)])
 def test_fifty_watts_on_static_spot(fidelity, integration_step_s):
     # "fast": RKL2 takes as many stages as the Gershgorin bound, whose radiative 4ζσA·T³
     # term grows as the spot heats to thousands of kelvin, asks for. Substepped Euler:
@@ -381,9 +382,9 @@ which do not radiate, without bound). The whole grid is the ``benchmark``-marked
 
 
 def physical_task(kind):
-    from sls_env.tasks.layer_scan import LayerScanTask
-
     from helpers import physical_spot_task
+
+    from sls_env.tasks.layer_scan import LayerScanTask
 
     return LayerScanTask() if kind == "moving" else physical_spot_task()
 
@@ -503,7 +504,8 @@ def elastic_energy_j(particles, box, law, material):
         contacts = 0.5 * law.normal_stiffness_n_m * np.sum(overlap**2)
     else:
         effective = radii[pairs[:, 0]] * radii[pairs[:, 1]] / (radii[pairs[:, 0]] + radii[pairs[:, 1]])
-        contacts = np.sum(8.0 / 15.0 * mechanics.hertz_effective_modulus_pa(material) * np.sqrt(effective) * overlap**2.5)
+        modulus_pa = mechanics.hertz_effective_modulus_pa(material)
+        contacts = np.sum(8.0 / 15.0 * modulus_pa * np.sqrt(effective) * overlap**2.5)
     penetration = np.maximum(radii[:, None] - box.plane_distances_m(particles.positions_m), 0.0)
     return float(contacts + 0.5 * law.wall_stiffness_n_m * np.sum(penetration**2))
 

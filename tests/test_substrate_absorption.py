@@ -7,6 +7,7 @@ no substrate share."""
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import physical_spot_task
 
 import sls_env  # noqa: F401 (registers the envs)
 from sls_env.dem import physical_scene
@@ -14,8 +15,6 @@ from sls_env.dem.absorption import DepthFootprint
 from sls_env.dem.material import PA12
 from sls_env.dem.simulator import Simulator
 from sls_env.envs.core import EpisodeBatch
-
-from helpers import physical_spot_task
 
 ABSORBED_SHARE_RANGE = (0.85, 0.97)
 CLOSURE = 1e-9
@@ -102,7 +101,8 @@ def test_a_still_beam_on_the_physical_bed_absorbs_its_share_and_the_books_close(
     share = summary["energy_absorbed_j"] / delivered
     assert np.all((share >= ABSORBED_SHARE_RANGE[0]) & (share <= ABSORBED_SHARE_RANGE[1]))
     np.testing.assert_allclose(share[0], share[1], rtol=1e-12)  # the same shares at either power
-    np.testing.assert_allclose(summary["energy_absorbed_j"] + batch.simulator.ledger.reflected_j, delivered, rtol=CLOSURE)
+    reflected_j = batch.simulator.ledger.reflected_j
+    np.testing.assert_allclose(summary["energy_absorbed_j"] + reflected_j, delivered, rtol=CLOSURE)
 
 
 @pytest.mark.parametrize("env_id", ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"])

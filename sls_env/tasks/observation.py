@@ -13,13 +13,16 @@ features are the controller's own knowledge and are neither delayed nor noisy.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from .protocol import Task
+
+class _Observed(Protocol):
+    """What the observation's layout reads of a task: its path features' (name, low, high)."""
+
+    path_features: tuple[tuple[str, float, float], ...]
 
 PATCH_SIZE = 7
 """The thermal-camera patch is PATCH_SIZE × PATCH_SIZE samples around the beam."""
@@ -73,13 +76,13 @@ MAX_SENSOR_DELAY_STEPS = 2
 """The longest sensor delay any randomisation may draw, control steps."""
 
 
-def observation_names(task: Task) -> list[str]:
+def observation_names(task: _Observed) -> list[str]:
     """Every observation entry's name, in order."""
     patch = [f"patch_theta[{row},{col}]" for row in range(PATCH_SIZE) for col in range(PATCH_SIZE)]
     return patch + list(SUMMARY_NAMES) + [name for name, _, _ in task.path_features]
 
 
-def observation_bounds(task: Task) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+def observation_bounds(task: _Observed) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """``(low, high)`` float32 arrays of the observation's entries."""
     low = [THETA_LOW] * PATCH_SAMPLES + [0.0, 0.0, 0.0, 0.0, 0.0, THETA_LOW]
     high = [THETA_HIGH] * PATCH_SAMPLES + [1.0, 1.0, 1.0, 1.0, 1.0, THETA_HIGH]
