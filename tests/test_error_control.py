@@ -24,7 +24,7 @@ from sls_env.dem.integrators import RKL2, Exponential, equal_steps
 from sls_env.dem.kernels import SPREAD_SCALE_K
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
-from sls_env.envs.core import MAX_POWER_W
+from sls_env.envs.settings import MAX_POWER_W
 
 TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 POWERS_W = (1.0, 10.0, 100.0, 1e3, 1e4)
@@ -38,7 +38,8 @@ error control (its arithmetic is what old results were computed with): the bound
 held to here is its measured envelope on this grid, 0.78 × max(1, ΔT / 100 K) × this at
 worst (docs/stability.md), not a promise."""
 
-BOUNDS_K = {**{name: preset.error_bound_k for name, preset in FIDELITY_PRESETS.items()}, "legacy-euler": LEGACY_ENVELOPE_K}
+BOUNDS_K = {**{name: preset.error_bound_k for name, preset in FIDELITY_PRESETS.items()},
+            "legacy-euler": LEGACY_ENVELOPE_K}
 
 REFERENCE_CELLS = {
     "sls_env/StaticSpot-v1": {1e-5: POWERS_W, 1e-3: POWERS_W, 1e-2: (1.0, 1e4), 5e-2: (1.0,)},

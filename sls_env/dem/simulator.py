@@ -10,12 +10,16 @@ thermal histories (each with its own laser power, beam position and conductivity
 on one shared bed.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from . import absorption
+from . import absorption, mechanics
 from . import contacts as contact_search
-from . import mechanics
+from .beam_share import BeamShare, measured_absorptance
 from .conductance import LaplacianPattern, conduction_laplacian
 from .consolidation import ConsolidationState
 from .effects import HEAT_EFFECTS, KNOWN_EFFECTS
@@ -29,6 +33,18 @@ from .latent_heat import MeltState
 from .units import kelvin_to_celsius
 from .validation import require_choice, require_positive
 
+if TYPE_CHECKING:
+    from .integrators import (
+        RKL2,
+        ExplicitEuler,
+        Exponential,
+        SubsteppedEuler,
+        ThetaMethod,
+    )
+    from .scene import Scene
+
+    Integrator = ExplicitEuler | SubsteppedEuler | RKL2 | ThetaMethod | Exponential
+
 VERLET_SKIN_FRACTION = 0.3
 """Verlet-list skin as a share of the smallest radius (dimensionless): candidate pairs
 are re-searched only after some particle has moved half of it."""
@@ -40,8 +56,8 @@ class Simulator:
     laws' safe step and may not exceed their critical step. ``backend`` picks how the
     explicit schemes evaluate the heat rate (see :data:`sls_env.dem.heat.BACKENDS`)."""
 
-    def __init__(self, scene, integrator="substepped_euler", batch_size=None, mechanical_step_s=None,
-                 backend="compiled"):
+    def __init__(self, scene: Scene, integrator: str | Integrator = "substepped_euler", batch_size: int | None = None,
+                 mechanical_step_s: float | None = None, backend: str = "compiled") -> None:
         if batch_size is not None and (int(batch_size) != batch_size or batch_size < 1):
             raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
         self.scene = scene
@@ -82,24 +98,30 @@ class Simulator:
             self._build_heat_model()
 
         self.footprint = None
+        self.beam_share = None
+        """Each member's share of its beam (:class:`~sls_env.dem.beam_share.BeamShare`):
+        the power gain, absorption scale and uneven bed of a caller that deposits through
+        :meth:`advance_deposit`; None without a laser."""
         self._deposit = None  # the absorbed shares at the beam centres now, made when first needed
         if "laser" in self.effects:
             if "depth_absorption" in self.effects:
-                self.footprint = absorption.DepthFootprint(scene.laser, scene.depth_absorption, self.particles.positions_m,
+                self.footprint = absorption.DepthFootprint(scene.laser, scene.depth_absorption,
+                                                           self.particles.positions_m,
                                                            self.particles.radii_m, self._visible_fraction)
             else:
                 self.footprint = BeamFootprint(scene.laser, self.particles.positions_m, self.particles.radii_m,
                                                self._visible_fraction)
+            self.beam_share = BeamShare(self._members, self.particles.count, measured_absorptance(scene), self.ledger)
             self._beam_center_m = np.tile(np.asarray(scene.laser.center_m, dtype=float), (self._members, 1))
             self._laser_power_w = np.full(self._members, float(scene.laser.power_w))
 
     # ------------------------------------------------------------------ queries
     @property
-    def runs_heat(self):
+    def runs_heat(self) -> bool:
         return any(name in HEAT_EFFECTS for name in self.effects)
 
     @property
-    def temperature_k(self):
+    def temperature_k(self) -> NDArray[np.float64]:
         """``(N,)`` without a batch, ``(B, N)`` with one (a copy)."""
         return self._per_member(self._temperature_k)
 
@@ -108,29 +130,29 @@ class Simulator:
         without a batch, ``(B, N)`` with one."""
         return state[:, 0].copy() if self.batch_size is None else state.T.copy()
 
-    def temperatures_k_view(self):
+    def temperatures_k_view(self) -> NDArray[np.float64]:
         """The ``(N, B)`` temperature array itself, K (B = 1 without a batch), for
         per-step bookkeeping that must not pay for a copy: read it, never write it."""
         return self._temperature_k
 
     @property
-    def temperature_c(self):
+    def temperature_c(self) -> NDArray[np.float64]:
         return kelvin_to_celsius(self.temperature_k)
 
     @property
-    def melted_fraction(self):
+    def melted_fraction(self) -> NDArray[np.float64] | None:
         """Each particle's melted fraction f (dimensionless, 0–1), shaped as
         :attr:`temperature_k` (a copy); None for a scene without latent heat."""
         return None if self._melt is None else self._per_member(self._melt.fraction)
 
     @property
-    def consolidation(self):
+    def consolidation(self) -> NDArray[np.float64] | None:
         """Each particle's consolidation state C (0 loose powder, 1 fully dense), shaped as
         :attr:`temperature_k` (a copy); None for a scene without consolidation."""
         return None if self._consolidation is None else self._per_member(self._consolidation.consolidation)
 
     @property
-    def consolidated(self):
+    def consolidated(self) -> NDArray[np.bool_] | None:
         """Whether each particle has consolidated, C ≥ the scene's
         ``consolidation.consolidated_threshold``, shaped as :attr:`temperature_k`; None
         for a scene without consolidation."""
@@ -138,30 +160,30 @@ class Simulator:
         return None if state is None else state >= self.scene.consolidation.consolidated_threshold
 
     @property
-    def beam_center_m(self):
+    def beam_center_m(self) -> NDArray[np.float64]:
         return self._beam_center_m[0].copy() if self.batch_size is None else self._beam_center_m.copy()
 
     @property
-    def conductivity_scale(self):
+    def conductivity_scale(self) -> NDArray[np.float64]:
         """Each batch member's factor on its contact conductances, ``(B,)`` (B = 1 without
         a batch; a copy). All ones unless :meth:`set_conductivity_scale` changed it."""
         return self._conductivity_scale.copy()
 
-    def stability_limit_s(self):
+    def stability_limit_s(self) -> float | NDArray[np.float64]:
         """The forward-Euler bound of the current conductance graph and temperatures."""
         return self.heat_model.stability_limit_s(self._temperature_k)
 
-    def center_particle(self, beam_center_m=None):
+    def center_particle(self, beam_center_m: ArrayLike | None = None) -> int:
         """Index of the surface particle nearest the beam centre (where the paper measures)."""
         center = self.scene.laser.center_m if beam_center_m is None else beam_center_m
         return int(self.footprint.nearest_particles(center)[0])
 
-    def energy_balance_error_j(self):
+    def energy_balance_error_j(self) -> float | NDArray[np.float64]:
         """Stored heat gained minus heat booked for every effect, J per batch member."""
         error = self.ledger.balance_error_j(self._temperature_k)
         return float(error[0]) if self.batch_size is None else error
 
-    def describe(self):
+    def describe(self) -> str:
         """What this scene runs and what it skips, in words a user can check."""
         scene = self.scene
         lines = [
@@ -175,7 +197,8 @@ class Simulator:
             f"{len(scene.box.planes())} planes at {kelvin_to_celsius(scene.surroundings.wall_temperature_k):g} °C",
             "convection": f"h = {scene.surroundings.convection_coefficient_w_m2k:g} W/(m²·K) on "
             f"{int(np.count_nonzero(self.exposed_area_m2))} surface particles",
-            "radiation": f"ζ = {scene.material.emissivity:g} to {kelvin_to_celsius(scene.surroundings.ambient_temperature_k):g} °C",
+            "radiation": f"ζ = {scene.material.emissivity:g} to "
+            f"{kelvin_to_celsius(scene.surroundings.ambient_temperature_k):g} °C",
             "laser": (
                 f"r_l = {scene.laser.radius_m * 1e6:g} µm, absorbed through the depth (below)"
                 if "depth_absorption" in self.effects
@@ -185,7 +208,8 @@ class Simulator:
                 else ""
             ),
             "depth_absorption": self.footprint.describe() if "depth_absorption" in self.effects else "",
-            "contact_forces": f"{scene.mechanics.normal_model} normal, restitution {scene.mechanics.restitution_coefficient:g}, "
+            "contact_forces": f"{scene.mechanics.normal_model} normal, "
+            f"restitution {scene.mechanics.restitution_coefficient:g}, "
             f"μ = {scene.mechanics.friction_coefficient:g}",
             "wall_forces": f"k_b = {scene.mechanics.wall_stiffness_n_m:g} N/m",
             "gravity": f"g = {tuple(scene.gravity_m_s2)} m/s²",
@@ -197,7 +221,8 @@ class Simulator:
                 else ""
             ),
             "gas_conduction": (
-                f"k_g = {scene.gas_gap.gas_conductivity_w_mk:g} W/(m·K), ℓ = {scene.gas_gap.jump_length_m * 1e6:.3g} µm, "
+                f"k_g = {scene.gas_gap.gas_conductivity_w_mk:g} W/(m·K), "
+                f"ℓ = {scene.gas_gap.jump_length_m * 1e6:.3g} µm, "
                 f"reach {scene.gas_gap.reach_fraction:g}·r_min, {len(self._conducting.pairs)} pairs "
                 f"({len(self._conducting.pairs) - self._conducting.contact_count} beyond touching)"
                 if self._conducting is not None and scene.gas_gap is not None
@@ -232,7 +257,7 @@ class Simulator:
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ stepping
-    def set_laser(self, power_w=None, beam_center_m=None):
+    def set_laser(self, power_w: ArrayLike | None = None, beam_center_m: ArrayLike | None = None) -> None:
         """Set the laser power (W; scalar or one per batch member) and beam centre (x, y in m)."""
         if power_w is not None:
             power = np.broadcast_to(np.asarray(power_w, dtype=float), (self._members,))
@@ -248,7 +273,7 @@ class Simulator:
                 self._beam_center_m = center.copy()
                 self._deposit = None  # the beam moved: its shares are looked up again
 
-    def set_conductivity_scale(self, scale, members=None):
+    def set_conductivity_scale(self, scale: ArrayLike, members: NDArray[np.bool_] | None = None) -> None:
         """Multiply each batch member's particle–particle contact conductances G_ij by its
         own factor s_b (dimensionless): the member then conducts like a material of
         conductivity s_b·λ (G is proportional to λ, see
@@ -297,7 +322,8 @@ class Simulator:
             self.heat_model.set_conductivity_scale(updated)
         self._conductivity_scale = updated
 
-    def advance(self, duration_s, laser_power_w=None, beam_center_m=None):
+    def advance(self, duration_s: float, laser_power_w: ArrayLike | None = None,
+                beam_center_m: ArrayLike | None = None) -> None:
         """Advance by ``duration_s`` seconds with the laser held at the given power and
         position over the whole interval (a piecewise-constant source)."""
         duration_s = require_positive("duration_s", duration_s, "s")
@@ -313,14 +339,14 @@ class Simulator:
         finite_or_raise(self._temperature_k, compiled=self.backend == "compiled")
         self._tick(duration_s)
 
-    def advance_deposit(self, duration_s, deposit):
+    def advance_deposit(self, duration_s: float, deposit: LaserDeposit) -> None:
         """Advance a static bed by ``duration_s`` seconds with the absorbed heat given as a
         :class:`~sls_env.dem.laser.LaserDeposit`, for a caller that looked up the beam's
-        shares itself and checks its arguments and the result (the envs, whose beam
-        schedule holds every substep's deposit and whose bookkeeping tests the
-        temperatures for finiteness): ``duration_s`` a positive float, the deposit's
-        powers finite and non-negative, one per member. The simulator's own beam
-        (:meth:`set_laser`) is left as it was."""
+        shares once and checks its arguments and the result (the envs, whose beam
+        schedule hands every substep's lookups to :attr:`beam_share`, which builds the
+        deposits, and whose bookkeeping tests the temperatures for finiteness):
+        ``duration_s`` a positive float, the deposit's powers finite and non-negative, one
+        per member. The simulator's own beam (:meth:`set_laser`) is left as it was."""
         self._advance_static(duration_s, deposit)
         self._tick(duration_s)
 
@@ -360,7 +386,7 @@ class Simulator:
         self._time_carry_s = (total - self.time_s) - increment
         self.time_s = total
 
-    def reset_temperatures(self, members=None, temperature_k=None):
+    def reset_temperatures(self, members: ArrayLike | None = None, temperature_k: ArrayLike | None = None) -> None:
         """Return batch members (a boolean mask; all by default) to a uniform or
         per-particle temperature (their melted fractions to its melting curve, and to loose
         powder with consolidation), and open their energy books afresh."""
@@ -403,8 +429,9 @@ class Simulator:
                                             scene.material.conductivity_w_mk, "conduction" in self.effects, gas)
         self._laplacian_pattern = LaplacianPattern(self.particles.count, self._conducting.pairs)
         if "consolidation" in self.effects:
-            self._consolidation = ConsolidationState(scene.consolidation, self._conducting, radii, self.heat_capacity_j_k,
-                                                     scene.material.conductivity_w_mk, gas, self._temperature_k)
+            self._consolidation = ConsolidationState(scene.consolidation, self._conducting, radii,
+                                                     self.heat_capacity_j_k, scene.material.conductivity_w_mk, gas,
+                                                     self._temperature_k)
             if self._melt is not None:  # start from the latent-heat model's melt, as every later step does
                 self._consolidation.reset(np.ones(self._members, dtype=bool), self._temperature_k, self._melt.fraction)
 
@@ -461,12 +488,15 @@ class Simulator:
     # ------------------------------------------------------------------ mechanics
     def _set_up_mechanics(self, mechanical_step_s):
         scene = self.scene
-        critical = mechanics.critical_step_s(scene.mechanics, scene.material, self.particles.masses_kg, self.particles.radii_m)
+        critical = mechanics.critical_step_s(scene.mechanics, scene.material, self.particles.masses_kg,
+                                             self.particles.radii_m)
         if mechanical_step_s is None:
             self.mechanical_step_s = critical
         else:
             step = require_positive("mechanical_step_s", mechanical_step_s, "s")
-            bound = critical / mechanics.SPRING_STEP_SAFETY if scene.mechanics.normal_model == "hooke" else critical / mechanics.RAYLEIGH_STEP_SAFETY
+            safety = (mechanics.SPRING_STEP_SAFETY if scene.mechanics.normal_model == "hooke"
+                      else mechanics.RAYLEIGH_STEP_SAFETY)
+            bound = critical / safety
             if step > bound:
                 raise ValueError(
                     f"mechanical_step_s {step:.3e} s exceeds the critical step {bound:.3e} s of these "
@@ -490,7 +520,8 @@ class Simulator:
         if len(pairs) == 0:
             return pairs
         gaps = -contact_search.overlaps_m(self.particles.positions_m, self.particles.radii_m, pairs)
-        reach = (self.particles.radii_m[pairs[:, 0]] + self.particles.radii_m[pairs[:, 1]]) * contact_search.CONTACT_TOLERANCE
+        radii = self.particles.radii_m
+        reach = (radii[pairs[:, 0]] + radii[pairs[:, 1]]) * contact_search.CONTACT_TOLERANCE
         return pairs[gaps <= reach]
 
     def _advance_moving(self, duration_s, laser_w):
@@ -513,10 +544,12 @@ class Simulator:
             if "gravity" in self.effects:
                 forces += self.particles.masses_kg[:, None] * gravity
             if scene.mechanics.background_damping_per_s > 0.0:
-                forces -= scene.mechanics.background_damping_per_s * self.particles.masses_kg[:, None] * self.particles.velocities_m_s
+                damping = scene.mechanics.background_damping_per_s
+                forces -= damping * self.particles.masses_kg[:, None] * self.particles.velocities_m_s
             if self.runs_heat:
                 self._build_heat_model(pairs)
-                self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, step, laser_w, self.ledger)
+                self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, step, laser_w,
+                                                              self.ledger)
                 if self._melt is not None:
                     self._melt.settle(self._temperature_k)
             mechanics.integrate_motion(self.particles, forces, step, scene.mechanics.integrator)

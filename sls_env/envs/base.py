@@ -1,22 +1,31 @@
 """Gymnasium shells around :class:`~sls_env.envs.core.EpisodeBatch`: a single env and a
 natively batched vector env that share every line of episode logic."""
 
+from __future__ import annotations
+
 import dataclasses
 import math
-import sys
+from collections.abc import Mapping
+from typing import Any, SupportsFloat
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from gymnasium.wrappers import TimeLimit
 
 from ..tasks import randomization
 from ..tasks.observation import observation_bounds
-from .core import DEFAULT_FIDELITY, EpisodeBatch, require_count
+from ..tasks.protocol import Task
+from ..tasks.reward import RewardWeights
+from .core import EpisodeBatch
 from .physics import EpisodePhysics
+from .settings import DEFAULT_FIDELITY, EpisodeSettings, require_count
+
+Observation = np.ndarray
+"""An observation: float32, ``(D,)`` for a single env and ``(num_envs, D)`` for a vector env."""
 
 RENDER_MODES = ("human", "rgb_array")
 
@@ -25,11 +34,12 @@ RENDER_FPS = 20
 so a video plays in slow motion (× control_dt · RENDER_FPS: ×0.02 at 1 ms steps); every
 frame says so, and shows the episode's time."""
 
+
 def _describe(value):
     return f"{value!r} ({type(value).__name__}{f', dtype {value.dtype}' if isinstance(value, np.ndarray) else ''})"
 
 
-def single_action_to_power_w(action, max_power_w):
+def single_action_to_power_w(action: np.ndarray, max_power_w: float) -> np.ndarray:
     """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1], for a single env's action:
     a floating-point array of shape (1,). Anything else, and a NaN or infinite action,
     is refused before anything changes."""
@@ -43,7 +53,7 @@ def single_action_to_power_w(action, max_power_w):
     raise ValueError(f"action must be a float array of shape (1,), got shape {array.shape}: {_describe(action)}")
 
 
-def batch_action_to_power_w(actions, max_power_w, num_envs):
+def batch_action_to_power_w(actions: np.ndarray, max_power_w: float, num_envs: int) -> np.ndarray:
     """:func:`single_action_to_power_w` for ``num_envs`` envs: a floating-point array of
     shape ``(num_envs, 1)`` or ``(num_envs,)``, one action per env."""
     array = _as_array(actions)
@@ -76,7 +86,7 @@ def _require_float_actions(array, given, shapes):
                          f"got {_describe(given)}; integers, bools, strings and complex numbers are refused")
 
 
-def power_to_action(power_w, max_power_w):
+def power_to_action(power_w: SupportsFloat | np.ndarray, max_power_w: float) -> np.ndarray:
     """The action that commands ``power_w`` W (scalar or array): the inverse of
     :func:`single_action_to_power_w`, a = 2·P / max_power_w − 1."""
     return 2.0 * np.asarray(power_w, dtype=float) / float(max_power_w) - 1.0
@@ -101,37 +111,21 @@ def _build_batch(env, batch_size, render_mode, **keywords):
     _check_render_mode(render_mode)
     env.task = env.task_class()
     env.render_mode = render_mode
-    batch = EpisodeBatch(env.task, batch_size, **keywords)
+    batch = EpisodeBatch(EpisodeSettings.from_keywords(env.task, **keywords), batch_size)
     env.metadata = dict(type(env).metadata)
     return batch
 
 
-def _single_observation_space(task):
+def single_observation_space(task: Task) -> spaces.Box:
+    """One env's observation space: every entry of :mod:`~sls_env.tasks.observation`
+    between its bounds, float32."""
     low, high = observation_bounds(task)
     return spaces.Box(low, high, dtype=np.float32)
 
 
-_TIME_LIMIT_RESET = TimeLimit.reset.__code__
-
-
-def _time_limit_over(env):
-    """The tightest ``max_episode_steps`` of the TimeLimit wrappers resetting ``env`` now,
-    or None.
-
-    ``gym.make(id, max_episode_steps=n)`` gives n to a TimeLimit wrapped around the env
-    after it is built, never to the env (Gymnasium leaves ``env.unwrapped.spec`` without
-    it), so the env finds the wrapper among the callers of its own reset: the wrapper's
-    limit holds for exactly the episodes it resets."""
-    limit = None
-    frame = sys._getframe(2)
-    while frame is not None:
-        if frame.f_code is _TIME_LIMIT_RESET:
-            wrapper = frame.f_locals.get("self")
-            if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
-                steps = wrapper._max_episode_steps
-                limit = steps if limit is None else min(limit, steps)
-        frame = frame.f_back
-    return limit
+def single_action_space() -> spaces.Box:
+    """One env's action space: a share of the power range in [−1, 1], float32 ``(1,)``."""
+    return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
 def _tile(frames, columns):
@@ -149,21 +143,23 @@ class _BatchBacked:
     """What both shells read from their :class:`EpisodeBatch`."""
 
     @property
-    def max_power_w(self):
+    def max_power_w(self) -> float:
+        """The commanded power at the action 1, W."""
         return self._batch.max_power_w
 
     @property
-    def control_dt(self):
+    def control_dt(self) -> float:
+        """Physical time per step, s."""
         return self._batch.control_dt
 
     @property
-    def physics(self):
+    def physics(self) -> EpisodePhysics:
         """A read-only view of the bed, the temperatures and the episodes' draws
         (:class:`~sls_env.envs.physics.EpisodePhysics`)."""
         return EpisodePhysics(self._batch)
 
     @property
-    def spec(self):
+    def spec(self) -> EnvSpec | None:
         """The spec that ``gym.make`` or ``gym.make_vec`` gave, with ``max_episode_steps``
         the most steps an episode of this env takes (the env's own clock)."""
         spec = self.__dict__.get("_spec")
@@ -175,7 +171,7 @@ class _BatchBacked:
         return spec
 
     @spec.setter
-    def spec(self, value):
+    def spec(self, value: EnvSpec | None) -> None:
         self._spec = value
 
     def _frame(self, member):
@@ -231,11 +227,11 @@ class SinterEnv(_BatchBacked, gym.Env):
     before anything changes. Integers are refused too: an action is a share of the power
     range, and a uint8 255 or a True taken as one would command full power.
 
-    ``max_episode_steps`` (the keyword, or ``gym.make``'s, which reaches the env through
-    its TimeLimit wrapper) cuts the episode short: the env truncates it itself, so the
-    observation's share of the episode left reaches 0 and the last info holds the episode
-    summary. ``spec.max_episode_steps`` is the most steps an episode takes. Keywords that
-    would give more than ``core.MAX_EPISODE_STEPS`` (10⁶) steps are refused.
+    The keyword ``max_episode_steps`` cuts the episode short: the env truncates it itself,
+    so the observation's share of the episode left reaches 0 and the last info holds the
+    episode summary (the routes that hand it to the env are each env's Episode End).
+    ``spec.max_episode_steps`` is the most steps an episode takes. Keywords that would
+    give more than ``settings.MAX_EPISODE_STEPS`` (10⁶) steps are refused.
 
     ``render_mode``: "rgb_array" frames (even-sized, captioned with the episode's time and
     the playback speed: :data:`RENDER_FPS` frames per second, one per control step), or
@@ -244,28 +240,27 @@ class SinterEnv(_BatchBacked, gym.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
     task_class = None
 
-    def __init__(self, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
-                 render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
-                 randomize=None):
+    def __init__(self, max_power_w: float | None = None, control_dt: float | None = None,
+                 episode_time: float | None = None, preheat_c: float | None = None, render_mode: str | None = None,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 integration_step_s: float | None = None, max_episode_steps: int | None = None,
+                 fidelity: str | None = DEFAULT_FIDELITY, difficulty: str = randomization.DEFAULT_DIFFICULTY,
+                 split: str = "train", randomize: Mapping[str, float | tuple[float, float]] | None = None) -> None:
         self._batch = _build_batch(
             self, 1, render_mode, max_power_w=max_power_w, control_dt=control_dt, episode_time=episode_time,
             preheat_c=preheat_c, integration_step_s=integration_step_s, reward_weights=reward_weights,
             max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
             randomize=randomize,
         )
-        self._own_step_limit = self._batch.step_limit
-        self.observation_space = _single_observation_space(self.task)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = single_observation_space(self.task)
+        self.action_space = single_action_space()
         self._renderer = None
         self._window = None
         self._needs_reset = True
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         super().reset(seed=seed)
-        wrapper_limit = _time_limit_over(self)
-        own = self._own_step_limit
-        self._batch.step_limit = own if wrapper_limit is None else wrapper_limit if own is None else min(own, wrapper_limit)
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
@@ -274,7 +269,7 @@ class SinterEnv(_BatchBacked, gym.Env):
             self._show(self._frame(0))
         return observation, info
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = single_action_to_power_w(action, self._batch.max_power_w)
@@ -289,7 +284,7 @@ class SinterEnv(_BatchBacked, gym.Env):
             self._show(self._frame(0))
         return observation, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         """An ``(H, W, 3)`` uint8 frame in "rgb_array" mode (H and W even, as video
         encoders need); None in "human" mode, whose window steps and resets update."""
         if self.render_mode != "rgb_array":
@@ -336,10 +331,13 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 "render_fps": RENDER_FPS}
     task_class = None
 
-    def __init__(self, num_envs=1, max_power_w=None, control_dt=None, episode_time=None, preheat_c=None,
-                 render_mode=None, reward_weights=None, integration_step_s=None, max_episode_steps=None,
-                 fidelity=DEFAULT_FIDELITY, difficulty=randomization.DEFAULT_DIFFICULTY, split="train",
-                 randomize=None, autoreset_mode=AutoresetMode.SAME_STEP):
+    def __init__(self, num_envs: int = 1, max_power_w: float | None = None, control_dt: float | None = None,
+                 episode_time: float | None = None, preheat_c: float | None = None, render_mode: str | None = None,
+                 reward_weights: RewardWeights | Mapping[str, float] | None = None,
+                 integration_step_s: float | None = None, max_episode_steps: int | None = None,
+                 fidelity: str | None = DEFAULT_FIDELITY, difficulty: str = randomization.DEFAULT_DIFFICULTY,
+                 split: str = "train", randomize: Mapping[str, float | tuple[float, float]] | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP) -> None:
         self.num_envs = require_count("num_envs", num_envs)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self._batch = _build_batch(
@@ -349,8 +347,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             difficulty=difficulty, split=split, randomize=randomize,
         )
         self.metadata["autoreset_mode"] = self.autoreset_mode
-        self.single_observation_space = _single_observation_space(self.task)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.single_observation_space = single_observation_space(self.task)
+        self.single_action_space = single_action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
@@ -360,7 +358,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         # NEXT_STEP: ended on the last step, reset on this one; DISABLED: ended, not yet reset
         self._ended = np.zeros(self.num_envs, dtype=bool)
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         mask = self._reset_mask(options)
         if mask is not None and self._needs_reset:
             raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
@@ -405,7 +404,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             raise ValueError(f"options['reset_mask'] must mask at least one env, got {mask!r}")
         return mask.copy()
 
-    def step(self, actions):
+    def step(self, actions: np.ndarray) -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         power = batch_action_to_power_w(actions, self._batch.max_power_w, self.num_envs)
@@ -459,7 +458,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
     def _params(self):
         return {name: values.copy() for name, values in self._batch.params.items()}
 
-    def render(self):
+    def render(self) -> tuple[np.ndarray, ...] | None:
         """One frame per env in "rgb_array" mode; None in "human" mode, whose window
         (the first 16 envs' frames in a grid) steps and resets update."""
         if self.render_mode != "rgb_array":
