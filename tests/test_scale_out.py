@@ -16,6 +16,9 @@ from sls_agents.benchmark.cli import main
 from sls_agents.benchmark.executors import progress_wanted
 from sls_agents.benchmark.report import read_run
 
+# one local Ray at a time: pytest-xdist keeps a group on one worker (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("ray")
+
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"
 SEEDS = "20000:20003"

@@ -15,6 +15,9 @@ from sls_agents.learning import train_ppo
 from sls_agents.learning.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
 from sls_agents.tuning import search as tune
 
+# one local Ray at a time: pytest-xdist keeps a group on one worker (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("ray")
+
 ENV_ID = "sls_env/ScanTrack-v1"
 DIFFICULTY = "hard"
 TINY_SEARCH = ["--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--total-timesteps", "256", "--eval-every-steps", "128",
