@@ -10,7 +10,6 @@ def ray_instance():
     """A local Ray of two CPUs for one module's tests, shut down after them; the
     stand-in agents travel to its workers by value (they cannot import tests/)."""
     import ray
-
     import stand_in_agents
 
     ray.cloudpickle.register_pickle_by_value(stand_in_agents)

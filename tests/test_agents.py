@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
+
 from sls_agents.benchmark.compare import main as eval_main
 from sls_agents.benchmark.models import committed_model_path
 from sls_agents.common.rollouts import run_episodes
 from sls_agents.controllers.best_fixed import sweep_constant_powers
 from sls_agents.controllers.pid import PIDAgent, stored_gains
 from sls_agents.learning.train_ppo import main as train_main
-
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]

@@ -200,8 +200,12 @@ def test_gymnasiums_vector_observation_wrappers_take_the_native_env():
     refuse SAME_STEP, whose final_obs they would leave untransformed); the statistics
     wrapper takes any mode."""
     from gymnasium.wrappers import TransformObservation as SingleTransformObservation
-    from gymnasium.wrappers.vector import (NormalizeObservation, RecordEpisodeStatistics, TransformObservation,
-                                           VectorizeTransformObservation)
+    from gymnasium.wrappers.vector import (
+        NormalizeObservation,
+        RecordEpisodeStatistics,
+        TransformObservation,
+        VectorizeTransformObservation,
+    )
 
     kwargs = dict(num_envs=2, vectorization_mode="vector_entry_point", episode_time=4e-3)
     normalised = NormalizeObservation(gym.make_vec("sls_env/StaticSpot-v1", autoreset_mode="NextStep", **kwargs))

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+
 from sls_agents.common.names import TUNED_BASELINES
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.feedforward import FeedforwardAgent, speed_column
@@ -12,7 +13,6 @@ from sls_agents.controllers.open_loop import OpenLoopAgent
 from sls_agents.controllers.registry import BASELINES
 from sls_agents.controllers.tuned import load_tuned, tuned_parameters
 from sls_agents.tuning.pid import main as tune_pid_main
-
 from sls_env.tasks.observation import PATCH_SAMPLES, TIME_LEFT_SHARE
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]

@@ -6,9 +6,9 @@ import pytest
 from sls_env.dem.beds import paper_bed_2d, polydisperse_radii_m, regular_bed_3d
 from sls_env.dem.geometry import depth_below_surface_m
 from sls_env.dem.material import PA12
+from sls_env.dem.paper import paper_scene
 from sls_env.dem.particles import Particles
 from sls_env.dem.simulator import Simulator
-from sls_env.dem.paper import paper_scene
 
 
 def test_paper_bed_fills_three_by_one_millimetres_with_1200_touching_particles():

@@ -8,12 +8,12 @@ import re
 
 import numpy as np
 import pytest
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark import report
 from sls_agents.benchmark.bootstrap import bootstrap_interval
 from sls_agents.benchmark.cli import main
 from sls_agents.benchmark.run import REQUIRED_COLUMNS
-
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_ID = "sls_env/ScanTrack-v1"
@@ -48,8 +48,9 @@ def stand_in_baselines(include_privileged=True):
 def models_root(tmp_path_factory):
     """Untrained PPO policies saved where committed ones would lie: loading, frame
     stacking and the per-training-seed rows are what is tested, not their skill."""
-    from sls_agents.learning.train_ppo import make_vec_env
     from stable_baselines3 import PPO
+
+    from sls_agents.learning.train_ppo import make_vec_env
 
     root = tmp_path_factory.mktemp("models")
     venv = make_vec_env(ENV_ID, 1, 0, {"difficulty": DIFFICULTY})

@@ -12,9 +12,9 @@ from dataclasses import fields
 from pathlib import Path
 
 import pytest
+
 from sls_agents.benchmark import compare as evaluate_module
 from sls_agents.learning import train_ppo
-
 from sls_env.cli import reproduce
 
 ENV_ID = "sls_env/StaticSpot-v1"
@@ -170,9 +170,10 @@ def test_the_help_says_what_resuming_keeps(capsys):
 # ------------------------------------------------------------------ periodic evaluation
 
 def test_every_evaluation_reruns_the_same_validation_episodes(tmp_path):
-    from sls_agents.common.seeds import VALIDATION_SEED_BASE
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import configure
+
+    from sls_agents.common.seeds import VALIDATION_SEED_BASE
 
     settings = {"difficulty": "easy", "split": "train"}
     training = train_ppo.make_vec_env(ENV_ID, 1, 0, settings)

@@ -8,10 +8,12 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import assert_message_names, bed_conductivity_w_mk
 from scipy.integrate import quad
 
 import sls_env  # noqa: F401 (registers the envs)
-from sls_env.dem import consolidation as consolidation_module, simulator as simulator_module
+from sls_env.dem import consolidation as consolidation_module
+from sls_env.dem import simulator as simulator_module
 from sls_env.dem.beds import regular_bed_3d
 from sls_env.dem.conductance import ContactConductance
 from sls_env.dem.consolidation import Consolidation
@@ -23,8 +25,6 @@ from sls_env.dem.material import PA12
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import assert_message_names, bed_conductivity_w_mk
 
 RADIUS_M = 30e-6
 SOLID_W_MK = PA12.conductivity_w_mk

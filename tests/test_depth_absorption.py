@@ -7,8 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import RADIUS_M, assert_message_names
 
-from sls_env.dem import absorption, scene as scene_module
+from sls_env.dem import absorption
+from sls_env.dem import scene as scene_module
 from sls_env.dem.absorption import DepthAbsorption, DepthFootprint
 from sls_env.dem.beds import regular_bed_3d
 from sls_env.dem.geometry import visible_fraction_from_above
@@ -17,8 +19,6 @@ from sls_env.dem.material import PA12
 from sls_env.dem.packing import packed_bed_3d
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import RADIUS_M, assert_message_names
 
 DIAMETER_M = 2.0 * RADIUS_M
 

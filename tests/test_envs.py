@@ -238,8 +238,9 @@ def test_max_episode_steps_from_make_vec_sets_the_truncation():
 
 def test_ppo_learns_through_the_sb3_adapter():
     import torch
-    from sls_agents.learning.sb3_vec_env import SB3VecEnv
     from stable_baselines3 import PPO
+
+    from sls_agents.learning.sb3_vec_env import SB3VecEnv
 
     torch.set_num_threads(1)
     vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=8, vectorization_mode="vector_entry_point",

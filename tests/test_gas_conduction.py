@@ -7,9 +7,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import assert_message_names, bed_conductivity_w_mk
 from scipy.integrate import quad
 
-from sls_env.dem import gas_gap, simulator as simulator_module
+from sls_env.dem import gas_gap
+from sls_env.dem import simulator as simulator_module
 from sls_env.dem.beds import regular_bed_3d
 from sls_env.dem.conductance import ContactConductance
 from sls_env.dem.gas_gap import AIR_CONDUCTIVITY_W_MK, AIR_JUMP_LENGTH_M, GasGap, temperature_jump_length_m
@@ -20,8 +22,6 @@ from sls_env.dem.packing import packed_bed_3d
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import assert_message_names, bed_conductivity_w_mk
 
 RADIUS_M = 30e-6  # d50 = 60 µm
 SOLID_W_MK = PA12.conductivity_w_mk

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import RADIUS_M, chain_scene, heat_capacity_j_k
 from scipy.optimize import brentq
 
 from sls_env.dem.constants import STEFAN_BOLTZMANN_W_M2K4
@@ -9,8 +10,6 @@ from sls_env.dem.effects import STATIC_BED_EFFECTS
 from sls_env.dem.material import PA12
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import RADIUS_M, chain_scene, heat_capacity_j_k
 
 G = 1e-5  # W/K
 

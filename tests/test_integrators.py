@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import RADIUS_M, chain_scene, heat_capacity_j_k
 from scipy.optimize import brentq
 
 from sls_env.dem.constants import STEFAN_BOLTZMANN_W_M2K4
@@ -12,8 +13,6 @@ from sls_env.dem.integrators import INTEGRATORS, RKL2, make_integrator, rkl2_coe
 from sls_env.dem.material import PA12
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import RADIUS_M, chain_scene, heat_capacity_j_k
 
 G = 1e-5  # W/K, the chain's contact (and end-wall) conductance
 CHAIN_COUNT = 12

@@ -6,9 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import assert_message_names
 from scipy.integrate import quad
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
+from test_stability import ENERGY_TOLERANCE, heat_then_cool, relative_energy_error
 
 from sls_env.dem import latent_heat
 from sls_env.dem.domain import Box
@@ -23,9 +25,6 @@ from sls_env.dem.particles import Particles
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
 from sls_env.dem.units import celsius_to_kelvin
-
-from helpers import assert_message_names
-from test_stability import ENERGY_TOLERANCE, heat_then_cool, relative_energy_error
 
 MELT = PA12_MELTING
 SPECIFIC_HEAT = PA12.specific_heat_j_kgk

@@ -1,6 +1,7 @@
 """The MPC model's memo: one computation per distinct key array, and bounded."""
 
 import numpy as np
+
 from sls_agents.controllers.memo import ArrayMemo
 
 

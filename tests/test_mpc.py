@@ -15,11 +15,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.linear_model import LinearThermalModel
 from sls_agents.controllers.mpc import MPCSettings, ObservedMPCAgent, PrivilegedMPCAgent
 from sls_agents.controllers.mpc_programme import HorizonQP
-
 from sls_env.dem.conductance import ContactConductance
 from sls_env.dem.paper import paper_scene, with_laser
 from sls_env.dem.simulator import Simulator

@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_stability import boundary_range_k, env_energy_error, relative_energy_error
 
 import sls_env  # noqa: F401  (registers the ids)
 from sls_env.dem.beds import square_lattice_2d
@@ -23,8 +24,6 @@ from sls_env.dem.material import PA12
 from sls_env.dem.particles import Particles
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
-
-from test_stability import boundary_range_k, env_energy_error, relative_energy_error
 
 FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -4,11 +4,11 @@ a zero residual reproduces the tuned pid+feedforward exactly, across autoresets.
 import gymnasium as gym
 import numpy as np
 import pytest
+
+import sls_env  # noqa: F401 (registers the envs)
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.pid import PIDAgent, PIDGains
 from sls_agents.learning.residual import RESIDUAL_SCALE, ResidualPPOAgent, augment, build_base, compose
-
-import sls_env  # noqa: F401 (registers the envs)
 
 ENV_ID, DIFFICULTY = "sls_env/ScanTrack-v1", "hard"
 SEEDS = [10_000, 10_001, 10_002]
@@ -58,9 +58,10 @@ def test_a_zero_residual_agent_is_its_base():
 
 def test_the_training_wrapper_with_a_zero_residual_replays_the_base_across_autoresets():
     pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import VecMonitor
+
     from sls_agents.learning.residual import residual_vec_env
     from sls_agents.learning.sb3_vec_env import SB3VecEnv
-    from stable_baselines3.common.vec_env import VecMonitor
 
     vector = gym.make_vec(ENV_ID, num_envs=len(SEEDS), vectorization_mode="vector_entry_point",
                           difficulty=DIFFICULTY, split="train")

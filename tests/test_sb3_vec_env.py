@@ -15,10 +15,11 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
 from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
-from sls_agents.learning.sb3_vec_env import SB3VecEnv, split_batched_info  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
+
+from sls_agents.learning.sb3_vec_env import SB3VecEnv, split_batched_info  # noqa: E402
 
 
 class RecordStepObservation(gym.Wrapper):

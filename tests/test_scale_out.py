@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import stand_in_agents
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.cli import main
 from sls_agents.benchmark.executors import progress_wanted

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import assert_message_names
 
 from sls_env.dem.beds import regular_bed_3d, square_lattice_2d
 from sls_env.dem.conductance import ContactConductance
@@ -17,8 +18,6 @@ from sls_env.dem.paper import paper_scene
 from sls_env.dem.particles import Particles
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
-
-from helpers import assert_message_names
 
 
 @pytest.mark.parametrize(

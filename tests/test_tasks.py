@@ -206,8 +206,8 @@ def test_hard_scan_paths_vary_and_fit_the_bed():
 
 
 def test_an_uneven_bed_has_mean_one_and_the_drawn_spread_and_scales_each_particle_s_uptake():
-    from sls_env.dem.paper import paper_scene
     from sls_env.dem.laser import LaserDeposit
+    from sls_env.dem.paper import paper_scene
     from sls_env.dem.simulator import Simulator
     from sls_env.tasks.patches import absorption_field
 

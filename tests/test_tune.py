@@ -8,6 +8,7 @@ import io
 import json
 
 import pytest
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.plan import plan_training
 from sls_agents.common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE

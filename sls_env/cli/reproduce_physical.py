@@ -28,7 +28,13 @@ import numpy as np
 
 from ..dem import physical_scene
 from ..dem.calibration import CONVERGED_STEP_S
-from ..dem.paper import CALIBRATED_ABSORBED_FRACTION, PAPER_BEAM_RADIUS_M, PAPER_EXPOSURE_S, PAPER_PREHEAT_C, paper_scene
+from ..dem.paper import (
+    CALIBRATED_ABSORBED_FRACTION,
+    PAPER_BEAM_RADIUS_M,
+    PAPER_EXPOSURE_S,
+    PAPER_PREHEAT_C,
+    paper_scene,
+)
 from ..dem.simulator import Simulator
 from ..tasks.reward import SINTERING_WINDOW_C
 

@@ -85,7 +85,6 @@ from .gas_gap import STEP_NODES, STEP_WIDEST_RAD, gap_opening_radius_m, lens_bet
 from .units import celsius_to_kelvin, kelvin_to_celsius
 from .validation import require_choice, require_in_range, require_non_negative, require_positive
 
-
 CONSOLIDATION_LAWS = ("childs-tontowi", "frenkel")
 """How a particle's state grows: the Childs–Tontowi density rate, or Frenkel's viscous
 neck growth (see the module docstring)."""

@@ -48,8 +48,8 @@ to 4:4:4 on odd ones.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
