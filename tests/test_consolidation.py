@@ -32,13 +32,15 @@ SOLID_W_MK = PA12.conductivity_w_mk
 # Childs & Tontowi (2001) as HSSSimulations.jl calibrates it for PA2200
 RATE_CONSTANT_PER_S, ACTIVATION_K, MELT_COEFFICIENT, MELT_EXPONENT = 2.11138e10, 12400.0, 4.5, 4.0
 ONSET_K, END_K = 448.15, 471.15  # 175 and 198 °C
+DEFAULT_CONSOLIDATION = Consolidation()
 
 
 def childs_tontowi_rate_per_s(temperature_k):
     melt = min(max((temperature_k - ONSET_K) / (END_K - ONSET_K), 0.0), 1.0)
     if melt == 0.0:
         return 0.0
-    return RATE_CONSTANT_PER_S * math.exp(-ACTIVATION_K / temperature_k - MELT_COEFFICIENT * (1.0 - melt) ** MELT_EXPONENT)
+    return RATE_CONSTANT_PER_S * math.exp(-ACTIVATION_K / temperature_k
+                                          - MELT_COEFFICIENT * (1.0 - melt) ** MELT_EXPONENT)
 
 
 def lattice(columns=4, rows=4, layers=5):
@@ -48,7 +50,7 @@ def lattice(columns=4, rows=4, layers=5):
 
 
 def consolidating_scene(temperature_k, effects=("conduction", "gas_conduction", "consolidation"), bed=None,
-                        wall_temperature_k=None, consolidation=Consolidation(), **fields):
+                        wall_temperature_k=None, consolidation=DEFAULT_CONSOLIDATION, **fields):
     particles, box = lattice() if bed is None else bed
     wall = temperature_k if wall_temperature_k is None else wall_temperature_k
     return Scene(
@@ -102,7 +104,8 @@ def test_with_latent_heat_on_consolidation_follows_its_melt_instead_of_a_ramp_of
                                                                       "latent_heat"), latent_heat=PA12_MELTING))
     melt = PA12_MELTING.melted_fraction(np.array([temperature_k]))[0]
     np.testing.assert_allclose(simulator.melted_fraction, melt, rtol=1e-12)
-    rate = RATE_CONSTANT_PER_S * math.exp(-ACTIVATION_K / temperature_k - MELT_COEFFICIENT * (1.0 - melt) ** MELT_EXPONENT)
+    rate = RATE_CONSTANT_PER_S * math.exp(-ACTIVATION_K / temperature_k
+                                          - MELT_COEFFICIENT * (1.0 - melt) ** MELT_EXPONENT)
     assert rate != pytest.approx(childs_tontowi_rate_per_s(temperature_k), rel=0.05)
     simulator.advance(0.1)
     np.testing.assert_allclose(simulator.consolidation, 1.0 - math.exp(-rate * 0.1), rtol=1e-9)
@@ -303,7 +306,8 @@ def test_describe_lists_consolidation():
         (lambda: Consolidation(melt_onset_k=480.0), ("melt_end_k", "melt_onset_k=480.0", "exceed")),
         (lambda: Consolidation(conductance_tolerance=0.0), ("conductance_tolerance", "0.0", "[1e-06, 1.0]")),
         (lambda: Consolidation(rate_constant_per_s=-1.0), ("rate_constant_per_s", "-1.0", "positive")),
-        (lambda: consolidating_scene(443.15, consolidation=None), ("'consolidation'", "consolidation=Consolidation(...)")),
+        (lambda: consolidating_scene(443.15, consolidation=None),
+         ("'consolidation'", "consolidation=Consolidation(...)")),
         (lambda: replace(consolidating_scene(443.15), conductance=ContactConductance("constant")),
          ("'consolidation'", "'geometric'", "'constant'")),
         (lambda: consolidating_scene(443.15, effects=("gas_conduction", "consolidation")),
@@ -347,8 +351,8 @@ def test_an_isothermal_pair_grows_its_neck_by_frenkel_s_law(temperature_c):
     temperature = temperature_c + 273.15
     times, states = isothermal_pair(temperature, 40, 4.0)
     # x²/a = (3/2)·(γ/η(T))·t until the neck reaches the particle's radius
-    frenkel_neck_m = np.minimum(np.sqrt(1.5 * SURFACE_TENSION_N_M * RADIUS_M * times / frenkel_viscosity_pa_s(temperature)),
-                                RADIUS_M)
+    frenkel_neck_m = np.minimum(
+        np.sqrt(1.5 * SURFACE_TENSION_N_M * RADIUS_M * times / frenkel_viscosity_pa_s(temperature)), RADIUS_M)
     neck_m = RADIUS_M * np.sqrt(states.min(axis=1))  # x = a·√C, the neck the conductance takes
     np.testing.assert_allclose(neck_m, frenkel_neck_m, rtol=1e-12)
     assert FRENKEL.viscosity_pa_s(temperature) == pytest.approx(frenkel_viscosity_pa_s(temperature), rel=1e-14)
@@ -408,7 +412,8 @@ def test_a_long_advance_is_taken_in_refresh_pieces():
 
 @pytest.mark.parametrize("interval", [0.0, -1e-3, float("nan"), "1 ms", True, 1e-15])
 def test_the_refresh_interval_must_be_a_time_from_its_floor_up(interval):
-    with pytest.raises(ValueError, match=r"consolidation refresh_interval_s must be a number of s from 1e-07 up to inf"):
+    with pytest.raises(ValueError, match=r"consolidation refresh_interval_s must be a number of s "
+                                         r"from 1e-07 up to inf"):
         Consolidation(refresh_interval_s=interval)
 
 

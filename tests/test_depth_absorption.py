@@ -55,12 +55,14 @@ def test_a_column_absorbs_each_rays_power_sphere_by_sphere_as_beer_lambert_says(
     assert len(rays) == fp.rays_per_beam > 40
     chord = 2.0 * np.sqrt(RADIUS_M**2 - np.sum((rays - center) ** 2, axis=1))
     from_top = np.arange(count)[:, None]
-    expected = absorptance * np.mean(np.exp(-from_top * chord / extinction) * (1.0 - np.exp(-chord / extinction)), axis=1)
+    expected = absorptance * np.mean(np.exp(-from_top * chord / extinction) * (1.0 - np.exp(-chord / extinction)),
+                                     axis=1)
     computed = shares_by_particle(fp, center, count)[::-1]  # particle 0 is the lowest
     np.testing.assert_allclose(computed, expected, rtol=1e-12)
     balance = fp.beam_balance(center[None, :])
     assert balance.reflected[0] == pytest.approx(1.0 - absorptance, rel=1e-13)
-    assert balance.transmitted[0] == pytest.approx(absorptance * np.mean(np.exp(-count * chord / extinction)), rel=1e-12)
+    assert balance.transmitted[0] == pytest.approx(absorptance * np.mean(np.exp(-count * chord / extinction)),
+                                                   rel=1e-12)
 
 
 def test_a_thin_beam_down_a_column_takes_the_textbook_exponential_layer_by_layer():
@@ -100,7 +102,8 @@ def cubic_bed():
 
 def cubic_layer_shares(particles, fp, center):
     particle, _, share = fp.absorbed_share(center[None, :])
-    layer_from_top = CUBIC_LAYERS - 1 - np.round((particles.positions_m[particle, 2] - RADIUS_M) / DIAMETER_M).astype(int)
+    layer_from_top = (CUBIC_LAYERS - 1
+                      - np.round((particles.positions_m[particle, 2] - RADIUS_M) / DIAMETER_M).astype(int))
     return np.bincount(layer_from_top, weights=share, minlength=CUBIC_LAYERS)
 
 
@@ -286,10 +289,13 @@ def test_describe_says_the_depth_absorption_runs_and_with_what():
                                                              absorbed_fraction=0.10254)),
          ("absorbed_fraction", "1.0", "0.10254", "0.95")),
         (lambda: replace(depth_scene(layers=2), laser=Laser(radius_m=200e-6, center_m=(1.5e-3, 0.5e-3),
-                                                             footprint="centre")), ("footprint", "'exact'", "'centre'")),
-        (lambda: replace(depth_scene(layers=2), depth_absorption=0.95), ("depth_absorption", "DepthAbsorption", "float")),
+                                                             footprint="centre")),
+         ("footprint", "'exact'", "'centre'")),
+        (lambda: replace(depth_scene(layers=2), depth_absorption=0.95),
+         ("depth_absorption", "DepthAbsorption", "float")),
         (lambda: DepthAbsorption(absorptance=1.2), ("absorptance", "1.2", "[0.0, 1.0]")),
-        (lambda: DepthAbsorption(bed_penetration_depth_m=-1e-4), ("bed_penetration_depth_m", "-0.0001", "positive", "m")),
+        (lambda: DepthAbsorption(bed_penetration_depth_m=-1e-4),
+         ("bed_penetration_depth_m", "-0.0001", "positive", "m")),
         (lambda: DepthAbsorption(solid_extinction_length_m=0.0), ("solid_extinction_length_m", "0.0", "positive")),
         (lambda: DepthAbsorption(bed_penetration_depth_m=1e-4, solid_extinction_length_m=5e-5),
          ("bed_penetration_depth_m", "solid_extinction_length_m", "not both")),

@@ -125,7 +125,8 @@ def test_sls_study_help_and_a_quick_run_write_csv_plot_and_report(tmp_path, caps
     assert exit_info.value.code == 0
     assert "Pareto" in capsys.readouterr().out
     doc = tmp_path / "accuracy.md"
-    assert study.main(["accuracy", "--quick", "--repeats", "1", "--no-progress", "--out", str(tmp_path), "--doc", str(doc)]) == 0
+    assert study.main(["accuracy", "--quick", "--repeats", "1", "--no-progress", "--out", str(tmp_path),
+                       "--doc", str(doc)]) == 0
     assert (tmp_path / "accuracy.csv").read_text().count("\n") > 30
     assert (tmp_path / "error_vs_time.png").stat().st_size > 10_000
     text = doc.read_text()

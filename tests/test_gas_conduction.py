@@ -26,6 +26,7 @@ from sls_env.dem.simulator import Simulator
 RADIUS_M = 30e-6  # d50 = 60 µm
 SOLID_W_MK = PA12.conductivity_w_mk
 BED_K = 443.15
+DEFAULT_GAS_GAP = GasGap()
 
 
 def lens_by_quadrature(r_i, r_j, distance, inner, gas_w_mk=AIR_CONDUCTIVITY_W_MK, jump_m=AIR_JUMP_LENGTH_M,
@@ -95,11 +96,12 @@ def test_smoluchowski_length_agrees_with_kennards_form_from_the_mean_free_path()
     kennard = 2.0 * (2.0 - accommodation) / accommodation * (2.8 / 2.4) * mean_free_path / prandtl
     assert AIR_JUMP_LENGTH_M == pytest.approx(kennard, rel=0.01)
     # a gas twice as dense has half the mean free path
-    doubled = temperature_jump_length_m(AIR_CONDUCTIVITY_W_MK, BED_K, 2 * pressure, specific_heat, 0.02897, accommodation)
+    doubled = temperature_jump_length_m(AIR_CONDUCTIVITY_W_MK, BED_K, 2 * pressure, specific_heat, 0.02897,
+                                        accommodation)
     assert doubled == pytest.approx(AIR_JUMP_LENGTH_M / 2.0, rel=1e-12)
 
 
-def powder_scene(particles, box, effects=("conduction", "gas_conduction"), gas=GasGap(), temperature_k=BED_K,
+def powder_scene(particles, box, effects=("conduction", "gas_conduction"), gas=DEFAULT_GAS_GAP, temperature_k=BED_K,
                  **fields):
     return Scene(
         particles=particles,
@@ -143,7 +145,8 @@ def bulk_solid_fraction(particles, box):
     height = particles.positions_m[:, 2]
     low, high = np.quantile(height, [0.3, 0.7])
     inside = (height > low) & (height < high)
-    return float(np.sum(4.0 / 3.0 * np.pi * particles.radii_m[inside] ** 3) / (box.size_m[0] * box.size_m[1] * (high - low)))
+    return float(np.sum(4.0 / 3.0 * np.pi * particles.radii_m[inside] ** 3)
+                 / (box.size_m[0] * box.size_m[1] * (high - low)))
 
 
 def test_settled_pa12_powder_conducts_what_loose_pa12_powder_is_measured_to(settled_bed):

@@ -48,12 +48,13 @@ def test_chain_with_fixed_temperature_ends_decays_in_its_discrete_modes(mode):
     wall_k = 400.0
     shape = np.sin(np.arange(1, count + 1) * mode * np.pi / (count + 1))
     simulator = Simulator(
-        chain_scene(count, wall_k + 10.0 * shape, conductance_w_k=G, wall_temperature_k=wall_k), integrator="explicit_euler"
+        chain_scene(count, wall_k + 10.0 * shape, conductance_w_k=G, wall_temperature_k=wall_k),
+        integrator="explicit_euler"
     )
     capacity = heat_capacity_j_k()
     rate = 4.0 * G / capacity * np.sin(mode * np.pi / (2 * (count + 1))) ** 2
     step = 0.3 * simulator.stability_limit_s()
-    for n in range(1, 41):
+    for _ in range(1, 41):
         simulator.advance(step)
     expected = wall_k + 10.0 * shape * (1.0 - step * rate) ** 40
     np.testing.assert_allclose(simulator.temperature_k, expected, rtol=0, atol=1e-9)

@@ -23,7 +23,8 @@ STEP_COUNTS = (16, 32, 64, 128)  # steps of 1.25 ms down to 0.16 ms, all below E
 
 
 def chain_exact_k(time_s):
-    """Fixed-end chain: each sine mode decays at (4G/C)·sin²(kπ/(2(n+1))), the eigenvalues of a fixed-end path-graph Laplacian."""
+    """Fixed-end chain: each sine mode decays at (4G/C)·sin²(kπ/(2(n+1))), the eigenvalues of a
+    fixed-end path-graph Laplacian."""
     index = np.arange(1, CHAIN_COUNT + 1)
     capacity = heat_capacity_j_k()
     total = np.full(CHAIN_COUNT, WALL_K)
@@ -196,7 +197,8 @@ def test_the_factorisation_is_computed_once_and_reused_while_the_graph_is_fixed(
 
 def test_theta_method_without_sources_keeps_the_maximum_principle():
     rng = np.random.default_rng(5)
-    scene = chain_scene(CHAIN_COUNT, rng.uniform(390.0, 520.0, CHAIN_COUNT), conductance_w_k=G, wall_temperature_k=WALL_K)
+    scene = chain_scene(CHAIN_COUNT, rng.uniform(390.0, 520.0, CHAIN_COUNT), conductance_w_k=G,
+                        wall_temperature_k=WALL_K)
     simulator = Simulator(scene, integrator="backward_euler")
     for _ in range(20):
         simulator.advance(0.05)  # ten times Euler's bound

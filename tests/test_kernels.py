@@ -96,7 +96,8 @@ def test_the_deposit_heats_as_the_simulator_does_and_books_its_dense_heat_as_its
     simulator.advance(1e-3, laser_power_w=1.2)
     deposit = direct._laser_deposit_w()
     deposit.power_w = np.array([1.2])
-    direct._temperature_k = direct.integrator.advance(direct.heat_model, direct._temperature_k, 1e-3, deposit, direct.ledger)
+    direct._temperature_k = direct.integrator.advance(direct.heat_model, direct._temperature_k, 1e-3, deposit,
+                                                      direct.ledger)
     np.testing.assert_allclose(direct._temperature_k[:, 0], simulator.temperature_k, rtol=0, atol=1e-12)
     heat_w = np.zeros((direct.particles.count, 1))
     deposit.add_to(heat_w)
@@ -160,7 +161,8 @@ def test_an_rkl2_member_takes_its_own_stages_whatever_its_batch(backend):
 
 def test_backends_agree_when_members_need_different_stage_counts():
     scene = paper_scene()
-    runs = {backend: Simulator(scene, integrator=RKL2(), batch_size=3, backend=backend) for backend in ("compiled", "numpy")}
+    runs = {backend: Simulator(scene, integrator=RKL2(), batch_size=3, backend=backend)
+            for backend in ("compiled", "numpy")}
     for simulator in runs.values():
         for _ in range(20):
             simulator.advance(1e-3, laser_power_w=[60.0, 0.5, 10.0])

@@ -70,7 +70,8 @@ def test_apparent_specific_heat_is_the_slope_of_the_enthalpy():
     # grid keeps clear of the curve's kinks at the onset and the end
     step = 1e-3
     temperature = np.linspace(MELT.onset_k - 5.0, MELT.end_k + 5.0, 2001)
-    temperature = temperature[(np.abs(temperature - MELT.onset_k) > 2 * step) & (np.abs(temperature - MELT.end_k) > 2 * step)]
+    temperature = temperature[(np.abs(temperature - MELT.onset_k) > 2 * step)
+                              & (np.abs(temperature - MELT.end_k) > 2 * step)]
     enthalpy = MELT.specific_enthalpy_j_kg
     slope = (enthalpy(temperature + step, SPECIFIC_HEAT) - enthalpy(temperature - step, SPECIFIC_HEAT)) / (2 * step)
     np.testing.assert_allclose(slope, MELT.apparent_specific_heat_j_kgk(temperature, SPECIFIC_HEAT), rtol=1e-6)
@@ -81,8 +82,8 @@ def test_apparent_specific_heat_above_the_sensible_one_integrates_to_the_latent_
                      MELT.onset_k, MELT.end_k, points=[MELT.peak_k], epsabs=1e-4, epsrel=1e-9, limit=200)
     assert excess == pytest.approx(MELT.latent_heat_j_kg, rel=1e-6)
     # and nothing melts outside the range
-    np.testing.assert_array_equal(MELT.melted_fraction([MELT.onset_k - 30.0, MELT.onset_k, MELT.end_k, MELT.end_k + 30.0]),
-                                  [0.0, 0.0, 1.0, 1.0])
+    np.testing.assert_array_equal(
+        MELT.melted_fraction([MELT.onset_k - 30.0, MELT.onset_k, MELT.end_k, MELT.end_k + 30.0]), [0.0, 0.0, 1.0, 1.0])
 
 
 def test_the_tabulated_curve_is_the_truncated_gaussian_integral():
@@ -215,7 +216,8 @@ def test_the_envs_deposit_path_and_a_moving_bed_melt_as_advance_does():
     start = float(celsius_to_kelvin(186.0))
     static_scene = replace(lone_particle_scene(power_w=4.0), initial_temperature_k=start)
     for duration_s in (2e-6, 2e-5):  # into the peak, then past its end
-        static, falling = Simulator(static_scene), Simulator(replace(static_scene, effects=static_scene.effects + ("gravity",)))
+        static, falling = (Simulator(static_scene),
+                           Simulator(replace(static_scene, effects=static_scene.effects + ("gravity",))))
         static.advance(duration_s)
         falling.advance(duration_s)
         assert falling.moves and duration_s > 2 * falling.mechanical_step_s

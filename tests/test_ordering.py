@@ -61,7 +61,8 @@ def test_temperatures_do_not_depend_on_the_particle_order():
 
 def test_a_packed_bed_comes_out_in_cell_order():
     particles, _, _ = packed_bed_3d(PA12, 4, 4, 2, seed=11)
-    np.testing.assert_array_equal(cell_order(particles.positions_m, 2.0 * particles.radii_m.max()), np.arange(particles.count))
+    np.testing.assert_array_equal(cell_order(particles.positions_m, 2.0 * particles.radii_m.max()),
+                                  np.arange(particles.count))
 
 
 def test_a_bad_cell_size_is_refused():

@@ -30,7 +30,8 @@ def test_before_heat_diffuses_the_rise_is_the_beer_lambert_deposit_over_the_heat
     radius, power, depth, time = 200e-6, 3.0, 140e-6, 1e-7  # √(αt) ≈ 0.1 µm
     for z in (0.0, 50e-6, 200e-6):
         rise = beam_rise_k(POWDER, power, radius, depth, [time], observe_depth_m=(z, z))[0]
-        expected = power / (np.pi * radius**2) * np.exp(-z / depth) / depth * time / POWDER.volumetric_heat_capacity_j_m3k
+        expected = (power / (np.pi * radius**2) * np.exp(-z / depth) / depth * time
+                    / POWDER.volumetric_heat_capacity_j_m3k)
         assert rise == pytest.approx(expected, rel=1e-3)
 
 

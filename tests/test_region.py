@@ -45,7 +45,8 @@ def test_with_the_laser_off_the_laser_moves_nothing(monkeypatch):
     import sls_env.cli.region as region
 
     monkeypatch.setattr(region.np.random, "default_rng",
-                        lambda seed: type("Off", (), {"uniform": staticmethod(lambda low, high, size: np.full(size, -1.0))})())
+                        lambda seed: type("Off", (),
+                                          {"uniform": staticmethod(lambda low, high, size: np.full(size, -1.0))})())
     shares = region_shares("sls_env/StaticSpot-v1", 0.05, seeds=(3,))
     assert shares["superposition"] == {"halo": [RegionShares(0.0, 0.0)], "no halo": [RegionShares(0.0, 0.0)]}
     assert shares["frozen"]["halo"][0].end > 0.5

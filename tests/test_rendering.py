@@ -278,7 +278,8 @@ def test_images_have_even_dimensions(width_px, bounds_m, caption_height_px) -> N
     positions_m = grid_positions_m()
     renderer = BedRenderer(positions_m, np.full(len(positions_m), RADIUS_M), bounds_m, width_px=width_px,
                            caption_height_px=caption_height_px)
-    image = renderer.render(np.full(1200, 250.0), (1.5e-3, 0.5e-3), 2e-4, caption="t = 3 ms" if caption_height_px else None)
+    image = renderer.render(np.full(1200, 250.0), (1.5e-3, 0.5e-3), 2e-4,
+                            caption="t = 3 ms" if caption_height_px else None)
     assert image.shape == renderer.image_shape
     assert image.shape[0] % 2 == 0 and image.shape[1] % 2 == 0
     assert image.shape[1] - renderer.width_px in (0, 1)

@@ -140,7 +140,8 @@ def test_physical_spot_books_close_and_the_melt_is_paid_for_by_the_absorbed_heat
         simulator.advance(CONVERGED_STEP_S, laser_power_w=1.7)
     molten = simulator.melted_fraction >= 1.0
     masses = simulator.particles.masses_kg[molten]
-    stored = np.sum(masses * (scene.material.specific_heat_j_kgk * (simulator.temperature_k[molten] - scene.initial_temperature_k)
+    stored = np.sum(masses * (scene.material.specific_heat_j_kgk
+                              * (simulator.temperature_k[molten] - scene.initial_temperature_k)
                               + scene.latent_heat.latent_heat_j_kg))
     absorbed = float(np.sum(simulator.ledger.entries_j["laser"]))
     assert 0.5 * absorbed < stored < absorbed

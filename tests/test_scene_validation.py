@@ -48,7 +48,8 @@ def test_bad_scene_input_names_the_parameter(make, parameter):
         (lambda: paper_scene(effects=("conduction", "plasma")),
          ("effects", "'plasma'", "conduction, wall_conduction", *KNOWN_EFFECTS)),
         (lambda: ContactConductance("sintered"), ("conductance model", "'sintered'", "'necked'")),
-        (lambda: Simulator(paper_scene(), integrator="rk4"), ("integrator must be one of", "'rk4'", "substepped_euler")),
+        (lambda: Simulator(paper_scene(), integrator="rk4"),
+         ("integrator must be one of", "'rk4'", "substepped_euler")),
     ],
 )
 def test_bad_scene_and_simulator_input_names_parameter_value_and_what_is_allowed(make, parts):

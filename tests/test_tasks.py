@@ -145,7 +145,8 @@ def test_the_sensor_delays_the_camera_and_adds_noise_of_the_drawn_size():
     exact = gym.make("sls_env/StaticSpot-v1")
     delayed = gym.make("sls_env/StaticSpot-v1", randomize={"sensor_delay_steps": 2})
     noisy = gym.make("sls_env/StaticSpot-v1", randomize={"sensor_noise_k": 3.0})
-    observations = {name: [env.reset(seed=1)[0]] for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy))}
+    observations = {name: [env.reset(seed=1)[0]]
+                    for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy))}
     for _ in range(30):
         for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy)):
             observations[name].append(env.step(np.array([-0.6], np.float32))[0])
@@ -182,7 +183,7 @@ def test_a_scan_ends_terminally_after_its_path_and_a_step_limit_truncates_it():
     env = gym.make("sls_env/ScanTrack-v1", difficulty="hard")
     env.reset(seed=5)
     steps = env.unwrapped.physics.episode_steps[0]
-    for step in range(steps):
+    for _step in range(steps):
         _, _, terminated, truncated, _ = env.step(np.array([-1.0], np.float32))
     assert terminated and not truncated
     limited = gym.make("sls_env/ScanTrack-v1", episode_time=10e-3)

@@ -101,7 +101,8 @@ def test_summarise_equals_the_numpy_expressions(members):
     np.testing.assert_allclose(stats[:, 0], window, rtol=1e-15)
     np.testing.assert_allclose(stats[:, 1], max_target, rtol=1e-15)
     np.testing.assert_array_equal(stats[:, 2], hottest)
-    np.testing.assert_allclose(stats[:, 3], np.take_along_axis(celsius, patch_index[:, samples // 2:samples // 2 + 1], axis=1)[:, 0])
+    np.testing.assert_allclose(stats[:, 3],
+                               np.take_along_axis(celsius, patch_index[:, samples // 2:samples // 2 + 1], axis=1)[:, 0])
     sintered_now = counters[0] - credited_before[0]
     degraded_now = counters[1] - credited_before[1]
     expected_terms = np.stack([weights.sintered * sintered_now / count, -weights.degraded * degraded_now / count,
@@ -147,7 +148,8 @@ def test_every_particle_under_a_lit_beam_is_counted_among_the_targets(env_id, nu
         assert not (under_beam.any(axis=0) & ~physics.targets.any(axis=0)).any()
         in_window = under_beam & (celsius >= LOW_C) & (celsius <= HIGH_C)
         share = in_window.sum(axis=1) / np.maximum(under_beam.sum(axis=1), 1)
-        going_on = ~(terminated | truncated)  # an ended member's info is its last step's, its physics the next episode's
+        # an ended member's info is its last step's, its physics the next episode's
+        going_on = ~(terminated | truncated)
         np.testing.assert_array_equal(info["window_fraction"][going_on], share[going_on])
 
 

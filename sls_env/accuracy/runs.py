@@ -48,7 +48,8 @@ def cell_average(reference_positions_m, reference_radius_m, targets, simulator):
         surface = top >= top.max() - 0.5 * float(np.min(simulator.particles.radii_m))
     rows, cols = [], []
     for row, target in enumerate(targets):
-        inside = np.all(np.abs(xy - reference_positions_m[target, :2]) < reference_radius_m * (1 - 1e-9), axis=1) & surface
+        inside = (np.all(np.abs(xy - reference_positions_m[target, :2]) < reference_radius_m * (1 - 1e-9), axis=1)
+                  & surface)
         members = np.flatnonzero(inside)
         rows += [row] * len(members)
         cols += list(members)

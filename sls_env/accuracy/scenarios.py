@@ -98,8 +98,8 @@ def scenarios(episode_s=None):
                  f"{BANG_BANG_HALF_PERIOD_STEPS} ms, repeated for {static_steps} ms"),
         Scenario("ScanTrack fixed schedule", "sls_env/ScanTrack-v1", scan, scan_power,
                  f"ScanTrack-v1, {SCAN_LINE_POWER_W:g} W × beam speed / {SCAN_SPEED_M_S:g} m/s (at least "
-                 f"{SCAN_MIN_POWER_SHARE:g} of it) for {scan_steps} ms, {scan.beam_substeps(CONTROL_DT_S, scan.ranges())} beam "
-                 f"substeps per step"),
+                 f"{SCAN_MIN_POWER_SHARE:g} of it) for {scan_steps} ms, "
+                 f"{scan.beam_substeps(CONTROL_DT_S, scan.ranges())} beam substeps per step"),
     ]
 
 

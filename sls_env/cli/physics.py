@@ -97,9 +97,9 @@ def main(argv=None):
               f"(3/2)gamma/(eta a) {run.rate_per_s:.4g} /s, x = a after {run.full_neck_s:.4g} s, "
               f"largest deviation of x/a {run.largest_error:.1e}")
     for run in results["hatches"]:
-        print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): {run.melted_through_share:.1%} of targets "
-              f"melted through, melt depth {run.melt_depth_m * 1e3:.2f} mm, hottest {run.hottest_c:.0f} C, "
-              f"{run.degraded_share:.1%} above 300 C")
+        print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): "
+              f"{run.melted_through_share:.1%} of targets melted through, melt depth {run.melt_depth_m * 1e3:.2f} mm, "
+              f"hottest {run.hottest_c:.0f} C, {run.degraded_share:.1%} above 300 C")
     print(f"wrote {path}")
     return 0
 

@@ -27,7 +27,8 @@ transmitted share is absorbed by the substrate, except that a ray which met no p
 meets the substrate's powder as its first surface, which reflects 1 − A of it as the
 bed's top does. What the substrate scatters back up of the light that reached it through
 the particles is second order: at most its reflectance 1 − A of that share,
-0.05 × 0.12 ≈ 0.6 % of the beam, part of which the bed would take up again on the way. The substrate is a heat sink held at the preheat, so the light it absorbs heats
+0.05 × 0.12 ≈ 0.6 % of the beam, part of which the bed would take up again on the way.
+The substrate is a heat sink held at the preheat, so the light it absorbs heats
 nothing in the model: it lies at least 0.45 mm below the bed's surface (the physical
 bed is about 0.5 mm deep), and heat diffuses 2√(α t) ≈ 20 µm in a ms through the powder
 (α = k / ρc_p ≈ 1.1e-7 m²/s), so within an episode of milliseconds its heat cannot reach
@@ -169,10 +170,12 @@ class DepthAbsorption:
         else:
             depth = PA12_PENETRATION_DEPTH_M if self.bed_penetration_depth_m is None else self.bed_penetration_depth_m
             object.__setattr__(
-                self, "bed_penetration_depth_m", require_positive("depth_absorption bed_penetration_depth_m", depth, "m")
+                self, "bed_penetration_depth_m",
+                require_positive("depth_absorption bed_penetration_depth_m", depth, "m")
             )
         rays = self.rays_per_beam_radius
-        if isinstance(rays, bool) or not isinstance(rays, (int, np.integer)) or not 1 <= rays <= MAX_RAYS_PER_BEAM_RADIUS:
+        if (isinstance(rays, bool) or not isinstance(rays, (int, np.integer))
+                or not 1 <= rays <= MAX_RAYS_PER_BEAM_RADIUS):
             raise ValueError(
                 f"depth_absorption rays_per_beam_radius must be a whole number from 1 to {MAX_RAYS_PER_BEAM_RADIUS}, "
                 f"got {rays!r}"
@@ -182,7 +185,8 @@ class DepthAbsorption:
 def check_scene(scene):
     """Refuses a scene that names ``depth_absorption`` but cannot run it, saying why."""
     if scene.depth_absorption is None:
-        raise ValueError("effects name 'depth_absorption' but the scene has none; pass depth_absorption=DepthAbsorption(...)")
+        raise ValueError("effects name 'depth_absorption' but the scene has none; "
+                         "pass depth_absorption=DepthAbsorption(...)")
     if not isinstance(scene.depth_absorption, DepthAbsorption):
         raise ValueError(
             f"depth_absorption must be a DepthAbsorption record, got {type(scene.depth_absorption).__name__}"

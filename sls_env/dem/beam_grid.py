@@ -29,7 +29,8 @@ class SurfaceGrid:
         points = self.xy_m[self.surface]
         self.cell_m = float(cell_m)
         self.origin_m = points.min(axis=0) if len(points) else np.zeros(2)
-        shape = np.floor((points.max(axis=0) - self.origin_m) / self.cell_m).astype(np.int64) + 1 if len(points) else np.ones(2, np.int64)
+        shape = (np.floor((points.max(axis=0) - self.origin_m) / self.cell_m).astype(np.int64) + 1 if len(points)
+                 else np.ones(2, np.int64))
         self.shape = (int(shape[0]), int(shape[1]))
         cells = self._cells(points)
         order = np.argsort(cells, kind="stable")

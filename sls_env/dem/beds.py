@@ -59,7 +59,8 @@ def regular_bed_3d(density_kg_m3, columns, rows, layers, radius_m=PAPER_PARTICLE
     return Particles.spheres(positions, radius_m, density_kg_m3), box
 
 
-def polydisperse_radii_m(count, seed, median_diameter_m=PA12_MEDIAN_DIAMETER_M, geometric_std=PA12_GEOMETRIC_STD, max_ratio=None):
+def polydisperse_radii_m(count, seed, median_diameter_m=PA12_MEDIAN_DIAMETER_M, geometric_std=PA12_GEOMETRIC_STD,
+                         max_ratio=None):
     """Radii drawn from a log-normal size distribution, reproducible for a seed.
 
     ``max_ratio`` (optional) truncates the draw to r_max / r_min ≤ max_ratio around the

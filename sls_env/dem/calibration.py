@@ -16,7 +16,8 @@ CONVERGED_STEP_S = 1e-5
 it changes the 6 ms value by less than 0.01 K (checked in tests/test_paper_scene.py)."""
 
 
-def center_temperature_history_c(scene, duration_s, step_s, power_w=None, integrator="explicit_euler", record_every_s=None):
+def center_temperature_history_c(scene, duration_s, step_s, power_w=None, integrator="explicit_euler",
+                                 record_every_s=None):
     """Times (s) and beam-centre temperatures (°C) of a fixed-power run, starting at t = 0."""
     simulator = Simulator(scene, integrator=integrator)
     center = simulator.center_particle()

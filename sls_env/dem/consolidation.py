@@ -213,8 +213,9 @@ class Consolidation:
         melting = f"melting {kelvin_to_celsius(self.melt_onset_k):g}–{kelvin_to_celsius(self.melt_end_k):g} °C"
         if self.law == "frenkel":
             return (f"Frenkel x²/a = (3/2)(γ/η)t, γ = {self.surface_tension_n_m:g} N/m, η = "
-                    f"{self.reference_viscosity_pa_s:.3g} Pa·s at {kelvin_to_celsius(self.reference_temperature_k):g} °C, "
-                    f"E = {self.viscosity_activation_k:g} K, {melting}")
+                    f"{self.reference_viscosity_pa_s:.3g} Pa·s at "
+                    f"{kelvin_to_celsius(self.reference_temperature_k):g} °C, E = {self.viscosity_activation_k:g} K, "
+                    f"{melting}")
         return (f"Childs–Tontowi A = {self.rate_constant_per_s:.4g}/s, E = {self.activation_temperature_k:g} K, "
                 f"{melting}")
 

@@ -14,8 +14,10 @@ HEAT_EFFECTS = {
     "laser": "absorbed laser power on the beam's footprint (eq. 13)",
     "latent_heat": "latent heat of melting over the DSC peak, an enthalpy correction after each advance",
     "gas_conduction": "conduction through the gas gap between neighbouring particles, in parallel with the contacts",
-    "consolidation": "consolidation of molten powder (Childs–Tontowi density rate or Frenkel neck growth), whose necks raise the contact conductance",
-    "depth_absorption": "the laser absorbed through the bed's depth (Beer–Lambert along vertical rays), not on its surface",
+    "consolidation": "consolidation of molten powder (Childs–Tontowi density rate or Frenkel neck growth), "
+                     "whose necks raise the contact conductance",
+    "depth_absorption": "the laser absorbed through the bed's depth (Beer–Lambert along vertical rays), "
+                        "not on its surface",
 }
 
 MECHANICAL_EFFECTS = {

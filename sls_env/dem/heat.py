@@ -200,7 +200,8 @@ class HeatModel:
             diagonal = scale * self._surface_conduction[:, None] + self._surface_boundary[:, None]
             rates = (diagonal + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
             return np.minimum(1.0 / np.max(rates, axis=0), self._member_fixed_limit_s)
-        rates = (self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3) / self._surface_capacity[:, None]
+        rates = ((self._surface_diagonal[:, None] + self._surface_four_coefficient[:, None] * hottest**3)
+                 / self._surface_capacity[:, None])
         return np.minimum(1.0 / np.max(rates, axis=0), self._off_surface_limit_s)
 
     def radiative_rates(self):
@@ -554,7 +555,8 @@ class HeatModel:
         boundary_slot = np.full(count, NO_BOUNDARY_SLOT, dtype=np.uint32)
         boundary_slot[boundary] = np.arange(len(boundary), dtype=np.uint32)
         wall_k = float(self._wall[2]) if self._wall else 0.0
-        ambient_k = float(self._convection[2]) if self._convection else (self._radiation[2] ** 0.25 if self._radiation else 0.0)
+        ambient_k = (float(self._convection[2]) if self._convection
+                     else (self._radiation[2] ** 0.25 if self._radiation else 0.0))
         scalars = pack_scalars(
             wall_temperature_k=wall_k,
             ambient_temperature_k=ambient_k,

@@ -158,7 +158,8 @@ class SubsteppedEuler:
 
     def __init__(self, safety=STABILITY_SAFETY, max_step_s=np.inf):
         if not (0.0 < safety <= 1.0):
-            raise ValueError(f"substepped_euler safety must be a share of the stability bound in (0, 1], got {safety!r}")
+            raise ValueError(f"substepped_euler safety must be a share of the stability bound in (0, 1], "
+                             f"got {safety!r}")
         self.safety = float(safety)
         self.max_step_s = _require_step("substepped_euler", max_step_s)
         self.substeps_taken = 0
@@ -509,7 +510,8 @@ class ThetaMethod:
         groups = model.conductivity_groups()
         rate_w = model.heat_rate_w(temperature_k, laser_w)
         if len(groups) == 1:
-            increment, linearised_w = self._increment(model, temperature_k, step_s, rate_w, groups[0][0], (groups[0][0],))
+            increment, linearised_w = self._increment(model, temperature_k, step_s, rate_w, groups[0][0],
+                                                      (groups[0][0],))
         else:
             scales = tuple(scale for scale, _ in groups)
             increment = np.empty_like(temperature_k)
@@ -660,7 +662,8 @@ class Exponential:
         patterns = {}
         for scale, _ in model.conductivity_groups():
             pattern = known.get(scale)
-            patterns[scale] = pattern if pattern is not None and pattern.model is model else _AugmentedPattern(model, scale)
+            patterns[scale] = (pattern if pattern is not None and pattern.model is model
+                               else _AugmentedPattern(model, scale))
         self._patterns = patterns
         return patterns
 
@@ -731,7 +734,8 @@ class Exponential:
         for effect, heat_w in model.linear_boundary_heat_w(mean).items():
             ledger.add(effect, step_s * heat_w)
         if model.radiates:
-            ledger.add("radiation", step_s * model.radiation_heat_w(temperature_k) - (radiation_slope * integral).sum(axis=0))
+            ledger.add("radiation",
+                       step_s * model.radiation_heat_w(temperature_k) - (radiation_slope * integral).sum(axis=0))
         if laser_total_w is not None:
             ledger.add("laser", step_s * laser_total_w)
         return temperature_k + increment

@@ -57,7 +57,8 @@ class ContactMechanics:
         require_choice("mechanics integrator", self.integrator, MECHANICAL_INTEGRATORS)
         if not np.isfinite(self.background_damping_per_s) or self.background_damping_per_s < 0:
             raise ValueError(
-                f"background_damping_per_s must be a non-negative finite rate in 1/s, got {self.background_damping_per_s!r}"
+                f"background_damping_per_s must be a non-negative finite rate in 1/s, "
+                f"got {self.background_damping_per_s!r}"
             )
 
 
@@ -108,7 +109,8 @@ def contact_forces_n(positions_m, velocities_m_s, radii_m, masses_kg, pairs, law
     touching = overlap > 0.0
     if not np.any(touching):
         return forces
-    i, j, overlap, distance, separation = i[touching], j[touching], overlap[touching], distance[touching], separation[touching]
+    i, j, overlap, distance, separation = (i[touching], j[touching], overlap[touching], distance[touching],
+                                           separation[touching])
     normal = separation / distance[:, None]  # from i towards j
     reduced_mass = masses_kg[i] * masses_kg[j] / (masses_kg[i] + masses_kg[j])
 
@@ -134,8 +136,10 @@ def contact_forces_n(positions_m, velocities_m_s, radii_m, masses_kg, pairs, law
         slip_speed = np.linalg.norm(tangential_velocity, axis=1)
         # Coulomb's μ|F_n| (eq. 4), but never more than a share of what stops the slip within
         # one step: a plain sign function would chatter around zero slip.
-        magnitude = np.minimum(law.friction_coefficient * np.abs(normal_magnitude), SLIP_ARREST_SHARE * reduced_mass * slip_speed / step_s)
-        direction = np.divide(tangential_velocity, slip_speed[:, None], out=np.zeros_like(tangential_velocity), where=slip_speed[:, None] > 0)
+        magnitude = np.minimum(law.friction_coefficient * np.abs(normal_magnitude),
+                               SLIP_ARREST_SHARE * reduced_mass * slip_speed / step_s)
+        direction = np.divide(tangential_velocity, slip_speed[:, None], out=np.zeros_like(tangential_velocity),
+                              where=slip_speed[:, None] > 0)
         force_on_i -= magnitude[:, None] * direction
 
     np.add.at(forces, i, force_on_i)

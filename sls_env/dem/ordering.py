@@ -32,7 +32,8 @@ def morton_codes(positions_m, cell_size_m):
         raise ValueError(f"cell_size_m must be a positive finite length in m, got {cell_size_m!r}")
     cells = np.floor((positions - positions.min(axis=0)) / cell_size_m).astype(np.int64)
     if cells.size and cells.max() >= 2**MORTON_BITS:
-        raise ValueError(f"cell_size_m {cell_size_m!r} m cuts the bed into more than 2**{MORTON_BITS} cells along an axis")
+        raise ValueError(f"cell_size_m {cell_size_m!r} m cuts the bed into more than 2**{MORTON_BITS} cells "
+                         "along an axis")
     dimension = positions.shape[1]
     codes = np.zeros(len(positions), dtype=np.int64)
     for axis in range(dimension):

@@ -84,7 +84,8 @@ def packed_bed_3d(
     if 2.4 * largest > min(width, depth):
         raise ValueError(
             f"columns={columns!r} and rows={rows!r} give a {width * 1e6:.4g} × {depth * 1e6:.4g} µm footprint; "
-            f"it must be wider than 2.4 × the largest radius ({2.4 * largest * 1e6:.4g} µm): ask for more columns and rows"
+            f"it must be wider than 2.4 × the largest radius ({2.4 * largest * 1e6:.4g} µm): "
+            "ask for more columns and rows"
         )
     jitter = rng.uniform(-0.5, 0.5, size=(count, 3))
     positions = np.empty((count, 3))

@@ -58,7 +58,8 @@ class FixedPowerAgent:
             if len(self._action) == 1:
                 return np.tile(self._action, (len(observation), 1))
             if len(observation) != len(self._action):
-                raise ValueError(f"this agent holds {len(self._action)} powers, one per env; got {len(observation)} observations")
+                raise ValueError(f"this agent holds {len(self._action)} powers, one per env; "
+                                 f"got {len(observation)} observations")
             return self._action.copy()
         return self._action[0].copy()
 

@@ -196,7 +196,8 @@ def summarise(temperature_k, book, watched_rows, patch_index, power_w):
     is that of the targets under the lit beam (on LayerScan, the fresh layer's, not the
     deeper powder the beam also reaches)."""
     masks, settings, counters, credited = book.masks, book.settings, book.counters, book.credited
-    target_count, episode_steps, step_count, hottest = book.target_count, book.episode_steps, book.step_count, book.hottest
+    target_count, episode_steps, step_count, hottest = (book.target_count, book.episode_steps, book.step_count,
+                                                        book.hottest)
     observation, stats, terms, reward, cost = book.observation, book.stats, book.terms, book.reward, book.cost
     members = temperature_k.shape[1]
     samples = patch_index.shape[1]
@@ -238,7 +239,8 @@ def summarise(temperature_k, book, watched_rows, patch_index, power_w):
         observation[b, POWER_SHARE] = min(max(power_share, 0.0), 1.0)
         observation[b, TIME_LEFT_SHARE] = min(max(1.0 - step_count[b] / max(episode_steps[b], 1), 0.0), 1.0)
         observation[b, WINDOW_SHARE_COLUMN] = window
-        observation[b, UNSINTERED_SHARE] = (count - counters[SINTERED_TARGETS, b]) / count if target_count[b] > 0 else 0.0
+        observation[b, UNSINTERED_SHARE] = ((count - counters[SINTERED_TARGETS, b]) / count if target_count[b] > 0
+                                            else 0.0)
         observation[b, DEGRADED_SHARE] = min(counters[DEGRADED_PARTICLES, b] / count, 1.0)
         observation[b, MAX_TARGET_THETA] = _theta(max_target, settings)
 

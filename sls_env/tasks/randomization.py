@@ -26,7 +26,8 @@ Physics and sensor parameters (every task):
 
 Scan-path parameters (ScanTrack): ``line_count``, ``line_length_m``,
 ``hatch_spacing_m`` (between neighbouring vectors; below the beam's diameter passes
-overlap, as on SLS machines, and heat builds up more), ``orientation_deg``, ``raster`` (0: serpentine, 1: raster with jumps), ``reverse``
+overlap, as on SLS machines, and heat builds up more), ``orientation_deg``,
+``raster`` (0: serpentine, 1: raster with jumps), ``reverse``
 (0: first vector first), ``top_speed_m_s`` (at most the scanner's top speed).
 """
 
@@ -130,16 +131,19 @@ def merge_ranges(preset, randomize, known):
     try:
         items = dict(randomize)
     except (TypeError, ValueError):
-        raise ValueError(f"randomize must be a mapping of parameter names to (low, high) ranges, got {randomize!r}") from None
+        raise ValueError(f"randomize must be a mapping of parameter names to (low, high) ranges, "
+                         f"got {randomize!r}") from None
     for name, value in items.items():
         if name not in known:
-            raise ValueError(f"randomize has unknown parameter {name!r}; known parameters are {', '.join(sorted(known))}")
+            raise ValueError(f"randomize has unknown parameter {name!r}; "
+                             f"known parameters are {', '.join(sorted(known))}")
         ranges[name] = _check_range(name, value)
     return ranges
 
 
 def _check_range(name, value):
-    pair = (value, value) if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) else value
+    pair = ((value, value) if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            else value)
     try:
         low, high = (float(bound) for bound in pair)
     except (TypeError, ValueError):

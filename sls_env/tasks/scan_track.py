@@ -99,7 +99,8 @@ class ScanTrackTask(TaskBase):
             path = randomization.draw(ranges, rng, PATH_PARAMETERS)
             if self._fits(path):
                 return {**params, **path}
-        raise ValueError(f"no hatch drawn from {ranges!r} fits the {tuple(self.bed_size_m)} m bed; narrow the path ranges")
+        raise ValueError(f"no hatch drawn from {ranges!r} fits the {tuple(self.bed_size_m)} m bed; "
+                         "narrow the path ranges")
 
     def layout(self, params):
         return HatchLayout(
@@ -117,7 +118,8 @@ class ScanTrackTask(TaskBase):
 
     def _fits(self, params):
         lower, upper = self.layout(params).extent_m(self.beam_radius_m)
-        return bool(np.all(lower >= self.bed_margin_m) and np.all(upper <= np.asarray(self.bed_size_m) - self.bed_margin_m))
+        return bool(np.all(lower >= self.bed_margin_m)
+                    and np.all(upper <= np.asarray(self.bed_size_m) - self.bed_margin_m))
 
     def beam_substeps(self, control_dt_s, ranges):
         """Substeps that move the beam at most one particle radius at the fastest drawn speed."""
