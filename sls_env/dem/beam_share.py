@@ -98,6 +98,7 @@ class BeamShare:
         self._still: LaserDeposit | None = None
         self._offsets = self._particle = self._share = self._remainder = None
         self._taken_before_j: np.ndarray | None = None
+        self._books = False  # whether the loaded lookups carry remainder shares for a ledger
 
     # ------------------------------------------------------------------ per member
     @property
@@ -161,6 +162,7 @@ class BeamShare:
             member = np.repeat(self._member_index, [len(lookup.particle) for lookup in lookups])
             remainder = np.concatenate([lookup.remainder for lookup in lookups], axis=1) if books else None
             self._still = LaserDeposit(particle, member, share, np.zeros(self.members), remainder)
+            self._books = self._ledger is not None and books
             return
         self._still = None
         self._offsets = np.empty((self.members, columns + 1), dtype=np.int64)
@@ -176,6 +178,7 @@ class BeamShare:
             self._remainder = np.zeros((2, self.members, columns))
             for member, lookup in enumerate(lookups):
                 self._remainder[:, member, :lookup.remainder.shape[1]] = lookup.remainder
+        self._books = self._ledger is not None and books
 
     def _field_share(self, member: int, lookup: BeamLookup) -> np.ndarray:
         if self._fields is None:
@@ -202,11 +205,14 @@ class BeamShare:
         return LaserDeposit.from_rows(rows, share, power_w, remainder)
 
     # ------------------------------------------------------------------ books
-    def open_step(self) -> None:
-        """Note the books before a control step's deposits (see :meth:`close_step`)."""
-        if self._ledger is not None and self.books_remainder:
+    def open_step(self, power_w: np.ndarray) -> np.ndarray:
+        """Open a control step at the commanded ``power_w`` ``(B,)``: note the books before
+        its deposits (see :meth:`close_step`) and return the power each member's bed would
+        take at a share of 1, W (see :meth:`absorbed_power_w`), which :meth:`deposit` takes."""
+        if self._books:
             ledger = self._ledger
             self._taken_before_j = ledger.laser_j + ledger.beam_remainder_j.sum(axis=0)
+        return power_w * self._scale
 
     def close_step(self, lit_substeps: np.ndarray, power_w: np.ndarray, substep_s: float) -> np.ndarray:
         """The energy each member's laser delivered over the control step opened by
@@ -216,7 +222,7 @@ class BeamShare:
         field change what the particles take without re-tracing the rays: what the bed
         did not take of the delivered energy is booked as reflected."""
         delivered_j = lit_substeps * power_w * self._gain * substep_s
-        if self._ledger is not None and self.books_remainder:
+        if self._books:
             ledger = self._ledger
             taken_j = ledger.laser_j + ledger.beam_remainder_j.sum(axis=0) - self._taken_before_j
             ledger.beam_remainder_j[0] += delivered_j - taken_j

@@ -205,13 +205,13 @@ class EpisodeBatch:
         simulator = self.simulator
         low_c, high_c = self.task.sintering_window_c
         schedule, share = self.schedule, self.beam_share
-        absorbed = share.absorbed_power_w(power_w)
+        absorbed = share.open_step(power_w)
         steps = np.minimum(self.step_count, schedule.laser_on.shape[1] - 1)
-        share.open_step()
+        first_column = steps * schedule.substeps  # the beam schedule's column of each member's step
         lit_substeps = np.zeros(self.size)
         for beam in range(self.beam_substeps):
             on = schedule.laser_on[self._members, steps, beam]
-            deposit = schedule.deposit(steps, beam, absorbed * on)  # held over the beam substep's pieces
+            deposit = share.deposit(first_column + beam, absorbed * on)  # held over the beam substep's pieces
             for _ in range(self._substeps_per_beam):
                 simulator.advance_deposit(self._substep_s, deposit)
                 lit_substeps += on
