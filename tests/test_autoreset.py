@@ -14,7 +14,7 @@ SHORT = {
     "sls_env/StaticSpot-v1": dict(episode_time=6e-3, difficulty="medium"),
     "sls_env/ScanTrack-v1": dict(difficulty="hard", randomize={"line_count": 1, "line_length_m": (0.2e-3, 0.6e-3)}),
 }
-SUMMARY = ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")
+SUMMARY = ("sintered_without_degradation", "degraded_per_target", "degraded_fraction", "energy_delivered_j")
 STEP_KEYS = ("time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "cost")
 SEEDS = [4, 5, 6]
 
@@ -200,8 +200,12 @@ def test_gymnasiums_vector_observation_wrappers_take_the_native_env():
     refuse SAME_STEP, whose final_obs they would leave untransformed); the statistics
     wrapper takes any mode."""
     from gymnasium.wrappers import TransformObservation as SingleTransformObservation
-    from gymnasium.wrappers.vector import (NormalizeObservation, RecordEpisodeStatistics, TransformObservation,
-                                           VectorizeTransformObservation)
+    from gymnasium.wrappers.vector import (
+        NormalizeObservation,
+        RecordEpisodeStatistics,
+        TransformObservation,
+        VectorizeTransformObservation,
+    )
 
     kwargs = dict(num_envs=2, vectorization_mode="vector_entry_point", episode_time=4e-3)
     normalised = NormalizeObservation(gym.make_vec("sls_env/StaticSpot-v1", autoreset_mode="NextStep", **kwargs))

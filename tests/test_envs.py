@@ -75,7 +75,8 @@ def test_spaces_and_info_contract(env_id):
     assert all(INFO_KEYS <= set(info) for info in infos)
     assert set(infos[-1]["reward_terms"]) == {"sintered", "degraded", "energy"}
     last = infos[-1]
-    assert {"sintered_without_degradation", "degraded_fraction", "energy_delivered_j", "params"} <= set(last)
+    assert {"sintered_without_degradation", "degraded_per_target", "degraded_fraction", "energy_delivered_j",
+            "params"} <= set(last)
     physics = env.unwrapped.physics
     lit_s = physics.laser_on(0).mean(axis=1).sum() * env.unwrapped.control_dt
     assert last["energy_delivered_j"] == pytest.approx(env.unwrapped.max_power_w * lit_s)
@@ -238,8 +239,9 @@ def test_max_episode_steps_from_make_vec_sets_the_truncation():
 
 def test_ppo_learns_through_the_sb3_adapter():
     import torch
-    from sls_agents.learning.sb3_vec_env import SB3VecEnv
     from stable_baselines3 import PPO
+
+    from sls_agents.learning.sb3_vec_env import SB3VecEnv
 
     torch.set_num_threads(1)
     vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=8, vectorization_mode="vector_entry_point",

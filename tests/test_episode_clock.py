@@ -17,7 +17,8 @@ from sls_env.envs.settings import longest_episode
 from sls_env.tasks.scan_track import ScanTrackTask
 
 IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
-SUMMARY = {"sintered_without_degradation", "degraded_fraction", "energy_delivered_j", "params"}
+SUMMARY = {"sintered_without_degradation", "degraded_per_target", "degraded_fraction", "energy_delivered_j",
+           "params"}
 ACTION = np.array([0.2], np.float32)
 
 

@@ -67,7 +67,7 @@ def test_more_power_consolidates_more_and_degrades_more():
     low, _, _ = run_episode(env, -0.5, seed=2)   # 7.5 W
     high, _, _ = run_episode(env, 0.5, seed=2)   # 22.5 W
     assert low["sintered_without_degradation"] < high["sintered_without_degradation"] or \
-        low["degraded_fraction"] < high["degraded_fraction"]
+        low["degraded_per_target"] < high["degraded_per_target"]
     assert low["max_temperature_c"] < high["max_temperature_c"]
     assert env.unwrapped.physics.peak_temperature_c[0][env.unwrapped.physics.targets[0]].max() > MELTED_THROUGH_C
 

@@ -69,6 +69,6 @@ def test_layer_scan_at_the_extremes_of_power_keeps_every_observation_in_its_spac
         assert env.observation_space.contains(observation) and np.isfinite(reward)
         done = terminated or truncated
     if action < 0:  # the laser off: nothing melts, nothing degrades
-        assert info["sintered_without_degradation"] == 0.0 and info["degraded_fraction"] == 0.0
+        assert info["sintered_without_degradation"] == 0.0 and info["degraded_per_target"] == 0.0
     else:
-        assert info["degraded_fraction"] > 0.0
+        assert info["degraded_per_target"] > 0.0

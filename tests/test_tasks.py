@@ -36,16 +36,38 @@ def run(env, actions_by_time, seed=0, record=None):
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_the_summed_cost_is_the_degraded_fraction_and_counts_every_particle_above_300_c(env_id):
+def test_the_summed_cost_is_the_degraded_per_target_and_counts_every_particle_above_300_c(env_id):
     env = gym.make(env_id)
     info, _, cost = run(env, lambda t: -0.2)
     physics = env.unwrapped.physics
     targets = physics.targets[0].sum()
     degraded = (physics.peak_temperature_c[0] > 300.0).sum()
     assert degraded > 0
-    assert cost == pytest.approx(info["degraded_fraction"], abs=1e-12)
-    assert info["degraded_fraction"] * targets == pytest.approx(degraded)
+    assert cost == pytest.approx(info["degraded_per_target"], abs=1e-12)
+    assert info["degraded_per_target"] * targets == pytest.approx(degraded)
     assert physics.degraded[0].sum() == degraded
+
+
+def test_the_damage_key_counts_degraded_particles_per_target_and_the_old_name_holds_the_same():
+    """At full power the static spot burns more of the bed than it has targets, so the
+    count per target exceeds 1: it is no fraction, as its new name says."""
+    env = gym.make("sls_env/StaticSpot-v1")
+    info, _, cost = run(env, lambda t: 1.0)
+    physics = env.unwrapped.physics
+    targets, degraded = physics.targets[0].sum(), (physics.peak_temperature_c[0] > 300.0).sum()
+    assert degraded > targets
+    assert info["degraded_per_target"] == degraded / targets and info["degraded_per_target"] > 1.0
+    assert info["degraded_fraction"] == info["degraded_per_target"]  # deprecated, kept for one version
+    assert cost == pytest.approx(info["degraded_per_target"], abs=1e-12)
+    vector = gym.make_vec("sls_env/StaticSpot-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    vector.reset(seed=[0, 1])
+    while True:
+        *_, terminated, truncated, vector_info = vector.step(np.ones((2, 1), np.float32))
+        if (terminated | truncated).all():
+            break
+    final = vector_info["final_info"]
+    assert np.array_equal(final["degraded_fraction"], final["degraded_per_target"])
+    assert final["degraded_per_target"][0] == info["degraded_per_target"]
 
 
 def test_damage_done_between_control_step_ends_is_counted():
@@ -74,16 +96,16 @@ def test_the_return_does_not_grow_with_the_control_rate():
     assert returns[0.5e-3] == pytest.approx(returns[1e-3], abs=0.02)
 
 
-def test_degraded_fraction_agrees_across_control_rates_for_one_power_schedule():
+def test_degraded_per_target_agrees_across_control_rates_for_one_power_schedule():
     """ScanTrack: the same power schedule in time at 0.25 ms and 1 ms steps degrades the
     same particles to within 2 % of the targets."""
     schedule = lambda t: -0.1 + 0.4 * np.sin(2 * np.pi * np.floor(t / 1e-3) * 1e-3 / 0.03)  # noqa: E731
-    fractions = {}
+    per_target = {}
     for dt in (0.25e-3, 1e-3):
         info, _, _ = run(gym.make("sls_env/ScanTrack-v1", control_dt=dt), schedule)
-        fractions[dt] = info["degraded_fraction"]
-    assert fractions[1e-3] > 0.05
-    assert fractions[0.25e-3] == pytest.approx(fractions[1e-3], abs=0.02)
+        per_target[dt] = info["degraded_per_target"]
+    assert per_target[1e-3] > 0.05
+    assert per_target[0.25e-3] == pytest.approx(per_target[1e-3], abs=0.02)
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -145,7 +167,8 @@ def test_the_sensor_delays_the_camera_and_adds_noise_of_the_drawn_size():
     exact = gym.make("sls_env/StaticSpot-v1")
     delayed = gym.make("sls_env/StaticSpot-v1", randomize={"sensor_delay_steps": 2})
     noisy = gym.make("sls_env/StaticSpot-v1", randomize={"sensor_noise_k": 3.0})
-    observations = {name: [env.reset(seed=1)[0]] for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy))}
+    observations = {name: [env.reset(seed=1)[0]]
+                    for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy))}
     for _ in range(30):
         for name, env in (("exact", exact), ("delayed", delayed), ("noisy", noisy)):
             observations[name].append(env.step(np.array([-0.6], np.float32))[0])
@@ -182,14 +205,14 @@ def test_a_scan_ends_terminally_after_its_path_and_a_step_limit_truncates_it():
     env = gym.make("sls_env/ScanTrack-v1", difficulty="hard")
     env.reset(seed=5)
     steps = env.unwrapped.physics.episode_steps[0]
-    for step in range(steps):
+    for _ in range(steps):
         _, _, terminated, truncated, _ = env.step(np.array([-1.0], np.float32))
     assert terminated and not truncated
     limited = gym.make("sls_env/ScanTrack-v1", episode_time=10e-3)
     limited.reset(seed=0)
     for _ in range(10):
         _, _, terminated, truncated, info = limited.step(np.array([-1.0], np.float32))
-    assert truncated and not terminated and "degraded_fraction" in info
+    assert truncated and not terminated and "degraded_per_target" in info
 
 
 def test_hard_scan_paths_vary_and_fit_the_bed():
@@ -206,8 +229,8 @@ def test_hard_scan_paths_vary_and_fit_the_bed():
 
 
 def test_an_uneven_bed_has_mean_one_and_the_drawn_spread_and_scales_each_particle_s_uptake():
-    from sls_env.dem.paper import paper_scene
     from sls_env.dem.laser import LaserDeposit
+    from sls_env.dem.paper import paper_scene
     from sls_env.dem.simulator import Simulator
     from sls_env.tasks.patches import absorption_field
 

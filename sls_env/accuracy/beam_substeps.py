@@ -96,7 +96,7 @@ class SplitResult:
     """One split's episodes against the reference's: ``deviation_k`` the largest
     |T − T_ref| over every particle and observation of each episode, ``sintered`` and
     ``degraded`` the differences in the episode's share of targets sintered without
-    degradation and its degraded fraction, ``energy`` the relative difference in the
+    degradation and its degraded particles per target, ``energy`` the relative difference in the
     laser energy delivered (the laser fires or not by substep, so a split whose substeps
     straddle the path's end delivers a little more or less); ``step_s`` the single env's wall time per step of each
     episode and ``vector_step_s`` the vector env's per env-step, in repeats."""
@@ -175,7 +175,7 @@ def run_study(difficulty="easy", seeds=(0, 1, 2), travels_m=TRAVELS_M, vector_st
                 split.deviation_k.append(float(np.abs(temperatures - reference_t).max()))
                 split.sintered.append(info["sintered_without_degradation"]
                                       - reference_info["sintered_without_degradation"])
-                split.degraded.append(info["degraded_fraction"] - reference_info["degraded_fraction"])
+                split.degraded.append(info["degraded_per_target"] - reference_info["degraded_per_target"])
                 split.energy.append(info["energy_delivered_j"] / reference_info["energy_delivered_j"] - 1.0)
                 split.step_s.append(step_s)
     for env in envs.values():

@@ -41,11 +41,11 @@ REWARD = """
     Paid once per event and normalised per episode (`sls_env.tasks.reward`): each step
     gives `sintered` × (targets newly sintered) / targets − `degraded` × (particles
     anywhere newly above 300 °C) / targets − `energy` × power share / steps. Summed
-    over an episode: share sintered − 2 × `degraded_fraction` − 0.05 × mean power share
+    over an episode: share sintered − 2 × `degraded_per_target` − 0.05 × mean power share
     with the default weights (`reward_weights`), the same at any `control_dt`.
     `info["cost"]` is the step's newly degraded particles / targets, kept apart from
     the reward (Safety-Gymnasium's convention); summed over the episode it is
-    `degraded_fraction`. Sintering and damage are tracked at every integration
+    `degraded_per_target`. Sintering and damage are tracked at every integration
     substep, so a particle that overshoots between two control steps is counted.
     `info["reward_terms"]` holds each signed term.
 """
@@ -70,14 +70,25 @@ EPISODE_CLOCK = """
     most steps an episode of the env's settings takes.
 """
 
+DEPRECATED_DAMAGE_KEY = """\
+    - `info["degraded_per_target"]` names what `info["degraded_fraction"]` counted
+      (degraded particles anywhere per target, not a share: it exceeds 1 where more
+      burn than there are targets). `degraded_fraction` is deprecated: it holds the
+      same value, and goes in the env's next version.
+"""
+"""A Version History entry of every env: the damage key renamed, the old one kept."""
+
 INFO = """
     Every `info` holds `time_s`, `laser_power_w`, `center_temperature_c`,
     `max_temperature_c`, `window_fraction`, `cost` and `reward_terms`; the last step's
-    also `sintered_without_degradation`, `degraded_fraction`, `energy_delivered_j`,
-    `energy_absorbed_j` (what the bed absorbed of it: its particles plus
-    `energy_absorbed_substrate_j`), `energy_absorbed_substrate_j` (light that passed
-    below the modelled bed into the powder substrate, a heat sink at the preheat; 0 on
-    a bed without depth absorption, such as the paper's monolayer) and `params`.
+    also `sintered_without_degradation`, `degraded_per_target` (particles degraded
+    anywhere in the bed per target particle, so above 1 where more burn than there
+    are targets; `degraded_fraction`, its deprecated name, holds the same value),
+    `energy_delivered_j`, `energy_absorbed_j` (what the bed absorbed of it: its
+    particles plus `energy_absorbed_substrate_j`), `energy_absorbed_substrate_j`
+    (light that passed below the modelled bed into the powder substrate, a heat sink at
+    the preheat; 0 on a bed without depth absorption, such as the paper's monolayer)
+    and `params`.
     `env.unwrapped.physics` is a read-only view of the bed and its state.
 """
 

@@ -283,18 +283,22 @@ class EpisodeBatch:
         return {name: values[member].item() for name, values in self.params.items()}
 
     def episode_summary(self) -> dict[str, Floats]:
-        """Share of targets sintered without degradation, particles degraded anywhere per
-        target (the episode's summed cost), the energy the laser delivered, the energy
-        the bed absorbed of it (its particles and the substrate below them) and the
-        substrate's part of that, J."""
+        """Share of targets sintered without degradation, particles degraded anywhere in
+        the bed per target particle (the episode's summed cost; above 1 where more
+        particles burn than there are targets), the energy the laser delivered, the
+        energy the bed absorbed of it (its particles and the substrate below them) and
+        the substrate's part of that, J. ``degraded_fraction`` is the deprecated name of
+        ``degraded_per_target``, kept with the same value for one version."""
         targets = np.maximum(self.target_count, 1)
         clean = self.counters[SINTERED_TARGETS] - self.counters[DEGRADED_TARGETS]
+        degraded_per_target = self.counters[DEGRADED_PARTICLES] / targets
         # the books open afresh with each episode, so their entries are this episode's
         ledger = self.simulator.ledger
         substrate = ledger.substrate_j.copy()
         return {
             "sintered_without_degradation": clean / targets,
-            "degraded_fraction": self.counters[DEGRADED_PARTICLES] / targets,
+            "degraded_per_target": degraded_per_target,
+            "degraded_fraction": degraded_per_target.copy(),
             "energy_delivered_j": self.energy_j.copy(),
             "energy_absorbed_j": ledger.entries_j.get("laser", np.zeros(self.size)) + substrate,
             "energy_absorbed_substrate_j": substrate,

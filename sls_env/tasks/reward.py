@@ -11,9 +11,9 @@ A target is sintered the first time it reaches 180 °C; a particle (any particle
 bed, target or not) is degraded the first time it exceeds 300 °C. Both are tracked at
 every integration substep, not only at control-step ends, so heat that overshoots
 between two observations is charged (:mod:`sls_env.envs.tracking`). Summed over an
-episode the cost is ``degraded_fraction`` and the return is
+episode the cost is ``degraded_per_target`` and the return is
 
-    w.sintered · (share of targets sintered) − w.degraded · degraded_fraction
+    w.sintered · (share of targets sintered) − w.degraded · degraded_per_target
     − w.energy · (mean power share),
 
 the same for the same behaviour at any ``control_dt``. With the default weights a
