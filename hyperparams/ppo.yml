@@ -9,7 +9,7 @@
 # (sls-train uses the native vector env), so a run here is not a committed one step for
 # step. Frame stacking (the ppo-stack4 models) is rl-zoo3's `frame_stack`: pass
 # `--hyperparams frame_stack:4`. The monitor files log each episode's
-# sintered_without_degradation and degraded_fraction beside the return.
+# sintered_without_degradation and degraded_per_target beside the return.
 
 sls_env/ScanTrack-v1:
   env_kwargs:
@@ -29,7 +29,7 @@ sls_env/ScanTrack-v1:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64])"
-  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_fraction'))"
+  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_per_target'))"
 
 sls_env/StaticSpot-v1:
   env_kwargs:
@@ -47,7 +47,7 @@ sls_env/StaticSpot-v1:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64])"
-  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_fraction'))"
+  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_per_target'))"
 
 # sls-train's defaults, as the committed LayerScan models were trained: easy difficulty, train
 # split, 10 epochs of 256-sample minibatches, the final model after 200k steps
@@ -67,4 +67,4 @@ sls_env/LayerScan-v0:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64])"
-  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_fraction'))"
+  monitor_kwargs: "dict(info_keywords=('sintered_without_degradation', 'degraded_per_target'))"

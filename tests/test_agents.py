@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
+
 from sls_agents.benchmark.compare import main as eval_main
 from sls_agents.benchmark.models import committed_model_path
 from sls_agents.common.rollouts import run_episodes
 from sls_agents.controllers.best_fixed import sweep_constant_powers
 from sls_agents.controllers.pid import PIDAgent, stored_gains
 from sls_agents.learning.train_ppo import main as train_main
-
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
@@ -71,7 +71,7 @@ def test_every_committed_model_loads_acts_and_on_the_hard_scan_beats_the_best_co
     constant = run_episodes(BASELINES["best-constant"](env_id, difficulty, env), env_id, SEEDS, env_kwargs=settings)
 
     def score(records):
-        return (records.sintered_without_degradation - records.degraded_fraction).mean()
+        return (records.sintered_without_degradation - records.degraded_per_target).mean()
 
     assert score(learned) > score(constant)
 
@@ -90,7 +90,7 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
 
     events = EventAccumulator(str(next((run / "tensorboard").glob("*/events*"))))
     events.Reload()
-    assert {"sintering/sintered_without_degradation", "sintering/degraded_fraction",
+    assert {"sintering/sintered_without_degradation", "sintering/degraded_per_target",
             "sintering/energy_delivered_j"} <= set(events.Tags()["scalars"])
     resumed = tmp_path / "resumed"
     assert train_main(common + ["--total-timesteps", "256", "--out", str(resumed),

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+
 from sls_agents.common.names import TUNED_BASELINES
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.feedforward import FeedforwardAgent, speed_column
@@ -12,7 +13,6 @@ from sls_agents.controllers.open_loop import OpenLoopAgent
 from sls_agents.controllers.registry import BASELINES
 from sls_agents.controllers.tuned import load_tuned, tuned_parameters
 from sls_agents.tuning.pid import main as tune_pid_main
-
 from sls_env.tasks.observation import PATCH_SAMPLES, TIME_LEFT_SHARE
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
@@ -93,7 +93,7 @@ def test_tuned_pid_beats_the_best_constant_power_on_easy_scan_track_test_seeds()
     scores = {}
     for name in ("pid", "best-constant"):
         records = run_episodes(BASELINES[name](env_id, "easy", env), env_id, seeds, env=env)
-        scores[name] = float(np.mean(records.sintered_without_degradation - records.degraded_fraction))
+        scores[name] = float(np.mean(records.sintered_without_degradation - records.degraded_per_target))
     # measured: pid 1.000, best constant 0.894 (0.45 W)
     assert scores["pid"] > scores["best-constant"] + 0.05
 

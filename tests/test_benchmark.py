@@ -8,12 +8,12 @@ import re
 
 import numpy as np
 import pytest
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark import report
 from sls_agents.benchmark.bootstrap import bootstrap_interval
 from sls_agents.benchmark.cli import main
 from sls_agents.benchmark.run import REQUIRED_COLUMNS
-
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_ID = "sls_env/ScanTrack-v1"
@@ -48,8 +48,9 @@ def stand_in_baselines(include_privileged=True):
 def models_root(tmp_path_factory):
     """Untrained PPO policies saved where committed ones would lie: loading, frame
     stacking and the per-training-seed rows are what is tested, not their skill."""
-    from sls_agents.learning.train_ppo import make_vec_env
     from stable_baselines3 import PPO
+
+    from sls_agents.learning.train_ppo import make_vec_env
 
     root = tmp_path_factory.mktemp("models")
     venv = make_vec_env(ENV_ID, 1, 0, {"difficulty": DIFFICULTY})
@@ -114,11 +115,11 @@ def test_normalized_score_is_zero_at_the_best_constant_and_one_at_the_privileged
     assert mean_of("best-constant", "normalized_score") == pytest.approx(0.0, abs=1e-12)
     assert mean_of("mpc-privileged", "normalized_score") == pytest.approx(1.0, abs=1e-12)
     # and every row is the same affine map of its own physical score
-    constant = mean_of("best-constant", "sintered_without_degradation") - mean_of("best-constant", "degraded_fraction")
+    constant = mean_of("best-constant", "sintered_without_degradation") - mean_of("best-constant", "degraded_per_target")
     privileged = (mean_of("mpc-privileged", "sintered_without_degradation")
-                  - mean_of("mpc-privileged", "degraded_fraction"))
+                  - mean_of("mpc-privileged", "degraded_per_target"))
     for row in rows:
-        score = float(row["sintered_without_degradation"]) - float(row["degraded_fraction"])
+        score = float(row["sintered_without_degradation"]) - float(row["degraded_per_target"])
         assert float(row["normalized_score"]) == pytest.approx((score - constant) / (privileged - constant))
     record = json.loads((run_dir / "benchmark.json").read_text())
     assert record["normalized_score"]["available"] and record["env_id"] == ENV_ID
@@ -178,7 +179,7 @@ def test_the_report_tables_render_and_state_the_verdicts(run_dir, tmp_path):
     header, delimiter, *rows = tables[0]
     assert len(cells(header)) == len(cells(delimiter)) and all(re.fullmatch(r"\s*-+:?\s*", c) for c in cells(delimiter))
     assert all(len(cells(row)) == len(cells(header)) for row in rows) and len(rows) == 4
-    assert [c.strip() for c in cells(header)][4:] == ["sintered without degradation", "degraded fraction",
+    assert [c.strip() for c in cells(header)][4:] == ["sintered without degradation", "degraded per target",
                                                       "energy (mJ)", "normalized score"]
     assert "non-overlapping intervals" in text and "Task needs feedback" in text
     figure = tmp_path / "docs" / "figures" / "benchmark" / "ScanTrack-v1-hard.png"

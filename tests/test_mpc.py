@@ -15,11 +15,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.linear_model import LinearThermalModel
 from sls_agents.controllers.mpc import MPCSettings, ObservedMPCAgent, PrivilegedMPCAgent
 from sls_agents.controllers.mpc_programme import HorizonQP
-
 from sls_env.dem.conductance import ContactConductance
 from sls_env.dem.paper import paper_scene, with_laser
 from sls_env.dem.simulator import Simulator
@@ -176,7 +176,7 @@ def test_privileged_mpc_sinters_the_static_spot_without_degrading_the_bed():
     seeds = [40, 41, 42, 43]
     env = make_batch_env("sls_env/StaticSpot-v1", len(seeds), difficulty="hard", split="test")
     records = run_episodes(PrivilegedMPCAgent.from_env(env), "sls_env/StaticSpot-v1", seeds, env=env)
-    assert np.all(records.degraded_fraction == 0.0)
+    assert np.all(records.degraded_per_target == 0.0)
     assert np.all(records.peak_temperature_c < 300.0)
     assert records.sintered_without_degradation.min() >= 0.95
 
@@ -189,5 +189,5 @@ def test_observed_mpc_sinters_the_static_spot_without_degrading_it_from_the_came
     seeds = [40, 41, 42, 43]
     env = make_batch_env("sls_env/StaticSpot-v1", len(seeds), difficulty="hard", split="test")
     records = run_episodes(ObservedMPCAgent.from_env(env), "sls_env/StaticSpot-v1", seeds, env=env)
-    assert np.all(records.degraded_fraction == 0.0)
+    assert np.all(records.degraded_per_target == 0.0)
     assert records.sintered_without_degradation.mean() >= 0.95

@@ -58,7 +58,7 @@ def record(agent, env_id, difficulty, seed, split):
         if terminated or truncated:
             break
     physics = env.unwrapped.physics
-    summary = {key: info[key] for key in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")}
+    summary = {key: info[key] for key in ("sintered_without_degradation", "degraded_per_target", "energy_delivered_j")}
     return dict(power=np.array(power), hottest=np.array(hottest), speed=np.array(speed), dt=env.unwrapped.control_dt,
                 positions=physics.positions_m, summary=summary, targets=physics.targets[0],
                 sintered=physics.sintered[0], degraded=physics.degraded[0])
@@ -87,7 +87,7 @@ def plot(records, env_id, difficulty, seed, out):
             if column == columns - 1:
                 twin.set_ylabel("beam speed / top speed", color="0.4")
         top.set(title=f"{name}\nclean {run['summary']['sintered_without_degradation']:.0%}, "
-                      f"degraded {run['summary']['degraded_fraction']:.0%}", xlabel="time (ms)")
+                      f"degraded {run['summary']['degraded_per_target']:.0%}", xlabel="time (ms)")
         middle.axhspan(low, high, color="tab:green", alpha=0.12)
         middle.plot(time_ms, run["hottest"], color="k", lw=1)
         middle.set(xlabel="time (ms)", ylim=(140, max(420, run["hottest"].max() + 10)))
@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         records[name] = record(agent, args.env_id, args.difficulty, args.seed, args.split)
         summary = records[name]["summary"]
         print(f"{name}: clean {summary['sintered_without_degradation']:.3f}, "
-              f"degraded {summary['degraded_fraction']:.3f}, "
+              f"degraded {summary['degraded_per_target']:.3f}, "
               f"energy {summary['energy_delivered_j'] * 1e3:.1f} mJ")
     print(f"wrote {plot(records, args.env_id, args.difficulty, args.seed, args.out)}")
     return 0

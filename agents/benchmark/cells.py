@@ -164,11 +164,11 @@ def _evaluate(cell):
     privileged = bool(getattr(agent, "privileged", False))
     rows = [{
         "agent": cell.agent, "learned": learned, "privileged": privileged, "seed": int(seed),
-        "sintered_without_degradation": float(sintered), "degraded_fraction": float(degraded),
+        "sintered_without_degradation": float(sintered), "degraded_per_target": float(degraded),
         "energy_delivered_j": float(energy), "normalized_score": None, "training_seed": cell.training_seed,
         "episode_return": float(episode_return),
     } for seed, sintered, degraded, energy, episode_return in zip(
-        records.seeds, records.sintered_without_degradation, records.degraded_fraction, records.energy_j,
+        records.seeds, records.sintered_without_degradation, records.degraded_per_target, records.energy_j,
         records.returns)]
     return {"rows": rows, "description": str(getattr(agent, "name", cell.agent)), "learned": learned,
             "privileged": privileged, "evaluation_wall_time_s": time.perf_counter() - started,

@@ -20,7 +20,7 @@ on its own. They run in this process, or as Ray tasks with ``--ray`` or
 each finished cell is kept under ``--out/cells/`` at once, and a command run again
 skips the cells it finished.
 
-The score of an episode is s = sintered_without_degradation − degraded_fraction: what
+The score of an episode is s = sintered_without_degradation − degraded_per_target: what
 was sintered cleanly minus what was burnt (per target; burnt particles outside the
 targets count too, so s can fall below −1). ``normalized_score`` rescales it so that the
 best constant power's mean is 0 and the privileged MPC's mean is 1 on the same seeds:
@@ -52,8 +52,11 @@ from .bootstrap import BOOTSTRAP_RESAMPLES
 from .executors import InProcess, OnRay
 from .models import MODELS_ROOT, committed_models
 from .plan import check_agent_names, check_hyperparams, check_train_args, load_baselines, plan_training
-from .report import build_report
+from .report import build_report, report_figures_dir
 from .run import run_benchmark
+
+DEFAULT_REPORT = Path("runs/benchmark/benchmark.md")
+"""Where ``report`` writes without ``--out``: a scratch page, never the tracked docs/benchmark.md."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -111,10 +114,10 @@ def build_parser():
         "evaluate", help="evaluate the committed agents of one task × difficulty",
         description="Evaluate every registered baseline and every committed learned model (each training seed "
         "apart) of one task × difficulty on test seeds, and write DIR/results.csv (one row per agent × training seed "
-        "× episode: agent, learned, privileged, seed, sintered_without_degradation, degraded_fraction, "
+        "× episode: agent, learned, privileged, seed, sintered_without_degradation, degraded_per_target, "
         "energy_delivered_j, normalized_score, training_seed) and DIR/benchmark.json. The normalized score is 0 "
         f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
-        "− degraded_fraction; it is empty when either is missing. Nothing is trained.")
+        "− degraded_per_target; it is empty when either is missing. Nothing is trained.")
     task_arguments(evaluate)
 
     run = commands.add_parser(
@@ -142,13 +145,16 @@ def build_parser():
     report = commands.add_parser(
         "report", help="write the markdown report of one or more runs",
         description="Read DIRs written by 'evaluate' or 'run' (one per task × difficulty) and write a markdown page: "
-        "per task × difficulty a table of sintered without degradation, degraded fraction, energy and normalized "
+        "per task × difficulty a table of sintered without degradation, degraded per target, energy and normalized "
         "score, each as mean and 95 % hierarchical bootstrap interval, statements of which agent beats which with "
         "non-overlapping intervals and (ScanTrack hard) whether the task needs feedback, and a figure of sintered "
-        "without degradation against degraded fraction.")
+        "without degradation against degraded per target. Each DIR's results.csv is checked against its "
+        "benchmark.json first (every agent listed, one row per training seed × test seed, values an episode can "
+        "give); one that does not add up is refused.")
     report.add_argument("--runs", nargs="+", required=True, type=Path, metavar="DIR", help="run directories")
-    report.add_argument("--out", type=Path, default=Path("docs/benchmark.md"),
-                        help="markdown file to write (default: %(default)s)")
+    report.add_argument("--out", type=Path, default=DEFAULT_REPORT,
+                        help="markdown file to write (default: %(default)s; the tracked page is regenerated with "
+                        "--out docs/benchmark.md, as that page says)")
     report.add_argument("--figures", type=Path,
                         help="directory for the figures (default: figures/benchmark beside --out)")
     report.add_argument("--resamples", type=int, default=BOOTSTRAP_RESAMPLES,
@@ -177,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.figures:
                 check_out_dir(args.figures, "--figures")
             build_report(args.runs, args.out, args.figures, args.resamples, command=command)
-            print(f"wrote {args.out}")
+            print(f"wrote {args.out} and its figures in {report_figures_dir(args.out, args.figures)}")
             return 0
         check_env_id(args.env_id)
         seeds = parse_seed_range(args.seeds)

@@ -111,7 +111,7 @@ def finish_line(cell, record):
     episodes, both parts, and its wall time (training included)."""
     rows = record["rows"]
     sintered = sum(row["sintered_without_degradation"] for row in rows) / len(rows)
-    degraded = sum(row["degraded_fraction"] for row in rows) / len(rows)
+    degraded = sum(row["degraded_per_target"] for row in rows) / len(rows)
     wall = record["evaluation_wall_time_s"] + record["training_wall_time_s"]
     trained = f", trained {record['trained_steps']} steps" if record.get("trained_steps") else ""
     return (f"{cell.label}: s = {sintered - degraded:.3f} (sintered without degradation {sintered:.3f}, degraded "

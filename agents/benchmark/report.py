@@ -2,8 +2,6 @@
 table with 95 % bootstrap intervals, a figure, and plain statements of who beats whom
 and whether the scan task needs feedback at all."""
 
-import csv
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,9 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from ..common.names import BASELINE_NAMES, CONSTANT_REFERENCE, OPEN_LOOP_AGENTS, PRIVILEGED_REFERENCE
-from .arguments import PROG, UsageError
+from .arguments import UsageError, warn
 from .bootstrap import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, bootstrap_interval
-from .run import REQUIRED_COLUMNS, physical_score
+from .inputs import FEW_EPISODES, episodes_per_seed, read_run
+from .run import physical_score
 
 FEEDBACK_TASK = ("sls_env/ScanTrack-v1", "hard")
 FEEDBACK_THRESHOLD = 0.80
@@ -28,55 +27,10 @@ DIFFICULTY_ORDER = ("easy", "medium", "hard")
 
 REPORT_METRICS = (
     ("sintered_without_degradation", "sintered without degradation", 1.0, "{:.3f}"),
-    ("degraded_fraction", "degraded fraction", 1.0, "{:.3f}"),
+    ("degraded_per_target", "degraded per target", 1.0, "{:.3f}"),
     ("energy_delivered_j", "energy (mJ)", 1e3, "{:.1f}"),
     ("normalized_score", "normalized score", 1.0, "{:.2f}"),
 )
-
-
-def read_run(directory):
-    """A directory written by ``evaluate``/``run``: ``(header, rows)``."""
-    directory = Path(directory)
-    csv_path, json_path = directory / "results.csv", directory / "benchmark.json"
-    for path in (csv_path, json_path):
-        if not path.is_file():
-            raise UsageError(f"--runs {str(directory)!r} holds no {path.name}; give directories written by "
-                             f"'{PROG} evaluate' or '{PROG} run'")
-    try:
-        header = json.loads(json_path.read_text())
-    except json.JSONDecodeError as error:
-        raise UsageError(f"{str(json_path)!r} is not valid JSON ({error})") from None
-    with open(csv_path, newline="") as handle:
-        reader = csv.DictReader(handle)
-        if tuple(reader.fieldnames or ())[:8] != REQUIRED_COLUMNS:
-            raise UsageError(f"{str(csv_path)!r} has columns {reader.fieldnames}; the first eight must be "
-                             f"{', '.join(REQUIRED_COLUMNS)}")
-        rows = []
-        for line, raw in enumerate(reader, start=2):
-            try:
-                rows.append(_parse_row(raw))
-            except ValueError as error:
-                raise UsageError(f"{str(csv_path)!r} line {line}: {error}") from None
-    if not rows:
-        raise UsageError(f"{str(csv_path)!r} holds no episodes")
-    return header, rows
-
-
-def _parse_row(raw):
-    def boolean(name):
-        if raw[name] not in ("true", "false"):
-            raise ValueError(f"{name} must be true or false, got {raw[name]!r}")
-        return raw[name] == "true"
-
-    training = raw.get("training_seed") or ""
-    return {
-        "agent": raw["agent"], "learned": boolean("learned"), "privileged": boolean("privileged"),
-        "seed": int(raw["seed"]),
-        **{name: float(raw[name])
-           for name in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")},
-        "normalized_score": float(raw["normalized_score"]) if raw["normalized_score"] else None,
-        "training_seed": int(training) if training else None,
-    }
 
 
 @dataclass
@@ -107,7 +61,7 @@ def summarise(rows, resamples=BOOTSTRAP_RESAMPLES):
         for metric in [key for key, *_ in REPORT_METRICS] + ["score"]:
             if metric == "score":
                 groups = [physical_score([r["sintered_without_degradation"] for r in group],
-                                         [r["degraded_fraction"] for r in group]) for group in by_seed.values()]
+                                         [r["degraded_per_target"] for r in group]) for group in by_seed.values()]
             else:
                 groups = [[r[metric] for r in group] for group in by_seed.values()]
             missing = any(value is None for group in groups for value in group)
@@ -242,12 +196,13 @@ def plot_summaries(summaries, title, path):
     figure, axes = plt.subplots(figsize=(8.0, 4.4))
     for index, summary in enumerate(summaries):
         sintered = summary.intervals["sintered_without_degradation"]
-        degraded = summary.intervals["degraded_fraction"]
+        degraded = summary.intervals["degraded_per_target"]
         marker = "s" if summary.privileged else ("^" if summary.learned else "o")
         axes.errorbar(degraded[0], sintered[0], xerr=[[degraded[0] - degraded[1]], [degraded[2] - degraded[0]]],
                       yerr=[[sintered[0] - sintered[1]], [sintered[2] - sintered[0]]], fmt=marker,
                       color=f"C{index % 10}", capsize=3, label=summary.name)
-    axes.set(xlabel="degraded fraction (per target; lower is better)", ylabel="sintered without degradation",
+    axes.set(xlabel="degraded particles per target (anywhere in the bed; lower is better)",
+             ylabel="sintered without degradation",
              title=f"{title}: means and 95 % bootstrap intervals")
     axes.grid(alpha=0.3)
     # outside the axes: inside, it hides whichever agents sit in the emptiest corner
@@ -259,10 +214,15 @@ def plot_summaries(summaries, title, path):
     plt.close(figure)
 
 
+def report_figures_dir(out: Path, figures_dir: Path | None = None) -> Path:
+    """Where the report's figures go: ``figures_dir``, else ``figures/benchmark`` beside the page."""
+    return Path(figures_dir) if figures_dir else Path(out).parent / "figures" / "benchmark"
+
+
 def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES, command=None):
     """Write the markdown report and its figures; returns the markdown text."""
     out = Path(out)
-    figures_dir = Path(figures_dir) if figures_dir else out.parent / "figures" / "benchmark"
+    figures_dir = report_figures_dir(out, figures_dir)
     runs = {}
     for directory in run_dirs:
         header, rows = read_run(directory)
@@ -271,13 +231,18 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
             raise UsageError(f"runs {str(runs[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}; "
                              f"give one run per task × difficulty")
         runs[key] = (Path(directory), header, rows)
+        episodes = episodes_per_seed(header)
+        if episodes < FEW_EPISODES:
+            warn(f"--runs {str(directory)!r}: the claims on {key[0]} {key[1]} rest on {episodes} test episodes per "
+                 f"agent, fewer than {FEW_EPISODES}")
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",
         "",
         "Generated by `sls-benchmark report`" + (f" (`{command}`)" if command else "") + " from the runs listed under "
         "each table; do not edit by hand. Each episode's score is s = sintered without degradation − degraded "
-        "fraction; the normalized score puts the best constant power's mean s at 0 and the privileged MPC's at 1 "
+        "per target (particles degraded anywhere in the bed per target particle, so it can exceed 1); the "
+        "normalized score puts the best constant power's mean s at 0 and the privileged MPC's at 1 "
         "on the same seeds (those two means are held fixed, so its interval leaves out their own uncertainty).",
         "",
         f"Every cell is the mean over episodes and its 95 % bootstrap interval ({resamples} resamples, RNG seed "
@@ -294,7 +259,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         name = str(env_id).split("/")[-1]
         figure = figures_dir / f"{name}-{difficulty}.png"
         plot_summaries(summaries, f"{name} {difficulty}", figure)
-        seeds = header.get("seeds") or [min(r["seed"] for r in rows), max(r["seed"] for r in rows) + 1]
+        seeds = header["seeds"]
         lines += ["", f"## {name}, {difficulty}", "",
                   f"Split `{header.get('split', '?')}`, test seeds {seeds[0]}–{seeds[1] - 1} "
                   f"({seeds[1] - seeds[0]} episodes per agent and training seed); run `{_relative(directory, out)}`"
@@ -309,7 +274,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         notes = _run_notes(header)
         if notes:
             lines += ["", notes]
-        lines += ["", f"![{name} {difficulty}: sintered without degradation against degraded fraction]"
+        lines += ["", f"![{name} {difficulty}: sintered without degradation against degraded per target]"
                       f"({_relative(figure, out)})"]
     behaviour = figures_dir / BEHAVIOUR_FIGURE
     if behaviour.is_file():

@@ -1,7 +1,7 @@
 """A benchmark run of one task × difficulty: its cells swept, their episodes scored, and
 ``results.csv`` and ``benchmark.json`` written.
 
-The score of an episode is s = sintered_without_degradation − degraded_fraction;
+The score of an episode is s = sintered_without_degradation − degraded_per_target;
 ``normalized_score`` rescales it so that the best constant power's mean is 0 and the
 privileged MPC's mean is 1 on the same seeds."""
 
@@ -20,7 +20,7 @@ from .executors import InProcess, run_sweep
 from .models import committed_models, display_path
 from .plan import announce, load_baselines, plan_cells, plan_entries
 
-COLUMNS = ("agent", "learned", "privileged", "seed", "sintered_without_degradation", "degraded_fraction",
+COLUMNS = ("agent", "learned", "privileged", "seed", "sintered_without_degradation", "degraded_per_target",
            "energy_delivered_j", "normalized_score", "training_seed")
 """results.csv's columns; readers may rely on the first eight, in this order."""
 
@@ -37,7 +37,7 @@ def normalized_scores(rows):
     by_agent = {}
     for row in rows:
         by_agent.setdefault(row["agent"], []).append(physical_score(row["sintered_without_degradation"],
-                                                                    row["degraded_fraction"]))
+                                                                    row["degraded_per_target"]))
     absent = [name for name in (CONSTANT_REFERENCE, PRIVILEGED_REFERENCE) if name not in by_agent]
     if absent:
         reason = f"normalized_score left empty: reference agent(s) {', '.join(absent)} not evaluated"
@@ -48,7 +48,7 @@ def normalized_scores(rows):
                       f"mean score ({constant:.6g}), so the scale is undefined")
         else:
             for row in rows:
-                score = physical_score(row["sintered_without_degradation"], row["degraded_fraction"])
+                score = physical_score(row["sintered_without_degradation"], row["degraded_per_target"])
                 row["normalized_score"] = float((score - constant) / (privileged - constant))
             return constant, privileged
     for row in rows:

@@ -87,8 +87,9 @@ def build_parser():
         description="Draw the validation return against env steps of every committed learned model (one panel per "
                     "task × difficulty) and print a Markdown table of their training wall times per seed, from the "
                     "run records beside the models.")
-    parser.add_argument("--out", type=Path, default=Path("docs/figures/agents"),
-                        help="folder for training_curves.png (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=Path("runs/training_curves"),
+                        help="folder for training_curves.png (default: %(default)s; docs/agents.md's figure is "
+                        "redrawn with --out docs/figures/agents)")
     return parser
 
 

@@ -32,7 +32,7 @@ class EpisodeRecords:
     steps: np.ndarray
     window_fraction: np.ndarray
     sintered_without_degradation: np.ndarray
-    degraded_fraction: np.ndarray
+    degraded_per_target: np.ndarray
     peak_temperature_c: np.ndarray
     energy_j: np.ndarray
     time_s: np.ndarray
@@ -41,7 +41,7 @@ class EpisodeRecords:
     max_temperature_c: np.ndarray
     params: dict
 
-    SUMMARY_METRICS = ("sintered_without_degradation", "degraded_fraction", "energy_j", "returns",
+    SUMMARY_METRICS = ("sintered_without_degradation", "degraded_per_target", "energy_j", "returns",
                        "window_fraction", "peak_temperature_c")
 
     def summary(self):
@@ -79,7 +79,7 @@ def run_episodes(agent: Agent, env_id: str, seeds: Iterable[int], env_kwargs: di
     running = np.ones(count, dtype=bool)
     returns, costs, steps = np.zeros(count), np.zeros(count), np.zeros(count, dtype=np.int64)
     final = {key: np.zeros(count)
-             for key in ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")}
+             for key in ("sintered_without_degradation", "degraded_per_target", "energy_delivered_j")}
     traces = {key: [] for key in TRACE_KEYS}
     while running.any():
         actions = np.asarray(agent.act(observations), dtype=np.float32).reshape(count, -1)
@@ -105,7 +105,7 @@ def run_episodes(agent: Agent, env_id: str, seeds: Iterable[int], env_kwargs: di
         steps=steps,
         window_fraction=np.nanmean(stacked["window_fraction"], axis=1),
         sintered_without_degradation=final["sintered_without_degradation"],
-        degraded_fraction=final["degraded_fraction"],
+        degraded_per_target=final["degraded_per_target"],
         peak_temperature_c=np.nanmax(stacked["max_temperature_c"], axis=1),
         energy_j=final["energy_delivered_j"],
         time_s=stacked["time_s"],

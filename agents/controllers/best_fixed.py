@@ -17,7 +17,7 @@ from ..common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 SWEEP_POINTS = 41
 """Powers tried, evenly spaced from 0 to the env's max_power_w."""
 
-OBJECTIVE = "mean over validation episodes of sintered_without_degradation − degraded_fraction"
+OBJECTIVE = "mean over validation episodes of sintered_without_degradation − degraded_per_target"
 """What tuning maximises: the physical outcome, not the return. Both terms are shares of
 the episode's targets, so a degraded particle costs as much as a target left unsintered
 — and one that sintered, then degraded, costs twice (it also leaves the first term)."""
@@ -33,8 +33,8 @@ SCORE_TIE = 1e-9
 
 
 def physical_score(records):
-    """Per-episode ``sintered_without_degradation − degraded_fraction`` (see :data:`OBJECTIVE`)."""
-    return records.sintered_without_degradation - records.degraded_fraction
+    """Per-episode ``sintered_without_degradation − degraded_per_target`` (see :data:`OBJECTIVE`)."""
+    return records.sintered_without_degradation - records.degraded_per_target
 
 
 def validation_seeds(count):
@@ -57,7 +57,7 @@ class CandidateScores:
     def mean(self, candidate):
         return {"score": float(self.score[candidate].mean()),
                 "sintered_without_degradation": float(self.sintered[candidate].mean()),
-                "degraded_fraction": float(self.degraded[candidate].mean())}
+                "degraded_per_target": float(self.degraded[candidate].mean())}
 
     def best(self):
         """The candidate of the best mean score; among those that tie (several settings
@@ -86,7 +86,7 @@ def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, mem
         shape = (len(chunk), len(seeds))
         parts["score"].append(physical_score(records).reshape(shape))
         parts["sintered"].append(records.sintered_without_degradation.reshape(shape))
-        parts["degraded"].append(records.degraded_fraction.reshape(shape))
+        parts["degraded"].append(records.degraded_per_target.reshape(shape))
         parts["returns"].append(records.returns.reshape(shape))
     return CandidateScores(*(np.concatenate(parts[key]) for key in ("score", "sintered", "degraded", "returns")), seeds)
 

@@ -8,7 +8,7 @@ score and the tuning's wall time::
                            "wall_time_s": ...}, ...}}
 
 Every baseline is tuned on the train split's validation seeds (10000 onwards) by the
-mean of ``sintered_without_degradation − degraded_fraction``
+mean of ``sintered_without_degradation − degraded_per_target``
 (:data:`sls_agents.controllers.best_fixed.OBJECTIVE`), never on test seeds.
 :func:`sls_agents.tuning.baselines.tune_baselines` re-tunes all of them for one task ×
 difficulty; to refresh the shipped files, write into the package's folder::

@@ -308,7 +308,7 @@ def check_matches(model, env, path):
         )
 
 
-SINTERING_METRICS = ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")
+SINTERING_METRICS = ("sintered_without_degradation", "degraded_per_target", "energy_delivered_j")
 """The physical metrics of each finished training episode, logged to TensorBoard under
 ``sintering/`` beside SB3's return: a higher return is worth nothing if it degrades more."""
 

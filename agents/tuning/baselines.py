@@ -27,7 +27,7 @@ def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, p
             validation = record["validation"]
             progress(f"{env_id} {difficulty} {name}: {record['parameters']} — score {validation['score']:.3f} "
                      f"(sintered {validation['sintered_without_degradation']:.3f}, degraded "
-                     f"{validation['degraded_fraction']:.3f}) in {record['wall_time_s']:.0f} s")
+                     f"{validation['degraded_per_target']:.3f}) in {record['wall_time_s']:.0f} s")
         return path
 
     done("best-constant", tune_best_constant(env_id, validation_seeds(count), env_kwargs))

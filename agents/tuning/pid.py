@@ -24,7 +24,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="sls-tune-pid",
         description="Tune the PID controller's gains per task and difficulty by a grid search on the train "
-        "split's validation seeds, scored by the mean of sintered_without_degradation − degraded_fraction, and "
+        "split's validation seeds, scored by the mean of sintered_without_degradation − degraded_per_target, and "
         "write them as the 'pid' entry of <out>/<EnvName>-<difficulty>.json (other entries are kept).",
     )
     parser.add_argument("--env-id", nargs="+", default=list(TUNED_ENV_IDS), help="env ids (default: %(default)s)")

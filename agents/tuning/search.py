@@ -5,7 +5,7 @@ Each trial trains the agent as sls-train would (train split, training seed ``--s
 policy and training envs) with the hyperparameters Optuna proposes (TPE sampler, through
 ``ray.tune.search.optuna.OptunaSearch``), and every ``--eval-every-steps`` env steps
 scores the policy on the same validation episodes, seeds 10000 onwards: the mean over
-them of s = sintered_without_degradation − degraded_fraction, what the baselines are
+them of s = sintered_without_degradation − degraded_per_target, what the baselines are
 tuned by and the benchmark scores. The asynchronous successive-halving scheduler
 (ASHA: Li et al. 2020, "A System for Massively Parallel Hyperparameter Tuning", MLSys)
 stops a trial at a rung (one evaluation interval, then doubling) when it scores in the
@@ -125,9 +125,9 @@ def validation_agent(model, algo, env, env_id, difficulty):
 def validation_score(agent, env_id, env, seeds):
     """The mean s and its two parts over the validation episodes ``seeds``."""
     records = run_episodes(agent, env_id, seeds, env=env)
-    sintered, degraded = records.sintered_without_degradation, records.degraded_fraction
+    sintered, degraded = records.sintered_without_degradation, records.degraded_per_target
     return {METRIC: float((sintered - degraded).mean()), "sintered_without_degradation": float(sintered.mean()),
-            "degraded_fraction": float(degraded.mean())}
+            "degraded_per_target": float(degraded.mean())}
 
 
 def run_trial(config, settings):
@@ -175,7 +175,7 @@ def trial_lines(total_timesteps, num_envs, budget):
             stopped = "" if steps >= total_timesteps else f", stopped early at {steps} of {total_timesteps} steps"
             print(f"[{self.ended}/{budget}] trial {trial.trial_id}: s = {result[METRIC]:.3f} "
                   f"(sintered without degradation "
-                  f"{result['sintered_without_degradation']:.3f}, degraded {result['degraded_fraction']:.3f}) after "
+                  f"{result['sintered_without_degradation']:.3f}, degraded {result['degraded_per_target']:.3f}) after "
                   f"{steps} steps{stopped}; {format_config(trial.config, num_envs)}", flush=True)
 
         def on_trial_error(self, iteration, trials, trial, **info):
@@ -247,7 +247,7 @@ def tune_agent(settings, out, trials, time_limit_s, search_seed=0, command=None)
         "trials": {"requested": trials, "started": len(results), "with_whole_budget": len(full),
                    "stopped_early": len(scored) - len(full), "failed": sum(1 for result in results if result.error)},
         "time_limit_s": time_limit_s, "wall_time_s": round(wall_s, 1),
-        "best": {**{key: best.metrics[key] for key in (METRIC, "sintered_without_degradation", "degraded_fraction",
+        "best": {**{key: best.metrics[key] for key in (METRIC, "sintered_without_degradation", "degraded_per_target",
                                                        "timesteps")}, "among": "whole budget" if full else "all"},
         "command": command,
     }
@@ -265,7 +265,7 @@ def write_trials(path, results, num_envs):
     """One row per trial: its id, how far it got, its last validation score and its
     settings as sls-train takes them."""
     tuned = list(train_settings({name: 1 for name in SEARCH_SPACE}, num_envs))
-    columns = ["trial", "status", "timesteps", METRIC, "sintered_without_degradation", "degraded_fraction", *tuned]
+    columns = ["trial", "status", "timesteps", METRIC, "sintered_without_degradation", "degraded_per_target", *tuned]
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(columns)
@@ -275,7 +275,7 @@ def write_trials(path, results, num_envs):
             config = train_settings(result.config or {}, num_envs)
             writer.writerow([metrics.get("trial_id", index), status, metrics.get("timesteps", ""),
                              *(metrics.get(key, "") for key in (METRIC, "sintered_without_degradation",
-                                                                "degraded_fraction")),
+                                                                "degraded_per_target")),
                              *(config.get(name, "") for name in tuned)])
 
 
@@ -288,7 +288,7 @@ def build_parser():
         "Optuna's TPE sampler proposes each trial's settings, every trial trains on the train split at training "
         "seed --seed and is scored every --eval-every-steps on the same validation episodes (seeds "
         f"{VALIDATION_SEED_BASE} onwards; test seeds, {TEST_SEED_BASE} onwards, are never run) by the mean of "
-        "sintered_without_degradation − degraded_fraction, and ASHA stops trials that score in the lower half at "
+        "sintered_without_degradation − degraded_per_target, and ASHA stops trials that score in the lower half at "
         "a rung. Writes the best settings as DIR/<Env>-<difficulty>-<algo>.json for 'sls-train --hyperparams' "
         "and 'sls-benchmark run --hyperparams', every trial in DIR/trials.csv, and Ray Tune's records in "
         "DIR/ray_tune/. Needs the ray extra: pip install 'sls_env[ray]'.")

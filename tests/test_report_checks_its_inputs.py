@@ -1,0 +1,121 @@
+"""sls-benchmark report believes a run folder only where results.csv adds up to what
+benchmark.json says was run, reads the old damage column under its new name, warns where
+a claim rests on few episodes, and writes under runs/ unless told otherwise."""
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from sls_agents.benchmark.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+COMMITTED = REPO / "docs" / "figures" / "benchmark" / "data" / "ScanTrack-v1-hard"
+
+
+@pytest.fixture
+def run(tmp_path):
+    folder = tmp_path / "ScanTrack-v1-hard"
+    shutil.copytree(COMMITTED, folder)
+    return folder
+
+
+def read(folder):
+    with open(folder / "results.csv", newline="") as handle:
+        reader = csv.reader(handle)
+        return next(reader), list(reader)
+
+
+def write(folder, header, rows):
+    with open(folder / "results.csv", "w", newline="") as handle:
+        csv.writer(handle).writerows([header, *rows])
+
+
+def report(folder, out, capsys):
+    status = main(["report", "--runs", str(folder), "--out", str(out), "--resamples", "2000"])
+    return status, capsys.readouterr()
+
+
+def refusal(captured):
+    error = captured.err.strip()
+    assert error.startswith("sls-benchmark: error: ") and "\n" not in error, error
+    return error
+
+
+def test_the_committed_run_is_believed(run, tmp_path, capsys):
+    status, captured = report(run, tmp_path / "page.md", capsys)
+    assert status == 0 and captured.err == ""
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda rows: rows[:17] + rows[18:], "agent 'best-constant' has 19 rows where 20 are due"),
+    (lambda rows: [row for row in rows if row[0] != "pid"], "it lists agent(s) pid, which have no rows"),
+    (lambda rows: rows + [["genius", *rows[0][1:]]], "rows of agent(s) genius, which it does not list"),
+    (lambda rows: rows + [rows[5]], "agent 'best-constant' has 1 doubled row(s)"),
+])
+def test_rows_missing_extra_or_of_an_agent_absent_are_refused(change, needle, run, tmp_path, capsys):
+    header, rows = read(run)
+    write(run, header, change(rows))
+    out = tmp_path / "page.md"
+    status, captured = report(run, out, capsys)
+    error = refusal(captured)
+    assert status == 2 and needle in error, error
+    assert str(run) in error and "results.csv" in error and "benchmark.json" in error
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("column, value, needle", [
+    ("energy_delivered_j", "nan", "energy_delivered_j must be a finite number ≥ 0, got 'nan'"),
+    ("energy_delivered_j", "-7", "energy_delivered_j must be a finite number ≥ 0, got '-7'"),
+    ("degraded_fraction", "-7", "degraded_per_target must be a finite number ≥ 0, got '-7'"),
+    ("sintered_without_degradation", "1.5", "sintered_without_degradation must be a finite number in [0, 1]"),
+    ("normalized_score", "nan", "normalized_score must be a finite number finite, got 'nan'"),
+])
+def test_values_no_episode_can_give_are_refused(column, value, needle, run, tmp_path, capsys):
+    header, rows = read(run)
+    rows[3][header.index(column)] = value
+    write(run, header, rows)
+    status, captured = report(run, tmp_path / "page.md", capsys)
+    error = refusal(captured)
+    assert status == 2 and needle in error and "results.csv" in error and "line 5" in error, error
+
+
+def test_the_old_and_the_new_damage_column_give_the_same_page(run, tmp_path, capsys):
+    header, rows = read(run)
+    assert "degraded_fraction" in header  # the committed runs keep the name they were written with
+    page = tmp_path / "page.md"
+    assert report(run, page, capsys)[0] == 0
+    first = page.read_text()
+    write(run, ["degraded_per_target" if name == "degraded_fraction" else name for name in header], rows)
+    assert report(run, page, capsys)[0] == 0
+    assert page.read_text() == first and "| degraded per target |" in first
+
+
+def test_a_claim_on_fewer_than_ten_episodes_is_warned_of(run, tmp_path, capsys):
+    record = json.loads((run / "benchmark.json").read_text())
+    record["seeds"] = [20000, 20005]
+    (run / "benchmark.json").write_text(json.dumps(record))
+    header, rows = read(run)
+    write(run, header, [row for row in rows if int(row[header.index("seed")]) < 20005])
+    status, captured = report(run, tmp_path / "page.md", capsys)
+    warnings = captured.err.strip().splitlines()
+    assert status == 0 and len(warnings) == 1, captured.err
+    assert warnings[0].startswith("sls-benchmark: warning: ") and "5 test episodes" in warnings[0]
+    assert "fewer than 10" in warnings[0] and str(run) in warnings[0]
+
+
+def test_without_out_the_report_writes_under_runs_and_says_where(run, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", "--runs", str(run), "--resamples", "2000"]) == 0
+    page = Path("runs") / "benchmark" / "benchmark.md"
+    assert page.is_file() and (Path("runs") / "benchmark" / "figures" / "benchmark" / "ScanTrack-v1-hard.png").is_file()
+    assert capsys.readouterr().out.strip() == f"wrote {page} and its figures in {page.parent / 'figures' / 'benchmark'}"
+    assert not (tmp_path / "docs").exists()
+
+
+def test_the_tracked_page_names_the_command_that_regenerates_it():
+    page = (REPO / "docs" / "benchmark.md").read_text()
+    command = page.split("Generated by `sls-benchmark report` (`", 1)[1].split("`)", 1)[0]
+    assert command.startswith("sls-benchmark report --runs ") and command.endswith(" --out docs/benchmark.md")
