@@ -111,10 +111,10 @@ def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     assert eval_main(["--agents", f"ppo:{corrupt}", "--episodes", "2", "--out", str(tmp_path)]) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("sls-eval: error:") and "corrupt.zip" in message and "\n" not in message
-    # the ScanTrack model observes 60 numbers, StaticSpot gives 55
+    # the ScanTrack model observes 60 numbers, StaticSpot gives 55 (told to cross-evaluate, it gets that far)
     mismatched = committed_model_path("sls_env/ScanTrack-v1", "hard")
     assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", f"ppo:{mismatched}", "--episodes", "2",
-                      "--out", str(tmp_path)]) == 2
+                      "--out", str(tmp_path), "--cross-evaluate"]) == 2
     message = capsys.readouterr().err.strip()
     assert "expects observations" in message and "\n" not in message
     assert train_main(["--resume-from", str(corrupt), "--out", str(tmp_path / "r"), "--no-progress-bar"]) == 2

@@ -2,7 +2,10 @@
 
 Writes ``results.md`` and ``results.csv`` (mean ± standard error per agent) and
 ``traces.png`` (beam-centre and hottest temperature, and laser power, against time,
-averaged over the episodes) into ``--out``.
+averaged over the episodes) into ``--out``. It says which task, difficulty and split it
+evaluates before it starts, and refuses a learned model whose run record says it was
+trained on another task or difficulty unless told ``--cross-evaluate``. Energies are
+printed in mJ (results.csv keeps J, as its ``_j`` columns say).
 """
 
 import argparse
@@ -13,6 +16,7 @@ from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
 from sls_env.envs.fixed_power import FixedPowerAgent
+from sls_env.tasks.randomization import DEFAULT_DIFFICULTY, DIFFICULTIES, SPLITS
 
 from ..common.cli import check_env_id, needs_train_extra
 from ..common.names import BASELINE_NAMES
@@ -20,17 +24,24 @@ from ..common.rollouts import make_batch_env, run_episodes, sintering_window_c
 from ..common.seeds import TEST_SEED_BASE
 from ..controllers.best_fixed import best_fixed_power_agent
 from ..learning.ppo_agent import load_ppo_agent
-from .models import committed_model_path
+from .models import committed_model_path, trained_for
 
 DEFAULT_AGENTS = ("best-fixed", "pid", "ppo")
 
 METRICS = (
-    ("returns", "return", "{:.2f} ± {:.2f}"),
-    ("window_fraction", "window fraction", "{:.3f} ± {:.3f}"),
-    ("sintered_without_degradation", "sintered, not degraded", "{:.3f} ± {:.3f}"),
-    ("peak_temperature_c", "peak T (°C)", "{:.1f} ± {:.1f}"),
-    ("energy_j", "energy (J)", "{:.4f} ± {:.4f}"),
+    ("returns", "return", 1.0, "{:.2f} ± {:.2f}"),
+    ("window_fraction", "window fraction", 1.0, "{:.3f} ± {:.3f}"),
+    ("sintered_without_degradation", "sintered, not degraded", 1.0, "{:.3f} ± {:.3f}"),
+    ("degraded_per_target", "degraded per target", 1.0, "{:.3f} ± {:.3f}"),
+    ("peak_temperature_c", "peak T (°C)", 1.0, "{:.1f} ± {:.1f}"),
+    ("energy_j", "energy (mJ)", 1e3, "{:.2f} ± {:.2f}"),
 )
+"""(record, table title, scale of the printed value, its format): the table's columns.
+results.csv holds the unscaled values, energy in J."""
+
+DEFAULT_SPLIT = "test"
+"""The split test seeds are drawn at, as ``sls-benchmark`` does: its wider ranges are
+the held-out part of the protocol."""
 
 
 def ppo_model_path(argument, env_id, difficulty):
@@ -57,7 +68,8 @@ def agent_builder(spec, env_id=None, difficulty="easy"):
             raise ValueError(f"agent {spec!r}: fixed needs a power in W, e.g. fixed:0.5") from None
         return lambda env_id, env, difficulty: FixedPowerAgent(power_w, env.max_power_w)
     if kind == "best-fixed" and not argument:
-        return lambda env_id, env, difficulty: best_fixed_power_agent(env_id)
+        # swept on the train split's validation seeds at the difficulty evaluated
+        return lambda env_id, env, difficulty: best_fixed_power_agent(env_id, {"difficulty": difficulty})
     if kind == "ppo":
         import stable_baselines3  # noqa: F401
 
@@ -78,6 +90,21 @@ def check_agent_spec(spec, env_id=None, difficulty="easy"):
     return spec
 
 
+def cross_evaluation(spec: str, env_id: str, difficulty: str) -> str | None:
+    """How the learned model of ``spec`` was trained for another task or difficulty than
+    ``env_id`` at ``difficulty``, as its run record says; None if it was trained for
+    these (or is no learned model, or has no run record to say)."""
+    kind, _, argument = spec.partition(":")
+    if kind != "ppo":
+        return None
+    path = ppo_model_path(argument, env_id, difficulty)
+    trained = trained_for(path)
+    if trained is None or (trained.env_id, trained.difficulty) == (env_id, difficulty):
+        return None
+    return (f"agent {spec!r} was trained on {trained.env_id} at difficulty {trained.difficulty!r} (its run record "
+            f"{str(trained.record)!r}), not on {env_id} at {difficulty!r}")
+
+
 def build_agent(spec, env_id, env, difficulty="easy"):
     """An agent from its command-line name: fixed:<W>, best-fixed, ppo, ppo:<path>, or a
     baseline of :data:`sls_agents.controllers.registry.BASELINES` (pid among them) with the
@@ -91,33 +118,42 @@ def label(spec, agent):
     return spec
 
 
-def evaluate(env_id, agent_specs, episodes, seed_base=TEST_SEED_BASE):
-    """``{label: EpisodeRecords}`` for every agent on the same test seeds."""
+def evaluate(env_id, agent_specs, episodes, seed_base=TEST_SEED_BASE, difficulty=DEFAULT_DIFFICULTY,
+             split=DEFAULT_SPLIT):
+    """``{label: EpisodeRecords}`` for every agent on the same test seeds, at
+    ``difficulty`` and ``split``."""
     seeds = [seed_base + i for i in range(episodes)]
-    env = make_batch_env(env_id, episodes)
+    env = make_batch_env(env_id, episodes, difficulty=difficulty, split=split)
     results = {}
     for spec in agent_specs:
-        agent = build_agent(spec, env_id, env)
+        agent = build_agent(spec, env_id, env, difficulty)
         results[label(spec, agent)] = run_episodes(agent, env_id, seeds, env=env)
     return results
 
 
-def write_table(results, env_id, episodes, out):
-    header = ["agent"] + [title for _, title, _ in METRICS]
+def what_is_evaluated(env_id: str, difficulty: str, split: str, episodes: int) -> str:
+    """The task, difficulty, split and test seeds of an evaluation, in one line."""
+    return (f"{env_id}, difficulty {difficulty!r}, split {split!r}, {episodes} test episodes "
+            f"(seeds {TEST_SEED_BASE}–{TEST_SEED_BASE + episodes - 1})")
+
+
+def write_table(results, env_id, episodes, out, difficulty=DEFAULT_DIFFICULTY, split=DEFAULT_SPLIT):
+    header = ["agent"] + [title for _, title, _, _ in METRICS]
     rows = []
     for name, records in results.items():
         summary = records.summary()
-        rows.append([name] + [form.format(*summary[key]) for key, _, form in METRICS])
-    lines = [f"{env_id}, {episodes} test episodes (seeds {TEST_SEED_BASE}+), mean ± standard error", "",
+        rows.append([name] + [form.format(*(value * scale for value in summary[key]))
+                              for key, _, scale, form in METRICS])
+    lines = [f"{what_is_evaluated(env_id, difficulty, split, episodes)}, mean ± standard error", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     with open(out / "results.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["agent"] + [f"{key}_{part}" for key, _, _ in METRICS for part in ("mean", "se")])
+        writer.writerow(["agent"] + [f"{key}_{part}" for key, *_ in METRICS for part in ("mean", "se")])
         for name, records in results.items():
             summary = records.summary()
-            writer.writerow([name] + [value for key, _, _ in METRICS for value in summary[key]])
+            writer.writerow([name] + [value for key, *_ in METRICS for value in summary[key]])
     return "\n".join(lines)
 
 
@@ -152,15 +188,23 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog="sls-eval",
         description="Evaluate controllers on test seeds never used for training or tuning, and write a table "
-        "(mean ± s.e. of return, window fraction, share sintered without degradation, peak temperature, "
-        "energy) and temperature/power traces.",
+        "(mean ± s.e. of return, window fraction, share sintered without degradation, degraded particles per "
+        "target, peak temperature, energy in mJ) and temperature/power traces.",
     )
     parser.add_argument("--env-id", default="sls_env/StaticSpot-v1",
                         help="registered sls_env id (default: %(default)s)")
     parser.add_argument("--agents", nargs="+", default=list(DEFAULT_AGENTS),
                         help="agents: fixed:<W>, best-fixed (sweep on validation seeds), ppo (the committed model), "
                         "ppo:<model.zip>, or a tuned baseline of sls_agents.controllers.registry "
-                        f"({', '.join(BASELINE_NAMES)}; parameters tuned at difficulty 'easy') (default: %(default)s)")
+                        f"({', '.join(BASELINE_NAMES)}; parameters tuned at --difficulty) (default: %(default)s)")
+    parser.add_argument("--difficulty", default=DEFAULT_DIFFICULTY, choices=DIFFICULTIES,
+                        help="randomisation preset of the test episodes; 'ppo' is the model committed for it "
+                        "(default: %(default)s)")
+    parser.add_argument("--split", default=DEFAULT_SPLIT, choices=SPLITS,
+                        help="the env's randomisation split; 'test' has the wider ranges (default: %(default)s)")
+    parser.add_argument("--cross-evaluate", action="store_true",
+                        help="evaluate a model whose run record says it was trained on another task or difficulty "
+                        "(refused without this)")
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("runs/eval"),
                         help="output directory, created if missing (default: %(default)s)")
@@ -177,14 +221,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--episodes must be at least 2 (for a standard error), got {args.episodes}")
         check_env_id(args.env_id)
         check_out_dir(args.out)
+        crossed = []
         for spec in args.agents:
-            check_agent_spec(spec, args.env_id)
-        results = evaluate(args.env_id, args.agents, args.episodes)
+            check_agent_spec(spec, args.env_id, args.difficulty)
+            mismatch = cross_evaluation(spec, args.env_id, args.difficulty)
+            if mismatch and not args.cross_evaluate:
+                raise ValueError(f"{mismatch}; give --cross-evaluate to evaluate it here all the same")
+            crossed += [mismatch] if mismatch else []
+        print(f"sls-eval: evaluating on {what_is_evaluated(args.env_id, args.difficulty, args.split, args.episodes)}")
+        for mismatch in crossed:
+            print(f"sls-eval: cross-evaluating: {mismatch}")
+        results = evaluate(args.env_id, args.agents, args.episodes, difficulty=args.difficulty, split=args.split)
     except (ValueError, gym.error.Error) as error:
         print(f"sls-eval: error: {error}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    print(write_table(results, args.env_id, args.episodes, args.out))
+    print(write_table(results, args.env_id, args.episodes, args.out, args.difficulty, args.split))
     plot_traces(results, args.env_id, args.out)
     print(f"\nwrote {args.out / 'results.md'}, {args.out / 'results.csv'} and {args.out / 'traces.png'}")
     return 0

@@ -1,9 +1,13 @@
 """The committed learned models: ``models/<EnvName>/<difficulty>/<algo>/seed<k>.zip``
 (package data of ``sls_agents``), each with its ``seed<k>.run.json``."""
 
+import json
 import re
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+
+from sls_env.tasks.randomization import DEFAULT_DIFFICULTY
 
 from ..common.names import ALGO_NAMES, ALGO_PATTERN
 from .arguments import warn
@@ -45,3 +49,38 @@ def display_path(path):
         return str(path.relative_to(MODELS_ROOT.parent.parent))
     except ValueError:
         return str(path)
+
+
+@dataclass(frozen=True)
+class TrainedFor:
+    """The task and difficulty a model was trained on, as its run record says."""
+
+    env_id: str
+    difficulty: str
+    record: Path
+    """The run record they were read from."""
+
+
+def run_record_paths(model: Path) -> tuple[Path, ...]:
+    """Where a model's run record may lie: ``seed<k>.run.json`` beside a committed
+    ``seed<k>.zip``, ``run.json`` beside ``final_model.zip``, or one folder up for what
+    a run keeps below its own (``eval/best_model.zip``, ``checkpoints/``)."""
+    model = Path(model)
+    return model.with_name(f"{model.stem}.run.json"), model.parent / "run.json", model.parent.parent / "run.json"
+
+
+def trained_for(model: str | Path) -> TrainedFor | None:
+    """What ``model`` was trained on, from the first run record of :func:`run_record_paths`
+    that names its ``env_id`` and ``difficulty``; None where there is none."""
+    for path in run_record_paths(Path(model)):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        args = record.get("args") if isinstance(record, dict) else None
+        if not isinstance(args, dict) or "env_id" not in args:
+            continue
+        env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
+        difficulty = env_kwargs.get("difficulty", args.get("difficulty", DEFAULT_DIFFICULTY))
+        return TrainedFor(str(args["env_id"]), str(difficulty), path)
+    return None
