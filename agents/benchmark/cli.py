@@ -45,7 +45,7 @@ from ..common.names import (
     LEARNED_ALGOS,
     PRIVILEGED_REFERENCE,
 )
-from ..common.ray_session import RayMissing, import_ray, ray_session
+from ..common.ray_session import NothingListening, RayMissing, import_ray, ray_session
 from ..common.seeds import TEST_SEED_BASE
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES
@@ -244,6 +244,8 @@ def executor_for(args):
     with contextlib.ExitStack() as stack:
         try:
             ray = stack.enter_context(ray_session(address=args.ray_address, num_cpus=args.num_cpus, flag=flag))
+        except NothingListening as error:
+            raise UsageError(f"{flag}: {error}") from None
         except (ConnectionError, RuntimeError, ValueError) as error:  # no cluster there, or a local start that failed
             first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
             raise UsageError(f"{flag}: cannot connect to Ray ({first})") from None
