@@ -71,7 +71,7 @@ def test_every_committed_model_loads_acts_and_on_the_hard_scan_beats_the_best_co
     constant = run_episodes(BASELINES["best-constant"](env_id, difficulty, env), env_id, SEEDS, env_kwargs=settings)
 
     def score(records):
-        return (records.sintered_without_degradation - records.degraded_fraction).mean()
+        return (records.sintered_without_degradation - records.degraded_per_target).mean()
 
     assert score(learned) > score(constant)
 
@@ -90,7 +90,7 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
 
     events = EventAccumulator(str(next((run / "tensorboard").glob("*/events*"))))
     events.Reload()
-    assert {"sintering/sintered_without_degradation", "sintering/degraded_fraction",
+    assert {"sintering/sintered_without_degradation", "sintering/degraded_per_target",
             "sintering/energy_delivered_j"} <= set(events.Tags()["scalars"])
     resumed = tmp_path / "resumed"
     assert train_main(common + ["--total-timesteps", "256", "--out", str(resumed),
@@ -111,10 +111,10 @@ def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     assert eval_main(["--agents", f"ppo:{corrupt}", "--episodes", "2", "--out", str(tmp_path)]) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("sls-eval: error:") and "corrupt.zip" in message and "\n" not in message
-    # the ScanTrack model observes 60 numbers, StaticSpot gives 55
+    # the ScanTrack model observes 60 numbers, StaticSpot gives 55 (told to cross-evaluate, it gets that far)
     mismatched = committed_model_path("sls_env/ScanTrack-v1", "hard")
     assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", f"ppo:{mismatched}", "--episodes", "2",
-                      "--out", str(tmp_path)]) == 2
+                      "--out", str(tmp_path), "--cross-evaluate"]) == 2
     message = capsys.readouterr().err.strip()
     assert "expects observations" in message and "\n" not in message
     assert train_main(["--resume-from", str(corrupt), "--out", str(tmp_path / "r"), "--no-progress-bar"]) == 2

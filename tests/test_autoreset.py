@@ -14,7 +14,7 @@ SHORT = {
     "sls_env/StaticSpot-v1": dict(episode_time=6e-3, difficulty="medium"),
     "sls_env/ScanTrack-v1": dict(difficulty="hard", randomize={"line_count": 1, "line_length_m": (0.2e-3, 0.6e-3)}),
 }
-SUMMARY = ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")
+SUMMARY = ("sintered_without_degradation", "degraded_per_target", "degraded_fraction", "energy_delivered_j")
 STEP_KEYS = ("time_s", "laser_power_w", "center_temperature_c", "max_temperature_c", "window_fraction", "cost")
 SEEDS = [4, 5, 6]
 

@@ -93,7 +93,7 @@ def test_tuned_pid_beats_the_best_constant_power_on_easy_scan_track_test_seeds()
     scores = {}
     for name in ("pid", "best-constant"):
         records = run_episodes(BASELINES[name](env_id, "easy", env), env_id, seeds, env=env)
-        scores[name] = float(np.mean(records.sintered_without_degradation - records.degraded_fraction))
+        scores[name] = float(np.mean(records.sintered_without_degradation - records.degraded_per_target))
     # measured: pid 1.000, best constant 0.894 (0.45 W)
     assert scores["pid"] > scores["best-constant"] + 0.05
 

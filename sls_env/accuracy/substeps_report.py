@@ -137,7 +137,7 @@ def write_report(doc_path, study, figure_path, csv_path, command):
         "power and a constant 15 W) and is compared with the same episodes split into "
         f"{REFERENCE_TRAVEL_M * 1e6:g} µm substeps. The deviation is the largest |T − T_ref| over every particle "
         "at every observation. The outcomes are the differences in the episode's share of targets sintered "
-        "without degradation and in its degraded fraction. The energy column is the largest relative "
+        "without degradation and in its degraded particles per target. The energy column is the largest relative "
         "difference in the laser energy delivered: the laser fires or not by substep, so a split whose substeps "
         "straddle the end of the path delivers a little more or less.",
         "",
@@ -147,7 +147,7 @@ def write_report(doc_path, study, figure_path, csv_path, command):
         "ends and their resets).",
         "",
         "| travel per substep | substeps | largest deviation from T_ref (K) | Δ sintered without degradation | "
-        "Δ degraded fraction | energy | single env (ms/step) | vector env (ms/env-step) | bound on row f |",
+        "Δ degraded per target | energy | single env (ms/step) | vector env (ms/env-step) | bound on row f |",
         "|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
     ]
     for split in study.splits:
