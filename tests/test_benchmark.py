@@ -115,7 +115,8 @@ def test_normalized_score_is_zero_at_the_best_constant_and_one_at_the_privileged
     assert mean_of("best-constant", "normalized_score") == pytest.approx(0.0, abs=1e-12)
     assert mean_of("mpc-privileged", "normalized_score") == pytest.approx(1.0, abs=1e-12)
     # and every row is the same affine map of its own physical score
-    constant = mean_of("best-constant", "sintered_without_degradation") - mean_of("best-constant", "degraded_per_target")
+    constant = (mean_of("best-constant", "sintered_without_degradation")
+                - mean_of("best-constant", "degraded_per_target"))
     privileged = (mean_of("mpc-privileged", "sintered_without_degradation")
                   - mean_of("mpc-privileged", "degraded_per_target"))
     for row in rows:
