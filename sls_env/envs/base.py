@@ -39,6 +39,46 @@ def _describe(value):
     return f"{value!r} ({type(value).__name__}{f', dtype {value.dtype}' if isinstance(value, np.ndarray) else ''})"
 
 
+def _seed_value(seed):
+    """``seed`` as a Python int when it is a non-negative integer (numpy's included), else None.
+    A bool is refused although Python counts it an int: ``seed=True`` is a slip, not seed 1."""
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
+        return int(seed)
+    return None
+
+
+def check_seed(seed: Any) -> int | None:
+    """A single env's reset seed: None (draw on from the env's generator) or a
+    non-negative int. Anything else raises ValueError before anything changes."""
+    if seed is None:
+        return None
+    value = _seed_value(seed)
+    if value is None:
+        raise ValueError(f"seed must be None or a non-negative int, got {_describe(seed)}")
+    return value
+
+
+def check_seeds(seed: Any, num_envs: int) -> list[int | None] | None:
+    """A vector env's reset seeds, one per env: None (every env draws on), a non-negative
+    int ``s`` (the envs get s, s + 1, …) or a list or tuple of ``num_envs`` entries, each
+    None or a non-negative int. Anything else raises ValueError before anything changes."""
+    if seed is None:
+        return None
+    allowed = f"None, a non-negative int or a list of {num_envs} entries each None or a non-negative int"
+    value = _seed_value(seed)
+    if value is not None:
+        return [value + member for member in range(num_envs)]
+    if not isinstance(seed, (list, tuple)):
+        raise ValueError(f"seed must be {allowed}, got {_describe(seed)}")
+    if len(seed) != num_envs:
+        raise ValueError(f"seed must be {allowed}, got a {type(seed).__name__} of {len(seed)}: {seed!r}")
+    seeds = [None if entry is None else _seed_value(entry) for entry in seed]
+    bad = [entry for entry, value in zip(seed, seeds, strict=True) if entry is not None and value is None]
+    if bad:
+        raise ValueError(f"seed must be {allowed}, got {seed!r}, whose {_describe(bad[0])} is neither")
+    return seeds
+
+
 def single_action_to_power_w(action: np.ndarray, max_power_w: float) -> np.ndarray:
     """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1], for a single env's action:
     a floating-point array of shape (1,). Anything else, and a NaN or infinite action,
@@ -260,7 +300,7 @@ class SinterEnv(_BatchBacked, gym.Env):
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
@@ -363,13 +403,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         mask = self._reset_mask(options)
         if mask is not None and self._needs_reset:
             raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-                seeds = [seed + i for i in range(self.num_envs)]
-            else:
-                seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
+        seeds = check_seeds(seed, self.num_envs)
+        if seeds is not None:
             chosen = np.ones(self.num_envs, dtype=bool) if mask is None else mask
             # an unseeded env keeps drawing from its own generator, as a single env does
             for member in np.flatnonzero(chosen):
