@@ -11,6 +11,7 @@ import matplotlib
 import numpy as np
 
 from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
+from ..dem.files import open_whole, write_text_whole, write_whole
 from .pareto import tuned_euler_time_s
 from .runs import REFERENCE_STEP_S
 from .scenarios import CONTROL_DT_S
@@ -25,7 +26,7 @@ CSV_FIELDS = ("scenario", "setting", "family", "integrator", "max_step_s", "foot
 
 
 def write_csv(path, studies):
-    with open(path, "w", newline="") as handle:
+    with open_whole(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_FIELDS)
         for study in studies:
@@ -77,7 +78,7 @@ def plot(path, studies, presets):
     handles, labels = axes[0][0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     figure.tight_layout(rect=(0, 0.07, 1, 1))
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
     plt.close(figure)
 
 
@@ -224,4 +225,4 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
            if model_knobs and min(model_knobs) > max(integrator_errors) else ""),
         "",
     ]
-    Path(path).write_text("\n".join(lines))
+    write_text_whole(path, "\n".join(lines))

@@ -10,6 +10,7 @@ from statistics import median
 import matplotlib
 import numpy as np
 
+from ..dem.files import open_whole, write_text_whole, write_whole
 from ..tasks.layer_scan import LAYER_SUBSTEP_TRAVEL_M
 from .beam_substeps import POLICIES, REFERENCE_TRAVEL_M, VECTOR_ENVS
 
@@ -30,7 +31,7 @@ def _episodes(study):
 
 
 def write_csv(path, study):
-    with open(path, "w", newline="") as handle:
+    with open_whole(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(("travel_um", "substeps", "seed", "policy", "deviation_k", "sintered_difference",
                          "degraded_difference", "energy_relative_difference", "step_ms"))
@@ -88,7 +89,7 @@ def plot(path, study):
             scale.set_major_formatter(ticker.FormatStrFormatter("%g"))
             scale.set_minor_formatter(ticker.NullFormatter())
     figure.tight_layout()
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
     plt.close(figure)
 
 
@@ -172,4 +173,4 @@ def write_report(doc_path, study, figure_path, csv_path, command):
     lines += ["", f"![Deviation and the bound on row f against the time per step]({relative(figure_path)})", "",
               f"Every episode: [{Path(csv_path).name}]({relative(csv_path)}).", ""]
     doc_path.parent.mkdir(parents=True, exist_ok=True)
-    doc_path.write_text("\n".join(lines))
+    write_text_whole(doc_path, "\n".join(lines))

@@ -34,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..accuracy.timing import interleaved_rates
+from .failures import one_line_stops
 from .region import region_shares
 
 
@@ -557,13 +558,16 @@ def main(argv=None):
     if ("e" in groups or "f" in groups) and ppo_workload("ppo_steps_per_s") is None:
         print("sls-bench: rows e and f (SB3 PPO) left out: torch and stable-baselines3 come with the 'train' extra, "
               "pip install 'sls_env[train]'", file=sys.stderr)
-    runs = []
-    for index in range(args.runs):
-        runs.append(run(quick=args.quick, repeats=1 if args.quick else args.repeats, groups=groups))
-        if args.runs > 1:
-            print(f"run {index + 1} of {args.runs}:\n{format_rows(runs[-1])}\n", flush=True)
-    print(format_rows(runs[0]) if args.runs == 1 else format_summary(runs))
-    return 0
+    kept = "nothing was printed" if args.runs == 1 else "the whole runs printed above"
+    with one_line_stops("sls-bench", kept=kept) as stop:
+        runs = []
+        for index in range(args.runs):
+            runs.append(run(quick=args.quick, repeats=1 if args.quick else args.repeats, groups=groups))
+            if args.runs > 1:
+                print(f"run {index + 1} of {args.runs}:\n{format_rows(runs[-1])}\n", flush=True)
+        print(format_rows(runs[0]) if args.runs == 1 else format_summary(runs))
+        return 0
+    return stop.status
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Argument checks the commands share, made before any work so that a bad argument fails
 in one line rather than after minutes of simulation."""
 
+import sys
 import tempfile
 from pathlib import Path
 
@@ -31,3 +32,15 @@ def check_out_dir(path, flag="--out"):
             except OSError:
                 break
     return path
+
+
+def refuse_unwritable(prog, outputs):
+    """:func:`check_out_dir` for each ``(path, flag)`` of ``outputs``: the first that fails
+    ends the command in one line on stderr and exit status 2, without argparse's usage
+    (the arguments parse; the folder is what is wrong)."""
+    for path, flag in outputs:
+        try:
+            check_out_dir(path, flag)
+        except ValueError as error:
+            print(f"{prog}: error: {error}", file=sys.stderr)
+            raise SystemExit(2) from None

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .checks import check_out_dir
+from .checks import refuse_unwritable
+from .failures import one_line_stops
 
 DEFAULT_OUT = Path("runs/physics/figures")
 DEFAULT_DOC = Path("runs/physics/physics.md")
@@ -43,11 +44,7 @@ def _check_outputs(parser, args):
     """Refuse, before the minute of work, outputs that could not be written."""
     if args.doc.is_dir():
         parser.error(f"--doc must be a markdown file, but {str(args.doc)!r} is a directory")
-    for path, flag in ((args.out, "--out"), (args.doc.parent, "--doc's folder")):
-        try:
-            check_out_dir(path, flag)
-        except ValueError as error:
-            parser.error(str(error))
+    refuse_unwritable(parser.prog, [(args.out, "--out"), (args.doc.parent, "--doc's folder")])
 
 
 def command_line(args):
@@ -61,47 +58,53 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     _check_outputs(parser, args)
-    from ..validation import checks, report
+    with one_line_stops("sls-physics", [("--out", args.out), ("--doc", args.doc.parent)]) as stop:
+        from ..validation import checks, report
 
-    steps = ["energy closure", "continuum check", "melting plateau", "neck growth", "energy-density window", "document"]
-    results = {}
-    with tqdm(total=len(steps), desc="sls-physics", unit="check") as progress:
-        progress.set_postfix_str(steps[0])
-        results["energy"] = checks.energy_closure(quick=args.quick)
-        progress.update()
-        progress.set_postfix_str(steps[1])
-        results["continuum"] = checks.continuum_check(quick=args.quick)
-        progress.update()
-        progress.set_postfix_str(steps[2])
-        results["plateau"] = checks.melting_plateau()
-        progress.update()
-        progress.set_postfix_str(steps[3])
-        results["necks"] = checks.neck_growth(duration_s=2.0 if args.quick else 20.0, steps=20 if args.quick else 80)
-        results["childs_tontowi"] = checks.neck_growth(duration_s=2.0 if args.quick else 20.0, law="childs-tontowi")
-        progress.update()
-        progress.set_postfix_str(steps[4])
-        results["hatches"] = checks.energy_density_scan(quick=args.quick)
-        progress.update()
-        progress.set_postfix_str(steps[5])
-        path = report.write_document(args.doc, args.out, quick=args.quick, command=command_line(args), **results)
-        progress.update()
-    for run in results["energy"]:
-        print(f"{run.name}: balance error / heat moved {run.relative_error:.2e}")
-    for run in results["continuum"].runs:
-        print(f"{run.name}: DEM {run.dem_peak_k:.4g} K, continuum {run.continuum_peak_k:.4g} K "
-              f"({100 * run.relative_difference:+.1f} %)")
-    plateau = results["plateau"]
-    print(f"melting stall {plateau.stall_s * 1e3:.6f} ms, m*L/P {plateau.latent_over_power_s * 1e3:.6f} ms")
-    for run in results["necks"]:
-        print(f"Frenkel neck at {run.temperature_k - 273.15:g} C: eta {run.viscosity_pa_s:.4g} Pa s, "
-              f"(3/2)gamma/(eta a) {run.rate_per_s:.4g} /s, x = a after {run.full_neck_s:.4g} s, "
-              f"largest deviation of x/a {run.largest_error:.1e}")
-    for run in results["hatches"]:
-        print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): {run.melted_through_share:.1%} of targets "
-              f"melted through, melt depth {run.melt_depth_m * 1e3:.2f} mm, hottest {run.hottest_c:.0f} C, "
-              f"{run.degraded_share:.1%} above 300 C")
-    print(f"wrote {path}")
-    return 0
+        steps = ["energy closure", "continuum check", "melting plateau", "neck growth", "energy-density window",
+                 "document"]
+        results = {}
+        # a bar on a terminal only, as sls-reproduce's: piped output and one-line errors stay clean
+        with tqdm(total=len(steps), desc="sls-physics", unit="check", disable=None) as progress:
+            progress.set_postfix_str(steps[0])
+            results["energy"] = checks.energy_closure(quick=args.quick)
+            progress.update()
+            progress.set_postfix_str(steps[1])
+            results["continuum"] = checks.continuum_check(quick=args.quick)
+            progress.update()
+            progress.set_postfix_str(steps[2])
+            results["plateau"] = checks.melting_plateau()
+            progress.update()
+            progress.set_postfix_str(steps[3])
+            neck_s = 2.0 if args.quick else 20.0
+            results["necks"] = checks.neck_growth(duration_s=neck_s, steps=20 if args.quick else 80)
+            results["childs_tontowi"] = checks.neck_growth(duration_s=neck_s, law="childs-tontowi")
+            progress.update()
+            progress.set_postfix_str(steps[4])
+            results["hatches"] = checks.energy_density_scan(quick=args.quick)
+            progress.update()
+            progress.set_postfix_str(steps[5])
+            path = report.write_document(args.doc, args.out, quick=args.quick, command=command_line(args), **results)
+            progress.update()
+        for run in results["energy"]:
+            print(f"{run.name}: balance error / heat moved {run.relative_error:.2e}")
+        for run in results["continuum"].runs:
+            print(f"{run.name}: DEM {run.dem_peak_k:.4g} K, continuum {run.continuum_peak_k:.4g} K "
+                  f"({100 * run.relative_difference:+.1f} %)")
+        plateau = results["plateau"]
+        print(f"melting stall {plateau.stall_s * 1e3:.6f} ms, m*L/P {plateau.latent_over_power_s * 1e3:.6f} ms")
+        for run in results["necks"]:
+            print(f"Frenkel neck at {run.temperature_k - 273.15:g} C: eta {run.viscosity_pa_s:.4g} Pa s, "
+                  f"(3/2)gamma/(eta a) {run.rate_per_s:.4g} /s, x = a after {run.full_neck_s:.4g} s, "
+                  f"largest deviation of x/a {run.largest_error:.1e}")
+        for run in results["hatches"]:
+            print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): "
+                  f"{run.melted_through_share:.1%} of targets melted through, "
+                  f"melt depth {run.melt_depth_m * 1e3:.2f} mm, hottest {run.hottest_c:.0f} C, "
+                  f"{run.degraded_share:.1%} above 300 C")
+        print(f"wrote {path}")
+        return 0
+    return stop.status
 
 
 if __name__ == "__main__":

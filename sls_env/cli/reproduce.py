@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 from ..dem.beds import PAPER_BED_COLUMNS, PAPER_BED_ROWS, PAPER_PARTICLE_RADIUS_M, regular_bed_3d
 from ..dem.calibration import CONVERGED_STEP_S, center_temperature_history_c, fit_absorbed_fraction
+from ..dem.files import open_whole, write_text_whole, write_whole
 from ..dem.material import PA12
 from ..dem.paper import (
     CALIBRATED_ABSORBED_FRACTION,
@@ -53,6 +54,7 @@ from ..envs.fixed_power import FixedPowerAgent
 from ..tasks.reward import SINTERING_WINDOW_C
 from . import reproduce_physical
 from .checks import check_out_dir
+from .failures import one_line_stops
 
 ENV_ID = "sls_env/StaticSpot-v1"
 """Registered by the sls_env package, which importing this module has already imported."""
@@ -218,7 +220,7 @@ def rise_ratio(grounded, calibrated, time_s):
 # ---------------------------------------------------------------------- outputs
 def write_csv(runs, path):
     """Tidy rows: run, power_w, step_s, time_ms, center_temperature_c."""
-    with open(path, "w", newline="") as handle:
+    with open_whole(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["run", "power_w", "step_s", "time_ms", "center_temperature_c"])
         for run in runs:
@@ -335,7 +337,7 @@ def plot_fig10(runs, path):
              title=f"Fig. 10 analogue: {power:g} W, calibrated η = {CALIBRATED_ABSORBED_FRACTION:.4g}")
     axes.grid(alpha=0.3)
     axes.legend(loc="upper left")
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
 
 
 def plot_fig12(path, power_w=PAPER_POWERS_W[0]):
@@ -369,7 +371,7 @@ def plot_fig12(path, power_w=PAPER_POWERS_W[0]):
     bar.set_ticks(sorted({PAPER_PREHEAT_C, *SINTERING_WINDOW_C, top}))
     figure.suptitle(f"Fig. 12 analogue: {power_w:g} W, beam (cyan circle) r = {PAPER_BEAM_RADIUS_M * 1e6:g} µm; "
                     f"window edges {SINTERING_WINDOW_C[0]:.0f}/{SINTERING_WINDOW_C[1]:.0f} °C marked on the scale")
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
 
 
 POWER_COLOURS = {1.7: "tab:red", 0.9: "tab:blue", 0.6: "tab:purple"}
@@ -401,7 +403,7 @@ def plot_fig13(runs, exposure_s, path):
              title="Fig. 13 analogue: calibrated paper scene, three powers")
     axes.grid(alpha=0.3)
     axes.legend(loc="upper left", fontsize=8)
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
 
 
 def plot_grounded(runs, exposure_s, path):
@@ -421,7 +423,7 @@ def plot_grounded(runs, exposure_s, path):
              title="Calibrated paper scene vs a physically grounded bed (no calibration)")
     axes.grid(alpha=0.3)
     axes.legend(loc="upper left", fontsize=7)
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
 
 
 def run_physical(out, exposure_s):
@@ -437,7 +439,7 @@ def run_physical(out, exposure_s):
     table = reproduce_physical.spot_table_markdown(runs, PAPER_POWERS_W, exposure_s)
     print(table)
     reproduce_physical.write_spot_csv(runs, paths["physical_csv"])
-    paths["physical_table"].write_text(table, encoding="utf-8")
+    write_text_whole(paths["physical_table"], table)
     reproduce_physical.plot_spot_comparison(runs, PAPER_POWERS_W, exposure_s, paths["physical_figure"], dpi=FIGURE_DPI)
     return paths
 
@@ -495,32 +497,34 @@ def main(argv=None):
     except ValueError as error:
         print(f"sls-reproduce: error: {error}", file=sys.stderr)
         return 2
-    started = time.perf_counter()
-    exposure_s = PAPER_EXPOSURE_S if args.quick else LONG_EXPOSURE_S
-    args.out.mkdir(parents=True, exist_ok=True)
-    paths = {key: args.out / name for key, name in OUTPUT_NAMES.items()}
+    with one_line_stops("sls-reproduce", [("--out", args.out)]) as stop:
+        started = time.perf_counter()
+        exposure_s = PAPER_EXPOSURE_S if args.quick else LONG_EXPOSURE_S
+        args.out.mkdir(parents=True, exist_ok=True)
+        paths = {key: args.out / name for key, name in OUTPUT_NAMES.items()}
 
-    jobs = planned_runs(exposure_s)
-    runs = []
-    with tqdm(jobs, desc="runs", unit="run", disable=None) as progress:
-        for label, job in progress:
-            progress.set_postfix_str(label)
-            runs.append(job())
-    meaning = calibration_meaning(fit_grounded=not args.quick)
+        jobs = planned_runs(exposure_s)
+        runs = []
+        with tqdm(jobs, desc="runs", unit="run", disable=None) as progress:
+            for label, job in progress:
+                progress.set_postfix_str(label)
+                runs.append(job())
+        meaning = calibration_meaning(fit_grounded=not args.quick)
 
-    write_csv(runs, paths["csv"])
-    paths["table"].write_text(table_markdown(runs, exposure_s, meaning), encoding="utf-8")
-    plot_fig10(runs, paths["fig10"])
-    plot_fig12(paths["fig12"])
-    plot_fig13(runs, exposure_s, paths["fig13"])
-    plot_grounded(runs, exposure_s, paths["grounded"])
-    if args.physical:
-        paths.update(run_physical(args.out, PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S))
+        write_csv(runs, paths["csv"])
+        write_text_whole(paths["table"], table_markdown(runs, exposure_s, meaning))
+        plot_fig10(runs, paths["fig10"])
+        plot_fig12(paths["fig12"])
+        plot_fig13(runs, exposure_s, paths["fig13"])
+        plot_grounded(runs, exposure_s, paths["grounded"])
+        if args.physical:
+            paths.update(run_physical(args.out, PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S))
 
-    for key, path in paths.items():
-        print(f"wrote {path}")
-    print(f"done in {time.perf_counter() - started:.1f} s")
-    return 0
+        for path in paths.values():
+            print(f"wrote {path}")
+        print(f"done in {time.perf_counter() - started:.1f} s")
+        return 0
+    return stop.status
 
 
 if __name__ == "__main__":

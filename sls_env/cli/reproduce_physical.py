@@ -28,7 +28,14 @@ import numpy as np
 
 from ..dem import physical_scene
 from ..dem.calibration import CONVERGED_STEP_S
-from ..dem.paper import CALIBRATED_ABSORBED_FRACTION, PAPER_BEAM_RADIUS_M, PAPER_EXPOSURE_S, PAPER_PREHEAT_C, paper_scene
+from ..dem.files import open_whole, write_whole
+from ..dem.paper import (
+    CALIBRATED_ABSORBED_FRACTION,
+    PAPER_BEAM_RADIUS_M,
+    PAPER_EXPOSURE_S,
+    PAPER_PREHEAT_C,
+    paper_scene,
+)
 from ..dem.simulator import Simulator
 from ..tasks.reward import SINTERING_WINDOW_C
 
@@ -196,7 +203,7 @@ def find_spot(runs, scene, power_w):
 def write_spot_csv(runs, path):
     """Tidy rows: scene, power_w, time_ms, centre temperature, melted fraction and
     consolidation (empty where the scene has no such state)."""
-    with open(path, "w", newline="") as handle:
+    with open_whole(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["scene", "power_w", "time_ms", "center_temperature_c", "center_melted_fraction",
                          "center_consolidation"])
@@ -334,4 +341,4 @@ def plot_spot_comparison(runs, powers_w, exposure_s, path, dpi=110):
     depth.legend(loc="lower right", fontsize=8)
     figure.suptitle(f"The paper's spot (r = {PAPER_BEAM_RADIUS_M * 1e6:g} µm, {PAPER_PREHEAT_C:g} °C preheat): "
                     f"calibrated monolayer (η = {CALIBRATED_ABSORBED_FRACTION:.4g}) vs physical PA12 bed (nothing fitted)")
-    figure.savefig(path, dpi=dpi)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=dpi))

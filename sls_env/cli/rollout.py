@@ -10,7 +10,8 @@ from ..dem.calibration import CONVERGED_STEP_S
 from ..dem.paper import PAPER_EXPOSURE_S, PAPER_POWER_W, paper_scene
 from ..dem.simulator import Simulator
 from ..dem.vtk_output import ParticleSeriesWriter
-from .checks import check_out_dir
+from .checks import refuse_unwritable
+from .failures import one_line_stops
 
 
 def build_parser():
@@ -90,10 +91,7 @@ def _check_arguments(parser, args):
     except ValueError as error:
         parser.error(str(error))
     if args.vtk is not None:
-        try:
-            check_out_dir(args.vtk, "--vtk")
-        except ValueError as error:
-            parser.error(str(error))
+        refuse_unwritable(parser.prog, [(args.vtk, "--vtk")])
     return plan
 
 
@@ -101,6 +99,13 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     plan = _check_arguments(parser, args)
+    outputs = [] if args.vtk is None else [("the --vtk series", args.vtk)]
+    with one_line_stops("sls-rollout", outputs, kept=None if outputs else "nothing was written") as stop:
+        return _run(args, plan)
+    return stop.status
+
+
+def _run(args, plan):
     scene = paper_scene(power_w=args.power_w)
     simulator = Simulator(scene, integrator="explicit_euler")
     if args.describe:
@@ -108,13 +113,15 @@ def main(argv=None):
     center = simulator.center_particle()
     step_s = args.step_ms * 1e-3
     try:
+        # an interrupt or a full disk closes the series: its index lists the frames written whole
         with contextlib.ExitStack() as stack:
             writer = None
             if args.vtk is not None:
                 writer = stack.enter_context(ParticleSeriesWriter.for_scene(args.vtk, scene))
                 writer.write(simulator.time_s, simulator.temperatures_k_view()[:, 0])
-            print(f"{'time (ms)':>10} {'centre (°C)':>12} {'hottest (°C)':>13}")
-            print(f"{0.0:>10.2f} {simulator.temperature_c[center]:>12.1f} {simulator.temperature_c.max():>13.1f}")
+            print(f"{'time (ms)':>10} {'centre (°C)':>12} {'hottest (°C)':>13}", flush=True)
+            print(f"{0.0:>10.2f} {simulator.temperature_c[center]:>12.1f} {simulator.temperature_c.max():>13.1f}",
+                  flush=True)
             for steps in plan:
                 for step in range(steps):
                     simulator.advance(step_s, laser_power_w=args.power_w)
@@ -125,16 +132,13 @@ def main(argv=None):
                 if writer is not None:
                     writer.write(simulator.time_s, simulator.temperatures_k_view()[:, 0])
                 temperature = simulator.temperature_c
-                print(f"{simulator.time_s * 1e3:>10.2f} {temperature[center]:>12.1f} {temperature.max():>13.1f}")
+                print(f"{simulator.time_s * 1e3:>10.2f} {temperature[center]:>12.1f} {temperature.max():>13.1f}",
+                      flush=True)
     except (ValueError, FloatingPointError) as error:
         # the bed ran away (at a power far beyond the paper's 0.6-1.7 W the explicit step
         # outgrows the bed's stability bound as it heats): say where, in one line
         print(f"sls-rollout: error: the run stopped at {simulator.time_s * 1e3:.2f} ms at {args.power_w:g} W: {error}",
               file=sys.stderr)
-        return 1
-    except OSError as error:
-        print(f"sls-rollout: error: could not write the --vtk series: {error.strerror or error} "
-              f"({error.filename or args.vtk})", file=sys.stderr)
         return 1
     if writer is not None:
         print(f"wrote {len(writer.frames)} frames to {args.vtk} (index: {writer.pvd_path})")

@@ -21,6 +21,8 @@ from ..accuracy.runs import REFERENCE_STEP_S, ScenarioStudy
 from ..accuracy.scenarios import scenarios
 from ..accuracy.settings import QUICK_SWEEPS, SWEEPS, preset_setting, settings_matrix
 from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
+from .checks import refuse_unwritable
+from .failures import one_line_stops
 
 
 def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
@@ -154,23 +156,27 @@ def main(argv=None):
     if args.repeats < 1:
         print(f"sls-study {args.command}: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
         return 2
-    if args.command == "accuracy":
-        studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick,
-                                              progress=not args.no_progress)
-        for study in studies:
-            run = presets[study.scenario.name]["balanced"]
-            print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
-    elif args.command == "substeps":
-        command = "sls-study " + " ".join(argv if argv is not None else sys.argv[1:])
-        study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
-                             progress=not args.no_progress, command=command)
-        for split in study.splits:
-            bound = study.bound_on_row_f(split)
-            print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): max |ΔT| {max(split.deviation_k):.2f} K, "
-                  f"{median(split.step_s) * 1e3:.2f} ms/step"
-                  + ("" if bound is None else f", bound on row f {bound:.3f}"))
-    print(f"wrote {args.doc} and {args.out}")
-    return 0
+    doc = Path(args.doc)
+    refuse_unwritable(f"sls-study {args.command}", [(args.out, "--out"), (doc.parent, "--doc's folder")])
+    with one_line_stops(f"sls-study {args.command}", [("--out", args.out), ("--doc", doc.parent)]) as stop:
+        if args.command == "accuracy":
+            studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick,
+                                                  progress=not args.no_progress)
+            for study in studies:
+                run = presets[study.scenario.name]["balanced"]
+                print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
+        elif args.command == "substeps":
+            command = "sls-study " + " ".join(argv if argv is not None else sys.argv[1:])
+            study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
+                                 progress=not args.no_progress, command=command)
+            for split in study.splits:
+                bound = study.bound_on_row_f(split)
+                print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): "
+                      f"max |ΔT| {max(split.deviation_k):.2f} K, {median(split.step_s) * 1e3:.2f} ms/step"
+                      + ("" if bound is None else f", bound on row f {bound:.3f}"))
+        print(f"wrote {args.doc} and {args.out}")
+        return 0
+    return stop.status
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ In pvpython the same is ``SetRepresentationType("Point Gaussian")``, ``ShaderPre
 """
 
 import math
-import os
 import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -40,6 +39,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+from .files import write_whole
 from .material import PA12
 from .units import kelvin_to_celsius
 from .validation import require_positive, require_positive_array
@@ -131,7 +131,7 @@ class ParticleSeriesWriter:
         name = f"{self.stem}_{len(self.frames):06d}.vtu"
         path = self.directory / name
         mesh = meshio.Mesh(self.points_m, self._cells, point_data=point_data)
-        _write_whole(path, lambda partial: meshio.write(partial, mesh, file_format="vtu"))
+        write_whole(path, lambda partial: meshio.write(partial, mesh, file_format="vtu"))
         self.frames.append((time_s, name))
         return path
 
@@ -145,7 +145,7 @@ class ParticleSeriesWriter:
         ElementTree.indent(root)
         self.closed = True
         tree = ElementTree.ElementTree(root)
-        _write_whole(self.pvd_path, lambda partial: tree.write(partial, encoding="utf-8", xml_declaration=True))
+        write_whole(self.pvd_path, lambda partial: tree.write(partial, encoding="utf-8", xml_declaration=True))
         self._remove_stale_frames()
         return self.pvd_path
 
@@ -176,18 +176,6 @@ class ParticleSeriesWriter:
             # a 2D bed is the paper's top view: its plane is z = 0
             positions = np.column_stack([positions, np.zeros(positions.shape[0])])
         return np.ascontiguousarray(positions)
-
-
-def _write_whole(path, write):
-    """``write(partial_path)`` into a hidden file beside ``path``, renamed onto ``path`` only
-    once it is complete; on any failure the partial file is removed and the error raised."""
-    partial = path.with_name(f".{path.name}.partial")
-    try:
-        write(partial)
-        os.replace(partial, path)
-    except BaseException:
-        partial.unlink(missing_ok=True)
-        raise
 
 
 def read_pvd(path):

@@ -6,10 +6,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-
 import numpy as np  # noqa: E402
 
 from ..dem.consolidation import Consolidation  # noqa: E402
+from ..dem.files import write_text_whole, write_whole  # noqa: E402
 from ..dem.latent_heat import PA12_MELTING  # noqa: E402
 from .checks import LAYER_THICKNESS_M, NECK_RADIUS_M, PROCESS_WINDOW_J_MM2  # noqa: E402
 
@@ -17,7 +17,7 @@ from .checks import LAYER_THICKNESS_M, NECK_RADIUS_M, PROCESS_WINDOW_J_MM2  # no
 def _save(figure, folder, name):
     path = Path(folder) / name
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=110))
     plt.close(figure)
     return path
 
@@ -280,5 +280,5 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
         "",
     ]
     doc_path.parent.mkdir(parents=True, exist_ok=True)
-    doc_path.write_text("\n".join(lines))
+    write_text_whole(doc_path, "\n".join(lines))
     return doc_path

@@ -1,0 +1,108 @@
+"""How every command stops when it cannot finish: in one line on stderr, never a traceback.
+
+An interrupt (Ctrl-C) ends with exit status 130, the shell's for SIGINT, and says what the
+run kept: the files it had already written whole into its output folders (every file is
+written under a temporary name and renamed into place, :mod:`sls_env.dem.files`, so none
+is truncated), or that it kept nothing. An OS error while writing (a full disk, a folder
+made read-only meanwhile) ends with exit status 1 and names the folder and the error; an
+output folder that cannot be written at all is refused before any work, with status 2, by
+:func:`~sls_env.cli.checks.check_out_dir`.
+"""
+
+import contextlib
+import os
+import sys
+import time
+from pathlib import Path
+
+INTERRUPTED = 130
+"""Exit status after SIGINT: 128 + the signal's number, as shells report it."""
+
+WRITE_FAILED = 1
+"""Exit status when the work could not write its results."""
+
+MTIME_SLACK_S = 0.05
+"""How much earlier than the block's start a kept file's time may read, s: file times come
+from the kernel's coarse clock, a few ms behind ``time.time()``."""
+
+SHOWN_NAMES = 4
+"""How many of the kept files an interrupt's line names before it counts the rest."""
+
+
+class Stop:
+    """How a :func:`one_line_stops` block ended: ``status`` None while it has not been
+    stopped, else the exit status the command should return."""
+
+    status = None
+
+
+@contextlib.contextmanager
+def one_line_stops(prog, outputs=(), kept=None):
+    """Turn an interrupt or an OS error in the ``with`` block into one line on stderr; the
+    block's :class:`Stop` then holds :data:`INTERRUPTED` or :data:`WRITE_FAILED`, and the
+    code after the block runs only when it was stopped::
+
+        with one_line_stops("sls-x", [("--out", args.out)]) as stop:
+            ...
+            return 0
+        return stop.status
+
+    ``outputs``: ``(what, folder)`` pairs, the command's output folders and how its
+    messages call each (``"--out"``, ``"the --vtk series"``); a file counts as kept when
+    it lies in one of them and was written since the block began. ``kept``, when given,
+    says what an interrupt keeps instead (for a command that writes only to stdout)."""
+    outputs = [(what, Path(folder)) for what, folder in outputs]
+    stop = Stop()
+    started = time.time() - MTIME_SLACK_S
+    try:
+        yield stop
+    except BaseException as error:
+        if _interrupted(error):
+            said = kept if kept is not None else _kept(outputs, started)
+            print(f"{prog}: interrupted; {said}", file=sys.stderr)
+            stop.status = INTERRUPTED
+        elif isinstance(error, OSError):
+            what, folder = _output_of(error, outputs)
+            print(f"{prog}: error: could not write {what}: {error.strerror or error} (in {folder})", file=sys.stderr)
+            stop.status = WRITE_FAILED
+        else:
+            raise
+
+
+def _interrupted(error):
+    """Whether ``error`` comes of an interrupt: one that lands inside numba's dispatch of a
+    compiled kernel surfaces as a SystemError caused by the KeyboardInterrupt."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, KeyboardInterrupt):
+            return True
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def _output_of(error, outputs):
+    """The output ``(what, folder)`` the failed file lies in, else its own folder."""
+    if error.filename is not None:
+        path = Path(os.fsdecode(error.filename)).absolute()
+        for what, folder in outputs:
+            if path.parent == folder.absolute():
+                return what, folder
+        return "the output", path.parent
+    return ("the output", Path.cwd()) if not outputs else outputs[0]
+
+
+def _kept(outputs, started):
+    """What the interrupted run leaves in its output folders, in words."""
+    parts = []
+    for _, folder in outputs:
+        try:
+            files = sorted(path.name for path in folder.iterdir() if path.is_file() and not path.name.startswith(".")
+                           and path.stat().st_mtime >= started)
+        except OSError:
+            continue
+        if files:
+            names = ", ".join(files[:SHOWN_NAMES]) + (f" and {len(files) - SHOWN_NAMES} more" if
+                                                       len(files) > SHOWN_NAMES else "")
+            parts.append(f"{len(files)} file{'s' if len(files) > 1 else ''} written whole in {folder} ({names})")
+    return "kept " + "; ".join(parts) if parts else "nothing was written"

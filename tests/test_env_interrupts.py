@@ -1,0 +1,224 @@
+"""The env package's commands, run as a user runs them (console scripts in subprocesses),
+stopped by Ctrl-C and by output folders they cannot write: one line on stderr and no
+traceback, exit status 130 after SIGINT, 2 for a read-only folder (found before any work)
+and 1 for a disk that fills during the work, and never a truncated file. A rerun after an
+interrupt writes the same files as a run that was never interrupted.
+
+The read-only and full folders are tmpfs mounts, which need root; where mounting is not
+permitted those tests skip. The full reruns of the slow commands are benchmarks."""
+
+import csv
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+
+WORK_BEFORE_SIGINT_S = 3.0
+"""How long a command that prints nothing early runs before the interrupt, s: past its
+imports (under a second) and well before the end of its long run (5 s and more)."""
+
+
+def command(prog, *argv):
+    return [str(BIN / prog), *map(str, argv)]
+
+
+def start(words):
+    environment = {**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
+    return subprocess.Popen(words, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+
+
+def interrupt(words, first_line):
+    """Run ``words``, send SIGINT once it is at work (after its first line of output when
+    ``first_line``, else after WORK_BEFORE_SIGINT_S) and return its status and stderr."""
+    process = start(words)
+    if first_line:
+        assert process.stdout.readline(), "the command ended before printing"
+    else:
+        time.sleep(WORK_BEFORE_SIGINT_S)
+    assert process.poll() is None, "the command ended before the interrupt"
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    return process.returncode, stderr
+
+
+def run_to_end(words):
+    process = start(words)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    return stdout
+
+
+def assert_one_line(stderr, prefix):
+    lines = stderr.strip().splitlines()
+    assert "Traceback" not in stderr, stderr
+    assert len(lines) == 1 and lines[0].startswith(prefix), stderr
+    return lines[0]
+
+
+def files(folder):
+    """Every file under ``folder``, relative path -> bytes, with the folder's own path
+    (which a page that names its command holds) written as ``<out>``."""
+    return {str(path.relative_to(folder)): path.read_bytes().replace(str(folder).encode(), b"<out>")
+            for path in sorted(folder.rglob("*")) if path.is_file()}
+
+
+def csv_rows(data, dropped):
+    rows = list(csv.reader(data.decode("utf-8").splitlines()))
+    kept = [index for index, name in enumerate(rows[0]) if name not in dropped]
+    return [[row[index] for index in kept] for row in rows]
+
+
+def same_bytes(rerun, fresh):
+    assert files(rerun) == files(fresh)
+
+
+def same_but_timings(dropped):
+    """Same file names, and CSVs equal but for the columns that hold wall times (and what
+    is decided from them); the reports, full of timings, only by name."""
+    def compare(rerun, fresh):
+        ours, theirs = files(rerun), files(fresh)
+        assert sorted(ours) == sorted(theirs)
+        for name, data in ours.items():
+            assert data, f"{name} is empty"
+            if name.endswith(".csv"):
+                assert csv_rows(data, dropped) == csv_rows(theirs[name], dropped), name
+    return compare
+
+
+ROLLOUT_LONG = ("--duration-ms", 3000, "--report-every-ms", 10)
+ROLLOUT_SHORT = ("--duration-ms", 40, "--report-every-ms", 10)
+ACCURACY_TIMINGS = {"wall_s_median", "wall_s_repeats", "cpu_s_median", "pareto"}
+SUBSTEP_TIMINGS = {"step_ms"}
+
+
+def rollout(out, long=False):
+    return command("sls-rollout", *(ROLLOUT_LONG if long else ROLLOUT_SHORT), "--vtk", out / "frames")
+
+
+def accuracy(out, long=False):
+    return command("sls-study", "accuracy", *(() if long else ("--quick",)), "--repeats", 1, "--no-progress",
+                   "--out", out / "figures", "--doc", out / "accuracy.md")
+
+
+def substeps(out, long=False):
+    return command("sls-study", "substeps", *(() if long else ("--quick",)), "--repeats", 1, "--no-progress",
+                   "--out", out / "figures", "--doc", out / "substeps.md")
+
+
+def reproduce(out, long=False):
+    return command("sls-reproduce", *(("--physical",) if long else ("--quick",)), "--out", out)
+
+
+def physics(out, long=False):
+    return command("sls-physics", *(() if long else ("--quick",)), "--out", out / "figures", "--doc",
+                   out / "physics.md")
+
+
+def bench(out, long=False):
+    return command("sls-bench", "--quick")
+
+
+COMMANDS = {
+    # name: (argv builder, prog, whether it prints before its work ends, how reruns compare, slow);
+    # a builder's long run (the one interrupted) lasts well beyond WORK_BEFORE_SIGINT_S
+    "sls-rollout": (rollout, "sls-rollout", True, same_bytes, False),
+    "sls-study accuracy": (accuracy, "sls-study accuracy", False, same_but_timings(ACCURACY_TIMINGS), False),
+    "sls-study substeps": (substeps, "sls-study substeps", False, same_but_timings(SUBSTEP_TIMINGS), False),
+    "sls-reproduce": (reproduce, "sls-reproduce", False, same_bytes, False),
+    "sls-physics": (physics, "sls-physics", False, same_bytes, False),
+    "sls-bench": (bench, "sls-bench", False, None, True),
+}
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
+    build, prog, prints, _, _ = COMMANDS[name]
+    status, stderr = interrupt(build(tmp_path, long=True), first_line=prints)
+    line = assert_one_line(stderr, f"{prog}: interrupted; ")
+    assert status == 130, stderr
+    assert "kept" in line or "nothing" in line
+    assert not [path for path in tmp_path.rglob(".*partial*")], "a partial file was left"
+
+
+def _rerun_after_interrupt(name, tmp_path):
+    build, prog, prints, compare, _ = COMMANDS[name]
+    interrupted, fresh = tmp_path / "interrupted", tmp_path / "fresh"
+    status, stderr = interrupt(build(interrupted, long=True), first_line=prints)
+    assert status == 130, stderr
+    run_to_end(build(interrupted))
+    run_to_end(build(fresh))
+    if compare is not None:
+        compare(interrupted, fresh)
+
+
+@pytest.mark.parametrize("name", [name for name, (*_, slow) in COMMANDS.items() if not slow])
+def test_a_rerun_after_an_interrupt_writes_what_an_uninterrupted_run_writes(name, tmp_path):
+    _rerun_after_interrupt(name, tmp_path)
+
+
+@pytest.mark.benchmark
+@pytest.mark.parametrize("name", [name for name, (*_, slow) in COMMANDS.items() if slow])
+def test_a_slow_command_reruns_after_an_interrupt_to_what_an_uninterrupted_run_writes(name, tmp_path):
+    _rerun_after_interrupt(name, tmp_path)
+
+
+def _tmpfs(request, folder, options):
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command here")
+    folder.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True,
+                             text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"mounting a tmpfs is not permitted here: {mounted.stderr.strip()}")
+    request.addfinalizer(lambda: subprocess.run(["umount", "-l", str(folder)], check=False))
+    return folder
+
+
+@pytest.fixture
+def read_only(request, tmp_path):
+    return _tmpfs(request, tmp_path / "read-only", "ro,size=1m")
+
+
+@pytest.fixture
+def full(request, tmp_path):
+    folder = _tmpfs(request, tmp_path / "full", "size=256k")
+    with open(folder / "filler", "wb", buffering=0) as filler:
+        try:
+            while True:
+                filler.write(b"\0" * 4096)
+        except OSError:  # the disk is full: what the test wants
+            pass
+    return folder
+
+
+WRITERS = [name for name in COMMANDS if name != "sls-bench"]  # sls-bench prints its table and writes no file
+
+
+@pytest.mark.parametrize("name", WRITERS)
+def test_a_read_only_output_folder_is_refused_in_one_line_before_any_work(name, read_only):
+    build, prog, *_ = COMMANDS[name]
+    process = start(build(read_only / "out"))
+    _, stderr = process.communicate(timeout=60)
+    line = assert_one_line(stderr, f"{prog}: error: ")
+    assert process.returncode == 2, stderr
+    assert "Read-only file system" in line and str(read_only) in line
+    assert files(read_only) == {}
+
+
+@pytest.mark.parametrize("name", [name for name in WRITERS if not COMMANDS[name][4]]
+                         + [pytest.param(name, marks=pytest.mark.benchmark) for name in WRITERS if COMMANDS[name][4]])
+def test_a_disk_that_fills_during_the_work_ends_in_one_line_and_leaves_no_truncated_file(name, full):
+    build, prog, *_ = COMMANDS[name]
+    process = start(build(full / "out"))
+    _, stderr = process.communicate(timeout=300)
+    line = assert_one_line(stderr, f"{prog}: error: could not write ")
+    assert process.returncode == 1, stderr
+    assert "No space left on device" in line and str(full) in line
+    assert list(files(full)) == ["filler"]
