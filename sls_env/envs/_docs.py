@@ -8,6 +8,7 @@ from collections.abc import Callable
 
 from ..tasks.protocol import PREHEAT_RANGE_C, Task
 from .base import RENDER_FPS, SinterEnv, SinterVectorEnv
+from .validity import DECOMPOSITION_C, MODEL_LIMIT_C
 
 ACTION = """
     ## Action Space
@@ -79,6 +80,18 @@ INFO = """
     below the modelled bed into the powder substrate, a heat sink at the preheat; 0 on
     a bed without depth absorption, such as the paper's monolayer) and `params`.
     `env.unwrapped.physics` is a read-only view of the bed and its state.
+"""
+
+
+def validated_range(task: Task, checked_on: str) -> str:
+    """The Validated Range section: what the scene was checked on (``checked_on``, the
+    section's first lines) and when the env warns that an episode has left it."""
+    return checked_on + f"""    PA12's properties hold up to its 300 °C liquidus (a particle above it counts as
+    degraded), and PA12 decomposes by about {DECOMPOSITION_C:g} °C, which the model does not
+    carry. The env never stops nor clips for it, but warns once per episode
+    (`sls_env.envs.validity.OutsideValidatedRangeWarning`, a `UserWarning`) when a
+    commanded power passes {_number(task.default_max_power_w)} W (the default `max_power_w`) or a
+    particle passes {MODEL_LIMIT_C:g} °C, hotter than any episode at the default powers gets.
 """
 
 

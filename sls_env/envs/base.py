@@ -23,6 +23,7 @@ from ..tasks.reward import RewardWeights
 from .core import EpisodeBatch
 from .physics import EpisodePhysics
 from .settings import DEFAULT_FIDELITY, EpisodeSettings, require_count
+from .validity import RangeWatch
 
 Observation = np.ndarray
 """An observation: float32, ``(D,)`` for a single env and ``(num_envs, D)`` for a vector env."""
@@ -294,6 +295,7 @@ class SinterEnv(_BatchBacked, gym.Env):
         )
         self.observation_space = single_observation_space(self.task)
         self.action_space = single_action_space()
+        self._watch = RangeWatch(self.task, 1)
         self._renderer = None
         self._window = None
         self._needs_reset = True
@@ -302,6 +304,7 @@ class SinterEnv(_BatchBacked, gym.Env):
               options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         super().reset(seed=check_seed(seed))
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
+        self._watch.restart()
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
         info["params"] = self._batch.member_params(0)
@@ -316,6 +319,7 @@ class SinterEnv(_BatchBacked, gym.Env):
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation(0)
         info = self._batch.member_info(0)
+        self._watch.check(power, info["max_temperature_c"])
         if terminated[0] or truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
             info["params"] = self._batch.member_params(0)
@@ -392,6 +396,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._watch = RangeWatch(self.task, self.num_envs)
         self._renderer = None
         self._window = None
         self._needs_reset = True
@@ -412,6 +417,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                     self._generators[member] = seeding.np_random(seeds[member])[0]
         if mask is None:
             observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
+            self._watch.restart()
             self._ended[:] = False
             self._needs_reset = False
             info = self._batch.info({})
@@ -419,6 +425,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         else:
             kept = self._batch.observation()
             fresh = self._batch.reset(mask, self._generators)
+            self._watch.restart(mask)
             observation = np.where(mask[:, None], fresh, kept)
             self._ended &= ~mask
             info = self._batch.info({})
@@ -454,6 +461,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation()
         info = self._batch.info(self._batch.reward_terms())
+        self._watch.check(power, info["max_temperature_c"])
         if pending is not None:
             reward[pending] = 0.0
             terminated[pending] = truncated[pending] = False
@@ -466,6 +474,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 info["final_info"] = final_info
                 info["_final_info"] = ended.copy()
                 fresh = self._batch.reset(ended, self._generators)
+                self._watch.restart(ended)
                 observation = np.where(ended[:, None], fresh, observation)
         else:
             if ended.any():
@@ -476,6 +485,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 info["_params"] = ended.copy()
             if pending is not None:
                 fresh = self._batch.reset(pending, self._generators)
+                self._watch.restart(pending)
                 observation = np.where(pending[:, None], fresh, observation)
                 # their info is the reset's, as a single env's reset would give it
                 for key, values in self._batch.info({}).items():

@@ -30,7 +30,14 @@ _DOC = """
     On this bed `absorption_scale` multiplies a measured absorptance (0.95), so its
     draws stop at 1/0.95, where the bed would take all the light the beam delivers;
     what it does not take is booked as reflected.
-
+""" + _docs.validated_range(LayerScanTask(), """
+    ## Validated Range
+    `physical_scene()`, nothing fitted: `sls-physics` (docs/physics.md) closes its
+    energy books, matches its surface rise in the linear regime to a continuum
+    half-space of the bed's own conductivity within 15 %, checks the melting plateau
+    against m·L/P and scans hatches across PA12's 0.02–0.04 J/mm² window (10–20 W at
+    2 m/s).
+""") + """
     ## Starting State
     The bed at `preheat_c` (default 172 °C) with the same per-particle jitter as the
     other tasks; the beam starts at the first vector's start.

@@ -21,7 +21,11 @@ _DOC = """
     - 56, 57: the beam's heading (x, y), a unit vector;
     - 58: distance to the next corner / the longest segment, in [0, 1];
     - 59: beam speed / the scanner's top speed (0.15 m/s), in [0, 1].
-""" + _docs.REWARD + _docs.RANDOMISATION + """
+""" + _docs.REWARD + _docs.RANDOMISATION + """""" + _docs.validated_range(ScanTrackTask(), """
+    ## Validated Range
+    The calibrated paper scene of StaticSpot-v1 (fitted at 1.7 W, 6 ms; checked at 0.9
+    and 0.6 W), under a moving beam.
+""") + """
     ## Starting State
     As StaticSpot-v1, at `preheat_c` (default 150 °C); the beam starts at the first
     vector's start.

@@ -12,7 +12,13 @@ _DOC = """
     a constant 1.7 W for 6 ms reads ≈ 316 °C at the beam centre. The controller must
     sinter the particles inside the beam (the targets: bring them to 180 °C) without
     degrading any particle of the bed (above 300 °C), with little energy.
-""" + _docs.ACTION + _docs.OBSERVATION + _docs.REWARD + _docs.RANDOMISATION + """
+""" + _docs.ACTION + _docs.OBSERVATION + _docs.REWARD + _docs.RANDOMISATION + _docs.validated_range(
+    StaticSpotTask(), """
+    ## Validated Range
+    The calibrated paper scene: its absorbed fraction is fitted to the paper's 316 °C
+    at the beam centre after 6 ms at 1.7 W, and `sls-reproduce` holds it to the
+    paper's 0.9 and 0.6 W runs (≈ 250 and 200 °C).
+""") + """
     ## Starting State
     Every particle at `preheat_c` + `preheat_offset_k` + U(−2, 2) K (one draw per
     episode) + N(0, 0.5 K) per particle (clipped at 3σ).

@@ -1,0 +1,82 @@
+"""A warning, once per episode, when an episode runs far outside what its scene was
+validated on: a commanded power above the task's validated maximum, or a particle above
+:data:`MODEL_LIMIT_C`. The numbers go on as computed (the env never stops nor clips for
+it); the warning says they no longer describe PA12.
+
+What each scene is validated on is its env's "Validated Range" section. The bounds:
+
+- power: the task's default ``max_power_w``, the top of the range its episodes, tests
+  and tuned baselines run at (2 W on the calibrated paper bed, whose calibration is at
+  0.6–1.7 W; 30 W on LayerScan's physical bed, whose checks run hatches at 10–20 W);
+- temperature: :data:`MODEL_LIMIT_C`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+DEGRADATION_C = 300.0
+"""PA12's liquidus and the top of its sintering window, °C (paper section 4): above it a
+particle counts as degraded; the properties are validated up to here."""
+
+DECOMPOSITION_C = 600.0
+"""Where PA12 decomposes within an episode, °C: in N₂ its rate is k = A·exp(−Ea/RT) with
+Ea ≈ 246.5 kJ/mol and log₁₀ A ≈ 14.7 (A in s⁻¹; China Plastics 2016, 30(5):13), 0.011 s⁻¹
+at 500 °C and 0.9 s⁻¹ here, so that a particle this hot loses mass in milliseconds, which
+the model neither removes nor charges latent heat for."""
+
+MODEL_LIMIT_C = 3000.0
+"""The hottest particle the envs accept without a warning, °C: five times past PA12's
+decomposition (:data:`DECOMPOSITION_C`), where no property of the model is anything but
+extrapolated. It lies above what the tasks reach at their default powers, so that an
+agent's ordinary overshoot (which the reward charges as degradation) stays quiet: full
+power held for a whole hard episode peaks at 1.9e3 °C on the calibrated bed and 0.9e3 °C
+on LayerScan's."""
+
+
+class OutsideValidatedRangeWarning(UserWarning):
+    """An episode ran far outside the range its scene was validated on; its temperatures
+    there describe no material. Raised at most once per episode; filter it by this class
+    (``warnings.simplefilter("error", OutsideValidatedRangeWarning)`` makes it an error)."""
+
+
+class RangeWatch:
+    """Which of ``members`` episodes have been warned about, and the check of each step."""
+
+    def __init__(self, task, members: int) -> None:
+        self.task_name = task.name
+        self.max_power_w = float(task.default_max_power_w)
+        self.warned = np.zeros(members, dtype=bool)
+
+    def restart(self, members: np.ndarray | None = None) -> None:
+        """New episodes for ``members`` (a mask; None: all): each may warn once again."""
+        if members is None:
+            self.warned[:] = False
+        else:
+            self.warned[members] = False
+
+    def check(self, power_w: np.ndarray, hottest_c: np.ndarray | float) -> None:
+        """Warn for each episode not yet warned whose commanded power (W) or hottest
+        particle (°C) of this step lies outside the validated range. The message carries
+        no number that changes from step to step, so that Python's default filter shows
+        it once per place rather than once per episode."""
+        hottest_c = np.asarray(hottest_c, dtype=float).reshape(self.warned.shape)
+        power_w = np.asarray(power_w, dtype=float).reshape(self.warned.shape)
+        too_hot = hottest_c > MODEL_LIMIT_C
+        too_strong = power_w > self.max_power_w * (1.0 + 1e-12)
+        fresh = (too_hot | too_strong) & ~self.warned
+        if not fresh.any():
+            return
+        self.warned |= fresh
+        reasons = []
+        if (too_strong & fresh).any():
+            reasons.append(f"a commanded power above the {self.max_power_w:g} W it is validated to")
+        if (too_hot & fresh).any():
+            reasons.append(f"a particle above {MODEL_LIMIT_C:g} °C, far past PA12's decomposition "
+                           f"(≈ {DECOMPOSITION_C:g} °C)")
+        warnings.warn(
+            f"{self.task_name}: an episode runs far outside its validated range ({' and '.join(reasons)}); its "
+            "temperatures no longer describe PA12 (warned once per episode)", OutsideValidatedRangeWarning,
+            stacklevel=3)
