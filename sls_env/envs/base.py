@@ -343,6 +343,12 @@ class SinterEnv(_BatchBacked, gym.Env):
 class SinterVectorEnv(_BatchBacked, VectorEnv):
     """``num_envs`` episodes stepped as array operations on one shared bed.
 
+    A member has the temperatures of the single env of its seed on the paper's monolayer
+    (bit for bit at "easy", to round-off where the physics is randomised); on a bed that
+    consolidates (LayerScan) the members share one conduction operator whose split
+    depends on its neighbours, which moves a member's temperatures by up to 2 K over an
+    episode (the README says how this was measured).
+
     ``autoreset_mode`` (a ``gymnasium.vector.AutoresetMode`` or its value) says what
     happens after an episode ends, as in Gymnasium's own vector envs:
 
