@@ -73,7 +73,8 @@ def plot(path, study):
         vector = [median(split.vector_step_s) * 1e3 for split in splits]
         right.plot(vector, bounds, "o-", color="tab:green", label="vector env-steps/s ÷ Pendulum-v1 PPO steps/s")
         for split, x, y in zip(splits, vector, bounds):
-            right.annotate(f"{split.travel_m * 1e6:g} µm", (x, y), fontsize=7, xytext=(4, 4), textcoords="offset points")
+            right.annotate(f"{split.travel_m * 1e6:g} µm", (x, y), fontsize=7, xytext=(4, 4),
+                           textcoords="offset points")
         right.axhline(ROW_F_TARGET, color="tab:red", linestyle=":", label=f"row f's target, {ROW_F_TARGET:g}")
         right.set_xscale("log")
         right.set_yscale("log")
@@ -108,7 +109,8 @@ def _reading(study):
         nearest = finer[-1]
         text += (f", against {max(nearest.deviation_k):.2f} K at {nearest.travel_m * 1e6:g} µm, which costs "
                  f"{median(nearest.step_s) / median(own.step_s):.2f}× the time")
-    text += (f". With PPO free and the power random, row f could reach {bounds[LAYER_SUBSTEP_TRAVEL_M]:.3f} at the env's split, "
+    text += (f". With PPO free and the power random, row f could reach {bounds[LAYER_SUBSTEP_TRAVEL_M]:.3f} at the "
+             "env's split, "
              f"{ROW_F_TARGET / bounds[LAYER_SUBSTEP_TRAVEL_M]:.1f}× short of its target. ")
     if reaching:
         text += f"The target is in reach at {', '.join(f'{t * 1e6:g} µm' for t in sorted(reaching))}."

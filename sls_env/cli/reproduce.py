@@ -167,8 +167,10 @@ def planned_runs(exposure_s):
                 p, exposure_s, PAPER_TIME_STEP_S, PAPER_TIME_STEP_S, "calibrated_env_paper_step")),
             (f"{power} W env, converged", lambda p=power: run_env(
                 p, exposure_s, FINE_CONTROL_DT_S, CONVERGED_STEP_S, "calibrated_env_converged")),
-            (f"{power} W engine, 2D", lambda p=power: run_engine(calibrated, p, exposure_s, "calibrated_engine_converged")),
-            (f"{power} W engine, 3D", lambda p=power: run_engine(grounded, p, exposure_s, "grounded3d_engine_converged")),
+            (f"{power} W engine, 2D",
+             lambda p=power: run_engine(calibrated, p, exposure_s, "calibrated_engine_converged")),
+            (f"{power} W engine, 3D",
+             lambda p=power: run_engine(grounded, p, exposure_s, "grounded3d_engine_converged")),
         ]
     return jobs
 
@@ -214,7 +216,8 @@ def calibration_meaning(fit_grounded=True):
 
 def rise_ratio(grounded, calibrated, time_s):
     """(T_3D − T_0) / (T_2D − T_0) at ``time_s``: how much more the grounded bed heats."""
-    return (grounded.temperature_at_c(time_s) - PAPER_PREHEAT_C) / (calibrated.temperature_at_c(time_s) - PAPER_PREHEAT_C)
+    return ((grounded.temperature_at_c(time_s) - PAPER_PREHEAT_C)
+            / (calibrated.temperature_at_c(time_s) - PAPER_PREHEAT_C))
 
 
 # ---------------------------------------------------------------------- outputs
@@ -225,7 +228,8 @@ def write_csv(runs, path):
         writer.writerow(["run", "power_w", "step_s", "time_ms", "center_temperature_c"])
         for run in runs:
             for time_s, temperature in zip(run.times_s, run.temperatures_c):
-                writer.writerow([run.name, f"{run.power_w:g}", f"{run.step_s:g}", f"{time_s * 1e3:.4f}", f"{temperature:.4f}"])
+                writer.writerow([run.name, f"{run.power_w:g}", f"{run.step_s:g}", f"{time_s * 1e3:.4f}",
+                                 f"{temperature:.4f}"])
 
 
 def _signed(value, digits):
@@ -253,7 +257,8 @@ def table_markdown(runs, exposure_s, meaning):
         env_fine = find_run(runs, "calibrated_env_converged", power).temperature_at_c(t6)
         paper = PAPER_CENTER_C_AT_6_MS[power]
         lines.append(
-            f"| {power:g} | {paper:.0f} | {ours:.1f} | {_signed(ours - paper, 1)} | {env_coarse:.1f} | {env_fine:.1f} | {_signed(env_coarse - env_fine, 2)} |"
+            f"| {power:g} | {paper:.0f} | {ours:.1f} | {_signed(ours - paper, 1)} | {env_coarse:.1f} | {env_fine:.1f} "
+            f"| {_signed(env_coarse - env_fine, 2)} |"
         )
     low_power = min(PAPER_POWERS_W)
     level = PAPER_CENTER_C_AT_6_MS[low_power]
@@ -280,7 +285,8 @@ def table_markdown(runs, exposure_s, meaning):
             f"| {grounded.temperature_at_c(exposure_s):.1f} |"
         )
     ratios = [
-        rise_ratio(find_run(runs, "grounded3d_engine_converged", power), find_run(runs, "calibrated_engine_converged", power), t6)
+        rise_ratio(find_run(runs, "grounded3d_engine_converged", power),
+                   find_run(runs, "calibrated_engine_converged", power), t6)
         for power in PAPER_POWERS_W
     ]
     lines += [
@@ -292,14 +298,18 @@ def table_markdown(runs, exposure_s, meaning):
         "of the power a 0.95 absorptance would deposit.",
         f"- Equivalently, absorbing 0.95 of the beam the heated mass would have to be {meaning.equivalent_layers:.2f} "
         f"monolayers, i.e. about {meaning.equivalent_depth_m * 1e6:.0f} µm of powder of the lattice's density.",
-        f"- The grounded bed's rise is {min(ratios):.2f}–{max(ratios):.2f} times the calibrated one at {t6 * 1e3:g} ms, "
-        f"against an absorbed-power ratio of {PA12.absorptance / CALIBRATED_ABSORBED_FRACTION:.2f}: within the exposure "
+        f"- The grounded bed's rise is {min(ratios):.2f}–{max(ratios):.2f} times the calibrated one at {t6 * 1e3:g} "
+        "ms, "
+        f"against an absorbed-power ratio of {PA12.absorptance / CALIBRATED_ABSORBED_FRACTION:.2f}: within the "
+        "exposure "
         f"the {GROUNDED_LAYERS}-layer bed passes part of the extra power to the layers beneath.",
     ]
     if np.isfinite(meaning.grounded_fitted_fraction):
         lines.append(
-            f"- η the grounded {GROUNDED_LAYERS}-layer bed would need for the paper's {PAPER_CENTER_TEMPERATURE_C:.0f} °C "
-            f"at 1.7 W, 6 ms: {meaning.grounded_fitted_fraction:.4g} ({meaning.grounded_fitted_fraction / PA12.absorptance:.1%} "
+            f"- η the grounded {GROUNDED_LAYERS}-layer bed would need for the paper's {PAPER_CENTER_TEMPERATURE_C:.0f} "
+            "°C "
+            f"at 1.7 W, 6 ms: {meaning.grounded_fitted_fraction:.4g} "
+            f"({meaning.grounded_fitted_fraction / PA12.absorptance:.1%} "
             "of the absorptance)."
         )
     return "\n".join(lines) + "\n"
@@ -332,7 +342,8 @@ def plot_fig10(runs, path):
     shown = coarse.times_s <= PAPER_EXPOSURE_S + 1e-12
     axes.plot(coarse.times_s[shown] * 1e3, coarse.temperatures_c[shown], "o--", color="tab:orange",
               label=f"paper numerics, Δτ = {PAPER_TIME_STEP_S * 1e3:g} ms (env, seed {ENV_SEED})")
-    axes.plot([PAPER_EXPOSURE_S * 1e3], [PAPER_CENTER_TEMPERATURE_C], "k*", markersize=14, label="paper, Fig. 10: 316 °C")
+    axes.plot([PAPER_EXPOSURE_S * 1e3], [PAPER_CENTER_TEMPERATURE_C], "k*", markersize=14,
+              label="paper, Fig. 10: 316 °C")
     axes.set(xlabel="time (ms)", ylabel="beam-centre temperature (°C)",
              title=f"Fig. 10 analogue: {power:g} W, calibrated η = {CALIBRATED_ABSORBED_FRACTION:.4g}")
     axes.grid(alpha=0.3)
@@ -399,8 +410,8 @@ def plot_fig13(runs, exposure_s, path):
                       arrowprops={"arrowstyle": "->", "color": POWER_COLOURS[low_power]})
     axes.plot([], [], "k*", markersize=10, label="paper, 6 ms (316 / 250 / 200 °C)")
     axes.plot([], [], "ko", markersize=3.5, label=f"paper numerics, Δτ = 1 ms (env, seed {ENV_SEED})")
-    axes.set(xlabel="time (ms)", ylabel="beam-centre temperature (°C)", xlim=(0.0, exposure_s * 1e3), ylim=(140.0, None),
-             title="Fig. 13 analogue: calibrated paper scene, three powers")
+    axes.set(xlabel="time (ms)", ylabel="beam-centre temperature (°C)", xlim=(0.0, exposure_s * 1e3),
+             ylim=(140.0, None), title="Fig. 13 analogue: calibrated paper scene, three powers")
     axes.grid(alpha=0.3)
     axes.legend(loc="upper left", fontsize=8)
     write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
@@ -462,7 +473,8 @@ def build_parser():
     parser.add_argument("--out", type=Path, default=Path("runs/reproduction"), metavar="DIR",
                         help="directory to write into, created if missing (default: ./%(default)s)")
     parser.add_argument("--quick", action="store_true",
-                        help=f"stop at the paper's {PAPER_EXPOSURE_S * 1e3:g} ms instead of {LONG_EXPOSURE_S * 1e3:g} ms, "
+                        help=f"stop at the paper's {PAPER_EXPOSURE_S * 1e3:g} ms instead of {LONG_EXPOSURE_S * 1e3:g} "
+                             "ms, "
                              "and skip fitting η to the 3D bed")
     parser.add_argument("--physical", action="store_true",
                         help="also run the paper's setting (r = 200 µm, 1.7, 0.9 and 0.6 W, 170 °C preheat) on the "
@@ -518,7 +530,8 @@ def main(argv=None):
         plot_fig13(runs, exposure_s, paths["fig13"])
         plot_grounded(runs, exposure_s, paths["grounded"])
         if args.physical:
-            paths.update(run_physical(args.out, PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S))
+            physical_s = PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S
+            paths.update(run_physical(args.out, physical_s))
 
         for path in paths.values():
             print(f"wrote {path}")

@@ -209,7 +209,8 @@ def write_spot_csv(runs, path):
                          "center_consolidation"])
         for run in runs:
             melted = run.center_melted if run.center_melted is not None else [None] * len(run.times_s)
-            consolidation = run.center_consolidation if run.center_consolidation is not None else [None] * len(run.times_s)
+            consolidation = (run.center_consolidation if run.center_consolidation is not None
+                             else [None] * len(run.times_s))
             for time_s, temperature, f, c in zip(run.times_s, run.center_c, melted, consolidation):
                 writer.writerow([run.scene, f"{run.power_w:g}", f"{time_s * 1e3:.4f}", f"{temperature:.4f}",
                                  "" if f is None else f"{f:.6f}", "" if c is None else f"{c:.6f}"])
@@ -320,7 +321,8 @@ def plot_spot_comparison(runs, powers_w, exposure_s, path, dpi=110):
                          label=f"{power:g} W, calibrated monolayer")
         temperature.plot(physical.times_s * 1e3, physical.center_c, "--", color=colour,
                          label=f"{power:g} W, physical bed")
-        state.plot(physical.times_s * 1e3, physical.center_melted, color=colour, label=f"{power:g} W, melted fraction f")
+        state.plot(physical.times_s * 1e3, physical.center_melted, color=colour,
+                   label=f"{power:g} W, melted fraction f")
         state.plot(physical.times_s * 1e3, physical.center_consolidation, ":", color=colour,
                    label=f"{power:g} W, consolidation C")
         profile = physical.state_at(PAPER_EXPOSURE_S).molten_share_by_depth
@@ -340,5 +342,6 @@ def plot_spot_comparison(runs, powers_w, exposure_s, path, dpi=110):
     depth.grid(alpha=0.3)
     depth.legend(loc="lower right", fontsize=8)
     figure.suptitle(f"The paper's spot (r = {PAPER_BEAM_RADIUS_M * 1e6:g} µm, {PAPER_PREHEAT_C:g} °C preheat): "
-                    f"calibrated monolayer (η = {CALIBRATED_ABSORBED_FRACTION:.4g}) vs physical PA12 bed (nothing fitted)")
+                    f"calibrated monolayer (η = {CALIBRATED_ABSORBED_FRACTION:.4g}) vs physical PA12 bed (nothing "
+                    "fitted)")
     write_whole(path, lambda partial: figure.savefig(partial, dpi=dpi))

@@ -96,7 +96,8 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
         "bed's bottom, which has entered the powder of the earlier layers and goes on being absorbed there; "
         "the substrate is a heat sink held at the preheat, so that light heats nothing in the model: it is "
         "absorbed 0.45 mm or more below the surface, a depth heat diffusing about 20 µm per ms cannot cross "
-        "within an episode) and what is reflected at the first surfaces. The particles' heat then leaves to the substrate by conduction (walls), by convection and "
+        "within an episode) and what is reflected at the first surfaces. The particles' heat then leaves to the "
+        "substrate by conduction (walls), by convection and "
         "radiation, or is stored as sensible heat Σ C_i ΔT_i and latent heat Σ m_i L Δf_i. Energies in mJ.",
         "",
         "| run | delivered | absorbed by particles | absorbed by substrate | reflected | absorbed share | to walls "
@@ -138,7 +139,8 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
         f"effective conductivity k_eff = {bed.conductivity_w_mk:.4g} W/(m·K) (its conduction operator, contacts "
         f"and gas, between two isothermal plates), density ρ_s·φ = {bed.medium.density_kg_m3:.4g} kg/m³ "
         f"(φ = {bed.solid_fraction:.3f} measured on the bed) and c_p = {bed.medium.specific_heat_j_kgk:g} J/(kg·K), "
-        f"under the same top-hat Beer–Lambert source (r_l = 200 µm, δ_bed = {continuum.penetration_depth_m * 1e6:g} µm) "
+        f"under the same top-hat Beer–Lambert source (r_l = 200 µm, δ_bed = {continuum.penetration_depth_m * 1e6:g} "
+        "µm) "
         "carrying the power the DEM bed absorbs, A·(1 − transmitted) of P from its ray balance. Its "
         "solution is the free-space Green's function with an image source, in closed form in depth and "
         "as a non-central χ² laterally, integrated over time by adaptive quadrature "
@@ -196,7 +198,8 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
         "measured on virgin PA12 pairs at 200 °C, E the Childs–Tontowi activation temperature). The state is "
         "C = (x/a)², and the neck the contact conductance takes is x = a·√C.",
         "",
-        "| temperature (°C) | η (Pa·s) | (3/2)γ/(η a) (1/s) | x = a after (s) | x/a at the end | largest deviation of x/a "
+        "| temperature (°C) | η (Pa·s) | (3/2)γ/(η a) (1/s) | x = a after (s) | x/a at the end | largest deviation of "
+        "x/a "
         "from the law |",
         "|---|---|---|---|---|---|",
     ]
@@ -269,7 +272,8 @@ def write_document(doc_path, figure_folder, energy, continuum, plateau, necks, c
         f"five of the hatch's targets melt through from {lowest(most)}; across the measured window "
         f"{', '.join(f'{run.melted_through_share:.0%}' for run in inside)} of them do, while targets pass 300 °C "
         f"from {lowest(hot)} on (at the window's top, {inside[-1].degraded_share:.0%} of them, up to "
-        f"{inside[-1].hottest_c:.0f} °C). " + verdict + " Likely reasons, none of them fitted: a single layer of three short vectors, where "
+        f"{inside[-1].hottest_c:.0f} °C). " + verdict + " Likely reasons, none of them fitted: a single layer of three "
+                                                        "short vectors, where "
         "a part's cross-section is scanned line after line and each line is preheated by its neighbours and "
         "by the layers below (here the substrate is loose powder held at the preheat); a top-hat beam with no "
         "Gaussian wings; the optical penetration depth taken at the middle of its 80–200 µm range; no melt flow "
