@@ -319,7 +319,7 @@ class SinterEnv(_BatchBacked, gym.Env):
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation(0)
         info = self._batch.member_info(0)
-        self._watch.check(power, info["max_temperature_c"])
+        self._watch.check_one(float(power[0]), info["max_temperature_c"])
         if terminated[0] or truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
             info["params"] = self._batch.member_params(0)

@@ -48,6 +48,7 @@ class RangeWatch:
     def __init__(self, task, members: int) -> None:
         self.task_name = task.name
         self.max_power_w = float(task.default_max_power_w)
+        self.power_limit_w = self.max_power_w * (1.0 + 1e-12)  # the top of the action range is inside
         self.warned = np.zeros(members, dtype=bool)
 
     def restart(self, members: np.ndarray | None = None) -> None:
@@ -57,26 +58,35 @@ class RangeWatch:
         else:
             self.warned[members] = False
 
-    def check(self, power_w: np.ndarray, hottest_c: np.ndarray | float) -> None:
-        """Warn for each episode not yet warned whose commanded power (W) or hottest
-        particle (°C) of this step lies outside the validated range. The message carries
-        no number that changes from step to step, so that Python's default filter shows
-        it once per place rather than once per episode."""
-        hottest_c = np.asarray(hottest_c, dtype=float).reshape(self.warned.shape)
-        power_w = np.asarray(power_w, dtype=float).reshape(self.warned.shape)
-        too_hot = hottest_c > MODEL_LIMIT_C
-        too_strong = power_w > self.max_power_w * (1.0 + 1e-12)
-        fresh = (too_hot | too_strong) & ~self.warned
-        if not fresh.any():
+    def check_one(self, power_w: float, hottest_c: float) -> None:
+        """:meth:`check` for a single env's episode, on plain floats: the env's step is tens
+        of microseconds, and array operations here would add several per cent to it."""
+        too_strong, too_hot = power_w > self.power_limit_w, hottest_c > MODEL_LIMIT_C
+        if (too_strong or too_hot) and not self.warned[0]:
+            self.warned[0] = True
+            self._warn(too_strong, too_hot)
+
+    def check(self, power_w: np.ndarray, hottest_c: np.ndarray) -> None:
+        """Warn for each episode not yet warned whose commanded power (W, ``(B,)``) or
+        hottest particle (°C, ``(B,)``) of this step lies outside the validated range."""
+        if power_w.max() <= self.power_limit_w and hottest_c.max() <= MODEL_LIMIT_C:
             return
-        self.warned |= fresh
+        too_strong, too_hot = power_w > self.power_limit_w, hottest_c > MODEL_LIMIT_C
+        fresh = (too_strong | too_hot) & ~self.warned
+        if fresh.any():
+            self.warned |= fresh
+            self._warn((too_strong & fresh).any(), (too_hot & fresh).any())
+
+    def _warn(self, too_strong, too_hot):
+        # no number that changes from step to step: Python's default filter then shows
+        # the warning once per place in the code rather than once per episode
         reasons = []
-        if (too_strong & fresh).any():
+        if too_strong:
             reasons.append(f"a commanded power above the {self.max_power_w:g} W it is validated to")
-        if (too_hot & fresh).any():
+        if too_hot:
             reasons.append(f"a particle above {MODEL_LIMIT_C:g} °C, far past PA12's decomposition "
                            f"(≈ {DECOMPOSITION_C:g} °C)")
         warnings.warn(
             f"{self.task_name}: an episode runs far outside its validated range ({' and '.join(reasons)}); its "
             "temperatures no longer describe PA12 (warned once per episode)", OutsideValidatedRangeWarning,
-            stacklevel=3)
+            stacklevel=4)
