@@ -11,6 +11,7 @@ import matplotlib
 import numpy as np
 
 from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
+from ..dem.files import open_whole, write_text_whole, write_whole
 from .pareto import tuned_euler_time_s
 from .runs import REFERENCE_STEP_S
 from .scenarios import CONTROL_DT_S
@@ -25,7 +26,7 @@ CSV_FIELDS = ("scenario", "setting", "family", "integrator", "max_step_s", "foot
 
 
 def write_csv(path, studies):
-    with open(path, "w", newline="") as handle:
+    with open_whole(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_FIELDS)
         for study in studies:
@@ -77,7 +78,7 @@ def plot(path, studies, presets):
     handles, labels = axes[0][0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     figure.tight_layout(rect=(0, 0.07, 1, 1))
-    figure.savefig(path, dpi=FIGURE_DPI)
+    write_whole(path, lambda partial: figure.savefig(partial, dpi=FIGURE_DPI))
     plt.close(figure)
 
 
@@ -122,8 +123,8 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
         "**Error**: max |T − T_ref| over the scenario's target particles (those the beam covers; every particle "
         "the beam passes on ScanTrack) and over every laser interval of the episode, in K, against the matrix "
         f"exponential at steps of {REFERENCE_STEP_S * 1e3:g} ms. **Time**: the whole run, scene set-up "
-        f"included. The CSV of every run is [{os.path.basename(csv_path)}]"
-        f"({os.path.relpath(csv_path, Path(path).parent)}).",
+        "included. The CSV of every run is "
+        f"[{os.path.basename(csv_path)}]({os.path.relpath(csv_path, Path(path).parent)}).",
         "",
         "## Scenarios",
         "",
@@ -141,15 +142,16 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
                      f"{throughput['ScanTrack'][name]:.0f} | {preset.error_bound_k:g} |")
     lines.append("| `fidelity=\"legacy-euler\"` | substepped Euler, Δt ≤ 0.25 ms (the envs' first solver) | "
                  + " | ".join(f"{s.run_of(LEGACY_EULER_SETTING).error_k:.3g}" for s in studies)
-                 + f" | {throughput['StaticSpot'][LEGACY_EULER]:.0f} | "
-                   f"{throughput['ScanTrack'][LEGACY_EULER]:.0f} | – |")
+                 + f" | {throughput['StaticSpot'][LEGACY_EULER]:.0f} | {throughput['ScanTrack'][LEGACY_EULER]:.0f} | – "
+                   "|")
     lines += ["", "*Env steps/s*: `gym.make` at a constant action, the best of 3 timed runs of 200 steps "
               "(StaticSpot) or 100 (ScanTrack), 5 for the reference, resets included, one preset after the other "
               "(not interleaved, unlike the wall times below), so a change of load can fall on one preset alone. "
               "On StaticSpot a 1 ms control step is one RKL2 step of two heat-rate passes under `fast` and four "
-              "Euler substeps of one pass each under `fidelity=\"legacy-euler\"`; on ScanTrack both step once per "
-              "0.25 ms beam substep, RKL2 with two passes and Euler with one, so there `fidelity=\"legacy-euler\"` "
-              "makes half the heat-rate passes and `fast` buys accuracy, not speed."]
+              "Euler substeps of one pass each under `fidelity=\"legacy-euler\"`; on ScanTrack both step once per 0.25 "
+              "ms beam "
+              "substep, RKL2 with two passes and Euler with one, so there `fidelity=\"legacy-euler\"` makes half the "
+              "heat-rate passes and `fast` buys accuracy, not speed."]
     lines += ["", ERROR_CONTROL_TEXT]
     lines += ["", "## Targets", ""]
     for study in studies:
@@ -158,9 +160,10 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
         paper = next(r for r in study.runs if r.setting.family == "explicit_euler")
         lines.append(
             f"- **{study.scenario.name}**: \"balanced\" is {run.error_k:.3g} K from the reference "
-            f"({'within' if run.error_k <= 1.0 else 'NOT within'} 1 K) in {format_ms(run.median_wall_s)} ms; "
-            f"explicit Euler tuned to the same error needs {format_ms(euler_s)} ms"
-            f"{' (extrapolated beyond the finest Euler run)' if extrapolated else ''}: "
+            f"({'within' if run.error_k <= 1.0 else 'NOT within'} 1 K) in {format_ms(run.median_wall_s)} ms; explicit "
+            "Euler "
+            f"tuned to the same error needs {format_ms(euler_s)} "
+            f"ms{' (extrapolated beyond the finest Euler run)' if extrapolated else ''}: "
             f"**{euler_s / run.median_wall_s:.1f}× faster**. The paper's explicit Euler, one step per "
             f"{paper.interval_ms:g} ms interval{' (its Δτ = 1 ms)' if paper.interval_ms == 1 else ''}, "
             f"lands at {paper.error_k:.3g} K in {format_ms(paper.median_wall_s)} ms."
@@ -182,12 +185,12 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
         for run in sorted((r for r in study.runs if r.setting.family != "knob"), key=lambda r: r.median_wall_s):
             lines.append(f"| {run.setting.label} | {run.error_k:.3g} | {format_ms(run.median_wall_s)} | "
                          f"{'yes' if run.pareto else ''} |")
-        lines += ["", f"Fidelity knobs, each switched alone from \"balanced\" "
+        lines += ["", "Fidelity knobs, each switched alone from \"balanced\" "
                       f"({format_ms(balanced[study.scenario.name].median_wall_s)} ms):",
                   "", "| knob | particles | difference from the reference (K) | time (ms) |", "|---|---|---|---|"]
         for run in sorted((r for r in study.runs if r.setting.family == "knob"), key=lambda r: r.median_wall_s):
-            lines.append(f"| {run.setting.note} | {run.particles} | {run.error_k:.3g} | "
-                         f"{format_ms(run.median_wall_s)} |")
+            lines.append(f"| {run.setting.note} | {run.particles} | {run.error_k:.3g} | {format_ms(run.median_wall_s)} "
+                         "|")
         same = [r for r in study.runs if r.setting.contact_search == "all_pairs"]
         if same:
             identical = np.array_equal(same[0].contacts, study.reference.contacts)
@@ -232,4 +235,4 @@ def write_report(path, studies, presets, throughput, mechanics, reference_checks
            if model_knobs and min(model_knobs) > max(integrator_errors) else ""),
         "",
     ]
-    Path(path).write_text("\n".join(lines))
+    write_text_whole(path, "\n".join(lines))

@@ -23,6 +23,7 @@ from ..tasks.reward import RewardWeights
 from .core import EpisodeBatch
 from .physics import EpisodePhysics
 from .settings import DEFAULT_FIDELITY, EpisodeSettings, require_count
+from .validity import RangeWatch
 
 Observation = np.ndarray
 """An observation: float32, ``(D,)`` for a single env and ``(num_envs, D)`` for a vector env."""
@@ -37,6 +38,46 @@ frame says so, and shows the episode's time."""
 
 def _describe(value):
     return f"{value!r} ({type(value).__name__}{f', dtype {value.dtype}' if isinstance(value, np.ndarray) else ''})"
+
+
+def _seed_value(seed):
+    """``seed`` as a Python int when it is a non-negative integer (numpy's included), else None.
+    A bool is refused although Python counts it an int: ``seed=True`` is a slip, not seed 1."""
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
+        return int(seed)
+    return None
+
+
+def check_seed(seed: Any) -> int | None:
+    """A single env's reset seed: None (draw on from the env's generator) or a
+    non-negative int. Anything else raises ValueError before anything changes."""
+    if seed is None:
+        return None
+    value = _seed_value(seed)
+    if value is None:
+        raise ValueError(f"seed must be None or a non-negative int, got {_describe(seed)}")
+    return value
+
+
+def check_seeds(seed: Any, num_envs: int) -> list[int | None] | None:
+    """A vector env's reset seeds, one per env: None (every env draws on), a non-negative
+    int ``s`` (the envs get s, s + 1, …) or a list or tuple of ``num_envs`` entries, each
+    None or a non-negative int. Anything else raises ValueError before anything changes."""
+    if seed is None:
+        return None
+    allowed = f"None, a non-negative int or a list of {num_envs} entries each None or a non-negative int"
+    value = _seed_value(seed)
+    if value is not None:
+        return [value + member for member in range(num_envs)]
+    if not isinstance(seed, (list, tuple)):
+        raise ValueError(f"seed must be {allowed}, got {_describe(seed)}")
+    if len(seed) != num_envs:
+        raise ValueError(f"seed must be {allowed}, got a {type(seed).__name__} of {len(seed)}: {seed!r}")
+    seeds = [None if entry is None else _seed_value(entry) for entry in seed]
+    bad = [entry for entry, value in zip(seed, seeds, strict=True) if entry is not None and value is None]
+    if bad:
+        raise ValueError(f"seed must be {allowed}, got {seed!r}, whose {_describe(bad[0])} is neither")
+    return seeds
 
 
 def single_action_to_power_w(action: np.ndarray, max_power_w: float) -> np.ndarray:
@@ -254,14 +295,16 @@ class SinterEnv(_BatchBacked, gym.Env):
         )
         self.observation_space = single_observation_space(self.task)
         self.action_space = single_action_space()
+        self._watch = RangeWatch(self.task, 1)
         self._renderer = None
         self._window = None
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
+        self._watch.restart()
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
         info["params"] = self._batch.member_params(0)
@@ -276,6 +319,7 @@ class SinterEnv(_BatchBacked, gym.Env):
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation(0)
         info = self._batch.member_info(0)
+        self._watch.check_one(float(power[0]), info["max_temperature_c"])
         if terminated[0] or truncated[0]:
             info.update({key: float(value[0]) for key, value in self._batch.episode_summary().items()})
             info["params"] = self._batch.member_params(0)
@@ -298,6 +342,12 @@ class SinterEnv(_BatchBacked, gym.Env):
 
 class SinterVectorEnv(_BatchBacked, VectorEnv):
     """``num_envs`` episodes stepped as array operations on one shared bed.
+
+    A member has the temperatures of the single env of its seed on the paper's monolayer
+    (bit for bit at "easy", to round-off where the physics is randomised); on a bed that
+    consolidates (LayerScan) the members share one conduction operator whose split
+    depends on its neighbours, which moves a member's temperatures by up to 2 K over an
+    episode (the README says how this was measured).
 
     ``autoreset_mode`` (a ``gymnasium.vector.AutoresetMode`` or its value) says what
     happens after an episode ends, as in Gymnasium's own vector envs:
@@ -352,6 +402,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._generators = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._watch = RangeWatch(self.task, self.num_envs)
         self._renderer = None
         self._window = None
         self._needs_reset = True
@@ -363,13 +414,8 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         mask = self._reset_mask(options)
         if mask is not None and self._needs_reset:
             raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-                seeds = [seed + i for i in range(self.num_envs)]
-            else:
-                seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
+        seeds = check_seeds(seed, self.num_envs)
+        if seeds is not None:
             chosen = np.ones(self.num_envs, dtype=bool) if mask is None else mask
             # an unseeded env keeps drawing from its own generator, as a single env does
             for member in np.flatnonzero(chosen):
@@ -377,6 +423,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                     self._generators[member] = seeding.np_random(seeds[member])[0]
         if mask is None:
             observation = self._batch.reset(np.ones(self.num_envs, dtype=bool), self._generators)
+            self._watch.restart()
             self._ended[:] = False
             self._needs_reset = False
             info = self._batch.info({})
@@ -384,6 +431,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         else:
             kept = self._batch.observation()
             fresh = self._batch.reset(mask, self._generators)
+            self._watch.restart(mask)
             observation = np.where(mask[:, None], fresh, kept)
             self._ended &= ~mask
             info = self._batch.info({})
@@ -419,6 +467,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         reward, _, terminated, truncated = self._batch.step(power)
         observation = self._batch.observation()
         info = self._batch.info(self._batch.reward_terms())
+        self._watch.check(power, info["max_temperature_c"])
         if pending is not None:
             reward[pending] = 0.0
             terminated[pending] = truncated[pending] = False
@@ -431,6 +480,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 info["final_info"] = final_info
                 info["_final_info"] = ended.copy()
                 fresh = self._batch.reset(ended, self._generators)
+                self._watch.restart(ended)
                 observation = np.where(ended[:, None], fresh, observation)
         else:
             if ended.any():
@@ -441,6 +491,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
                 info["_params"] = ended.copy()
             if pending is not None:
                 fresh = self._batch.reset(pending, self._generators)
+                self._watch.restart(pending)
                 observation = np.where(pending[:, None], fresh, observation)
                 # their info is the reset's, as a single env's reset would give it
                 for key, values in self._batch.info({}).items():
