@@ -20,8 +20,6 @@ SCRIPTS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scrip
 MODULE_COMMANDS = {f"python -m {name}": f"{name}:main" for name in (
     "sls_agents.benchmark.training_curves", "sls_agents.benchmark.behaviour", "sls_agents.benchmark.scale_out")}
 COMMANDS = {**SCRIPTS, **MODULE_COMMANDS}
-WRITES_DOCS_BY_DEFAULT = {"sls-study"}
-"""Measurements of the engine whose pages are their defaults: left as they are for now."""
 
 
 class Parsed(Exception):
@@ -49,7 +47,7 @@ def command_parsers(target, monkeypatch):
     return parsers
 
 
-@pytest.mark.parametrize("command", sorted(set(COMMANDS) - WRITES_DOCS_BY_DEFAULT))
+@pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_no_command_writes_under_docs_unless_told_to(command, monkeypatch):
     defaults = [(parser.prog, action.dest, action.default) for parser in command_parsers(COMMANDS[command], monkeypatch)
                 for action in parser._actions if isinstance(action.default, (str, Path))]

@@ -69,7 +69,8 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     figure_path = out_dir / "error_vs_time.png"
     write_csv(csv_path, studies)
     plot(figure_path, studies, presets)
-    write_report(doc_path, studies, presets, throughput, mechanics, checks, figure_path, csv_path, repeats, quick)
+    write_report(doc_path, studies, presets, throughput, mechanics, checks, figure_path, csv_path, repeats, quick,
+                 command=f"sls-study accuracy --out {Path(out_dir).as_posix()} --doc {Path(doc_path).as_posix()}")
     return studies, presets, throughput, mechanics
 
 
@@ -108,8 +109,13 @@ def run_substeps(out_dir, doc_path, difficulty="easy", repeats=3, quick=False, p
 def _add_outputs(command, name, files, repeats, quick):
     """The options every study takes: where its files and report go, its timed repeats,
     a smoke run, and the progress bar."""
-    command.add_argument("--out", default=f"docs/figures/{name}", help=f"folder for {files} (default: %(default)s)")
-    command.add_argument("--doc", default=f"docs/{name}.md", help="Markdown report to write (default: %(default)s)")
+    # runs/ is git-ignored: a study run in a checkout never rewrites its tracked page, which
+    # takes an explicit --out docs/figures/<name> --doc docs/<name>.md
+    command.add_argument("--out", default=f"runs/{name}/figures",
+                         help=f"folder for {files} (default: %(default)s; the committed page's: docs/figures/{name})")
+    command.add_argument("--doc", default=f"runs/{name}/{name}.md",
+                         help=f"Markdown report to write (default: %(default)s; the committed page is docs/{name}.md, "
+                         "rewritten only when named)")
     command.add_argument("--repeats", type=int, default=3, help=f"{repeats}; the median is kept (default: %(default)s)")
     command.add_argument("--quick", action="store_true", help=f"{quick}: a smoke run, not a measurement")
     command.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
