@@ -103,7 +103,7 @@ def training_identity(args):
     """The sls-train settings that decide a trained model: every argument but where it
     is written, whether a bar is shown and which file the hyperparameters came from."""
     settings = asdict(args)
-    for incidental in ("out", "progress_bar", "hyperparams"):
+    for incidental in ("out", "progress_bar", "hyperparams", "force"):
         settings.pop(incidental, None)
     return settings
 

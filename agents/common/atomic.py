@@ -21,8 +21,12 @@ def write_bytes_atomically(path, data):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = _partial_name(path)
-    partial.write_bytes(data)
-    os.replace(partial, path)
+    try:
+        partial.write_bytes(data)
+        os.replace(partial, path)
+    except BaseException:  # a full disk, or Ctrl-C: no partial file left to be mistaken for a whole one
+        partial.unlink(missing_ok=True)
+        raise
     return path
 
 

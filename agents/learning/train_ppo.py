@@ -26,10 +26,20 @@ from sls_env.tasks.randomization import DIFFICULTIES
 
 from ..common.atomic import write_bytes_atomically, write_text_atomically
 from ..common.cli import OneLineParser, check_env_id, check_number, needs_train_extra
+from ..common.interrupts import StopRequest, report_interrupt, report_write_failure
 from ..common.names import frame_stack_of, is_residual
+from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
+from .callbacks import (
+    RolloutBoundary,
+    path_free_saves,
+    reseeded_eval_callback,
+    sintering_logger,
+    stop_at_rollout_boundary,
+)
 from .hyperparams import read_hyperparams
 from .residual import RESIDUAL_LOG_STD_INIT, build_base, residual_vec_env
+from .resume import RESUME_FILE, load_resume_state, restore_callbacks, save_resume_state, set_rng_states
 from .threads import one_torch_thread
 
 
@@ -94,6 +104,9 @@ class Args:
     --clip-range, --ent-coef and --net-arch say; the run prints the ones it uses."""
     progress_bar: bool = True
     """Show a progress bar (tqdm + rich)."""
+    force: bool = False
+    """Replace what --out holds if it is another run's (another task, agent or setting, or files of no run); a
+    folder holding this very run is resumed without it."""
 
 
 def field_help(cls):
@@ -308,59 +321,6 @@ def check_matches(model, env, path):
         )
 
 
-SINTERING_METRICS = ("sintered_without_degradation", "degraded_fraction", "energy_delivered_j")
-"""The physical metrics of each finished training episode, logged to TensorBoard under
-``sintering/`` beside SB3's return: a higher return is worth nothing if it degrades more."""
-
-
-def sintering_logger():
-    """An SB3 callback that records the means of :data:`SINTERING_METRICS` over the
-    episodes that ended since the last log."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class SinteringLogger(BaseCallback):
-        def _on_step(self):
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                if done:
-                    for name in SINTERING_METRICS:
-                        if name in info:
-                            self.logger.record_mean(f"sintering/{name}", float(info[name]))
-            return True
-
-    return SinteringLogger()
-
-
-def reseeded_eval_callback(eval_venv, seed, **kwargs):
-    """SB3's EvalCallback, but every evaluation runs the same validation episodes: the
-    eval env is seeded with ``seed`` (env i: ``seed + i``) before each one. SB3 seeds it
-    once, so each later evaluation would go on with the episodes after the last."""
-    from stable_baselines3.common.callbacks import EvalCallback
-
-    class ReseededEvalCallback(EvalCallback):
-        def _on_step(self):
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.seed(seed)  # applied at the reset that starts the evaluation
-            return super()._on_step()
-
-    return ReseededEvalCallback(eval_venv, **kwargs)
-
-
-def path_free_saves():
-    """An SB3 callback that clears the model's ``tensorboard_log`` once training has
-    started: SB3 reads it only to set up its logger, and would otherwise store this
-    machine's folder in every model saved (checkpoints, best and final)."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class PathFreeSaves(BaseCallback):
-        def _on_training_start(self):
-            self.model.tensorboard_log = None
-
-        def _on_step(self):
-            return True
-
-    return PathFreeSaves()
-
-
 def model_hyperparameters(model):
     """The settings a PPO model trains with, under sls-train's argument names."""
     learning_rate = model.lr_schedule(1.0) if callable(model.learning_rate) else model.learning_rate
@@ -419,10 +379,59 @@ def new_model(args, venv, tensorboard_log=None):
     )
 
 
+class TrainingInterrupted(Exception):
+    """Ctrl-C stopped a run at a rollout's boundary, with everything kept to resume it."""
+
+    def __init__(self, step, total, out):
+        super().__init__(f"interrupted at step {step} of {total}; kept a checkpoint and run.json in {out}")
+        self.step, self.total, self.out = step, total, out
+
+
+def run_settings(args):
+    """What defines an sls-train run in its folder: every setting but where it is written, whether a bar is shown,
+    which file the hyperparameters came from and --force."""
+    settings = asdict(args)
+    for incidental in ("out", "progress_bar", "hyperparams", "force"):
+        settings.pop(incidental)
+    return settings
+
+
+def finished_run(out):
+    """The record of the finished run in ``out`` if its final model loads, else None (with a warning naming the file
+    that does not)."""
+    try:
+        record = json.loads((out / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not record.get("finished", False):
+        return None
+    try:
+        load_model(out / "final_model.zip")
+    except ValueError as error:
+        print(f"sls-train: warning: {error}; training the run again", file=sys.stderr)
+        return None
+    return record
+
+
+def resumable_state(out):
+    """The state an interrupted run kept in ``out``, or None (with a warning naming the file if it does not load)."""
+    try:
+        return load_resume_state(out)
+    except ValueError as error:
+        print(f"sls-train: warning: {error}; training from step 0", file=sys.stderr)
+        return None
+
+
 def train(args, command=None):
     """Train as ``args`` say and write the run into ``args.out``; returns the final
     model's path and the run's record. ``command`` is the command line recorded in
-    run.json (default: this process's own, as sls-train)."""
+    run.json (default: this process's own, as sls-train).
+
+    ``args.out`` is claimed for this run (:func:`~sls_agents.common.run_folder.claim_run_folder`):
+    another run's folder is refused (a :class:`~sls_agents.common.run_folder.FolderRefused`)
+    unless ``args.force``; a folder holding this run finished is left as it is, one
+    holding it interrupted is resumed. Ctrl-C stops at the next rollout's boundary, keeps
+    what resuming needs and raises :class:`TrainingInterrupted`."""
     import tensorboard  # noqa: F401  (SB3 needs it for the logs in --out; checked before any work)
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
@@ -430,31 +439,49 @@ def train(args, command=None):
     out = check_out_dir(args.out)
     one_torch_thread()  # small MLPs: threads cost more than they give
     settings = env_settings(args)
+    command = command or "sls-train " + " ".join(shlex.quote(argument) for argument in sys.argv[1:])
+    with claim_run_folder(out, "sls-train", run_settings(args), force=args.force) as claim:
+        if claim.resumed and (record := finished_run(out)) is not None:
+            print(f"{out} holds this run finished at step {record['num_timesteps']}: nothing to train "
+                  "(--force trains it again)")
+            return out / "final_model.zip", record
+        state = resumable_state(out) if claim.resumed else None
+        return _train(args, out, settings, state, command, CallbackList, CheckpointCallback)
+
+
+def _train(args, out, settings, state, command, CallbackList, CheckpointCallback):
+    seed = TRAIN_SEED_BASE + args.seed
+    if state is not None:  # fresh training episodes, seeded by where the run resumes (see .resume)
+        seed += state["num_timesteps"]
     try:
-        venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack,
-                            args.residual)
+        venv = make_vec_env(args.env_id, args.num_envs, seed, settings, args.frame_stack, args.residual)
     except TypeError as error:  # a keyword the env does not take
         if not args.env_kwargs:
             raise
         raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
     eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack,
                              args.residual)
-    out.mkdir(parents=True, exist_ok=True)
 
-    if args.resume_from:
+    if state is not None:
+        model = _resumed_model(state, venv)
+        target = state["target_timesteps"]
+        print(f"resuming the interrupted run in {out} at step {model.num_timesteps} of {target}")
+    elif args.resume_from:
         # the spaces first, so that a model for another task gets that plain message
         check_matches(load_model(args.resume_from), venv, args.resume_from)
         model = load_model(args.resume_from, env=venv)
-        model.tensorboard_log = str(out / "tensorboard")
         print(resume_message(args, model))
+        target = model.num_timesteps + args.total_timesteps
     else:
-        model = new_model(args, venv, tensorboard_log=str(out / "tensorboard"))
+        model = new_model(args, venv)
+        target = args.total_timesteps
+    model.tensorboard_log = str(out / "tensorboard")
 
     # SB3 callbacks count calls, and each call is one step of every parallel env
     callbacks = [path_free_saves(), sintering_logger()]
     if args.eval_every_steps > 0:
         callbacks.append(reseeded_eval_callback(
-            eval_venv, VALIDATION_SEED_BASE, n_eval_episodes=args.eval_episodes,
+            eval_venv, VALIDATION_SEED_BASE, print_lines=True, n_eval_episodes=args.eval_episodes,
             eval_freq=max(1, args.eval_every_steps // args.num_envs), log_path=str(out / "eval"),
             best_model_save_path=str(out / "eval"), deterministic=True, verbose=0,
         ))
@@ -463,23 +490,58 @@ def train(args, command=None):
             save_freq=max(1, args.checkpoint_every_steps // args.num_envs), save_path=str(out / "checkpoints"),
             name_prefix="ppo",
         ))
+    earlier_wall_s = 0.0
+    if state is not None:
+        restore_callbacks(callbacks, state)
+        set_rng_states(state["rng"])
+        earlier_wall_s = state.get("wall_time_s", 0.0)
 
     started = time.perf_counter()
-    model.learn(total_timesteps=args.total_timesteps, callback=CallbackList(callbacks),
-                progress_bar=args.progress_bar, reset_num_timesteps=not args.resume_from, tb_log_name="ppo")
-    wall_s = time.perf_counter() - started
+    with StopRequest() as stop:
+        try:
+            model.learn(total_timesteps=target - model.num_timesteps,
+                        callback=CallbackList([*callbacks, stop_at_rollout_boundary(stop)]),
+                        progress_bar=args.progress_bar, reset_num_timesteps=model.num_timesteps == 0,
+                        tb_log_name="ppo")
+        except RolloutBoundary:
+            wall_s = earlier_wall_s + time.perf_counter() - started
+            save_resume_state(out, model, callbacks, target, wall_s)
+            write_record(out, args, settings, model, wall_s, command, finished=False, target=target)
+            raise TrainingInterrupted(int(model.num_timesteps), target, out) from None
+        finally:
+            venv.close()
+            eval_venv.close()
+    wall_s = earlier_wall_s + time.perf_counter() - started
     # whole or not at all: a run killed while saving leaves no final model to be taken for one
     archive = io.BytesIO()
     model.save(archive)
     write_bytes_atomically(out / "final_model.zip", archive.getvalue())
+    record = write_record(out, args, settings, model, wall_s, command, finished=True, target=target)
+    (out / RESUME_FILE).unlink(missing_ok=True)
+    return out / "final_model.zip", record
+
+
+def _resumed_model(state, venv):
+    """The interrupted run's model on fresh training envs: SB3 resets them at the next learn."""
+    from stable_baselines3 import PPO
+
+    model = PPO.load(io.BytesIO(state["model"]), device="cpu")
+    model.set_env(venv, force_reset=True)
+    return model
+
+
+def write_record(out, args, settings, model, wall_s, command, finished, target):
+    """run.json: the run's arguments, hyperparameters and steps, and whether it finished (if not, the command that
+    resumes it)."""
     record = {"args": asdict(args), "env_kwargs": settings, "frame_stack": args.frame_stack,
               "hyperparameters": model_hyperparameters(model),
-              "num_timesteps": int(model.num_timesteps), "wall_time_s": wall_s,
-              "command": command or "sls-train " + " ".join(sys.argv[1:])}
+              "num_timesteps": int(model.num_timesteps), "wall_time_s": wall_s, "command": command,
+              "finished": finished}
+    if not finished:
+        record["total_timesteps"] = int(target)
+        record["resume_command"] = command
     write_text_atomically(out / "run.json", json.dumps(record, indent=2) + "\n")
-    venv.close()
-    eval_venv.close()
-    return out / "final_model.zip", record
+    return record
 
 
 @needs_train_extra("sls-train")
@@ -487,11 +549,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     import gymnasium as gym
 
     args = parse_args(argv)
+    command = "sls-train " + " ".join(shlex.quote(argument) for argument in (sys.argv[1:] if argv is None else argv))
     try:
-        path, record = train(args)
+        path, record = train(args, command=command)
+    except FolderRefused as error:
+        print(f"sls-train: error: {error}", file=sys.stderr)
+        return 2
     except (ValueError, gym.error.Error) as error:
         print(f"sls-train: error: {error}", file=sys.stderr)
         return 2
+    except TrainingInterrupted as stop:
+        return report_interrupt("sls-train", f"stopped at step {stop.step} of {stop.total}; kept a checkpoint and "
+                                f"run.json in {stop.out}; resume with: {command}")
+    except KeyboardInterrupt:
+        return report_interrupt("sls-train", f"stopped before a rollout's end; {args.out} keeps what an earlier "
+                                "interruption kept, if any; run the same command to resume")
+    except OSError as error:
+        return report_write_failure("sls-train", args.out, error)
     print(f"trained {record['num_timesteps']} steps in {record['wall_time_s']:.0f} s; model: {path}")
     return 0
 

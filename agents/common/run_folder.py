@@ -1,0 +1,125 @@
+"""An output folder owned by one run of one agent command, so that a second run never
+mixes its files into another's.
+
+A command claims its ``--out`` with :func:`claim_run_folder` before any work. The claim
+reads the folder's ``run-owner.json`` (what run the folder holds: the command and the
+settings that define the run) and
+
+- in an empty folder, or one holding the same run, takes it: the run is new, or resumed;
+- in a folder holding another run, or files of no run, refuses in one line naming both,
+  unless ``force`` is given, which empties the folder first;
+- holds an exclusive ``fcntl.flock`` on ``.run.lock`` in the folder until the run ends,
+  so that a second run into the folder at the same time is refused. The kernel drops the
+  lock when the process dies, however it dies, so a stale lock never blocks a rerun.
+"""
+
+import contextlib
+import fcntl
+import json
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from .atomic import write_text_atomically
+
+OWNER_FILE = "run-owner.json"
+LOCK_FILE = ".run.lock"
+
+
+class FolderRefused(ValueError):
+    """The folder holds another run, or a run is writing into it now: nothing was done."""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A run folder taken by this process: ``resumed`` if it already held this run."""
+
+    folder: Path
+    resumed: bool
+
+
+@contextlib.contextmanager
+def claim_run_folder(folder, command, settings, force=False, flag="--out"):
+    """Take ``folder`` for the run of ``command`` (its name, e.g. ``sls-train``) defined by
+    ``settings`` (a JSON-able dict), for the ``with`` block. Raises :class:`FolderRefused`
+    before touching anything if the folder is another run's or in use; ``force`` replaces
+    another run's files. OSErrors (a full or read-only disk) pass through."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    owner = {"command": command, "settings": json.loads(json.dumps(settings))}  # as it will read back
+    with _locked(folder, flag):
+        held = _held_run(folder, flag)
+        resumed = held == owner
+        if held is not None and not resumed:
+            if not force:
+                raise FolderRefused(f"{flag} {str(folder)!r} holds {_differences(held, owner)}: give --force to "
+                                    "replace it, or choose a new folder")
+            _empty(folder)
+        if not resumed:
+            write_text_atomically(folder / OWNER_FILE, json.dumps(owner, indent=1) + "\n")
+        yield Claim(folder, resumed)
+
+
+@contextlib.contextmanager
+def _locked(folder, flag):
+    handle = open(folder / LOCK_FILE, "a+")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip()
+            raise FolderRefused(f"{flag} {str(folder)!r} is in use by another run now"
+                                + (f" (process {holder})" if holder else "")
+                                + "; wait for it to end, or choose a new folder") from None
+        with contextlib.suppress(OSError):  # who holds it, for the message above; a full disk may refuse
+            handle.truncate(0)
+            handle.write(str(os.getpid()))
+            handle.flush()
+        yield
+    finally:
+        handle.close()  # closing drops the lock
+
+
+def _held_run(folder, flag):
+    """The owner record of the run ``folder`` holds; None if it holds nothing; a
+    stand-in record for files of no run (which match no claim)."""
+    path = folder / OWNER_FILE
+    others = [entry.name for entry in folder.iterdir() if entry.name not in (OWNER_FILE, LOCK_FILE)]
+    try:
+        held = json.loads(path.read_text())
+    except FileNotFoundError:
+        return {"files": sorted(others)[:3]} if others else None
+    except (OSError, ValueError):
+        return {"unreadable": str(path)}
+    return held if isinstance(held, dict) else {"unreadable": str(path)}
+
+
+def _differences(held, owner):
+    """What the folder holds and what was asked, by the settings in which they differ."""
+    if "files" in held:
+        return f"files of no run ({', '.join(held['files'])}, …), not {_describe(owner, owner['settings'])}"
+    if "unreadable" in held:
+        return f"a run whose record {held['unreadable']!r} does not read, not {_describe(owner, owner['settings'])}"
+    theirs, ours = held.get("settings") or {}, owner["settings"]
+    differ = [name for name in {**theirs, **ours} if theirs.get(name) != ours.get(name)]
+    if held.get("command") != owner["command"]:
+        differ = [name for name in differ if name in ("env_id", "difficulty")]
+    return (f"another run, {_describe(held, {name: theirs.get(name) for name in differ})}; asked for "
+            f"{_describe(owner, {name: ours.get(name) for name in differ})}")
+
+
+def _describe(owner, settings):
+    shown = ", ".join(f"{name}={json.dumps(value)}" for name, value in settings.items())
+    return f"{owner.get('command')}" + (f" with {shown}" if shown else "")
+
+
+def _empty(folder):
+    for entry in folder.iterdir():
+        if entry.name == LOCK_FILE:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()

@@ -1,0 +1,83 @@
+"""What sls-train keeps when it is interrupted, and takes up when run again.
+
+The run stops at a rollout's boundary (:func:`~sls_agents.learning.callbacks.stop_at_rollout_boundary`)
+and keeps, in one file written whole or not at all, ``resume_state.pkl``: the model with
+its optimizer's state and step count, the global RNGs (Python, numpy, torch), the calls
+the callbacks had counted, the evaluations so far and the step the run is to reach.
+
+The training envs' state is not in it: the native vector env does not survive pickling
+whole (it keeps views into its own buffers, which a copy splits apart), so a resumed run
+starts fresh training episodes, seeded from the run's training seed and the step it
+resumes at. The resumed run is thereby reproducible, and equal to the uninterrupted one
+up to the interruption, but its later rollouts are other episodes.
+"""
+
+import io
+import pickle
+import random
+from pathlib import Path
+
+import numpy as np
+
+from ..common.atomic import write_bytes_atomically
+
+RESUME_FILE = "resume_state.pkl"
+REQUIRED = {"model", "num_timesteps", "rng", "n_calls", "target_timesteps"}
+
+
+def rng_states():
+    import torch
+
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+
+
+def set_rng_states(states):
+    import torch
+
+    random.setstate(states["python"])
+    np.random.set_state(states["numpy"])
+    torch.set_rng_state(states["torch"])
+
+
+def save_resume_state(out, model, callbacks, target_timesteps, wall_time_s):
+    """Keep what resuming needs in ``out``; returns the file's path."""
+    archive = io.BytesIO()
+    model.save(archive)
+    evaluation = next((callback for callback in callbacks if hasattr(callback, "evaluations_results")), None)
+    state = {
+        "model": archive.getvalue(), "num_timesteps": int(model.num_timesteps), "rng": rng_states(),
+        "n_calls": [callback.n_calls for callback in callbacks],
+        "target_timesteps": int(target_timesteps), "wall_time_s": float(wall_time_s),
+        "evaluations": None if evaluation is None else {
+            name: getattr(evaluation, name) for name in ("evaluations_results", "evaluations_timesteps",
+                                                         "evaluations_length", "best_mean_reward",
+                                                         "last_mean_reward", "scores")},
+    }
+    return write_bytes_atomically(Path(out) / RESUME_FILE, pickle.dumps(state))
+
+
+def load_resume_state(out):
+    """The state an interrupted run kept in ``out``, None if there is none; a ValueError
+    naming the file if it does not load."""
+    path = Path(out) / RESUME_FILE
+    if not path.is_file():
+        return None
+    try:
+        state = pickle.loads(path.read_bytes())
+        if not isinstance(state, dict) or not REQUIRED <= set(state):
+            raise ValueError("not a resume state of sls-train")
+    except Exception as error:  # noqa: BLE001  (a truncated or foreign file raises many kinds)
+        raise ValueError(f"{str(path)!r} does not load ({type(error).__name__}: {error})") from None
+    return state
+
+
+def restore_callbacks(callbacks, state):
+    """Give fresh callbacks the counts and evaluations of the interrupted run, so that
+    they evaluate and checkpoint at the same steps and keep the same best model."""
+    for callback, calls in zip(callbacks, state["n_calls"]):
+        callback.n_calls = calls
+    evaluations = state.get("evaluations")
+    for callback in callbacks:
+        if evaluations and hasattr(callback, "evaluations_results"):
+            for name, value in evaluations.items():
+                setattr(callback, name, value)
