@@ -35,7 +35,7 @@ from ..common.atomic import partial_folder, replace_folder, write_text_atomicall
 from ..common.rollouts import make_batch_env, run_episodes
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.threads import one_torch_thread
-from ..learning.train_ppo import Args, command_line, train
+from ..learning.train_ppo import Args, command_line, load_model, train
 
 MODEL_FILE = "final_model.zip"
 
@@ -154,7 +154,10 @@ def _evaluate(cell):
         env = make_batch_env(cell.env_id, len(cell.seeds), difficulty=cell.difficulty, split=cell.split)
         try:
             if cell.learned:
-                agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
+                try:
+                    agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
+                except ValueError as error:  # name the model where it lies, not its scratch copy
+                    raise ValueError(str(error).replace(str(path), str(_model_file(cell)))) from None
             else:
                 agent = cell.builder(cell.env_id, cell.difficulty, env)
             records = run_episodes(agent, cell.env_id, cell.seeds, env=env)
@@ -173,6 +176,11 @@ def _evaluate(cell):
     return {"rows": rows, "description": str(getattr(agent, "name", cell.agent)), "learned": learned,
             "privileged": privileged, "evaluation_wall_time_s": time.perf_counter() - started,
             "training_wall_time_s": training_wall_s, "trained_steps": trained_steps, "model_archive": archive}
+
+
+def _model_file(cell):
+    source = Path(cell.model_source or MODEL_FILE)
+    return source / MODEL_FILE if cell.training is not None else source
 
 
 def pack_folder(folder):
@@ -216,9 +224,13 @@ class RunFolder:
         path = self.record_path(cell)
         try:
             record = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
+        except FileNotFoundError:
             return None
-        return record if record.get("cell") == cell.identity else None
+        except (OSError, ValueError) as error:
+            print(f"sls-benchmark: warning: the record {str(path)!r} does not read ({error}); running {cell.label} "
+                  "again", file=sys.stderr)
+            return None
+        return record if isinstance(record, dict) and record.get("cell") == cell.identity else None
 
     def save(self, cell, outcome):
         """Keep a finished cell: its trained model folder, then its record (the record
@@ -270,4 +282,11 @@ def reusable_model(folder, args):
     except (KeyError, TypeError):
         return None
     model = folder / MODEL_FILE
-    return model if model.is_file() and training_identity(earlier) == training_identity(args) else None
+    if not model.is_file() or training_identity(earlier) != training_identity(args):
+        return None
+    try:
+        load_model(model)
+    except ValueError as error:
+        print(f"sls-benchmark: warning: {error}; training it again", file=sys.stderr)
+        return None
+    return model

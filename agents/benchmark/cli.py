@@ -37,6 +37,7 @@ from pathlib import Path
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
 from ..common.cli import check_env_id, needs_train_extra
+from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import (
     ALGO_NAMES,
     ALGO_PATTERN,
@@ -46,6 +47,7 @@ from ..common.names import (
     PRIVILEGED_REFERENCE,
 )
 from ..common.ray_session import RayMissing, import_ray, ray_session
+from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TEST_SEED_BASE
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES
@@ -87,6 +89,9 @@ def build_parser():
                          "(default: every registered baseline and every committed model)")
         sub.add_argument("--out", required=True, type=Path, help="directory for results.csv and benchmark.json")
         sub.add_argument("--models-root", type=Path, default=MODELS_ROOT, help=argparse.SUPPRESS)
+        sub.add_argument("--force", action="store_true",
+                         help="replace what DIR holds if it is another run's (another task, difficulty, seeds, agents "
+                         "or command, or files of no run); DIR holding this very run is resumed without it")
         sub.add_argument("--no-progress", action="store_true",
                          help="no progress bar (there is none either where stderr is not a terminal, or with CI=true); "
                          "the line of each finished cell is printed all the same")
@@ -203,17 +208,35 @@ def main(argv: Sequence[str] | None = None) -> int:
             import stable_baselines3  # noqa: F401  (training needs the train extra: fail before any work)
             models = plan_training(args.env_id, args.difficulty, args.algos, train_seeds, args.total_timesteps,
                                    args.out, extra, args.models_root, hyperparams)
-        with executor_for(args) as executor:
+        with claim_run_folder(args.out, f"{PROG} {args.command}", run_settings(args), force=args.force), \
+                executor_for(args) as executor:
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
                                         command=command, executor=executor)
-    except (UsageError, RayMissing) as error:
+    except KeyboardInterrupt:
+        kept = len(list((args.out / "cells").glob("*/*.json")))
+        return report_interrupt(PROG, f"kept the {kept} finished cell(s) in {args.out / 'cells'}; run the same "
+                                "command to resume")
+    except OSError as error:
+        return report_write_failure(PROG, args.out, error)
+    except (UsageError, RayMissing, FolderRefused) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
     except (ValueError, gym.error.Error) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
     return 1 if failures else 0
+
+
+def run_settings(args):
+    """What defines an evaluate or run in its folder: the task, seeds, split and agents, and for run what it trains."""
+    settings = {"env_id": args.env_id, "difficulty": args.difficulty, "seeds": args.seeds, "split": args.split,
+                "agents": sorted(args.agents) if args.agents else None}
+    if args.command == "run":
+        settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
+                        train_args=args.train_args,
+                        hyperparams=[str(path) for path in args.hyperparams] if args.hyperparams else None)
+    return settings
 
 
 def check_ray_arguments(args):

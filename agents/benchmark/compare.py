@@ -15,8 +15,10 @@ from sls_env.cli.checks import check_out_dir
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 from ..common.cli import check_env_id, needs_train_extra
+from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import BASELINE_NAMES
 from ..common.rollouts import make_batch_env, run_episodes, sintering_window_c
+from ..common.run_folder import claim_run_folder
 from ..common.seeds import TEST_SEED_BASE
 from ..controllers.best_fixed import best_fixed_power_agent
 from ..learning.ppo_agent import load_ppo_agent
@@ -164,6 +166,8 @@ def build_parser():
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("runs/eval"),
                         help="output directory, created if missing (default: %(default)s)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace what --out holds if it is another run's (other agents, episodes or task)")
     return parser
 
 
@@ -179,13 +183,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_out_dir(args.out)
         for spec in args.agents:
             check_agent_spec(spec, args.env_id)
-        results = evaluate(args.env_id, args.agents, args.episodes)
-    except (ValueError, gym.error.Error) as error:
+        settings = {"env_id": args.env_id, "agents": args.agents, "episodes": args.episodes}
+        with claim_run_folder(args.out, "sls-eval", settings, force=args.force):
+            results = evaluate(args.env_id, args.agents, args.episodes)
+            print(write_table(results, args.env_id, args.episodes, args.out))
+            plot_traces(results, args.env_id, args.out)
+    except (ValueError, gym.error.Error) as error:  # FolderRefused among them
         print(f"sls-eval: error: {error}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    print(write_table(results, args.env_id, args.episodes, args.out))
-    plot_traces(results, args.env_id, args.out)
+    except KeyboardInterrupt:
+        return report_interrupt("sls-eval", f"{args.out} keeps the tables of an earlier finished run, if any (they "
+                                "are written at the end); run the same command again")
+    except OSError as error:
+        return report_write_failure("sls-eval", args.out, error)
     print(f"\nwrote {args.out / 'results.md'}, {args.out / 'results.csv'} and {args.out / 'traces.png'}")
     return 0
 

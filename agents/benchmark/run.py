@@ -6,6 +6,7 @@ The score of an episode is s = sintered_without_degradation − degraded_fractio
 privileged MPC's mean is 1 on the same seeds."""
 
 import csv
+import io
 import json
 import math
 import subprocess
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.atomic import write_text_atomically
 from ..common.names import CONSTANT_REFERENCE, PRIVILEGED_REFERENCE
 from .arguments import warn
 from .cells import RunFolder
@@ -101,12 +103,14 @@ def write_results(out, rows, header):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     columns = COLUMNS
-    with open(out / "results.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow([_csv_value(row[column]) for column in columns])
-    (out / "benchmark.json").write_text(json.dumps(header, indent=2) + "\n")
+    table = io.StringIO(newline="")
+    writer = csv.writer(table)
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_csv_value(row[column]) for column in columns])
+    # whole or not at all, as the cells' records: a full disk leaves no half table to be read as a whole one
+    write_text_atomically(out / "results.csv", table.getvalue())
+    write_text_atomically(out / "benchmark.json", json.dumps(header, indent=2) + "\n")
     return out / "results.csv"
 
 

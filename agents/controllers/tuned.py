@@ -27,6 +27,7 @@ from pathlib import Path
 
 from sls_env.tasks.randomization import DIFFICULTIES
 
+from ..common.atomic import write_text_atomically
 from ..common.names import TUNED_BASELINES
 from .best_fixed import OBJECTIVE
 
@@ -93,9 +94,8 @@ def update_tuned_file(directory, env_id, difficulty, records):
     table = {"env_id": env_id, "difficulty": difficulty, "split": "train", "objective": OBJECTIVE,
              "refresh": tuning_command(env_id, difficulty),
              "baselines": {name: baselines[name] for name in sorted(baselines, key=_tuning_order)}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(table, indent=2, ensure_ascii=False) + "\n")
-    return path
+    # whole or not at all: a full disk leaves the file as it was, not half a table
+    return write_text_atomically(path, json.dumps(table, indent=2, ensure_ascii=False) + "\n")
 
 
 def _tuning_order(name):

@@ -2,6 +2,7 @@
 re-run per task and difficulty, its gains written as the ``pid`` entry of the tuned files."""
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -10,8 +11,10 @@ from sls_env.cli.checks import check_out_dir
 from sls_env.tasks.randomization import DIFFICULTIES
 
 from ..common.cli import check_env_id, needs_train_extra
+from ..common.interrupts import report_interrupt, report_write_failure
+from ..common.run_folder import FolderRefused, claim_run_folder
 from ..controllers.pid import tune_pid
-from ..controllers.tuned import update_tuned_file
+from ..controllers.tuned import tuned_file_name, update_tuned_file
 
 TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 
@@ -35,6 +38,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/tuned"),
                         help="folder of the tuned files, created if missing (default: ./%(default)s; the shipped ones "
                         "are in agents/tuned)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace what --out holds if it is another run's (other tasks, difficulties or seeds)")
     args = parser.parse_args(argv)
     try:
         if args.seeds is not None and args.seeds < 1:
@@ -42,14 +47,42 @@ def main(argv: Sequence[str] | None = None) -> int:
         for env_id in args.env_id:
             check_env_id(env_id)
         check_out_dir(args.out)
+        settings = {"env_ids": args.env_id, "difficulties": args.difficulty, "seeds": args.seeds}
+        with claim_run_folder(args.out, "sls-tune-pid", settings, force=args.force) as claim:
+            tune_into(args, claim.resumed)
+    except FolderRefused as error:
+        print(f"sls-tune-pid: error: {error}", file=sys.stderr)
+        return 2
     except ValueError as error:
         print(f"sls-tune-pid: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return report_interrupt("sls-tune-pid", f"kept the tuned files finished in {args.out}; run the same command "
+                                "to tune the rest")
+    except OSError as error:
+        return report_write_failure("sls-tune-pid", args.out, error)
+    return 0
+
+
+def tune_into(args, resumed):
+    """Tune every task × difficulty asked for, each written as it finishes; in a resumed
+    run, those an earlier run of it finished are kept."""
     for env_id in args.env_id:
         for difficulty in args.difficulty:
+            done = Path(args.out) / tuned_file_name(env_id, difficulty)
+            if resumed and done.is_file() and "pid" in _entries(done):
+                print(f"{env_id} {difficulty}: tuned by an earlier run of this command, kept in {done}")
+                continue
             record = tune_pid(env_id, difficulty, args.seeds)
             path = update_tuned_file(args.out, env_id, difficulty, {"pid": record})
             score = record["validation"]["score"]
             print(f"{env_id} {difficulty}: {record['parameters']} (validation score {score:.3f}, "
                   f"{record['wall_time_s']:.0f} s) -> {path}")
-    return 0
+
+
+def _entries(path):
+    try:
+        return json.loads(path.read_text()).get("baselines", {})
+    except (OSError, ValueError, AttributeError):
+        print(f"sls-tune-pid: warning: {str(path)!r} does not read; tuning it again", file=sys.stderr)
+        return {}

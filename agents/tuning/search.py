@@ -32,9 +32,11 @@ from sls_env.cli.checks import check_out_dir
 from sls_env.tasks.randomization import DIFFICULTIES
 
 from ..common.cli import OneLineParser, check_env_id, check_number, needs_train_extra
+from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import ALGO_NAMES, algo_match, frame_stack_of, is_residual
 from ..common.ray_session import RayMissing, import_ray, ray_session
 from ..common.rollouts import make_batch_env, run_episodes
+from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TEST_SEED_BASE, TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 from ..controllers.best_fixed import OBJECTIVE
 from ..learning.hyperparams import HYPERPARAMETER_FIELDS, write_hyperparams
@@ -313,6 +315,9 @@ def build_parser():
     parser.add_argument("--out", type=Path, default=Path("runs/tune"), help="directory to write (default: %(default)s)")
     parser.add_argument("--ray-address", metavar="ADDR",
                         help="run the trials on the Ray cluster at ADDR (default: a new local instance)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace what --out holds if it is another search's (another task, agent or budget); "
+                        "a folder holding this very search runs it again")
     parser.add_argument("--num-cpus", type=int, metavar="N",
                         help="CPUs of the local Ray instance, one trial each at a time (default: every core)")
     return parser
@@ -371,9 +376,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     settings = settings_of(args)
     command = " ".join([PROG] + [shlex.quote(argument) for argument in argv])
+    search = {**settings, "trials": args.trials, "time_limit_s": args.time_limit_s, "search_seed": args.search_seed}
     try:
-        with ray_session(address=args.ray_address, num_cpus=args.num_cpus, flag="--ray-address"):
+        with claim_run_folder(args.out, PROG, search, force=args.force), \
+                ray_session(address=args.ray_address, num_cpus=args.num_cpus, flag="--ray-address"):
             tune_agent(settings, args.out, args.trials, args.time_limit_s, args.search_seed, command)
+    except FolderRefused as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return report_interrupt(PROG, f"the trials so far are in {args.out / 'ray_tune'}; the same command runs the "
+                                "search again")
+    except OSError as error:
+        return report_write_failure(PROG, args.out, error)
     except ValueError as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
