@@ -71,11 +71,12 @@ def residual_vec_env(venv, base):
     with ``base``'s action, actions composed with it. An ended member's base state is
     reset before it acts on the next episode's first observation (SB3 vector envs
     return that observation in the step that ended the episode)."""
-    return _residual_vec_env_class()(venv, base)
+    return residual_vec_env_class()(venv, base)
 
 
 @functools.cache
-def _residual_vec_env_class():
+def residual_vec_env_class():
+    """The class of :func:`residual_vec_env`'s wrappers."""
     # one class for every wrapped env (SB3's EvalCallback warns when the training and
     # evaluation envs differ in type), made on first use: SB3 comes with the train extra
     from stable_baselines3.common.vec_env import VecEnvWrapper

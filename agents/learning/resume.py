@@ -2,14 +2,11 @@
 
 The run stops at a rollout's boundary (:func:`~sls_agents.learning.callbacks.stop_at_rollout_boundary`)
 and keeps, in one file written whole or not at all, ``resume_state.pkl``: the model with
-its optimizer's state and step count, the global RNGs (Python, numpy, torch), the calls
-the callbacks had counted, the evaluations so far and the step the run is to reach.
-
-The training envs' state is not in it: the native vector env does not survive pickling
-whole (it keeps views into its own buffers, which a copy splits apart), so a resumed run
-starts fresh training episodes, seeded from the run's training seed and the step it
-resumes at. The resumed run is thereby reproducible, and equal to the uninterrupted one
-up to the interruption, but its later rollouts are other episodes.
+its optimizer's state, step count and last observations, the training and evaluation
+envs mid-episode (:mod:`sls_agents.learning.env_state`), the global RNGs (Python, numpy,
+torch), the calls the callbacks had counted, the evaluations so far and the step the run
+is to reach. A resumed run therefore trains on to the very model the uninterrupted run
+ends with.
 """
 
 import io
@@ -20,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ..common.atomic import write_bytes_atomically
+from .env_state import dumps_vec_env, loads_vec_env
 
 RESUME_FILE = "resume_state.pkl"
-REQUIRED = {"model", "num_timesteps", "rng", "n_calls", "target_timesteps"}
+REQUIRED = {"model", "num_timesteps", "envs", "rng", "n_calls", "target_timesteps"}
 
 
 def rng_states():
@@ -39,13 +37,15 @@ def set_rng_states(states):
     torch.set_rng_state(states["torch"])
 
 
-def save_resume_state(out, model, callbacks, target_timesteps, wall_time_s):
-    """Keep what resuming needs in ``out``; returns the file's path."""
+def save_resume_state(out, model, envs, callbacks, target_timesteps, wall_time_s):
+    """Keep what resuming needs in ``out``: ``envs`` are the training and evaluation vector
+    envs; returns the file's path."""
     archive = io.BytesIO()
     model.save(archive)
     evaluation = next((callback for callback in callbacks if hasattr(callback, "evaluations_results")), None)
     state = {
         "model": archive.getvalue(), "num_timesteps": int(model.num_timesteps), "rng": rng_states(),
+        "envs": [dumps_vec_env(venv) for venv in envs],
         "n_calls": [callback.n_calls for callback in callbacks],
         "target_timesteps": int(target_timesteps), "wall_time_s": float(wall_time_s),
         "evaluations": None if evaluation is None else {
@@ -66,6 +66,7 @@ def load_resume_state(out):
         state = pickle.loads(path.read_bytes())
         if not isinstance(state, dict) or not REQUIRED <= set(state):
             raise ValueError("not a resume state of sls-train")
+        state["envs"] = [loads_vec_env(data) for data in state["envs"]]
     except Exception as error:  # noqa: BLE001  (a truncated or foreign file raises many kinds)
         raise ValueError(f"{str(path)!r} does not load ({type(error).__name__}: {error})") from None
     return state

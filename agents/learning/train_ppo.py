@@ -450,18 +450,7 @@ def train(args, command=None):
 
 
 def _train(args, out, settings, state, command, CallbackList, CheckpointCallback):
-    seed = TRAIN_SEED_BASE + args.seed
-    if state is not None:  # fresh training episodes, seeded by where the run resumes (see .resume)
-        seed += state["num_timesteps"]
-    try:
-        venv = make_vec_env(args.env_id, args.num_envs, seed, settings, args.frame_stack, args.residual)
-    except TypeError as error:  # a keyword the env does not take
-        if not args.env_kwargs:
-            raise
-        raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
-    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack,
-                             args.residual)
-
+    venv, eval_venv = state["envs"] if state is not None else _new_envs(args, settings)
     if state is not None:
         model = _resumed_model(state, venv)
         target = state["target_timesteps"]
@@ -505,7 +494,7 @@ def _train(args, out, settings, state, command, CallbackList, CheckpointCallback
                         tb_log_name="ppo")
         except RolloutBoundary:
             wall_s = earlier_wall_s + time.perf_counter() - started
-            save_resume_state(out, model, callbacks, target, wall_s)
+            save_resume_state(out, model, (venv, eval_venv), callbacks, target, wall_s)
             write_record(out, args, settings, model, wall_s, command, finished=False, target=target)
             raise TrainingInterrupted(int(model.num_timesteps), target, out) from None
         finally:
@@ -521,12 +510,27 @@ def _train(args, out, settings, state, command, CallbackList, CheckpointCallback
     return out / "final_model.zip", record
 
 
+def _new_envs(args, settings):
+    """A run's training and evaluation vector envs."""
+    try:
+        venv = make_vec_env(args.env_id, args.num_envs, TRAIN_SEED_BASE + args.seed, settings, args.frame_stack,
+                            args.residual)
+    except TypeError as error:  # a keyword the env does not take
+        if not args.env_kwargs:
+            raise
+        raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
+    eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack,
+                             args.residual)
+    return venv, eval_venv
+
+
 def _resumed_model(state, venv):
-    """The interrupted run's model on fresh training envs: SB3 resets them at the next learn."""
+    """The interrupted run's model on its training envs as they were, mid-episode: loaded without an env (SB3 would
+    reseed it) and given it without a reset, so that its last observations still hold."""
     from stable_baselines3 import PPO
 
     model = PPO.load(io.BytesIO(state["model"]), device="cpu")
-    model.set_env(venv, force_reset=True)
+    model.set_env(venv, force_reset=False)
     return model
 
 
