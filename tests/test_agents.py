@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
+
 from sls_agents.benchmark.compare import main as eval_main
 from sls_agents.benchmark.models import committed_model_path
 from sls_agents.common.rollouts import run_episodes
 from sls_agents.controllers.best_fixed import sweep_constant_powers
 from sls_agents.controllers.pid import PIDAgent, stored_gains
 from sls_agents.learning.train_ppo import main as train_main
-
 from sls_env.envs.fixed_power import FixedPowerAgent
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
@@ -108,13 +108,13 @@ def test_sls_train_runs_saves_resumes_and_sls_eval_loads_the_result(tmp_path):
 def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     corrupt = tmp_path / "corrupt.zip"
     corrupt.write_bytes(b"not a model")
-    assert eval_main(["--agents", f"ppo:{corrupt}", "--episodes", "2", "--out", str(tmp_path)]) == 2
+    assert eval_main(["--agents", f"ppo:{corrupt}", "--episodes", "2", "--out", str(tmp_path / "eval")]) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("sls-eval: error:") and "corrupt.zip" in message and "\n" not in message
     # the ScanTrack model observes 60 numbers, StaticSpot gives 55
     mismatched = committed_model_path("sls_env/ScanTrack-v1", "hard")
     assert eval_main(["--env-id", "sls_env/StaticSpot-v1", "--agents", f"ppo:{mismatched}", "--episodes", "2",
-                      "--out", str(tmp_path)]) == 2
+                      "--out", str(tmp_path / "eval")]) == 2
     message = capsys.readouterr().err.strip()
     assert "expects observations" in message and "\n" not in message
     assert train_main(["--resume-from", str(corrupt), "--out", str(tmp_path / "r"), "--no-progress-bar"]) == 2

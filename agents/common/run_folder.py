@@ -46,19 +46,25 @@ def claim_run_folder(folder, command, settings, force=False, flag="--out"):
     before touching anything if the folder is another run's or in use; ``force`` replaces
     another run's files. OSErrors (a full or read-only disk) pass through."""
     folder = Path(folder)
+    created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     owner = {"command": command, "settings": json.loads(json.dumps(settings))}  # as it will read back
-    with _locked(folder, flag):
-        held = _held_run(folder, flag)
-        resumed = held == owner
-        if held is not None and not resumed:
-            if not force:
-                raise FolderRefused(f"{flag} {str(folder)!r} holds {_differences(held, owner)}: give --force to "
-                                    "replace it, or choose a new folder")
-            _empty(folder)
-        if not resumed:
-            write_text_atomically(folder / OWNER_FILE, json.dumps(owner, indent=1) + "\n")
-        yield Claim(folder, resumed)
+    try:
+        with _locked(folder, flag):
+            held = _held_run(folder, flag)
+            resumed = held == owner
+            if held is not None and not resumed:
+                if not force:
+                    raise FolderRefused(f"{flag} {str(folder)!r} holds {_differences(held, owner)}: give --force "
+                                        "to replace it, or choose a new folder")
+                _empty(folder)
+            if not resumed:
+                write_text_atomically(folder / OWNER_FILE, json.dumps(owner, indent=1) + "\n")
+            yield Claim(folder, resumed)
+    except Exception:
+        if created:  # a run that failed before writing anything leaves no folder behind
+            _remove_if_unused(folder)
+        raise
 
 
 @contextlib.contextmanager
@@ -113,6 +119,13 @@ def _differences(held, owner):
 def _describe(owner, settings):
     shown = ", ".join(f"{name}={json.dumps(value)}" for name, value in settings.items())
     return f"{owner.get('command')}" + (f" with {shown}" if shown else "")
+
+
+def _remove_if_unused(folder):
+    if {entry.name for entry in folder.iterdir()} <= {OWNER_FILE, LOCK_FILE}:
+        for name in (OWNER_FILE, LOCK_FILE):
+            (folder / name).unlink(missing_ok=True)
+        folder.rmdir()
 
 
 def _empty(folder):

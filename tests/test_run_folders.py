@@ -1,0 +1,284 @@
+"""The agents' commands own their output folders: another run's folder (or one of
+unrelated files) is refused in one line before any work, their own run is resumed, a
+second run into a folder in use is refused, --force replaces, and a model or record that
+does not read is named by its path and redone."""
+
+import fcntl
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from sls_agents.benchmark import cli as benchmark  # noqa: E402
+from sls_agents.benchmark import run as benchmark_run  # noqa: E402
+from sls_agents.common.run_folder import LOCK_FILE, OWNER_FILE, FolderRefused, claim_run_folder  # noqa: E402
+from sls_agents.learning import train_ppo  # noqa: E402
+from sls_agents.learning.resume import RESUME_FILE  # noqa: E402
+from sls_agents.tuning import pid as tune_pid  # noqa: E402
+from sls_env.envs.fixed_power import FixedPowerAgent  # noqa: E402
+
+TINY_TRAIN = ["--num-envs", "2", "--n-steps", "16", "--batch-size", "16", "--n-epochs", "1", "--net-arch", "8",
+              "--eval-every-steps", "0", "--checkpoint-every-steps", "0", "--total-timesteps", "32",
+              "--no-progress-bar"]
+ENV_ID, DIFFICULTY = "sls_env/ScanTrack-v1", "hard"
+
+
+def one_line_error(capsys, prog):
+    lines = [line for line in capsys.readouterr().err.splitlines() if ": warning:" not in line]
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), lines
+    return lines[0]
+
+
+@pytest.fixture
+def held_lock():
+    """Hold a folder's run lock from this process, as a run in another would."""
+    handles = []
+
+    def hold(folder):
+        folder.mkdir(parents=True, exist_ok=True)
+        handle = open(folder / LOCK_FILE, "a+")
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        handles.append(handle)
+
+    yield hold
+    for handle in handles:
+        handle.close()
+
+
+def never(*args, **kwargs):
+    raise AssertionError("the work started")
+
+
+# ------------------------------------------------------------------ the shared claim
+
+def test_a_claim_takes_an_empty_folder_resumes_its_own_run_and_refuses_another(tmp_path):
+    folder = tmp_path / "out"
+    with claim_run_folder(folder, "sls-x", {"env_id": "a", "seeds": [1, 2]}) as claim:
+        assert not claim.resumed
+    with claim_run_folder(folder, "sls-x", {"env_id": "a", "seeds": [1, 2]}) as claim:
+        assert claim.resumed
+    (folder / "result.txt").write_text("kept")
+    with pytest.raises(FolderRefused) as refused:
+        with claim_run_folder(folder, "sls-x", {"env_id": "b", "seeds": [1, 2]}):
+            raise AssertionError("claimed another run's folder")
+    message = str(refused.value)
+    assert '"a"' in message and '"b"' in message and "--force" in message and "seeds" not in message
+    assert (folder / "result.txt").read_text() == "kept"
+    with claim_run_folder(folder, "sls-x", {"env_id": "b", "seeds": [1, 2]}, force=True) as claim:
+        assert not claim.resumed and not (folder / "result.txt").exists()
+    assert json.loads((folder / OWNER_FILE).read_text())["settings"]["env_id"] == "b"
+
+
+def test_a_claim_refuses_a_folder_of_unrelated_files_and_one_in_use(tmp_path, held_lock):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "thesis.tex").write_text("")
+    with pytest.raises(FolderRefused, match="files of no run .*thesis.tex"):
+        with claim_run_folder(folder, "sls-x", {}):
+            pass
+    busy = tmp_path / "busy"
+    held_lock(busy)
+    with pytest.raises(FolderRefused, match="in use by another run"):
+        with claim_run_folder(busy, "sls-x", {}):
+            pass
+
+
+# ------------------------------------------------------------------ sls-train
+
+@pytest.fixture
+def trained(tmp_path):
+    out = tmp_path / "run"
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", str(out)]) == 0
+    return out
+
+
+def test_sls_train_refuses_another_runs_folder_before_any_work(trained, monkeypatch, capsys):
+    before = (trained / "final_model.zip").read_bytes()
+    monkeypatch.setattr(train_ppo, "_new_envs", never)
+    capsys.readouterr()
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", "sls_env/StaticSpot-v1", "--out", str(trained)]) == 2
+    message = one_line_error(capsys, "sls-train")
+    assert "sls_env/ScanTrack-v1" in message and "sls_env/StaticSpot-v1" in message and "--force" in message
+    assert (trained / "final_model.zip").read_bytes() == before
+
+
+def test_sls_train_refuses_a_folder_of_unrelated_files(tmp_path, monkeypatch, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    monkeypatch.setattr(train_ppo, "_new_envs", never)
+    assert train_ppo.main([*TINY_TRAIN, "--out", str(tmp_path)]) == 2
+    assert "files of no run (notes.txt" in one_line_error(capsys, "sls-train")
+
+
+def test_sls_train_leaves_its_own_finished_run_as_it_is(trained, monkeypatch, capsys):
+    monkeypatch.setattr(train_ppo, "_new_envs", never)
+    capsys.readouterr()
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", str(trained)]) == 0
+    assert "holds this run finished at step 32" in capsys.readouterr().out
+
+
+def test_sls_train_refuses_a_folder_in_use(tmp_path, held_lock, monkeypatch, capsys):
+    held_lock(tmp_path / "busy")
+    monkeypatch.setattr(train_ppo, "_new_envs", never)
+    assert train_ppo.main([*TINY_TRAIN, "--out", str(tmp_path / "busy")]) == 2
+    assert "in use by another run" in one_line_error(capsys, "sls-train")
+
+
+def test_sls_train_force_replaces_another_run(trained, capsys):
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", ENV_ID, "--difficulty", "easy", "--out", str(trained),
+                           "--force"]) == 0
+    record = json.loads((trained / "run.json").read_text())
+    assert record["args"]["difficulty"] == "easy" and record["finished"]
+
+
+def test_sls_train_names_a_corrupt_model_by_its_path_and_trains_again(trained, capsys):
+    model = trained / "final_model.zip"
+    model.write_bytes(b"not a model")
+    capsys.readouterr()
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", str(trained)]) == 0
+    warnings = capsys.readouterr().err.splitlines()
+    assert len(warnings) == 1 and str(model) in warnings[0] and "training the run again" in warnings[0]
+    train_ppo.load_model(model)  # whole again
+
+
+def test_sls_train_names_a_corrupt_resume_state_by_its_path_and_starts_over(trained, capsys):
+    record = json.loads((trained / "run.json").read_text())
+    (trained / "run.json").write_text(json.dumps({**record, "finished": False}))
+    (trained / RESUME_FILE).write_bytes(b"\x80\x04 truncated")
+    capsys.readouterr()
+    assert train_ppo.main([*TINY_TRAIN, "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", str(trained)]) == 0
+    warnings = capsys.readouterr().err.splitlines()
+    assert len(warnings) == 1 and str(trained / RESUME_FILE) in warnings[0] and "from step 0" in warnings[0]
+    assert json.loads((trained / "run.json").read_text())["finished"] and not (trained / RESUME_FILE).exists()
+
+
+# ------------------------------------------------------------------ sls-benchmark evaluate
+
+class StandIn(FixedPowerAgent):
+    def __init__(self, power_w, max_power_w, name, privileged=False):
+        super().__init__(power_w, max_power_w)
+        self.name, self.privileged = name, privileged
+
+
+def stand_ins():
+    return {"best-constant": lambda env_id, difficulty, env: StandIn(0.6, env.max_power_w, "constant"),
+            "mpc-privileged": lambda env_id, difficulty, env: StandIn(0.9, env.max_power_w, "mpc", privileged=True)}
+
+
+def evaluate(out, *extra, seeds="20000:20002"):
+    return benchmark.main(["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", seeds,
+                           "--out", str(out), "--models-root", str(out.parent / "no-models"), "--no-progress", *extra])
+
+
+@pytest.fixture
+def evaluated(tmp_path, monkeypatch):
+    monkeypatch.setattr(benchmark, "load_baselines", stand_ins)
+    out = tmp_path / "bench"
+    assert evaluate(out) == 0
+    return out
+
+
+def test_evaluate_refuses_another_runs_folder_before_any_work(evaluated, monkeypatch, capsys):
+    monkeypatch.setattr(benchmark, "run_benchmark", never)
+    capsys.readouterr()
+    assert evaluate(evaluated, seeds="20000:20003") == 2
+    message = one_line_error(capsys, "sls-benchmark")
+    assert '"20000:20002"' in message and '"20000:20003"' in message and "--force" in message
+    assert benchmark.main(["run", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", "20000:20002",
+                           "--out", str(evaluated), "--models-root", str(evaluated.parent / "no-models"),
+                           "--algos", "ppo", "--no-progress"]) == 2
+    assert "sls-benchmark run" in one_line_error(capsys, "sls-benchmark")
+
+
+def test_evaluate_resumes_its_own_run_and_refuses_a_folder_in_use(evaluated, held_lock, capsys):
+    capsys.readouterr()
+    assert evaluate(evaluated) == 0
+    assert "2 of 2 cells finished in an earlier run" in capsys.readouterr().out
+    held_lock(evaluated)
+    assert evaluate(evaluated) == 2
+    assert "in use by another run" in one_line_error(capsys, "sls-benchmark")
+
+
+def test_evaluate_force_replaces_another_run(evaluated, capsys):
+    (evaluated / "stray.txt").write_text("")
+    assert evaluate(evaluated, "--force", seeds="20000:20003") == 0
+    assert not (evaluated / "stray.txt").exists()
+    assert json.loads((evaluated / "benchmark.json").read_text())["seeds"] == [20000, 20003]
+
+
+def test_evaluate_names_a_corrupt_cell_record_by_its_path_and_redoes_it(evaluated, capsys):
+    record = evaluated / "cells" / "best-constant" / "baseline.json"
+    record.write_text('{"cell": ')
+    capsys.readouterr()
+    assert evaluate(evaluated) == 0
+    captured = capsys.readouterr()
+    warnings = [line for line in captured.err.splitlines() if str(record) in line]
+    assert len(warnings) == 1 and "running best-constant again" in warnings[0]
+    assert "1 of 2 cells finished in an earlier run" in captured.out
+    assert json.loads(record.read_text())["cell"]["agent"] == "best-constant"
+
+
+def test_run_names_a_corrupt_model_of_an_earlier_run_by_its_path_and_trains_it_again(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(benchmark, "load_baselines", stand_ins)
+    out = tmp_path / "bench"
+    argv = ["run", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", "20000:20002", "--out", str(out),
+            "--models-root", str(tmp_path / "no-models"), "--train-seeds", "0:1", "--algos", "ppo",
+            "--total-timesteps", "32", "--no-progress", "--agents", "ppo",
+            "--train-args", "--num-envs 2 --n-steps 16 --batch-size 16 --n-epochs 1 --eval-every-steps 0 "
+                            "--checkpoint-every-steps 0 --no-progress-bar --net-arch 8"]
+    assert benchmark.main(argv) == 0
+    model = out / "models" / "ScanTrack-v1" / DIFFICULTY / "ppo" / "seed0" / "final_model.zip"
+    model.write_bytes(b"garbage")
+    for record in (out / "cells" / "ppo").glob("*.json"):
+        record.unlink()  # the cell to be run again, on the model the earlier run left
+    capsys.readouterr()
+    assert benchmark.main(argv) == 0
+    captured = capsys.readouterr()
+    assert any(str(model) in line and "training it again" in line for line in captured.err.splitlines())
+    assert "ppo seed 0: training 32 steps" in captured.out
+    train_ppo.load_model(model)
+
+
+def test_a_full_table_write_leaves_the_old_table(evaluated, monkeypatch):
+    before = (evaluated / "results.csv").read_bytes()
+
+    def full(self, data):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    with pytest.raises(OSError):
+        benchmark_run.write_results(evaluated, [], {})
+    monkeypatch.undo()
+    assert (evaluated / "results.csv").read_bytes() == before
+    assert not list(evaluated.glob(".*.partial"))
+
+
+# ------------------------------------------------------------------ the tuners
+
+def test_sls_tune_pid_refuses_another_runs_folder_before_any_work(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "tuned"
+    with claim_run_folder(out, "sls-tune-pid", {"env_ids": ["sls_env/StaticSpot-v1"], "difficulties": ["easy"],
+                                                "seeds": 1}):
+        pass
+    monkeypatch.setattr(tune_pid, "tune_pid", never)
+    assert tune_pid.main(["--env-id", "sls_env/ScanTrack-v1", "--seeds", "1", "--out", str(out)]) == 2
+    message = one_line_error(capsys, "sls-tune-pid")
+    assert "sls_env/StaticSpot-v1" in message and "sls_env/ScanTrack-v1" in message and "--force" in message
+
+
+def test_sls_tune_pid_resumes_its_own_run(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "tuned"
+    calls = []
+
+    def stand_in(env_id, difficulty, seeds):
+        calls.append((env_id, difficulty))
+        return {"parameters": {"kp": 1.0}, "validation": {"score": 0.5}, "wall_time_s": 0.0}
+
+    monkeypatch.setattr(tune_pid, "tune_pid", stand_in)
+    argv = ["--env-id", "sls_env/StaticSpot-v1", "--difficulty", "easy", "medium", "--seeds", "1", "--out", str(out)]
+    assert tune_pid.main(argv) == 0 and len(calls) == 2
+    (out / "StaticSpot-v1-medium.json").unlink()  # as if interrupted before the second
+    assert tune_pid.main(argv) == 0
+    assert calls[2:] == [("sls_env/StaticSpot-v1", "medium")]
+    assert "tuned by an earlier run of this command" in capsys.readouterr().out
