@@ -1,0 +1,211 @@
+"""Ctrl-C in the agents' commands, run as the console scripts they are: one line on
+stderr, exit status 130, and what finished kept, so that the same command run again
+ends with the files an uninterrupted run writes. And an --out that cannot be written
+(read-only, or full) stops them in one line naming the folder and the OS's reason,
+leaving no half-written file behind."""
+
+import csv
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+BIN = Path(sys.executable).parent
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "CI": "true", "PYTHONWARNINGS": "ignore"}
+TRAIN = ["--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--num-envs", "2", "--n-steps", "32",
+         "--batch-size", "32", "--n-epochs", "2", "--net-arch", "8", "--eval-every-steps", "128", "--eval-episodes",
+         "2", "--checkpoint-every-steps", "256", "--total-timesteps", "1024", "--no-progress-bar"]
+BENCHMARK = ["evaluate", "--env-id", "sls_env/StaticSpot-v1", "--difficulty", "easy", "--seeds", "20000:20004",
+             "--agents", "pid", "--no-progress"]
+EVAL = ["--agents", "best-fixed", "pid", "--episodes", "4"]
+TUNE_PID = ["--env-id", "sls_env/StaticSpot-v1", "--difficulty", "easy", "--seeds", "1"]
+COMMANDS = {"sls-train": TRAIN, "sls-benchmark": BENCHMARK, "sls-eval": EVAL, "sls-tune-pid": TUNE_PID}
+
+
+def run(prog, argv, out):
+    return subprocess.run([str(BIN / prog), *argv, "--out", str(out)], capture_output=True, text=True, env=ENV,
+                          timeout=300)
+
+
+def interrupted(prog, argv, out, begun):
+    """Run ``prog`` into ``out``, send SIGINT once ``begun(lines printed so far)`` holds, and
+    return ``(status, stdout lines, stderr lines)``."""
+    process = subprocess.Popen([str(BIN / prog), *argv, "--out", str(out)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=ENV)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240
+    while not begun(lines) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert process.poll() is None, f"{prog} ended before it was interrupted: {process.stderr.read()}"
+    process.send_signal(signal.SIGINT)
+    stderr = process.communicate(timeout=120)[1]
+    reader.join(timeout=10)
+    return process.returncode, lines, [line for line in stderr.splitlines() if ": warning:" not in line]
+
+
+def owner_written(out):
+    return lambda lines: (out / "run-owner.json").is_file()
+
+
+def check_interrupt_line(prog, status, stderr):
+    assert status == 130, stderr
+    assert len(stderr) == 1 and stderr[0].startswith(f"{prog}: interrupted; "), stderr
+
+
+# ------------------------------------------------------------------ interrupted, then run again
+
+def test_sls_train_resumes_to_the_uninterrupted_runs_very_model(tmp_path):
+    from stable_baselines3 import PPO
+
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    status, lines, stderr = interrupted("sls-train", TRAIN, resumed,
+                                        lambda lines: any(line.startswith("eval at step") for line in lines))
+    check_interrupt_line("sls-train", status, stderr)
+    assert "kept a checkpoint and run.json in" in stderr[0] and "resume with: sls-train" in stderr[0]
+    record = json.loads((resumed / "run.json").read_text())
+    assert not record["finished"] and 0 < record["num_timesteps"] < 1024 and (resumed / "resume_state.pkl").is_file()
+    assert f"stopped at step {record['num_timesteps']} of 1024" in stderr[0]
+
+    again = run("sls-train", TRAIN, resumed)
+    assert again.returncode == 0, again.stderr
+    assert f"resuming the interrupted run in {resumed} at step {record['num_timesteps']} of 1024" in again.stdout
+    assert run("sls-train", TRAIN, whole).returncode == 0
+
+    models = [PPO.load(folder / "final_model.zip", device="cpu") for folder in (whole, resumed)]
+    parameters = [model.policy.state_dict() for model in models]
+    assert parameters[0].keys() == parameters[1].keys()
+    assert all(torch.equal(parameters[0][name], parameters[1][name]) for name in parameters[0])
+    optimizers = [model.policy.optimizer.state_dict()["state"] for model in models]
+    assert all(torch.equal(optimizers[0][key][part], optimizers[1][key][part])
+               for key in optimizers[0] for part in ("exp_avg", "exp_avg_sq"))
+    evaluations = [np.load(folder / "eval" / "evaluations.npz") for folder in (whole, resumed)]
+    assert all(np.array_equal(evaluations[0][key], evaluations[1][key]) for key in ("timesteps", "results"))
+    records = [json.loads((folder / "run.json").read_text()) for folder in (whole, resumed)]
+    for record in records:
+        del record["wall_time_s"], record["command"], record["args"]["out"]
+    assert records[0] == records[1] and records[1]["finished"]
+    assert not (resumed / "resume_state.pkl").exists()
+    assert sorted(path.name for path in (whole / "checkpoints").iterdir()) == \
+        sorted(path.name for path in (resumed / "checkpoints").iterdir())
+
+
+def read_csv(path):
+    with open(path, newline="") as handle:
+        return list(csv.reader(handle))
+
+
+def test_sls_benchmark_keeps_its_finished_cells_and_runs_only_the_rest(tmp_path):
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    status, lines, stderr = interrupted("sls-benchmark", BENCHMARK, resumed,
+                                        lambda lines: any(line.startswith("[1/3]") for line in lines))
+    check_interrupt_line("sls-benchmark", status, stderr)
+    kept = len(list((resumed / "cells").glob("*/*.json")))
+    assert 1 <= kept < 3 and f"kept the {kept} finished cell(s)" in stderr[0] and "run the same command" in stderr[0]
+    again = run("sls-benchmark", BENCHMARK, resumed)
+    assert again.returncode == 0 and f"{kept} of 3 cells finished in an earlier run" in again.stdout
+    assert run("sls-benchmark", BENCHMARK, whole).returncode == 0
+    assert read_csv(whole / "results.csv") == read_csv(resumed / "results.csv")
+    headers = [json.loads((folder / "benchmark.json").read_text()) for folder in (whole, resumed)]
+    for header in headers:
+        del header["command"]
+        for agent in header["agents"]:
+            del agent["wall_time_s"]
+    assert headers[0] == headers[1]
+
+
+def test_sls_eval_stops_in_one_line_and_runs_again_whole(tmp_path):
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    status, _, stderr = interrupted("sls-eval", EVAL, resumed, owner_written(resumed))
+    check_interrupt_line("sls-eval", status, stderr)
+    assert not (resumed / "results.csv").exists()
+    assert run("sls-eval", EVAL, resumed).returncode == 0
+    assert run("sls-eval", EVAL, whole).returncode == 0
+    assert read_csv(whole / "results.csv") == read_csv(resumed / "results.csv")
+
+
+def test_sls_tune_pid_stops_in_one_line_and_runs_again_whole(tmp_path):
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    reference = subprocess.Popen([str(BIN / "sls-tune-pid"), *TUNE_PID, "--out", str(whole)], env=ENV,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    status, _, stderr = interrupted("sls-tune-pid", TUNE_PID, resumed, owner_written(resumed))
+    check_interrupt_line("sls-tune-pid", status, stderr)
+    assert not list(resumed.glob("*.json*")) or [path.name for path in resumed.glob("*.json")] == ["run-owner.json"]
+    assert run("sls-tune-pid", TUNE_PID, resumed).returncode == 0
+    assert reference.wait(timeout=300) == 0, reference.stderr.read()
+    tuned = [json.loads((folder / "StaticSpot-v1-easy.json").read_text())["baselines"]["pid"]
+             for folder in (whole, resumed)]
+    assert tuned[0]["parameters"] == tuned[1]["parameters"] and tuned[0]["validation"] == tuned[1]["validation"]
+
+
+# ------------------------------------------------------------------ an --out that refuses files
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A tmpfs mounted in the test's folder (``options`` as mount -o takes them),
+    unmounted after the test; skipped where mounting is not permitted."""
+    mounted = []
+
+    def mount(name, options):
+        folder = tmp_path / name
+        folder.mkdir()
+        result = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)], capture_output=True,
+                                text=True)
+        if result.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here ({result.stderr.strip() or result.returncode})")
+        mounted.append(folder)
+        return folder
+
+    yield mount
+    for folder in mounted:
+        subprocess.run(["umount", str(folder)], capture_output=True)
+
+
+def fill(folder):
+    """Write into ``folder`` until its file system is full."""
+    with open(folder / "filler", "wb", buffering=0) as handle:
+        try:
+            while True:
+                handle.write(b"\0" * 4096)
+        except OSError as error:
+            assert error.errno == errno.ENOSPC
+
+
+@pytest.mark.parametrize("prog", list(COMMANDS))
+def test_a_read_only_out_is_refused_in_one_line_before_any_work(prog, tmp_path, tmpfs):
+    if os.geteuid() == 0:
+        out = tmpfs("read-only", "ro,size=1m")
+    else:  # chmod binds all but root
+        out = tmp_path / "read-only"
+        out.mkdir()
+        out.chmod(0o555)
+    result = run(prog, COMMANDS[prog], out)
+    lines = [line for line in result.stderr.splitlines() if ": warning:" not in line]
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"{prog}: error: ") and str(out) in lines[0] and "not writable" in lines[0]
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("prog", list(COMMANDS))
+def test_a_full_out_stops_in_one_line_naming_the_folder_and_leaves_no_half_file(prog, tmpfs):
+    out = tmpfs("full", "size=256k")
+    fill(out)
+    result = run(prog, COMMANDS[prog], out)
+    lines = [line for line in result.stderr.splitlines() if ": warning:" not in line]
+    assert result.returncode == 1 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"{prog}: error: cannot write into --out {str(out)!r}")
+    assert "No space left on device" in lines[0]
+    assert {path.name for path in out.iterdir()} <= {"filler", ".run.lock"}
+    assert (out / ".run.lock").stat().st_size == 0 if (out / ".run.lock").exists() else True
