@@ -3,9 +3,12 @@
 Reads top to bottom: the arguments, the envs, the model (new or resumed), the callbacks
 (periodic evaluation on validation seeds, checkpoints), training, saving. Everything a
 run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
-(evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/`` and
-``run.json`` (arguments, hyperparameters, steps, wall time). Every evaluation runs the
-same validation episodes; no saved model stores the TensorBoard folder.
+(evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/``, ``run.json``
+(arguments, hyperparameters, steps, wall time, whether it finished) and the folder's
+owner record (:mod:`sls_agents.common.run_folder`). Every evaluation runs the same
+validation episodes and prints one line; no saved model stores the TensorBoard folder.
+Ctrl-C stops at the next rollout's end with ``resume_state.pkl``
+(:mod:`sls_agents.learning.resume`), from which the same command trains on.
 """
 
 import argparse
