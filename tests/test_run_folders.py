@@ -282,3 +282,24 @@ def test_sls_tune_pid_resumes_its_own_run(tmp_path, monkeypatch, capsys):
     assert tune_pid.main(argv) == 0
     assert calls[2:] == [("sls_env/StaticSpot-v1", "medium")]
     assert "tuned by an earlier run of this command" in capsys.readouterr().out
+
+
+def test_sls_tune_refuses_another_runs_folder_and_one_in_use_before_any_work(tmp_path, held_lock, monkeypatch,
+                                                                             capsys):
+    pytest.importorskip("ray")
+    pytest.importorskip("optuna")
+    from sls_agents.tuning import search as tune
+
+    out = tmp_path / "tune"
+    with claim_run_folder(out, "sls-tune", {"env_id": ENV_ID, "difficulty": "easy"}):
+        pass
+    monkeypatch.setattr(tune, "ray_session", never)
+    monkeypatch.setattr(tune, "tune_agent", never)
+    argv = ["--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--trials", "1", "--total-timesteps", "64",
+            "--eval-every-steps", "64", "--out", str(out)]
+    assert tune.main(argv) == 2
+    message = one_line_error(capsys, "sls-tune")
+    assert '"easy"' in message and f'"{DIFFICULTY}"' in message and "--force" in message
+    held_lock(tmp_path / "busy")
+    assert tune.main(argv[:-1] + [str(tmp_path / "busy")]) == 2
+    assert "in use by another run" in one_line_error(capsys, "sls-tune")

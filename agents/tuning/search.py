@@ -224,6 +224,9 @@ def tune_agent(settings, out, trials, time_limit_s, search_seed=0, command=None)
     )
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # the trial lines say what matters
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # and Tune's own tables, boxes and hints do not
+    # Ctrl-C as in the other agent commands, one line and status 130: Tune's own handler would end the search
+    # quietly and have its partial best written as if it were whole
+    os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")
     started = time.perf_counter()
     grid = tuner.fit()
     wall_s = time.perf_counter() - started
