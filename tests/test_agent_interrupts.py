@@ -209,3 +209,24 @@ def test_a_full_out_stops_in_one_line_naming_the_folder_and_leaves_no_half_file(
     assert "No space left on device" in lines[0]
     assert {path.name for path in out.iterdir()} <= {"filler", ".run.lock"}
     assert (out / ".run.lock").stat().st_size == 0 if (out / ".run.lock").exists() else True
+
+
+def test_a_training_stopped_by_ctrl_c_stops_sls_benchmark_run_rather_than_failing_its_cell(tmp_path, monkeypatch,
+                                                                                          capsys):
+    from sls_agents.benchmark import cells
+    from sls_agents.benchmark import cli as benchmark
+    from sls_agents.learning.train_ppo import TrainingInterrupted
+
+    def stopped(args, command=None):
+        raise TrainingInterrupted(16, 32, args.out)
+
+    monkeypatch.setattr(benchmark, "load_baselines", dict)
+    monkeypatch.setattr(cells, "train", stopped)
+    out = tmp_path / "bench"
+    assert benchmark.main(["run", "--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--seeds",
+                           "20000:20002", "--out", str(out), "--models-root", str(tmp_path / "no-models"),
+                           "--train-seeds", "0:1", "--algos", "ppo", "--agents", "ppo", "--total-timesteps", "32",
+                           "--no-progress"]) == 130
+    lines = [line for line in capsys.readouterr().err.splitlines() if ": warning:" not in line]
+    assert len(lines) == 1 and lines[0].startswith("sls-benchmark: interrupted; kept the 0 finished cell(s)")
+    assert not list(out.glob("cells/*/*.error.txt"))  # not taken for a failed cell

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import make_batch_env, run_episodes
+from ..common.run_folder import LOCK_FILE
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.threads import one_torch_thread
 from ..learning.train_ppo import Args, command_line, load_model, train
@@ -187,7 +188,8 @@ def pack_folder(folder):
     """A folder's files as the bytes of a gzipped tar."""
     buffer = io.BytesIO()
     with tarfile.open(fileobj=buffer, mode="w:gz") as archive:
-        archive.add(folder, arcname=".")
+        # the training's lock file held nothing but its process id
+        archive.add(folder, arcname=".", filter=lambda info: None if Path(info.name).name == LOCK_FILE else info)
     return buffer.getvalue()
 
 

@@ -116,8 +116,14 @@ def _differences(held, owner):
             f"{_describe(owner, {name: ours.get(name) for name in differ})}")
 
 
+SHOWN_SETTINGS = 6
+"""Settings named in a refusal at most: enough to tell two runs apart, short enough to read."""
+
+
 def _describe(owner, settings):
-    shown = ", ".join(f"{name}={json.dumps(value)}" for name, value in settings.items())
+    shown = ", ".join(f"{name}={json.dumps(value)}" for name, value in list(settings.items())[:SHOWN_SETTINGS])
+    if len(settings) > SHOWN_SETTINGS:
+        shown += f" and {len(settings) - SHOWN_SETTINGS} more"
     return f"{owner.get('command')}" + (f" with {shown}" if shown else "")
 
 

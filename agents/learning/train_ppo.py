@@ -382,8 +382,9 @@ def new_model(args, venv, tensorboard_log=None):
     )
 
 
-class TrainingInterrupted(Exception):
-    """Ctrl-C stopped a run at a rollout's boundary, with everything kept to resume it."""
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run at a rollout's boundary, with everything kept to resume it. A KeyboardInterrupt still,
+    so that code around a training (a benchmark's cell) stops as for any Ctrl-C."""
 
     def __init__(self, step, total, out):
         super().__init__(f"interrupted at step {step} of {total}; kept a checkpoint and run.json in {out}")
