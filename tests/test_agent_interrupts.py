@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sls_agents.common.run_folder import OWNER_FILE
+
 torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
@@ -57,7 +59,7 @@ def interrupted(prog, argv, out, begun):
 
 
 def owner_written(out):
-    return lambda lines: (out / "run-owner.json").is_file()
+    return lambda lines: (out / OWNER_FILE).is_file()
 
 
 def check_interrupt_line(prog, status, stderr):
@@ -142,7 +144,7 @@ def test_sls_tune_pid_stops_in_one_line_and_runs_again_whole(tmp_path):
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     status, _, stderr = interrupted("sls-tune-pid", TUNE_PID, resumed, owner_written(resumed))
     check_interrupt_line("sls-tune-pid", status, stderr)
-    assert not list(resumed.glob("*.json*")) or [path.name for path in resumed.glob("*.json")] == ["run-owner.json"]
+    assert [path.name for path in resumed.glob("*.json")] == [OWNER_FILE] and not list(resumed.glob(".*.partial"))
     assert run("sls-tune-pid", TUNE_PID, resumed).returncode == 0
     assert reference.wait(timeout=300) == 0, reference.stderr.read()
     tuned = [json.loads((folder / "StaticSpot-v1-easy.json").read_text())["baselines"]["pid"]

@@ -258,13 +258,25 @@ def test_a_full_table_write_leaves_the_old_table(evaluated, monkeypatch):
 
 def test_sls_tune_pid_refuses_another_runs_folder_before_any_work(tmp_path, monkeypatch, capsys):
     out = tmp_path / "tuned"
-    with claim_run_folder(out, "sls-tune-pid", {"env_ids": ["sls_env/StaticSpot-v1"], "difficulties": ["easy"],
-                                                "seeds": 1}):
+    with claim_run_folder(out, "sls-tune-pid", {"seeds": 2}):
         pass
     monkeypatch.setattr(tune_pid, "tune_pid", never)
     assert tune_pid.main(["--env-id", "sls_env/ScanTrack-v1", "--seeds", "1", "--out", str(out)]) == 2
     message = one_line_error(capsys, "sls-tune-pid")
-    assert "sls_env/StaticSpot-v1" in message and "sls_env/ScanTrack-v1" in message and "--force" in message
+    assert "seeds=2" in message and "seeds=1" in message and "--force" in message
+    (tmp_path / "mixed").mkdir()
+    (tmp_path / "mixed" / "notes.txt").write_text("")
+    assert tune_pid.main(["--seeds", "1", "--out", str(tmp_path / "mixed")]) == 2
+    assert "files of no run (notes.txt" in one_line_error(capsys, "sls-tune-pid")
+
+
+def test_sls_tune_pid_merges_into_a_folder_of_tuned_files_of_no_run(tmp_path, monkeypatch):
+    (tmp_path / "StaticSpot-v1-easy.json").write_text(json.dumps(
+        {"env_id": "sls_env/StaticSpot-v1", "difficulty": "easy", "baselines": {"best-constant": {}}}))
+    monkeypatch.setattr(tune_pid, "tune_pid", lambda env_id, difficulty, seeds: {
+        "parameters": {"kp": 1.0}, "validation": {"score": 0.5}, "wall_time_s": 0.0})
+    assert tune_pid.main(["--env-id", "sls_env/StaticSpot-v1", "--seeds", "1", "--out", str(tmp_path)]) == 0
+    assert set(json.loads((tmp_path / "StaticSpot-v1-easy.json").read_text())["baselines"]) == {"best-constant", "pid"}
 
 
 def test_sls_tune_pid_resumes_its_own_run(tmp_path, monkeypatch, capsys):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import stand_in_agents
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.cli import main
 from sls_agents.benchmark.executors import progress_wanted
@@ -115,10 +116,11 @@ def test_a_finished_cell_is_kept_for_the_same_cell_only(tmp_path, monkeypatch, c
     assert "4 of 4 cells finished in an earlier run" in capsys.readouterr().out
     assert (out / "results.csv").read_bytes() == first
     assert set(stand_in_agents.marks_of(marks).values()) == {1}
-    # other test seeds are other cells
+    # other test seeds are another run: refused, and with --force other cells
     argv = evaluate_argv(out)
     argv[argv.index("--seeds") + 1] = "20000:20002"
-    assert main(argv) == 0
+    assert main(argv) == 2
+    assert main(argv + ["--force"]) == 0
     assert set(stand_in_agents.marks_of(marks).values()) == {2}
     _, rows = read_run(out)
     assert {row["seed"] for row in rows} == {20000, 20001}

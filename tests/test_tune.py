@@ -8,8 +8,10 @@ import io
 import json
 
 import pytest
+
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.plan import plan_training
+from sls_agents.common.run_folder import OWNER_FILE
 from sls_agents.common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 from sls_agents.learning import train_ppo
 from sls_agents.learning.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
@@ -86,7 +88,7 @@ def test_the_time_limit_stops_the_search(ray_instance, tmp_path, capsys):
     assert tune.main(TINY_SEARCH + ["--trials", "4", "--time-limit-s", "1", "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("sls-tune: error: no trial reached its first evaluation within --time-limit-s 1")
-    assert not list(tmp_path.glob("*.json"))
+    assert [path.name for path in tmp_path.glob("*.json")] == [OWNER_FILE]  # the folder's owner record alone
 
 
 def test_tuning_never_reaches_a_test_seed():

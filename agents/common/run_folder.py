@@ -2,7 +2,7 @@
 mixes its files into another's.
 
 A command claims its ``--out`` with :func:`claim_run_folder` before any work. The claim
-reads the folder's ``run-owner.json`` (what run the folder holds: the command and the
+reads the folder's ``.run-owner.json`` (what run the folder holds: the command and the
 settings that define the run) and
 
 - in an empty folder, or one holding the same run, takes it: the run is new, or resumed;
@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .atomic import write_text_atomically
 
-OWNER_FILE = "run-owner.json"
+OWNER_FILE = ".run-owner.json"
 LOCK_FILE = ".run.lock"
 
 
@@ -40,18 +40,20 @@ class Claim:
 
 
 @contextlib.contextmanager
-def claim_run_folder(folder, command, settings, force=False, flag="--out"):
+def claim_run_folder(folder, command, settings, force=False, flag="--out", merges_into=None):
     """Take ``folder`` for the run of ``command`` (its name, e.g. ``sls-train``) defined by
     ``settings`` (a JSON-able dict), for the ``with`` block. Raises :class:`FolderRefused`
     before touching anything if the folder is another run's or in use; ``force`` replaces
-    another run's files. OSErrors (a full or read-only disk) pass through."""
+    another run's files. ``merges_into(path)`` says which files of no run the command
+    writes into by design (sls-tune-pid's tuned files): a folder of only those is taken
+    as an empty one. OSErrors (a full or read-only disk) pass through."""
     folder = Path(folder)
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     owner = {"command": command, "settings": json.loads(json.dumps(settings))}  # as it will read back
     try:
         with _locked(folder, flag):
-            held = _held_run(folder, flag)
+            held = _held_run(folder, merges_into)
             resumed = held == owner
             if held is not None and not resumed:
                 if not force:
@@ -88,11 +90,13 @@ def _locked(folder, flag):
         handle.close()  # closing drops the lock
 
 
-def _held_run(folder, flag):
-    """The owner record of the run ``folder`` holds; None if it holds nothing; a
-    stand-in record for files of no run (which match no claim)."""
+def _held_run(folder, merges_into=None):
+    """The owner record of the run ``folder`` holds; None if it holds nothing (or only
+    files ``merges_into`` takes); a stand-in record for files of no run (which match no
+    claim)."""
     path = folder / OWNER_FILE
-    others = [entry.name for entry in folder.iterdir() if entry.name not in (OWNER_FILE, LOCK_FILE)]
+    others = [entry.name for entry in folder.iterdir() if entry.name not in (OWNER_FILE, LOCK_FILE)
+              and not (merges_into and merges_into(entry))]
     try:
         held = json.loads(path.read_text())
     except FileNotFoundError:

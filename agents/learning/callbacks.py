@@ -8,6 +8,10 @@ SINTERING_METRICS = ("sintered_without_degradation", "degraded_fraction", "energ
 """The physical metrics of each finished training episode, logged to TensorBoard under
 ``sintering/`` beside SB3's return: a higher return is worth nothing if it degrades more."""
 
+LABELS = {"sintered_without_degradation": "sintered without degradation {:.3f}", "degraded_fraction": "degraded {:.3f}",
+          "energy_delivered_j": "energy {:.4f} J"}
+"""How an evaluation line names each of :data:`SINTERING_METRICS`."""
+
 
 def sintering_logger():
     """An SB3 callback that records the means of :data:`SINTERING_METRICS` over the
@@ -31,8 +35,9 @@ def evaluation_line(step, returns, scores):
     deviation over the validation episodes and their sintering means."""
     line = f"eval at step {step}: return {np.mean(returns):.3f} ± {np.std(returns):.3f}"
     if scores:
-        line += ", " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items())
+        line += "; " + ", ".join(LABELS[name].format(value) for name, value in scores.items())
     return line
+
 
 
 def reseeded_eval_callback(eval_venv, seed, print_lines=False, **kwargs):

@@ -437,7 +437,6 @@ def train(args, command=None):
     holding it interrupted is resumed. Ctrl-C stops at the next rollout's boundary, keeps
     what resuming needs and raises :class:`TrainingInterrupted`."""
     import tensorboard  # noqa: F401  (SB3 needs it for the logs in --out; checked before any work)
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
     check_args(args)
     out = check_out_dir(args.out)
@@ -450,10 +449,13 @@ def train(args, command=None):
                   "(--force trains it again)")
             return out / "final_model.zip", record
         state = resumable_state(out) if claim.resumed else None
-        return _train(args, out, settings, state, command, CallbackList, CheckpointCallback)
+        return _train(args, out, settings, state, command)
 
 
-def _train(args, out, settings, state, command, CallbackList, CheckpointCallback):
+def _train(args, out, settings, state, command):
+    """Train the run in the claimed folder ``out``, from ``state`` if an interrupted one kept it."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
     venv, eval_venv = state["envs"] if state is not None else _new_envs(args, settings)
     if state is not None:
         model = _resumed_model(state, venv)

@@ -39,7 +39,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="folder of the tuned files, created if missing (default: ./%(default)s; the shipped ones "
                         "are in agents/tuned)")
     parser.add_argument("--force", action="store_true",
-                        help="replace what --out holds if it is another run's (other tasks, difficulties or seeds)")
+                        help="replace what --out holds if it is another run's (another command's, tuned with other "
+                        "--seeds, or files that are not tuned files)")
     args = parser.parse_args(argv)
     try:
         if args.seeds is not None and args.seeds < 1:
@@ -47,8 +48,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for env_id in args.env_id:
             check_env_id(env_id)
         check_out_dir(args.out)
-        settings = {"env_ids": args.env_id, "difficulties": args.difficulty, "seeds": args.seeds}
-        with claim_run_folder(args.out, "sls-tune-pid", settings, force=args.force) as claim:
+        # the tasks are files it merges its entry into, not what the folder is: one folder of tuned files takes
+        # every task's, and a tuned file of no run is one to merge into, not a stranger
+        with claim_run_folder(args.out, "sls-tune-pid", {"seeds": args.seeds}, force=args.force,
+                              merges_into=is_tuned_file) as claim:
             tune_into(args, claim.resumed)
     except FolderRefused as error:
         print(f"sls-tune-pid: error: {error}", file=sys.stderr)
@@ -64,9 +67,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def is_tuned_file(path):
+    """``path`` is a tuned file of some task × difficulty (what sls-tune-pid merges its entry into)."""
+    if not (path.is_file() and path.suffix == ".json"):
+        return False
+    try:
+        table = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(table, dict) and {"env_id", "difficulty", "baselines"} <= set(table)
+
+
 def tune_into(args, resumed):
     """Tune every task × difficulty asked for, each written as it finishes; in a resumed
-    run, those an earlier run of it finished are kept."""
+    run (this folder's earlier runs tuned with the same seeds, and the search is
+    deterministic), the pid entries they wrote are kept."""
     for env_id in args.env_id:
         for difficulty in args.difficulty:
             done = Path(args.out) / tuned_file_name(env_id, difficulty)
