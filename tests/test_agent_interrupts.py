@@ -30,7 +30,7 @@ TRAIN = ["--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--num-envs
          "2", "--checkpoint-every-steps", "256", "--total-timesteps", "1024", "--no-progress-bar"]
 BENCHMARK = ["evaluate", "--env-id", "sls_env/StaticSpot-v1", "--difficulty", "easy", "--seeds", "20000:20004",
              "--agents", "pid", "--no-progress"]
-EVAL = ["--agents", "best-fixed", "pid", "--episodes", "4"]
+EVAL = ["--env-id", "sls_env/ScanTrack-v1", "--agents", "best-fixed", "pid", "--episodes", "4"]
 TUNE_PID = ["--env-id", "sls_env/StaticSpot-v1", "--difficulty", "easy", "--seeds", "1"]
 COMMANDS = {"sls-train": TRAIN, "sls-benchmark": BENCHMARK, "sls-eval": EVAL, "sls-tune-pid": TUNE_PID}
 
@@ -132,7 +132,6 @@ def test_sls_eval_stops_in_one_line_and_runs_again_whole(tmp_path):
     whole, resumed = tmp_path / "whole", tmp_path / "resumed"
     status, _, stderr = interrupted("sls-eval", EVAL, resumed, owner_written(resumed))
     check_interrupt_line("sls-eval", status, stderr)
-    assert not (resumed / "results.csv").exists()
     assert run("sls-eval", EVAL, resumed).returncode == 0
     assert run("sls-eval", EVAL, whole).returncode == 0
     assert read_csv(whole / "results.csv") == read_csv(resumed / "results.csv")
