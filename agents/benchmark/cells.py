@@ -33,9 +33,10 @@ from pathlib import Path
 
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import make_batch_env, run_episodes
+from ..common.run_folder import LOCK_FILE
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.threads import one_torch_thread
-from ..learning.train_ppo import Args, command_line, train
+from ..learning.train_ppo import Args, command_line, load_model, train
 
 MODEL_FILE = "final_model.zip"
 
@@ -103,7 +104,7 @@ def training_identity(args):
     """The sls-train settings that decide a trained model: every argument but where it
     is written, whether a bar is shown and which file the hyperparameters came from."""
     settings = asdict(args)
-    for incidental in ("out", "progress_bar", "hyperparams"):
+    for incidental in ("out", "progress_bar", "hyperparams", "force"):
         settings.pop(incidental, None)
     return settings
 
@@ -154,7 +155,10 @@ def _evaluate(cell):
         env = make_batch_env(cell.env_id, len(cell.seeds), difficulty=cell.difficulty, split=cell.split)
         try:
             if cell.learned:
-                agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
+                try:
+                    agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
+                except ValueError as error:  # name the model where it lies, not its scratch copy
+                    raise ValueError(str(error).replace(str(path), str(_model_file(cell)))) from None
             else:
                 agent = cell.builder(cell.env_id, cell.difficulty, env)
             records = run_episodes(agent, cell.env_id, cell.seeds, env=env)
@@ -175,11 +179,17 @@ def _evaluate(cell):
             "training_wall_time_s": training_wall_s, "trained_steps": trained_steps, "model_archive": archive}
 
 
+def _model_file(cell):
+    source = Path(cell.model_source or MODEL_FILE)
+    return source / MODEL_FILE if cell.training is not None else source
+
+
 def pack_folder(folder):
     """A folder's files as the bytes of a gzipped tar."""
     buffer = io.BytesIO()
     with tarfile.open(fileobj=buffer, mode="w:gz") as archive:
-        archive.add(folder, arcname=".")
+        # the training's lock file held nothing but its process id
+        archive.add(folder, arcname=".", filter=lambda info: None if Path(info.name).name == LOCK_FILE else info)
     return buffer.getvalue()
 
 
@@ -216,9 +226,13 @@ class RunFolder:
         path = self.record_path(cell)
         try:
             record = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
+        except FileNotFoundError:
             return None
-        return record if record.get("cell") == cell.identity else None
+        except (OSError, ValueError) as error:
+            print(f"sls-benchmark: warning: the record {str(path)!r} does not read ({error}); running {cell.label} "
+                  "again", file=sys.stderr)
+            return None
+        return record if isinstance(record, dict) and record.get("cell") == cell.identity else None
 
     def save(self, cell, outcome):
         """Keep a finished cell: its trained model folder, then its record (the record
@@ -270,4 +284,11 @@ def reusable_model(folder, args):
     except (KeyError, TypeError):
         return None
     model = folder / MODEL_FILE
-    return model if model.is_file() and training_identity(earlier) == training_identity(args) else None
+    if not model.is_file() or training_identity(earlier) != training_identity(args):
+        return None
+    try:
+        load_model(model)
+    except ValueError as error:
+        print(f"sls-benchmark: warning: {error}; training it again", file=sys.stderr)
+        return None
+    return model

@@ -19,8 +19,10 @@ from sls_env.envs.fixed_power import FixedPowerAgent
 from sls_env.tasks.randomization import DEFAULT_DIFFICULTY, DIFFICULTIES, SPLITS
 
 from ..common.cli import check_env_id, needs_train_extra
+from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import BASELINE_NAMES
 from ..common.rollouts import make_batch_env, run_episodes, sintering_window_c
+from ..common.run_folder import claim_run_folder
 from ..common.seeds import TEST_SEED_BASE
 from ..controllers.best_fixed import best_fixed_power_agent
 from ..learning.ppo_agent import load_ppo_agent
@@ -208,6 +210,8 @@ def build_parser():
     parser.add_argument("--episodes", type=int, default=20, help="test episodes per agent (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("runs/eval"),
                         help="output directory, created if missing (default: %(default)s)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace what --out holds if it is another run's (other agents, episodes or task)")
     return parser
 
 
@@ -228,16 +232,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             if mismatch and not args.cross_evaluate:
                 raise ValueError(f"{mismatch}; give --cross-evaluate to evaluate it here all the same")
             crossed += [mismatch] if mismatch else []
-        print(f"sls-eval: evaluating on {what_is_evaluated(args.env_id, args.difficulty, args.split, args.episodes)}")
-        for mismatch in crossed:
-            print(f"sls-eval: cross-evaluating: {mismatch}")
-        results = evaluate(args.env_id, args.agents, args.episodes, difficulty=args.difficulty, split=args.split)
-    except (ValueError, gym.error.Error) as error:
+        settings = {"env_id": args.env_id, "difficulty": args.difficulty, "split": args.split, "agents": args.agents,
+                    "episodes": args.episodes}
+        with claim_run_folder(args.out, "sls-eval", settings, force=args.force):
+            evaluated = what_is_evaluated(args.env_id, args.difficulty, args.split, args.episodes)
+            print(f"sls-eval: evaluating on {evaluated}")
+            for mismatch in crossed:
+                print(f"sls-eval: cross-evaluating: {mismatch}")
+            results = evaluate(args.env_id, args.agents, args.episodes, difficulty=args.difficulty, split=args.split)
+            print(write_table(results, args.env_id, args.episodes, args.out, args.difficulty, args.split))
+            plot_traces(results, args.env_id, args.out)
+    except (ValueError, gym.error.Error) as error:  # FolderRefused among them
         print(f"sls-eval: error: {error}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    print(write_table(results, args.env_id, args.episodes, args.out, args.difficulty, args.split))
-    plot_traces(results, args.env_id, args.out)
+    except KeyboardInterrupt:
+        return report_interrupt("sls-eval", f"{args.out} keeps the tables of an earlier finished run, if any (they "
+                                "are written at the end); run the same command again")
+    except OSError as error:
+        return report_write_failure("sls-eval", args.out, error)
     print(f"\nwrote {args.out / 'results.md'}, {args.out / 'results.csv'} and {args.out / 'traces.png'}")
     return 0
 
