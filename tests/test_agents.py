@@ -121,7 +121,8 @@ def test_a_corrupt_or_mismatched_model_is_a_one_line_error(tmp_path, capsys):
     assert "not a loadable PPO model" in capsys.readouterr().err
 
 
-def test_bad_agent_specs_are_refused(capsys):
+def test_bad_agent_specs_are_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default --out, runs/eval, must not be whatever a checkout holds
     assert eval_main(["--agents", "fixed:lots", "--episodes", "2"]) == 2
     assert "fixed needs a power" in capsys.readouterr().err
     assert eval_main(["--agents", "genius", "--episodes", "2"]) == 2
