@@ -193,10 +193,10 @@ class BeamShare:
             return self._still.remainder is not None
         return self._remainder is not None
 
-    def deposit(self, column: np.ndarray, power_w: np.ndarray) -> LaserDeposit:
+    def deposit(self, column: np.ndarray | None, power_w: np.ndarray) -> LaserDeposit:
         """The absorbed heat of every member at its ``column[b]`` of the loaded lookups,
         each beam carrying ``power_w[b]`` W (already × gain × scale: see
-        :meth:`absorbed_power_w`). A still beam ignores ``column``."""
+        :meth:`absorbed_power_w`). A still beam ignores ``column`` (None will do)."""
         if self._still is not None:
             self._still.power_w[...] = power_w
             return self._still

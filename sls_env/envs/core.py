@@ -207,11 +207,13 @@ class EpisodeBatch:
         schedule, share = self.schedule, self.beam_share
         absorbed = share.open_step(power_w)
         steps = np.minimum(self.step_count, schedule.laser_on.shape[1] - 1)
-        first_column = steps * schedule.substeps  # the beam schedule's column of each member's step
+        # the beam schedule's column of each member's step; a still beam has one deposit
+        first_column = steps * schedule.substeps if schedule.beam_moves else None
         lit_substeps = np.zeros(self.size)
         for beam in range(self.beam_substeps):
             on = schedule.laser_on[self._members, steps, beam]
-            deposit = share.deposit(first_column + beam, absorbed * on)  # held over the beam substep's pieces
+            column = None if first_column is None else first_column + beam
+            deposit = share.deposit(column, absorbed * on)  # held over the beam substep's pieces
             for _ in range(self._substeps_per_beam):
                 simulator.advance_deposit(self._substep_s, deposit)
                 lit_substeps += on
