@@ -151,6 +151,29 @@ def test_sls_tune_pid_stops_in_one_line_and_runs_again_whole(tmp_path):
     assert tuned[0]["parameters"] == tuned[1]["parameters"] and tuned[0]["validation"] == tuned[1]["validation"]
 
 
+TUNE = ["--env-id", "sls_env/ScanTrack-v1", "--difficulty", "hard", "--total-timesteps", "256", "--eval-every-steps",
+        "128", "--eval-episodes", "2", "--num-envs", "2", "--trials", "2", "--time-limit-s", "300", "--num-cpus", "2"]
+
+
+@pytest.mark.xdist_group("ray")  # it starts a local Ray of its own: one at a time
+def test_sls_tune_stops_in_one_line_and_runs_again_to_the_uninterrupted_best(tmp_path):
+    """Interrupted after its first trial reported, the search says where its trials are in
+    one line; the same command then runs the search again (a Tune search does not
+    resume) and writes the hyperparameters an uninterrupted search writes."""
+    pytest.importorskip("ray")
+    pytest.importorskip("optuna")
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    status, _, stderr = interrupted("sls-tune", TUNE, resumed, lambda lines: any(line.startswith("[1/2]")
+                                                                                   for line in lines))
+    check_interrupt_line("sls-tune", status, stderr)
+    assert f"the trials so far are in {resumed / 'ray_tune'}" in stderr[0]
+    assert not (resumed / "ScanTrack-v1-hard-ppo.json").exists()  # no partial best taken for a finished one
+    for out in (resumed, whole):
+        assert run("sls-tune", TUNE, out).returncode == 0
+    best = [json.loads((out / "ScanTrack-v1-hard-ppo.json").read_text())["hyperparameters"] for out in (whole, resumed)]
+    assert best[0] == best[1]
+
+
 # ------------------------------------------------------------------ an --out that refuses files
 
 @pytest.fixture
