@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from sls_agents.benchmark import compare as evaluate_module
-from sls_agents.learning import train_ppo
+from sls_agents.learning import arguments, train_ppo
+from sls_agents.learning.callbacks import reseeded_eval_callback
 from sls_env.cli import reproduce
 
 ENV_ID = "sls_env/StaticSpot-v1"
@@ -121,15 +122,15 @@ def test_sls_train_refuses_nonsense_naming_the_flag_and_value(flag, value, monke
 
 
 def test_sls_train_accepts_the_edges_of_each_range():
-    args = train_ppo.parse_args(["--gamma", "1", "--gae-lambda", "0", "--ent-coef", "0", "--eval-every-steps", "0",
+    args = arguments.parse_args(["--gamma", "1", "--gae-lambda", "0", "--ent-coef", "0", "--eval-every-steps", "0",
                                  "--checkpoint-every-steps", "0", "--seed", "0", "--net-arch", "8, 4",
                                  "--env-kwargs", '{"max_power_w": 3.0}'])
-    assert train_ppo.net_arch_layers(args.net_arch) == [8, 4]
+    assert arguments.net_arch_layers(args.net_arch) == [8, 4]
 
 
 def test_every_numeric_flag_of_sls_train_has_limits():
-    numeric = {spec.name for spec in fields(train_ppo.Args) if spec.type in (int, float, "int", "float")}
-    assert numeric == set(train_ppo.NUMERIC_LIMITS)
+    numeric = {spec.name for spec in fields(arguments.Args) if spec.type in (int, float, "int", "float")}
+    assert numeric == set(arguments.NUMERIC_LIMITS)
 
 
 # ------------------------------------------------------------------ a tiny run, and resuming it
@@ -160,7 +161,7 @@ def test_resuming_says_it_trains_on_with_the_checkpoints_settings(tiny_run, tmp_
 
 def test_the_help_says_what_resuming_keeps(capsys):
     with pytest.raises(SystemExit) as exit:
-        train_ppo.parse_args(["--help"])
+        arguments.parse_args(["--help"])
     assert exit.value.code == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "its own hyperparameters are kept, whatever --n-steps" in text
@@ -180,7 +181,7 @@ def test_every_evaluation_reruns_the_same_validation_episodes(tmp_path):
     model = PPO("MlpPolicy", training, n_steps=16, batch_size=16, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
     model.set_logger(configure(None, []))
     evaluation = train_ppo.make_vec_env(ENV_ID, 2, VALIDATION_SEED_BASE, settings)
-    callback = train_ppo.reseeded_eval_callback(evaluation, VALIDATION_SEED_BASE, n_eval_episodes=2, eval_freq=1,
+    callback = reseeded_eval_callback(evaluation, VALIDATION_SEED_BASE, n_eval_episodes=2, eval_freq=1,
                                                 log_path=str(tmp_path), deterministic=True, verbose=0)
     callback.init_callback(model)
     callback.on_step()

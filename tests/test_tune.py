@@ -13,7 +13,7 @@ from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.plan import plan_training
 from sls_agents.common.run_folder import OWNER_FILE
 from sls_agents.common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
-from sls_agents.learning import train_ppo
+from sls_agents.learning import arguments, train_ppo
 from sls_agents.learning.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
 from sls_agents.tuning import search as tune
 
@@ -73,7 +73,7 @@ def test_the_best_settings_round_trip_through_sls_train_and_sls_benchmark(tuned,
     assert set(trained_with) <= set(values)
 
     # a flag given on the command line wins over the file
-    args = train_ppo.parse_args(["--hyperparams", str(path), "--gamma", "0.5"])
+    args = arguments.parse_args(["--hyperparams", str(path), "--gamma", "0.5"])
     assert args.gamma == 0.5 and args.learning_rate == values["learning_rate"]
 
     plan = plan_training(ENV_ID, DIFFICULTY, ["ppo"], range(3, 4), 64, tmp_path / "bench",

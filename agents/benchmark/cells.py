@@ -34,9 +34,10 @@ from pathlib import Path
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import make_batch_env, run_episodes
 from ..common.run_folder import LOCK_FILE
+from ..learning.arguments import Args, command_line
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.threads import one_torch_thread
-from ..learning.train_ppo import Args, command_line, load_model, train
+from ..learning.train_ppo import load_model, train
 
 MODEL_FILE = "final_model.zip"
 
@@ -47,7 +48,7 @@ class Cell:
 
     A baseline has its ``builder`` (``(env_id, difficulty, env) -> agent``). A learned
     agent has its saved ``model`` as bytes, or the sls-train
-    :class:`~sls_agents.learning.train_ppo.Args` of the model to train first as ``training``, or
+    :class:`~sls_agents.learning.arguments.Args` of the model to train first as ``training``, or
     both: the model an earlier run trained with those arguments, taken up untrained."""
 
     env_id: str

@@ -9,8 +9,8 @@ from pathlib import Path
 
 from ..common.names import BASELINE_NAMES, CONSTANT_REFERENCE, PRIVILEGED_REFERENCE, training_flags
 from ..controllers.tuned import load_tuned
+from ..learning.arguments import parse_args
 from ..learning.hyperparams import read_hyperparams
-from ..learning.train_ppo import parse_args
 from .arguments import UsageError, warn
 from .cells import Cell, model_folder, parameters_digest, reusable_model
 from .models import MODELS_ROOT, committed_models, display_path

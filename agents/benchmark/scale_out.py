@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from ..common.ray_session import ray_session
 from ..common.seeds import TEST_SEED_BASE
-from ..learning.train_ppo import parse_args
+from ..learning.arguments import parse_args
 from .cells import Cell, model_folder
 from .executors import InProcess, OnRay, run_sweep
 

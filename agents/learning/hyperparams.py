@@ -31,7 +31,7 @@ learns on (the task, difficulty, seed and budget are the command line's)."""
 def read_hyperparams(path):
     """``(header, hyperparameters)`` of the file at ``path``; a ValueError names the file
     and what is wrong with it. The values are checked by sls-train's own rules where they
-    are used (:func:`sls_agents.learning.train_ppo.check_args`)."""
+    are used (:func:`sls_agents.learning.arguments.check_args`)."""
     path = Path(path)
     shown = repr(str(path))
     if not path.is_file():

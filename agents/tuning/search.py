@@ -39,11 +39,12 @@ from ..common.rollouts import make_batch_env, run_episodes
 from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TEST_SEED_BASE, TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 from ..controllers.best_fixed import OBJECTIVE
+from ..learning.arguments import Args, check_args, env_settings
 from ..learning.hyperparams import HYPERPARAMETER_FIELDS, write_hyperparams
 from ..learning.ppo_agent import PPOAgent, on_its_base
 from ..learning.residual import augmented_space
 from ..learning.threads import one_torch_thread
-from ..learning.train_ppo import Args, check_args, env_settings, make_vec_env, new_model
+from ..learning.train_ppo import make_vec_env, new_model
 
 PROG = "sls-tune"
 

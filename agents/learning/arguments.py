@@ -1,0 +1,244 @@
+"""sls-train's command line: the run's arguments as one dataclass, a docstring per field
+(CleanRL's way), read from the flags and a hyperparameter file, checked before any work,
+and the command that reproduces a run."""
+
+import argparse
+import ast
+import inspect
+import json
+import shlex
+import sys
+from dataclasses import dataclass, fields
+
+from sls_env.tasks.randomization import DIFFICULTIES
+
+from ..common.cli import OneLineParser, check_env_id, check_number
+from ..common.names import frame_stack_of, is_residual
+from .hyperparams import read_hyperparams
+
+
+@dataclass
+class Args:
+    env_id: str = "sls_env/StaticSpot-v1"
+    """Registered sls_env id to train on."""
+    difficulty: str = "easy"
+    """Randomisation preset of the env (easy, medium or hard); training and its periodic evaluation use the train
+    split."""
+    env_kwargs: str = ""
+    """Any further env keywords as a JSON object, e.g. '{"max_power_w": 3.0, "randomize": {"sensor_delay_steps": [0,
+    2]}}'."""
+    frame_stack: int = 1
+    """Observations the policy sees at once (the last N, stacked): more than 1 lets it infer the sensor's delay and
+    the drift of the physics."""
+    residual: bool = False
+    """Learn a residual on the tuned pid+feedforward of the same task and difficulty (sls_agents.learning.residual):
+    the policy sees the observation and that controller's action, and adds up to 0.5 action units to it."""
+    log_std_init: float = None
+    """Initial log standard deviation of the policy's actions (default: SB3's 0, or -1 with --residual, so that
+    exploration starts near the base controller)."""
+    total_timesteps: int = 200_000
+    """Environment steps to train for (summed over the parallel envs); with --resume-from, the steps trained on top
+    of the checkpoint's."""
+    seed: int = 0
+    """Seed of the policy and of the training envs (env i uses seed + i)."""
+    num_envs: int = 16
+    """Episodes stepped together in the native vector env."""
+    n_steps: int = 128
+    """Rollout length per env between updates."""
+    batch_size: int = 256
+    """Minibatch size of the PPO update."""
+    n_epochs: int = 10
+    """Passes over each rollout."""
+    learning_rate: float = 3e-4
+    """Adam step size."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE smoothing."""
+    clip_range: float = 0.2
+    """PPO ratio clip."""
+    ent_coef: float = 0.0
+    """Entropy bonus."""
+    net_arch: str = "64,64"
+    """Hidden layer sizes of the policy and value networks, comma separated."""
+    hyperparams: str = ""
+    """A hyperparameter file (JSON, as sls-tune writes): its settings, and its task, difficulty and agent (frame
+    stack, residual), replace the defaults; flags given on the command line still win."""
+    eval_every_steps: int = 20_000
+    """Evaluate on validation seeds, the same episodes each time, every this many env steps (0: never)."""
+    eval_episodes: int = 16
+    """Validation episodes per evaluation, all run in one batch."""
+    checkpoint_every_steps: int = 50_000
+    """Save a checkpoint every this many env steps (0: never)."""
+    out: str = "runs/ppo"
+    """Directory the run writes to."""
+    resume_from: str = ""
+    """Checkpoint (.zip) to continue from: its step count carries on, --total-timesteps more are trained, and its own
+    hyperparameters are kept, whatever --n-steps, --batch-size, --n-epochs, --learning-rate, --gamma, --gae-lambda,
+    --clip-range, --ent-coef and --net-arch say; the run prints the ones it uses."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm + rich)."""
+    force: bool = False
+    """Replace what --out holds if it is another run's (another task, agent or setting, or files of no run); a
+    folder holding this very run is resumed without it."""
+
+
+def field_help(cls):
+    """Each field's docstring, read from the class source, for ``--help``."""
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body
+    helps = {}
+    for node, following in zip(body, body[1:]):
+        documented = isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+        if isinstance(node, ast.AnnAssign) and documented:
+            helps[node.target.id] = following.value.value
+    return helps
+
+
+def parse_args(argv=None):
+    parser = OneLineParser(
+        prog="sls-train",
+        description="Train a PPO controller (stable-baselines3) on an sls_env task, natively batched.",
+    )
+    helps = field_help(Args)
+    for spec in fields(Args):
+        flag = "--" + spec.name.replace("_", "-")
+        if spec.type is bool or spec.type == "bool":
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=spec.default,
+                                help=helps[spec.name])
+        else:
+            kind = ({"int": int, "float": float, "str": str}.get(spec.type, spec.type) if isinstance(spec.type, str)
+                    else spec.type)
+            parser.add_argument(flag, type=kind, default=spec.default,
+                                help=f"{helps[spec.name]} (default: %(default)s)")
+    namespace = parser.parse_args(argv)
+    if namespace.hyperparams:
+        try:
+            from_file = hyperparams_defaults(namespace.hyperparams)
+        except ValueError as error:
+            parser.error(f"--hyperparams: {error}")
+        parser.set_defaults(**from_file)
+        namespace = parser.parse_args(argv)  # again: what the command line sets wins over the file
+        warn_if_retargeted(namespace, from_file)
+    args = Args(**vars(namespace))
+    try:
+        check_args(args)
+    except ValueError as error:
+        parser.error(str(error))
+    return args
+
+
+def hyperparams_defaults(path):
+    """The sls-train settings a hyperparameter file stands for: its hyperparameters, and
+    the task, difficulty, frame stack and residual flag of the agent it was tuned for.
+    Checked as a run of their own, so that a bad value names the file."""
+    header, values = read_hyperparams(path)
+    settings = {"env_id": header["env_id"], "difficulty": header["difficulty"],
+                "frame_stack": frame_stack_of(header["algo"]), "residual": is_residual(header["algo"]), **values}
+    try:
+        check_args(Args(**settings))
+    except ValueError as error:
+        raise ValueError(f"{str(path)!r}: {error}") from None
+    return settings
+
+
+def warn_if_retargeted(namespace, from_file):
+    """A warning when the command line trains another task or agent than the file's
+    hyperparameters were tuned for: allowed, but rarely meant."""
+    changed = [f"--{name.replace('_', '-')} {getattr(namespace, name)} (the file's: {from_file[name]})"
+               for name in ("env_id", "difficulty", "frame_stack", "residual")
+               if getattr(namespace, name) != from_file[name]]
+    if changed:
+        print(f"sls-train: warning: the hyperparameters in {namespace.hyperparams} were tuned for another run than "
+              f"this one: {', '.join(changed)}", file=sys.stderr)
+
+
+def command_line(args):
+    """The sls-train command that makes ``args``: the flags that differ from the defaults."""
+    words = ["sls-train"]
+    for spec in fields(Args):
+        value = getattr(args, spec.name)
+        if value == spec.default:
+            continue
+        flag = "--" + spec.name.replace("_", "-")
+        if spec.type is bool or spec.type == "bool":
+            words.append(flag if value else "--no-" + flag[2:])
+        else:
+            words += [flag, shlex.quote(str(value))]
+    return " ".join(words)
+
+
+NUMERIC_LIMITS = {
+    # field: (low, high, low excluded, high excluded)
+    "total_timesteps": (1, None, False, False),
+    "seed": (0, None, False, False),
+    "num_envs": (1, None, False, False),
+    "n_steps": (1, None, False, False),
+    "batch_size": (2, None, False, False),  # SB3 normalises advantages over the minibatch
+    "n_epochs": (1, None, False, False),
+    "learning_rate": (0.0, None, True, False),
+    "gamma": (0.0, 1.0, True, False),
+    "gae_lambda": (0.0, 1.0, False, False),
+    "clip_range": (0.0, None, True, False),
+    "ent_coef": (0.0, None, False, False),
+    "eval_every_steps": (0, None, False, False),
+    "eval_episodes": (1, None, False, False),
+    "checkpoint_every_steps": (0, None, False, False),
+    "frame_stack": (1, None, False, False),
+    "log_std_init": (-10.0, 2.0, False, False),  # None: the default of the policy kind
+}
+"""What each numeric flag of sls-train allows."""
+
+
+def net_arch_layers(text):
+    """``--net-arch`` as a list of layer sizes: one or more positive integers, comma separated."""
+    parts = [part.strip() for part in str(text).split(",")]
+    if not all(part.isascii() and part.isdigit() and int(part) > 0 for part in parts):
+        raise ValueError(f"--net-arch must be one or more positive integers separated by commas, e.g. 64,64; "
+                         f"got {text!r}")
+    return [int(part) for part in parts]
+
+
+def check_args(args):
+    """Every argument of a run is one sls-train accepts, else a ValueError naming the
+    flag, its value and what is allowed. Checks only: nothing is built or written."""
+    for name, (low, high, low_open, high_open) in NUMERIC_LIMITS.items():
+        value = getattr(args, name)
+        if value is None:
+            continue
+        integer = isinstance(low, int)
+        flag = "--" + name.replace("_", "-")
+        if integer and (isinstance(value, bool) or int(value) != value):
+            raise ValueError(f"{flag} must be an integer, got {value!r}")
+        check_number(flag, value, low, high, low_open, high_open, integer=integer)
+
+    if args.n_steps * args.num_envs < 2:
+        raise ValueError(f"--n-steps × --num-envs must be at least 2 (one rollout's transitions), got "
+                         f"{args.n_steps} × {args.num_envs}")
+    net_arch_layers(args.net_arch)
+    check_env_id(args.env_id)
+    if args.difficulty not in DIFFICULTIES:
+        raise ValueError(f"--difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}")
+    env_settings(args)
+    return args
+
+
+_JSON_KINDS = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
+
+
+def env_settings(args):
+    """The env keywords of a run: its difficulty, the train split and ``--env-kwargs``."""
+    example = 'e.g. \'{"max_power_w": 3.0}\''
+    try:
+        extra = json.loads(args.env_kwargs) if args.env_kwargs else {}
+    except json.JSONDecodeError as error:
+        raise ValueError(f"--env-kwargs must be a JSON object, {example}, got {args.env_kwargs!r} "
+                         f"(not JSON: {error})") from None
+    if not isinstance(extra, dict):
+        kind = _JSON_KINDS.get(type(extra), type(extra).__name__)
+        raise ValueError(f"--env-kwargs must be a JSON object, {example}, got {args.env_kwargs!r} (a JSON {kind})")
+    for reserved in ("difficulty", "split", "num_envs"):
+        if reserved in extra:
+            raise ValueError(f"--env-kwargs may not set {reserved!r}, got {args.env_kwargs!r}: it has its own flag "
+                             "or is fixed by training")
+    return {"difficulty": args.difficulty, "split": "train", **extra}
