@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sls_agents.common.run_folder import OWNER_FILE
+from sls_env.cli.run_folder import OWNER_FILE
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")

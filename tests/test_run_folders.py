@@ -13,10 +13,10 @@ pytest.importorskip("stable_baselines3")
 
 from sls_agents.benchmark import cli as benchmark  # noqa: E402
 from sls_agents.benchmark import run as benchmark_run  # noqa: E402
-from sls_agents.common.run_folder import LOCK_FILE, OWNER_FILE, FolderRefused, claim_run_folder  # noqa: E402
 from sls_agents.learning import train_ppo  # noqa: E402
 from sls_agents.learning.resume import RESUME_FILE  # noqa: E402
 from sls_agents.tuning import pid as tune_pid  # noqa: E402
+from sls_env.cli.run_folder import LOCK_FILE, OWNER_FILE, FolderRefused, claim_run_folder  # noqa: E402
 from sls_env.envs.fixed_power import FixedPowerAgent  # noqa: E402
 
 TINY_TRAIN = ["--num-envs", "2", "--n-steps", "16", "--batch-size", "16", "--n-epochs", "1", "--net-arch", "8",

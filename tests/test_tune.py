@@ -11,11 +11,11 @@ import pytest
 
 from sls_agents.benchmark import cli as benchmark
 from sls_agents.benchmark.plan import plan_training
-from sls_agents.common.run_folder import OWNER_FILE
 from sls_agents.common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 from sls_agents.learning import arguments, train_ppo
 from sls_agents.learning.hyperparams import HYPERPARAMETER_FIELDS, read_hyperparams
 from sls_agents.tuning import search as tune
+from sls_env.cli.run_folder import OWNER_FILE
 
 # one local Ray at a time: pytest-xdist keeps a group on one worker (--dist loadgroup)
 pytestmark = pytest.mark.xdist_group("ray")

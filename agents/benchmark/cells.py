@@ -31,9 +31,10 @@ import traceback
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from sls_env.cli.run_folder import LOCK_FILE
+
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import make_batch_env, run_episodes
-from ..common.run_folder import LOCK_FILE
 from ..learning.arguments import Args, command_line
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.threads import one_torch_thread

@@ -34,6 +34,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
 from ..common.cli import check_env_id, needs_train_extra
@@ -47,7 +48,6 @@ from ..common.names import (
     PRIVILEGED_REFERENCE,
 )
 from ..common.ray_session import NothingListening, RayMissing, import_ray, ray_session
-from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TEST_SEED_BASE
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.run_folder import claim_run_folder
 from sls_env.envs.fixed_power import FixedPowerAgent
 from sls_env.tasks.randomization import DEFAULT_DIFFICULTY, DIFFICULTIES, SPLITS
 
@@ -22,7 +23,6 @@ from ..common.cli import check_env_id, needs_train_extra
 from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import BASELINE_NAMES
 from ..common.rollouts import make_batch_env, run_episodes, sintering_window_c
-from ..common.run_folder import claim_run_folder
 from ..common.seeds import TEST_SEED_BASE
 from ..controllers.best_fixed import best_fixed_power_agent
 from ..learning.ppo_agent import load_ppo_agent

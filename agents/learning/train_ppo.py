@@ -5,7 +5,7 @@ Reads top to bottom (the arguments live in :mod:`.arguments`): the envs, the mod
 run writes lands in ``--out``: ``final_model.zip``, ``checkpoints/``, ``eval/``
 (evaluations.npz and best_model.zip), TensorBoard logs in ``tensorboard/``, ``run.json``
 (arguments, hyperparameters, steps, wall time, whether it finished) and the folder's
-owner record (:mod:`sls_agents.common.run_folder`). Every evaluation runs the same
+owner record (:mod:`sls_env.cli.run_folder`). Every evaluation runs the same
 validation episodes and prints one line; no saved model stores the TensorBoard folder.
 Ctrl-C stops at the next rollout's end with ``resume_state.pkl``
 (:mod:`sls_agents.learning.resume`), from which the same command trains on.
@@ -22,11 +22,11 @@ from dataclasses import asdict
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 
 from ..common.atomic import write_bytes_atomically, write_text_atomically
 from ..common.cli import needs_train_extra
 from ..common.interrupts import StopRequest, report_interrupt, report_write_failure
-from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 from .arguments import (
     check_args,
@@ -204,8 +204,8 @@ def train(args, command=None):
     model's path and the run's record. ``command`` is the command line recorded in
     run.json (default: this process's own, as sls-train).
 
-    ``args.out`` is claimed for this run (:func:`~sls_agents.common.run_folder.claim_run_folder`):
-    another run's folder is refused (a :class:`~sls_agents.common.run_folder.FolderRefused`)
+    ``args.out`` is claimed for this run (:func:`~sls_env.cli.run_folder.claim_run_folder`):
+    another run's folder is refused (a :class:`~sls_env.cli.run_folder.FolderRefused`)
     unless ``args.force``; a folder holding this run finished is left as it is, one
     holding it interrupted is resumed. Ctrl-C stops at the next rollout's boundary, keeps
     what resuming needs and raises :class:`TrainingInterrupted`."""

@@ -8,11 +8,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
 from ..common.cli import check_env_id, needs_train_extra
 from ..common.interrupts import report_interrupt, report_write_failure
-from ..common.run_folder import FolderRefused, claim_run_folder
 from ..controllers.pid import tune_pid
 from ..controllers.tuned import tuned_file_name, update_tuned_file
 

@@ -29,6 +29,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
 from ..common.cli import OneLineParser, check_env_id, check_number, needs_train_extra
@@ -36,7 +37,6 @@ from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import ALGO_NAMES, algo_match, frame_stack_of, is_residual
 from ..common.ray_session import RayMissing, import_ray, ray_session
 from ..common.rollouts import make_batch_env, run_episodes
-from ..common.run_folder import FolderRefused, claim_run_folder
 from ..common.seeds import TEST_SEED_BASE, TRAIN_SEED_BASE, VALIDATION_SEED_BASE
 from ..controllers.best_fixed import OBJECTIVE
 from ..learning.arguments import Args, check_args, env_settings

@@ -4,6 +4,7 @@ leaves a truncated file that looks like a finished one."""
 
 import contextlib
 import os
+import shutil
 from pathlib import Path
 
 PARTIAL_MARK = ".partial"
@@ -32,9 +33,14 @@ def write_whole(path, write):
     return path
 
 
+def write_bytes_whole(path, data):
+    """``data`` into ``path``, whole or not at all."""
+    return write_whole(path, lambda partial: Path(partial).write_bytes(data))
+
+
 def write_text_whole(path, text):
-    """``text`` into ``path`` as UTF-8, whole or not at all."""
-    return write_whole(path, lambda partial: Path(partial).write_text(text, encoding="utf-8"))
+    """``text`` into ``path`` as UTF-8 (newlines as given), whole or not at all."""
+    return write_bytes_whole(path, text.encode("utf-8"))
 
 
 @contextlib.contextmanager
@@ -50,3 +56,27 @@ def open_whole(path, newline=None):
     except BaseException:
         partial.unlink(missing_ok=True)
         raise
+
+
+def partial_folder(target):
+    """An empty folder beside ``target`` to build its contents in before
+    :func:`replace_folder` moves them into place."""
+    partial = partial_path(target)
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    return partial
+
+
+def replace_folder(source, target):
+    """Move the finished folder ``source`` to ``target``, replacing whatever an earlier,
+    interrupted run left there. ``source`` must lie on ``target``'s file system (make it
+    with :func:`partial_folder`): the move is then one rename."""
+    source, target = Path(source), Path(target)
+    if target.exists():
+        # renamed aside first, so that ``target`` is never a half-deleted folder
+        stale = target.with_name(f".{target.name}.stale")
+        os.replace(target, stale)
+        shutil.rmtree(stale)
+    os.replace(source, target)
+    return target

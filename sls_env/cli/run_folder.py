@@ -1,5 +1,5 @@
-"""An output folder owned by one run of one agent command, so that a second run never
-mixes its files into another's.
+"""An output folder owned by one run of one command, so that a second run never mixes its
+files into another's: every command of both packages that writes a folder claims it here.
 
 A command claims its ``--out`` with :func:`claim_run_folder` before any work. The claim
 reads the folder's ``.run-owner.json`` (what run the folder holds: the command and the
@@ -15,13 +15,14 @@ settings that define the run) and
 
 import contextlib
 import fcntl
+import fnmatch
 import json
 import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from .atomic import write_text_atomically
+from ..dem.files import partial_path, write_text_whole
 
 OWNER_FILE = ".run-owner.json"
 LOCK_FILE = ".run.lock"
@@ -61,7 +62,7 @@ def claim_run_folder(folder, command, settings, force=False, flag="--out", merge
                                         "to replace it, or choose a new folder")
                 _empty(folder)
             if not resumed:
-                write_text_atomically(folder / OWNER_FILE, json.dumps(owner, indent=1) + "\n")
+                write_text_whole(folder / OWNER_FILE, json.dumps(owner, indent=1) + "\n")
             yield Claim(folder, resumed)
     except Exception:
         if created:  # a run that failed before writing anything leaves no folder behind
@@ -87,7 +88,33 @@ def _locked(folder, flag):
             handle.flush()
         yield
     finally:
+        # emptied before the lock drops, so that a finished run's folder reads the same
+        # whichever process wrote it
+        with contextlib.suppress(OSError):
+            handle.truncate(0)
         handle.close()  # closing drops the lock
+
+
+FORCE_HELP = "replace what another run left in the output folder (its files are removed first)"
+
+
+def doc_in(folder, doc):
+    """``doc``'s name when the page is written into ``folder`` itself (its name is then one
+    of the command's files there), else nothing."""
+    doc = Path(doc)
+    return (doc.name,) if doc.parent.resolve() == Path(folder).resolve() else ()
+
+
+def writes(*patterns):
+    """A ``merges_into`` for a command whose files are named by ``patterns`` (names, or
+    ``fnmatch`` patterns such as ``substeps_*.csv``): a folder of only those (and their
+    partial files, which a killed run may leave) holds that command's output of before
+    owner records, so the command takes it as its own."""
+    accepted = [*patterns, *(partial_path(pattern).name for pattern in patterns)]
+
+    def merges_into(path):
+        return path.is_file() and any(fnmatch.fnmatchcase(path.name, pattern) for pattern in accepted)
+    return merges_into
 
 
 def _held_run(folder, merges_into=None):
