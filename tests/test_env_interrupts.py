@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from sls_env.cli.run_folder import LOCK_FILE
+
 BIN = Path(sys.executable).parent
 
 WORK_BEFORE_SIGINT_S = 3.0
@@ -86,7 +88,7 @@ def same_but_timings(dropped):
         ours, theirs = files(rerun), files(fresh)
         assert sorted(ours) == sorted(theirs)
         for name, data in ours.items():
-            assert data, f"{name} is empty"
+            assert data or Path(name).name == LOCK_FILE, f"{name} is empty"  # the lock is emptied at the end
             if name.endswith(".csv"):
                 assert csv_rows(data, dropped) == csv_rows(theirs[name], dropped), name
     return compare
@@ -152,7 +154,16 @@ def _rerun_after_interrupt(name, tmp_path):
     interrupted, fresh = tmp_path / "interrupted", tmp_path / "fresh"
     status, stderr = interrupt(build(interrupted, long=True), first_line=prints)
     assert status == 130, stderr
-    run_to_end(build(interrupted))
+    rerun = build(interrupted)
+    if name != "sls-rollout":
+        # the interrupted run is a full one, the rerun a quick one: another run, which the
+        # folder's owner refuses unless --force replaces it (a rollout's series is defined
+        # by its power and step, which the two share)
+        process = start(rerun)
+        _, stderr = process.communicate(timeout=120)
+        assert "holds another run" in assert_one_line(stderr, f"{prog}: error: ") and process.returncode == 2, stderr
+        rerun = [*rerun, "--force"]
+    run_to_end(rerun)
     run_to_end(build(fresh))
     if compare is not None:
         compare(interrupted, fresh)

@@ -7,6 +7,7 @@ import meshio
 import pytest
 
 from sls_env.cli import rollout
+from sls_env.cli.run_folder import LOCK_FILE, OWNER_FILE
 from sls_env.dem.vtk_output import ParticleSeriesWriter, read_pvd
 
 
@@ -102,7 +103,7 @@ def test_a_full_disk_ends_in_one_line_and_leaves_no_truncated_frame(tmp_path, ca
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in captured.err
     assert lines[0].startswith("sls-rollout: error: could not write the --vtk series: No space left on device")
-    assert sorted(path.name for path in directory.iterdir()) == [
+    assert sorted(path.name for path in directory.iterdir() if path.name not in (OWNER_FILE, LOCK_FILE)) == [
         "particles.pvd", "particles_000000.vtu", "particles_000001.vtu"]
     assert [path.name for _, path in read_pvd(directory / "particles.pvd")] == [
         "particles_000000.vtu", "particles_000001.vtu"]

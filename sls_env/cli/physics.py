@@ -9,6 +9,7 @@ from tqdm import tqdm
 
 from .checks import refuse_unwritable
 from .failures import one_line_stops
+from .run_folder import FORCE_HELP, FolderRefused, claim_run_folder, doc_in, writes
 
 DEFAULT_OUT = Path("runs/physics/figures")
 DEFAULT_DOC = Path("runs/physics/physics.md")
@@ -37,7 +38,12 @@ def build_parser():
     parser.add_argument("--doc", type=Path, default=DEFAULT_DOC,
                         help=f"markdown page to write (default: {DEFAULT_DOC}; the committed page is docs/physics.md, "
                         "rewritten only when named)")
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     return parser
+
+
+FIGURES = ("continuum.png", "melting_plateau.png", "neck_growth.png")
+"""The figures the page's report writes into --out (:mod:`sls_env.validation.report`)."""
 
 
 def _check_outputs(parser, args):
@@ -58,53 +64,64 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     _check_outputs(parser, args)
-    with one_line_stops("sls-physics", [("--out", args.out), ("--doc", args.doc.parent)]) as stop:
-        from ..validation import checks, report
-
-        steps = ["energy closure", "continuum check", "melting plateau", "neck growth", "energy-density window",
-                 "document"]
-        results = {}
-        # a bar on a terminal only, as sls-reproduce's: piped output and one-line errors stay clean
-        with tqdm(total=len(steps), desc="sls-physics", unit="check", disable=None) as progress:
-            progress.set_postfix_str(steps[0])
-            results["energy"] = checks.energy_closure(quick=args.quick)
-            progress.update()
-            progress.set_postfix_str(steps[1])
-            results["continuum"] = checks.continuum_check(quick=args.quick)
-            progress.update()
-            progress.set_postfix_str(steps[2])
-            results["plateau"] = checks.melting_plateau()
-            progress.update()
-            progress.set_postfix_str(steps[3])
-            neck_s = 2.0 if args.quick else 20.0
-            results["necks"] = checks.neck_growth(duration_s=neck_s, steps=20 if args.quick else 80)
-            results["childs_tontowi"] = checks.neck_growth(duration_s=neck_s, law="childs-tontowi")
-            progress.update()
-            progress.set_postfix_str(steps[4])
-            results["hatches"] = checks.energy_density_scan(quick=args.quick)
-            progress.update()
-            progress.set_postfix_str(steps[5])
-            path = report.write_document(args.doc, args.out, quick=args.quick, command=command_line(args), **results)
-            progress.update()
-        for run in results["energy"]:
-            print(f"{run.name}: balance error / heat moved {run.relative_error:.2e}")
-        for run in results["continuum"].runs:
-            print(f"{run.name}: DEM {run.dem_peak_k:.4g} K, continuum {run.continuum_peak_k:.4g} K "
-                  f"({100 * run.relative_difference:+.1f} %)")
-        plateau = results["plateau"]
-        print(f"melting stall {plateau.stall_s * 1e3:.6f} ms, m*L/P {plateau.latent_over_power_s * 1e3:.6f} ms")
-        for run in results["necks"]:
-            print(f"Frenkel neck at {run.temperature_k - 273.15:g} C: eta {run.viscosity_pa_s:.4g} Pa s, "
-                  f"(3/2)gamma/(eta a) {run.rate_per_s:.4g} /s, x = a after {run.full_neck_s:.4g} s, "
-                  f"largest deviation of x/a {run.largest_error:.1e}")
-        for run in results["hatches"]:
-            print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): "
-                  f"{run.melted_through_share:.1%} of targets melted through, "
-                  f"melt depth {run.melt_depth_m * 1e3:.2f} mm, hottest {run.hottest_c:.0f} C, "
-                  f"{run.degraded_share:.1%} above 300 C")
-        print(f"wrote {path}")
-        return 0
+    # only --out is claimed: --doc is one file, which the command rewrites whole
+    claim = claim_run_folder(args.out, "sls-physics", {"quick": args.quick}, force=args.force,
+                             merges_into=writes(*FIGURES, *doc_in(args.out, args.doc)))
+    try:
+        with one_line_stops("sls-physics", [("--out", args.out), ("--doc", args.doc.parent)]) as stop, claim:
+            return _validate(args)
+    except FolderRefused as error:
+        print(f"sls-physics: error: {error}", file=sys.stderr)
+        return 2
     return stop.status
+
+
+def _validate(args):
+    from ..validation import checks, report
+
+    steps = ["energy closure", "continuum check", "melting plateau", "neck growth", "energy-density window",
+             "document"]
+    results = {}
+    # a bar on a terminal only, as sls-reproduce's: piped output and one-line errors stay clean
+    with tqdm(total=len(steps), desc="sls-physics", unit="check", disable=None) as progress:
+        progress.set_postfix_str(steps[0])
+        results["energy"] = checks.energy_closure(quick=args.quick)
+        progress.update()
+        progress.set_postfix_str(steps[1])
+        results["continuum"] = checks.continuum_check(quick=args.quick)
+        progress.update()
+        progress.set_postfix_str(steps[2])
+        results["plateau"] = checks.melting_plateau()
+        progress.update()
+        progress.set_postfix_str(steps[3])
+        neck_s = 2.0 if args.quick else 20.0
+        results["necks"] = checks.neck_growth(duration_s=neck_s, steps=20 if args.quick else 80)
+        results["childs_tontowi"] = checks.neck_growth(duration_s=neck_s, law="childs-tontowi")
+        progress.update()
+        progress.set_postfix_str(steps[4])
+        results["hatches"] = checks.energy_density_scan(quick=args.quick)
+        progress.update()
+        progress.set_postfix_str(steps[5])
+        path = report.write_document(args.doc, args.out, quick=args.quick, command=command_line(args), **results)
+        progress.update()
+    for run in results["energy"]:
+        print(f"{run.name}: balance error / heat moved {run.relative_error:.2e}")
+    for run in results["continuum"].runs:
+        print(f"{run.name}: DEM {run.dem_peak_k:.4g} K, continuum {run.continuum_peak_k:.4g} K "
+              f"({100 * run.relative_difference:+.1f} %)")
+    plateau = results["plateau"]
+    print(f"melting stall {plateau.stall_s * 1e3:.6f} ms, m*L/P {plateau.latent_over_power_s * 1e3:.6f} ms")
+    for run in results["necks"]:
+        print(f"Frenkel neck at {run.temperature_k - 273.15:g} C: eta {run.viscosity_pa_s:.4g} Pa s, "
+              f"(3/2)gamma/(eta a) {run.rate_per_s:.4g} /s, x = a after {run.full_neck_s:.4g} s, "
+              f"largest deviation of x/a {run.largest_error:.1e}")
+    for run in results["hatches"]:
+        print(f"hatch at {run.energy_density_j_mm2:g} J/mm2 ({run.power_w:g} W): "
+              f"{run.melted_through_share:.1%} of targets melted through, "
+              f"melt depth {run.melt_depth_m * 1e3:.2f} mm, hottest {run.hottest_c:.0f} C, "
+              f"{run.degraded_share:.1%} above 300 C")
+    print(f"wrote {path}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -55,6 +55,7 @@ from ..tasks.reward import SINTERING_WINDOW_C
 from . import reproduce_physical
 from .checks import check_out_dir
 from .failures import one_line_stops
+from .run_folder import FORCE_HELP, FolderRefused, claim_run_folder, writes
 
 ENV_ID = "sls_env/StaticSpot-v1"
 """Registered by the sls_env package, which importing this module has already imported."""
@@ -483,6 +484,7 @@ def build_parser():
                              f"monolayer, for {reproduce_physical.PHYSICAL_EXPOSURE_S * 1e3:g} ms "
                              f"({PAPER_EXPOSURE_S * 1e3:g} ms with --quick); prints its table and writes "
                              + ", ".join(PHYSICAL_OUTPUT_NAMES.values()))
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     return parser
 
 
@@ -509,35 +511,55 @@ def main(argv=None):
     except ValueError as error:
         print(f"sls-reproduce: error: {error}", file=sys.stderr)
         return 2
-    with one_line_stops("sls-reproduce", [("--out", args.out)]) as stop:
-        started = time.perf_counter()
-        exposure_s = PAPER_EXPOSURE_S if args.quick else LONG_EXPOSURE_S
-        args.out.mkdir(parents=True, exist_ok=True)
-        paths = {key: args.out / name for key, name in OUTPUT_NAMES.items()}
-
-        jobs = planned_runs(exposure_s)
-        runs = []
-        with tqdm(jobs, desc="runs", unit="run", disable=None) as progress:
-            for label, job in progress:
-                progress.set_postfix_str(label)
-                runs.append(job())
-        meaning = calibration_meaning(fit_grounded=not args.quick)
-
-        write_csv(runs, paths["csv"])
-        write_text_whole(paths["table"], table_markdown(runs, exposure_s, meaning))
-        plot_fig10(runs, paths["fig10"])
-        plot_fig12(paths["fig12"])
-        plot_fig13(runs, exposure_s, paths["fig13"])
-        plot_grounded(runs, exposure_s, paths["grounded"])
-        if args.physical:
-            physical_s = PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S
-            paths.update(run_physical(args.out, physical_s))
-
-        for path in paths.values():
-            print(f"wrote {path}")
-        print(f"done in {time.perf_counter() - started:.1f} s")
-        return 0
+    try:
+        with one_line_stops("sls-reproduce", [("--out", args.out)]) as stop, claim_run_folder(
+                args.out, "sls-reproduce", run_settings(args), force=args.force, merges_into=OWN_FILES):
+            return _reproduce(args)
+    except FolderRefused as error:
+        print(f"sls-reproduce: error: {error}", file=sys.stderr)
+        return 2
     return stop.status
+
+
+def run_settings(args):
+    """What makes two runs into one folder the same run: the exposure. --physical only adds
+    its own files, of that exposure too, so a run with it extends a run without it, and one
+    without it leaves them as they were."""
+    return {"quick": args.quick}
+
+
+OWN_FILES = writes(*OUTPUT_NAMES.values(), *PHYSICAL_OUTPUT_NAMES.values())
+"""The files sls-reproduce writes: a folder of only these (the committed
+docs/figures/reproduction) is its own output."""
+
+
+def _reproduce(args):
+    started = time.perf_counter()
+    exposure_s = PAPER_EXPOSURE_S if args.quick else LONG_EXPOSURE_S
+    paths = {key: args.out / name for key, name in OUTPUT_NAMES.items()}
+
+    jobs = planned_runs(exposure_s)
+    runs = []
+    with tqdm(jobs, desc="runs", unit="run", disable=None) as progress:
+        for label, job in progress:
+            progress.set_postfix_str(label)
+            runs.append(job())
+    meaning = calibration_meaning(fit_grounded=not args.quick)
+
+    write_csv(runs, paths["csv"])
+    write_text_whole(paths["table"], table_markdown(runs, exposure_s, meaning))
+    plot_fig10(runs, paths["fig10"])
+    plot_fig12(paths["fig12"])
+    plot_fig13(runs, exposure_s, paths["fig13"])
+    plot_grounded(runs, exposure_s, paths["grounded"])
+    if args.physical:
+        physical_s = PAPER_EXPOSURE_S if args.quick else reproduce_physical.PHYSICAL_EXPOSURE_S
+        paths.update(run_physical(args.out, physical_s))
+
+    for path in paths.values():
+        print(f"wrote {path}")
+    print(f"done in {time.perf_counter() - started:.1f} s")
+    return 0
 
 
 if __name__ == "__main__":

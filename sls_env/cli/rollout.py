@@ -12,6 +12,7 @@ from ..dem.simulator import Simulator
 from ..dem.vtk_output import ParticleSeriesWriter
 from .checks import refuse_unwritable
 from .failures import one_line_stops
+from .run_folder import FORCE_HELP, FolderRefused, claim_run_folder, writes
 
 
 def build_parser():
@@ -40,10 +41,23 @@ def build_parser():
         help=(
             "also write the particles (radius, temperature, peak, consolidated, degraded) at every "
             "printed time as a ParaView series into DIR (created if missing; earlier frames of the "
-            "same names are overwritten, older frames beyond them removed): open DIR/particles.pvd"
+            "same names are overwritten, older frames beyond them removed): open DIR/particles.pvd. A DIR "
+            "holding another power's or step's series, or other files, is refused unless --force is given"
         ),
     )
+    parser.add_argument("--force", action="store_true", help=f"with --vtk: {FORCE_HELP}")
     return parser
+
+
+SERIES_FILES = writes("particles.pvd", "particles_" + "[0-9]" * 6 + ".vtu")
+"""The files of a --vtk series (:class:`~sls_env.dem.vtk_output.ParticleSeriesWriter`)."""
+
+
+def run_settings(args):
+    """What makes two series in one folder the same run: the power and the step. A longer
+    or shorter run, or one printed more often, rewrites the whole series (the writer
+    removes the frames of an older, longer one), so those do not tell runs apart."""
+    return {"power_w": args.power_w, "step_ms": args.step_ms}
 
 
 def _whole_steps(span_ms, step_ms):
@@ -100,8 +114,14 @@ def main(argv=None):
     args = parser.parse_args(argv)
     plan = _check_arguments(parser, args)
     outputs = [] if args.vtk is None else [("the --vtk series", args.vtk)]
-    with one_line_stops("sls-rollout", outputs, kept=None if outputs else "nothing was written") as stop:
-        return _run(args, plan)
+    claim = contextlib.nullcontext() if args.vtk is None else claim_run_folder(
+        args.vtk, "sls-rollout", run_settings(args), force=args.force, flag="--vtk", merges_into=SERIES_FILES)
+    try:
+        with one_line_stops("sls-rollout", outputs, kept=None if outputs else "nothing was written") as stop, claim:
+            return _run(args, plan)
+    except FolderRefused as error:
+        print(f"sls-rollout: error: {error}", file=sys.stderr)
+        return 2
     return stop.status
 
 

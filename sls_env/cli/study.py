@@ -23,6 +23,7 @@ from ..accuracy.settings import QUICK_SWEEPS, SWEEPS, preset_setting, settings_m
 from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
 from .checks import refuse_unwritable
 from .failures import one_line_stops
+from .run_folder import FORCE_HELP, FolderRefused, claim_run_folder, doc_in, writes
 
 
 def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
@@ -119,6 +120,7 @@ def _add_outputs(command, name, files, repeats, quick):
     command.add_argument("--repeats", type=int, default=3, help=f"{repeats}; the median is kept (default: %(default)s)")
     command.add_argument("--quick", action="store_true", help=f"{quick}: a smoke run, not a measurement")
     command.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    command.add_argument("--force", action="store_true", help=FORCE_HELP)
 
 
 def build_parser():
@@ -164,25 +166,52 @@ def main(argv=None):
         return 2
     doc = Path(args.doc)
     refuse_unwritable(f"sls-study {args.command}", [(args.out, "--out"), (doc.parent, "--doc's folder")])
-    with one_line_stops(f"sls-study {args.command}", [("--out", args.out), ("--doc", doc.parent)]) as stop:
-        if args.command == "accuracy":
-            studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick,
-                                                  progress=not args.no_progress)
-            for study in studies:
-                run = presets[study.scenario.name]["balanced"]
-                print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
-        elif args.command == "substeps":
-            command = "sls-study " + " ".join(argv if argv is not None else sys.argv[1:])
-            study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
-                                 progress=not args.no_progress, command=command)
-            for split in study.splits:
-                bound = study.bound_on_row_f(split)
-                print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): "
-                      f"max |ΔT| {max(split.deviation_k):.2f} K, {median(split.step_s) * 1e3:.2f} ms/step"
-                      + ("" if bound is None else f", bound on row f {bound:.3f}"))
-        print(f"wrote {args.doc} and {args.out}")
-        return 0
+    prog = f"sls-study {args.command}"
+    claim = claim_run_folder(args.out, prog, run_settings(args), force=args.force,
+                             merges_into=writes(*STUDY_FILES[args.command], *doc_in(args.out, doc)))
+    try:
+        with one_line_stops(prog, [("--out", args.out), ("--doc", doc.parent)]) as stop, claim:
+            return _study(args, argv)
+    except FolderRefused as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
     return stop.status
+
+
+STUDY_FILES = {"accuracy": ("accuracy.csv", "error_vs_time.png"), "substeps": ("substeps_*.csv", "substeps_*.png")}
+"""The files each study writes into --out (:func:`run_accuracy`, :func:`run_substeps`): a
+folder of only these (the committed docs/figures/<study>) is the study's own output."""
+
+
+def run_settings(args):
+    """What makes two runs into one folder the same run: a smoke run's files are not a
+    measurement's, and the substeps' episodes are the difficulty's."""
+    settings = {"quick": args.quick}
+    if args.command == "substeps":
+        settings["difficulty"] = args.difficulty
+    return settings
+
+
+def _study(args, argv):
+    if args.command == "accuracy":
+        studies, presets, _, _ = run_accuracy(args.out, args.doc, args.repeats, args.quick,
+                                              progress=not args.no_progress)
+        for study in studies:
+            run = presets[study.scenario.name]["balanced"]
+            print(f"{study.scenario.name}: balanced {run.error_k:.3g} K in {format_ms(run.median_wall_s)} ms")
+    elif args.command == "substeps":
+        # the page names the command that regenerates it, which needs no --force
+        words = [word for word in (argv if argv is not None else sys.argv[1:]) if word != "--force"]
+        command = "sls-study " + " ".join(words)
+        study = run_substeps(args.out, args.doc, args.difficulty, args.repeats, args.quick,
+                             progress=not args.no_progress, command=command)
+        for split in study.splits:
+            bound = study.bound_on_row_f(split)
+            print(f"{split.travel_m * 1e6:g} µm ({split.substeps} substeps): "
+                  f"max |ΔT| {max(split.deviation_k):.2f} K, {median(split.step_s) * 1e3:.2f} ms/step"
+                  + ("" if bound is None else f", bound on row f {bound:.3f}"))
+    print(f"wrote {args.doc} and {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
