@@ -4,12 +4,15 @@
 first use, so that importing one engine module does not read the shipped bed.
 
 Importing the engine installs the notice a terminal shows while its kernels compile
-(:mod:`.compilation`).
+(:mod:`.compilation`) and the lock that keeps their disk cache whole when several
+processes compile at once (:mod:`.kernel_cache`).
 """
 
 from .compilation import announce_compilation
+from .kernel_cache import lock_kernel_cache
 
 announce_compilation()
+lock_kernel_cache()
 
 
 def __getattr__(name):
