@@ -9,6 +9,7 @@ import argparse
 import importlib.metadata
 import inspect
 import sys
+from collections.abc import Sequence
 
 from gymnasium.envs.registration import registry
 
@@ -51,7 +52,7 @@ def overview():
     return "\n".join(lines)
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m sls_env",
         description="List the registered environments and the installed commands of sls_env.",

@@ -27,6 +27,7 @@ import importlib.util
 import os
 import sys
 import time
+from collections.abc import Sequence
 from importlib.metadata import entry_points
 from statistics import median
 from typing import NamedTuple
@@ -530,7 +531,7 @@ def format_summary(runs):
     return "\n".join(lines)
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     summary, *rows = __doc__.split("\n\n")
     parser = argparse.ArgumentParser(
         prog="sls-bench",

@@ -21,6 +21,7 @@ the step regardless. Both shares are averaged over the episode's steps and read 
 end.
 """
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -112,7 +113,7 @@ def region_shares(env_id, tolerance_k=0.05, seeds=(0, 1, 2, 3, 4), **env_kwargs)
 TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1", "sls_env/LayerScan-v0")
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     import argparse
     from statistics import median
 

@@ -28,6 +28,7 @@ import argparse
 import csv
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -504,7 +505,7 @@ PHYSICAL_OUTPUT_NAMES = {
 }
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_out_dir(args.out)

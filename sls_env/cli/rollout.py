@@ -4,6 +4,7 @@ import argparse
 import contextlib
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..dem.calibration import CONVERGED_STEP_S
@@ -109,7 +110,7 @@ def _check_arguments(parser, args):
     return plan
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     plan = _check_arguments(parser, args)

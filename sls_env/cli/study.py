@@ -8,6 +8,7 @@ fast PPO could train at each.
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from statistics import median
 
@@ -159,7 +160,7 @@ def build_parser():
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.repeats < 1:
         print(f"sls-study {args.command}: error: --repeats must be at least 1, got {args.repeats}", file=sys.stderr)
