@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from sls_env.cli.run_folder import LOCK_FILE
+from sls_env.cli.run_folder import LOCK_FILE, OWNER_FILE
 
 BIN = Path(sys.executable).parent
 
@@ -36,11 +36,18 @@ def start(words):
     return subprocess.Popen(words, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
 
 
-def interrupt(words, first_line):
-    """Run ``words``, send SIGINT once it is at work (after its first line of output when
-    ``first_line``, else after WORK_BEFORE_SIGINT_S) and return its status and stderr."""
+def interrupt(words, first_line, claimed=None):
+    """Run ``words``, send SIGINT once it is at work and return its status and stderr. A
+    command is at work once it has claimed its output folder ``claimed`` (its owner record
+    is written after the imports and the checks, before any work), or printed its first
+    line when ``first_line``; else after WORK_BEFORE_SIGINT_S."""
     process = start(words)
-    if first_line:
+    if claimed is not None:
+        deadline = time.monotonic() + 120
+        while not (claimed / OWNER_FILE).exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)  # into the work itself
+    elif first_line:
         assert process.stdout.readline(), "the command ended before printing"
     else:
         time.sleep(WORK_BEFORE_SIGINT_S)
@@ -139,10 +146,19 @@ COMMANDS = {
 }
 
 
+CLAIMED = {"sls-rollout": "frames", "sls-study accuracy": "figures", "sls-study substeps": "figures",
+           "sls-reproduce": ".", "sls-physics": "figures"}
+"""The output folder each command claims under its ``out`` (sls-bench writes none)."""
+
+
+def claimed(name, out):
+    return None if name not in CLAIMED else out / CLAIMED[name]
+
+
 @pytest.mark.parametrize("name", COMMANDS)
 def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
     build, prog, prints, _, _ = COMMANDS[name]
-    status, stderr = interrupt(build(tmp_path, long=True), first_line=prints)
+    status, stderr = interrupt(build(tmp_path, long=True), first_line=prints, claimed=claimed(name, tmp_path))
     line = assert_one_line(stderr, f"{prog}: interrupted; ")
     assert status == 130, stderr
     assert "kept" in line or "nothing" in line
@@ -152,7 +168,8 @@ def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
 def _rerun_after_interrupt(name, tmp_path):
     build, prog, prints, compare, _ = COMMANDS[name]
     interrupted, fresh = tmp_path / "interrupted", tmp_path / "fresh"
-    status, stderr = interrupt(build(interrupted, long=True), first_line=prints)
+    status, stderr = interrupt(build(interrupted, long=True), first_line=prints,
+                               claimed=claimed(name, interrupted))
     assert status == 130, stderr
     rerun = build(interrupted)
     if name != "sls-rollout":

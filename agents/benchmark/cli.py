@@ -34,6 +34,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from sls_env.cli.failures import keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
@@ -169,6 +170,7 @@ def build_parser():
 
 @needs_train_extra(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_interrupts()  # a Ctrl-C that lands in a ctypes callback is raised again, not lost
     import gymnasium as gym
 
     argv = sys.argv[1:] if argv is None else list(argv)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.failures import keep_interrupts
 from sls_env.cli.run_folder import claim_run_folder
 from sls_env.envs.fixed_power import FixedPowerAgent
 from sls_env.tasks.randomization import DEFAULT_DIFFICULTY, DIFFICULTIES, SPLITS
@@ -217,6 +218,7 @@ def build_parser():
 
 @needs_train_extra("sls-eval")
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_interrupts()  # a Ctrl-C that lands in a ctypes callback is raised again, not lost
     import gymnasium as gym
 
     args = build_parser().parse_args(argv)

@@ -22,6 +22,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.failures import keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 
 from ..common.atomic import write_bytes_atomically, write_text_atomically
@@ -329,6 +330,7 @@ def write_record(out, args, settings, model, wall_s, command, finished, target):
 
 @needs_train_extra("sls-train")
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_interrupts()  # a Ctrl-C that lands in a ctypes callback is raised again, not lost
     import gymnasium as gym
 
     args = parse_args(argv)

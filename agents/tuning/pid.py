@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.failures import keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
@@ -22,6 +23,7 @@ TUNED_ENV_IDS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1")
 @needs_train_extra("sls-tune-pid")
 def main(argv: Sequence[str] | None = None) -> int:
     """``sls-tune-pid``: re-run the grid search and write the gains into the tuned files."""
+    keep_interrupts()  # a Ctrl-C that lands in a ctypes callback is raised again, not lost
     import osqp  # noqa: F401  (the agent commands need the train extra as a whole: fail before any work)
 
     parser = argparse.ArgumentParser(

@@ -29,6 +29,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
+from sls_env.cli.failures import keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
@@ -359,6 +360,7 @@ def settings_of(args):
 
 @needs_train_extra(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_interrupts()  # a Ctrl-C that lands in a ctypes callback is raised again, not lost
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:

@@ -11,7 +11,9 @@ output folder that cannot be written at all is refused before any work, with sta
 
 import contextlib
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -27,6 +29,44 @@ from the kernel's coarse clock, a few ms behind ``time.time()``."""
 
 SHOWN_NAMES = 4
 """How many of the kept files an interrupt's line names before it counts the rest."""
+
+
+RAISE_AGAIN_S = 0.01
+"""How soon a lost interrupt is raised again, s: once the ctypes callback has returned."""
+
+_KEEPS = "_sls_env_keeps_interrupts"
+
+
+def keep_interrupts():
+    """Make sure a Ctrl-C is never lost: a KeyboardInterrupt raised inside a ctypes
+    callback (numba's LLVM hook that caches compiled objects, while the kernels compile)
+    cannot propagate, Python prints it as "Exception ignored" and the command would run
+    on as if never interrupted. Such an interrupt is raised again, from ordinary code, a
+    moment later. Installs process-wide, once, from the main thread; returns a function
+    that undoes it (None where nothing was installed)."""
+    if threading.current_thread() is not threading.main_thread() or getattr(sys.unraisablehook, _KEEPS, False):
+        return None
+    previous_hook = sys.unraisablehook
+
+    def unraisable(report):
+        if isinstance(report.exc_value, KeyboardInterrupt):
+            signal.setitimer(signal.ITIMER_REAL, RAISE_AGAIN_S)
+            return
+        previous_hook(report)
+
+    def raise_again(signum, frame):
+        raise KeyboardInterrupt
+
+    setattr(unraisable, _KEEPS, True)
+    previous_alarm = signal.signal(signal.SIGALRM, raise_again)
+    sys.unraisablehook = unraisable
+
+    def undo():
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous_alarm)
+        sys.unraisablehook = previous_hook
+
+    return undo
 
 
 class Stop:
@@ -54,6 +94,7 @@ def one_line_stops(prog, outputs=(), kept=None):
     outputs = [(what, Path(folder)) for what, folder in outputs]
     stop = Stop()
     started = time.time() - MTIME_SLACK_S
+    keep_interrupts()
     try:
         yield stop
     except BaseException as error:
