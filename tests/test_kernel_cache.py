@@ -69,3 +69,19 @@ def test_a_cache_folder_that_cannot_be_written_is_read_as_numba_reads_it(tmp_pat
     else:
         with pytest.raises(OSError):
             cache.save("signature", "code")  # numba's own error for a folder that is not there
+
+
+def test_the_engine_launches_numbas_threads_before_any_kernel_can_load():
+    """A cached kernel that calls a parallel one segfaults when it is loaded into a process
+    whose threading layer was never launched (numba issues 8578 and 9938); importing the
+    engine launches the layer, so no kernel of it can run before."""
+    import subprocess
+    import sys
+
+    code = "import numba, sls_env.dem; print(numba.threading_layer())"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() in ("tbb", "omp", "workqueue")
+    bare = subprocess.run([sys.executable, "-c", "import numba; numba.threading_layer()"], capture_output=True,
+                          text=True, timeout=60)
+    assert bare.returncode != 0 and "not initialized" in bare.stderr  # what a loading process had before

@@ -4,15 +4,17 @@
 first use, so that importing one engine module does not read the shipped bed.
 
 Importing the engine installs the notice a terminal shows while its kernels compile
-(:mod:`.compilation`) and the lock that keeps their disk cache whole when several
-processes compile at once (:mod:`.kernel_cache`).
+(:mod:`.compilation`), the lock that keeps their disk cache whole when several
+processes compile at once, and numba's threads, which a kernel loaded from that cache
+needs launched before it runs (:mod:`.kernel_cache`).
 """
 
 from .compilation import announce_compilation
-from .kernel_cache import lock_kernel_cache
+from .kernel_cache import launch_threading_layer, lock_kernel_cache
 
 announce_compilation()
 lock_kernel_cache()
+launch_threading_layer()
 
 
 def __getattr__(name):

@@ -1,4 +1,5 @@
-"""numba's disk cache made safe for processes that compile at the same time.
+"""numba's disk cache made safe: for processes that compile at the same time, and for
+processes that only load.
 
 numba keeps a cached function's compiled signatures in an index file that maps each
 signature to a numbered data file. To save a new signature it reads the index, takes the
@@ -15,11 +16,19 @@ parallel: the test suite's workers on a new checkout, or two Ray workers of
 processes with an exclusive ``flock`` on a lock file beside its index, so that an index
 and the data files it lists always belong together. Where no lock can be taken (no
 ``fcntl``, a cache folder this process cannot write) the cache works as numba's own.
+
+A cached kernel that calls a parallel one (the conduction step's threaded heat rows) has
+a second hazard: loaded from the disk cache into a process whose threading layer numba
+never launched, it segfaults (numba issues 8578 and 9938: loading does not run the
+parallel callee's start-up). A process that compiles launches the layer on the way, one
+that only loads does not: a fresh Ray worker evaluating a baseline did, and crashed.
+:func:`launch_threading_layer` launches it at the engine's import, before any kernel.
 """
 
 import functools
 import os
 
+import numba
 from numba.core.caching import IndexDataCacheFile
 
 try:
@@ -55,3 +64,8 @@ def lock_kernel_cache() -> bool:
         if not getattr(method, _LOCKED, False):
             setattr(IndexDataCacheFile, name, _serialised(method))
     return True
+
+
+def launch_threading_layer() -> int:
+    """Launch numba's threads now (a no-op once launched); returns their number."""
+    return numba.get_num_threads()
