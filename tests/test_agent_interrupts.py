@@ -176,6 +176,9 @@ def test_sls_tune_stops_in_one_line_and_runs_again_to_the_uninterrupted_best(tmp
 
 # ------------------------------------------------------------------ an --out that refuses files
 
+WRITERS = {**COMMANDS, "sls-tune": TUNE}
+"""Every agent command with an --out; sls-tune refuses a bad one before it starts Ray."""
+
 @pytest.fixture
 def tmpfs(tmp_path):
     """A tmpfs mounted in the test's folder (``options`` as mount -o takes them),
@@ -207,7 +210,7 @@ def fill(folder):
             assert error.errno == errno.ENOSPC
 
 
-@pytest.mark.parametrize("prog", list(COMMANDS))
+@pytest.mark.parametrize("prog", list(WRITERS))
 def test_a_read_only_out_is_refused_in_one_line_before_any_work(prog, tmp_path, tmpfs):
     if os.geteuid() == 0:
         out = tmpfs("read-only", "ro,size=1m")
@@ -215,18 +218,18 @@ def test_a_read_only_out_is_refused_in_one_line_before_any_work(prog, tmp_path, 
         out = tmp_path / "read-only"
         out.mkdir()
         out.chmod(0o555)
-    result = run(prog, COMMANDS[prog], out)
+    result = run(prog, WRITERS[prog], out)
     lines = [line for line in result.stderr.splitlines() if ": warning:" not in line]
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert lines[0].startswith(f"{prog}: error: ") and str(out) in lines[0] and "not writable" in lines[0]
     assert list(out.iterdir()) == []
 
 
-@pytest.mark.parametrize("prog", list(COMMANDS))
+@pytest.mark.parametrize("prog", list(WRITERS))
 def test_a_full_out_stops_in_one_line_naming_the_folder_and_leaves_no_half_file(prog, tmpfs):
     out = tmpfs("full", "size=256k")
     fill(out)
-    result = run(prog, COMMANDS[prog], out)
+    result = run(prog, WRITERS[prog], out)
     lines = [line for line in result.stderr.splitlines() if ": warning:" not in line]
     assert result.returncode == 1 and len(lines) == 1, result.stderr
     assert lines[0].startswith(f"{prog}: error: cannot write into --out {str(out)!r}")
