@@ -126,6 +126,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     return stop.status
 
 
+class _RanAway(Exception):
+    """The simulator refused a step (an explicit step past the bed's stability bound) or
+    met a non-finite temperature: raised for that alone, so that no other error of the
+    run (the series writer's, say) is reported as the bed's."""
+
+
 def _run(args, plan):
     scene = paper_scene(power_w=args.power_w)
     simulator = Simulator(scene, integrator="explicit_euler")
@@ -145,7 +151,10 @@ def _run(args, plan):
                   flush=True)
             for steps in plan:
                 for step in range(steps):
-                    simulator.advance(step_s, laser_power_w=args.power_w)
+                    try:
+                        simulator.advance(step_s, laser_power_w=args.power_w)
+                    except (ValueError, FloatingPointError) as error:
+                        raise _RanAway(error) from None
                     if writer is not None and step < steps - 1:
                         # the peaks (and so the degraded and consolidated flags) count every
                         # step, not only the written ones
@@ -155,7 +164,7 @@ def _run(args, plan):
                 temperature = simulator.temperature_c
                 print(f"{simulator.time_s * 1e3:>10.2f} {temperature[center]:>12.1f} {temperature.max():>13.1f}",
                       flush=True)
-    except (ValueError, FloatingPointError) as error:
+    except _RanAway as error:
         # the bed ran away (at a power far beyond the paper's 0.6-1.7 W the explicit step
         # outgrows the bed's stability bound as it heats): say where, in one line
         print(f"sls-rollout: error: the run stopped at {simulator.time_s * 1e3:.2f} ms at {args.power_w:g} W: {error}",

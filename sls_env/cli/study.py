@@ -7,6 +7,7 @@ fast PPO could train at each.
 """
 
 import argparse
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -72,7 +73,9 @@ def run_accuracy(out_dir, doc_path, repeats=3, quick=False, progress=True):
     write_csv(csv_path, studies)
     plot(figure_path, studies, presets)
     write_report(doc_path, studies, presets, throughput, mechanics, checks, figure_path, csv_path, repeats, quick,
-                 command=f"sls-study accuracy --out {Path(out_dir).as_posix()} --doc {Path(doc_path).as_posix()}")
+                 command=shlex.join(["sls-study", "accuracy", *(["--quick"] if quick else []), "--repeats",
+                                     str(repeats), "--out", Path(out_dir).as_posix(), "--doc",
+                                     Path(doc_path).as_posix()]))
     return studies, presets, throughput, mechanics
 
 

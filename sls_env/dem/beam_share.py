@@ -102,11 +102,6 @@ class BeamShare:
 
     # ------------------------------------------------------------------ per member
     @property
-    def scale(self) -> np.ndarray:
-        """Each member's power gain × absorption scale, ``(B,)`` (a copy)."""
-        return self._scale.copy()
-
-    @property
     def fields(self) -> np.ndarray | None:
         """Each member's multiplier of every particle's absorbed share, ``(B, N)``
         (read-only), or None while every member's bed has been even."""
@@ -143,11 +138,6 @@ class BeamShare:
         if field is not None and math.isfinite(self.highest_scale):
             np.minimum(row, self.highest_scale / float(self._absorption_scale[member]), out=row)
 
-    def absorbed_power_w(self, power_w: np.ndarray) -> np.ndarray:
-        """The power each member's bed would take at a share of 1, W: the commanded
-        ``power_w`` ``(B,)`` × gain × absorption scale."""
-        return power_w * self._scale
-
     # ------------------------------------------------------------------ deposits
     def load(self, lookups: Sequence[BeamLookup], columns: int | None = None) -> None:
         """Every member's :class:`BeamLookup` for its episode, in member order, their
@@ -158,11 +148,12 @@ class BeamShare:
         share = np.concatenate([self._field_share(member, lookup) for member, lookup in enumerate(lookups)])
         particle = np.concatenate([lookup.particle for lookup in lookups])
         books = lookups[0].remainder is not None
+        self._books = self._ledger is not None and books
+        self._offsets = self._particle = self._share = self._remainder = None
         if columns is None:
             member = np.repeat(self._member_index, [len(lookup.particle) for lookup in lookups])
             remainder = np.concatenate([lookup.remainder for lookup in lookups], axis=1) if books else None
             self._still = LaserDeposit(particle, member, share, np.zeros(self.members), remainder)
-            self._books = self._ledger is not None and books
             return
         self._still = None
         self._offsets = np.empty((self.members, columns + 1), dtype=np.int64)
@@ -172,31 +163,21 @@ class BeamShare:
             self._offsets[member, len(lookup.offsets):] = lookup.offsets[-1] + start  # past its end: no rows
             start += len(lookup.particle)
         self._particle, self._share = particle, share
-        self._remainder = None
         if books:
             # (2, B, columns); past a member's end no beam fires, and nothing is booked
             self._remainder = np.zeros((2, self.members, columns))
             for member, lookup in enumerate(lookups):
                 self._remainder[:, member, :lookup.remainder.shape[1]] = lookup.remainder
-        self._books = self._ledger is not None and books
 
     def _field_share(self, member: int, lookup: BeamLookup) -> np.ndarray:
         if self._fields is None:
             return lookup.share
         return lookup.share * self._fields[member][lookup.particle]
 
-    @property
-    def books_remainder(self) -> bool:
-        """Whether the deposits carry the shares the particles do not take (the depth
-        footprint's reflected and transmitted light) for the energy books."""
-        if self._still is not None:
-            return self._still.remainder is not None
-        return self._remainder is not None
-
     def deposit(self, column: np.ndarray | None, power_w: np.ndarray) -> LaserDeposit:
         """The absorbed heat of every member at its ``column[b]`` of the loaded lookups,
         each beam carrying ``power_w[b]`` W (already × gain × scale: see
-        :meth:`absorbed_power_w`). A still beam ignores ``column`` (None will do)."""
+        :meth:`open_step`). A still beam ignores ``column`` (None will do)."""
         if self._still is not None:
             self._still.power_w[...] = power_w
             return self._still
@@ -208,7 +189,7 @@ class BeamShare:
     def open_step(self, power_w: np.ndarray) -> np.ndarray:
         """Open a control step at the commanded ``power_w`` ``(B,)``: note the books before
         its deposits (see :meth:`close_step`) and return the power each member's bed would
-        take at a share of 1, W (see :meth:`absorbed_power_w`), which :meth:`deposit` takes."""
+        take at a share of 1, W (the commanded power × gain × absorption scale), which :meth:`deposit` takes."""
         if self._books:
             ledger = self._ledger
             self._taken_before_j = ledger.laser_j + ledger.beam_remainder_j.sum(axis=0)

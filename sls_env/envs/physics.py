@@ -121,7 +121,7 @@ class EpisodePhysics:
     def absorption_field(self) -> Floats:
         """Each member's uneven bed: every particle's multiplier of its absorbed share,
         ``(B, N)`` (a copy; all ones for an even bed)."""
-        fields = self._batch.simulator.beam_share.fields
+        fields = self._batch.absorption_fields
         return np.ones((self._batch.size, self._batch.count)) if fields is None else fields.copy()
 
     @property

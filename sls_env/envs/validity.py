@@ -17,10 +17,6 @@ import warnings
 
 import numpy as np
 
-DEGRADATION_C = 300.0
-"""PA12's liquidus and the top of its sintering window, °C (paper section 4): above it a
-particle counts as degraded; the properties are validated up to here."""
-
 DECOMPOSITION_C = 600.0
 """Where PA12 decomposes within an episode, °C: in N₂ its rate is k = A·exp(−Ea/RT) with
 Ea ≈ 246.5 kJ/mol and log₁₀ A ≈ 14.7 (A in s⁻¹; China Plastics 2016, 30(5):13), 0.011 s⁻¹
