@@ -34,7 +34,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from sls_env.cli.failures import keep_interrupts
+from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
@@ -221,16 +221,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
                                         command=command, executor=executor)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as error:
+        if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
+            raise
+        if args.command == "report":  # a report keeps no cells: it is redone whole
+            return report_interrupt(PROG, f"the report {args.out} was not finished; run the same command again")
         kept = len(list((args.out / "cells").glob("*/*.json")))
         return report_interrupt(PROG, f"kept the {kept} finished cell(s) in {args.out / 'cells'}; run the same "
                                 "command to resume")
     except OSError as error:
         return report_write_failure(PROG, args.out, error)
-    except (UsageError, RayMissing, FolderRefused) as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr)
-        return 2
-    except (ValueError, gym.error.Error) as error:
+    except (UsageError, RayMissing, FolderRefused, ValueError, gym.error.Error) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
     return 1 if failures else 0

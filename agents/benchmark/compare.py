@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
-from sls_env.cli.failures import keep_interrupts
+from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import claim_run_folder
 from sls_env.envs.fixed_power import FixedPowerAgent
 from sls_env.tasks.randomization import DEFAULT_DIFFICULTY, DIFFICULTIES, SPLITS
@@ -247,7 +247,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, gym.error.Error) as error:  # FolderRefused among them
         print(f"sls-eval: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as error:
+        if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
+            raise
         return report_interrupt("sls-eval", f"{args.out} keeps the tables of an earlier finished run, if any (they "
                                 "are written at the end); run the same command again")
     except OSError as error:

@@ -5,8 +5,7 @@ import signal
 import sys
 import threading
 
-INTERRUPTED = 130
-"""The exit status of a command stopped by SIGINT: 128 + the signal's number, as shells report it."""
+from sls_env.cli.failures import INTERRUPTED, WRITE_FAILED
 
 
 def report_interrupt(prog, kept):
@@ -17,11 +16,12 @@ def report_interrupt(prog, kept):
 
 
 def report_write_failure(prog, folder, error, flag="--out"):
-    """Say on one line that ``folder`` refused a file (full, read-only, gone); returns 1."""
+    """Say on one line that ``folder`` refused a file (full, read-only, gone); returns
+    :data:`~sls_env.cli.failures.WRITE_FAILED`."""
     where = f" ({error.filename})" if getattr(error, "filename", None) else ""
     print(f"{prog}: error: cannot write into {flag} {str(folder)!r}: {error.strerror or error}{where}",
           file=sys.stderr)
-    return 1
+    return WRITE_FAILED
 
 
 class StopRequest:

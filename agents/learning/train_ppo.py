@@ -22,7 +22,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
-from sls_env.cli.failures import keep_interrupts
+from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 
 from ..common.atomic import write_bytes_atomically, write_text_atomically
@@ -346,7 +346,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TrainingInterrupted as stop:
         return report_interrupt("sls-train", f"stopped at step {stop.step} of {stop.total}; kept a checkpoint and "
                                 f"run.json in {stop.out}; resume with: {command}")
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as error:
+        if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
+            raise
         return report_interrupt("sls-train", f"stopped before a rollout's end; {args.out} keeps what an earlier "
                                 "interruption kept, if any; run the same command to resume")
     except OSError as error:

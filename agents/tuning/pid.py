@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
-from sls_env.cli.failures import keep_interrupts
+from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
@@ -61,7 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         print(f"sls-tune-pid: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as error:
+        if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
+            raise
         return report_interrupt("sls-tune-pid", f"kept the tuned files finished in {args.out}; run the same command "
                                 "to tune the rest")
     except OSError as error:

@@ -29,7 +29,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from sls_env.cli.checks import check_out_dir
-from sls_env.cli.failures import keep_interrupts
+from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder
 from sls_env.tasks.randomization import DIFFICULTIES
 
@@ -390,7 +390,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FolderRefused as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as error:
+        if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
+            raise
         return report_interrupt(PROG, f"the trials so far are in {args.out / 'ray_tune'}; the same command runs the "
                                 "search again")
     except OSError as error:

@@ -98,7 +98,7 @@ def one_line_stops(prog, outputs=(), kept=None):
     try:
         yield stop
     except BaseException as error:
-        if _interrupted(error):
+        if is_interrupt(error):
             said = kept if kept is not None else _kept(outputs, started)
             print(f"{prog}: interrupted; {said}", file=sys.stderr)
             stop.status = INTERRUPTED
@@ -110,7 +110,7 @@ def one_line_stops(prog, outputs=(), kept=None):
             raise
 
 
-def _interrupted(error):
+def is_interrupt(error: BaseException) -> bool:
     """Whether ``error`` comes of an interrupt: one that lands inside numba's dispatch of a
     compiled kernel surfaces as a SystemError caused by the KeyboardInterrupt."""
     seen = set()
