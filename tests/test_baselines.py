@@ -149,3 +149,15 @@ def test_the_controllers_read_a_machine_sensor_versions_observation_by_name():
     np.testing.assert_allclose((schedule.act(observations)[:, 0] + 1.0) / 2.0, [0.2, 0.6], rtol=1e-6)
     with pytest.raises(ValueError, match="observation-only MPC reads the patch camera"):
         BASELINES["mpc"]("sls_env/ScanTrack-v2", "hard", env)
+
+
+def test_a_machine_sensor_version_tunes_its_own_readings_on_setpoints_below_the_patch_cameras():
+    from sls_agents.controllers.pid import MACHINE_SETPOINTS_BELOW, TUNING_GRID, with_measurements
+
+    patch = with_measurements(TUNING_GRID, make_batch_env("sls_env/ScanTrack-v1", 1, difficulty="hard"))
+    assert patch is TUNING_GRID
+    machine = with_measurements(TUNING_GRID, make_batch_env("sls_env/ScanTrack-v2", 1, difficulty="hard"))
+    assert machine["measurement"] == ("coax", "image_center", "image_max")
+    assert machine["setpoint_theta"] == MACHINE_SETPOINTS_BELOW + TUNING_GRID["setpoint_theta"]
+    assert {name: machine[name] for name in ("kp", "ki", "kd")} == {name: TUNING_GRID[name]
+                                                                     for name in ("kp", "ki", "kd")}

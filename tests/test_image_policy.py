@@ -243,8 +243,8 @@ def test_an_image_residual_reads_the_base_action_beside_the_image_and_acts_on_it
     from sls_agents.learning.residual import ResidualPPOAgent
 
     # no baseline is tuned for the v2 tasks yet: a constant base stands in for the pid+feedforward
-    monkeypatch.setattr(train_ppo, "build_base", lambda env_id, difficulty, env: ConstantBase())
-    monkeypatch.setattr(ppo_agent, "build_base", lambda env_id, difficulty, env: ConstantBase())
+    monkeypatch.setattr(train_ppo, "build_base", lambda env_id, difficulty, env, base=None: ConstantBase())
+    monkeypatch.setattr(ppo_agent, "build_base", lambda env_id, difficulty, env, base=None: ConstantBase())
     out = tmp_path / "run"
     assert train_ppo.main([*SHORT, "--image-policy", "--residual", "--frame-stack", "2", "--num-envs", "2",
                            "--total-timesteps", "64", "--out", str(out)]) == 0

@@ -1,6 +1,8 @@
 """The residual agent is its base plus a scaled correction, in training as in evaluation:
 a zero residual reproduces the tuned pid+feedforward exactly, across autoresets."""
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -106,6 +108,7 @@ def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agen
     pytest.importorskip("stable_baselines3")
     from sls_agents.common.names import is_residual, training_flags
     from sls_agents.learning.ppo_agent import load_learned_agent
+    from sls_agents.learning.residual import choose_base
     from sls_agents.learning.train_ppo import main
 
     assert is_residual("ppo-residual") and is_residual("ppo-residual-stack4") and not is_residual("ppo-stack4")
@@ -117,6 +120,9 @@ def test_sls_train_residual_saves_a_model_the_benchmark_loads_as_a_residual_agen
     env = make_batch_env(ENV_ID, 2, difficulty=DIFFICULTY, split="test")
     agent = load_learned_agent(out / "final_model.zip", "ppo-residual", env, ENV_ID, DIFFICULTY)
     assert isinstance(agent, ResidualPPOAgent)
+    # the run record names the base it trained on and the validation scores that chose it
+    chosen = json.loads((out / "run.json").read_text())["residual_base"]
+    assert chosen == choose_base(ENV_ID, DIFFICULTY) and agent.base.residual_base_name == chosen["name"]
     np.testing.assert_allclose(agent.policy.model.policy.log_std.detach().numpy(), -1.0, atol=0.05)
     agent.reset(2)
     actions = agent.act(env.reset(seed=[20_000, 20_001])[0])
@@ -133,3 +139,65 @@ def test_the_behaviour_figure_builds_committed_residual_agents():
     assert isinstance(build("ppo-residual", ENV_ID, DIFFICULTY, env), ResidualPPOAgent)
     with pytest.raises(ValueError, match="neither a registered baseline nor a committed model"):
         build("ppo-nothing", ENV_ID, DIFFICULTY, env)
+
+
+def _tuned_file(directory, scores):
+    from sls_agents.controllers.tuned import update_tuned_file
+
+    records = {name: {"parameters": {}, "validation": {"score": score}} for name, score in scores.items()}
+    update_tuned_file(directory, ENV_ID, DIFFICULTY, records)
+
+
+def test_the_residual_base_is_the_best_validation_score_ties_to_the_simpler(tmp_path):
+    from sls_agents.learning.residual import choose_base
+
+    _tuned_file(tmp_path, {"best-constant": 0.99, "pid": 0.91, "pid+feedforward": 0.93, "ilc": 0.95})
+    chosen = choose_base(ENV_ID, DIFFICULTY, tmp_path)
+    # best-constant scores higher, but it is no feedback controller and not a candidate
+    assert chosen["name"] == "ilc" and chosen["validation_scores"] == {"pid+feedforward": 0.93, "pid": 0.91,
+                                                                       "ilc": 0.95}
+    _tuned_file(tmp_path, {"pid": 0.93, "ilc": 0.93})
+    assert choose_base(ENV_ID, DIFFICULTY, tmp_path)["name"] == "pid+feedforward"
+    _tuned_file(tmp_path, {"pid+feedforward": 0.90})
+    assert choose_base(ENV_ID, DIFFICULTY, tmp_path)["name"] == "pid"
+
+
+def test_a_tuned_file_without_a_feedback_baseline_names_the_tuning_command(tmp_path):
+    from sls_agents.learning.residual import choose_base
+
+    _tuned_file(tmp_path, {"best-constant": 0.8})
+    with pytest.raises(ValueError, match="tunes none of the residual bases.*tune_baselines"):
+        choose_base(ENV_ID, DIFFICULTY, tmp_path)
+
+
+def test_the_shipped_tuned_files_choose_by_their_validation_scores():
+    from sls_agents.controllers.tuned import load_tuned
+    from sls_agents.learning.residual import RESIDUAL_BASE_CANDIDATES, choose_base
+
+    for env_id, difficulty in (("sls_env/ScanTrack-v1", "hard"), ("sls_env/ScanTrack-v1", "medium"),
+                               ("sls_env/LayerScan-v1", "hard")):
+        scores = {name: record["validation"]["score"]
+                  for name, record in load_tuned(env_id, difficulty)["baselines"].items()
+                  if name in RESIDUAL_BASE_CANDIDATES}
+        chosen = choose_base(env_id, difficulty)["name"]
+        assert scores[chosen] == max(scores.values())
+        assert all(RESIDUAL_BASE_CANDIDATES.index(chosen) <= RESIDUAL_BASE_CANDIDATES.index(name)
+                   for name, score in scores.items() if score == scores[chosen])
+
+
+def test_a_model_acts_on_the_base_its_run_record_names(tmp_path):
+    from sls_agents.controllers.feedforward import PIDFeedforwardAgent
+    from sls_agents.learning.residual import LEGACY_RESIDUAL_BASE, recorded_base
+
+    model = tmp_path / "seed0.zip"
+    assert recorded_base(model) is None  # no record: the rule chooses, as for a fresh training run
+    record = {"args": {"env_id": ENV_ID, "difficulty": DIFFICULTY}}
+    (tmp_path / "seed0.run.json").write_text(json.dumps(record))
+    assert recorded_base(model) == LEGACY_RESIDUAL_BASE == "pid+feedforward"
+    (tmp_path / "seed0.run.json").write_text(json.dumps({**record, "residual_base": {"name": "pid"}}))
+    assert recorded_base(model) == "pid"
+    env = make_batch_env(ENV_ID, 1, difficulty=DIFFICULTY, split="train")
+    pid = build_base(ENV_ID, DIFFICULTY, env, "pid")
+    assert isinstance(pid, PIDAgent) and not isinstance(pid, PIDFeedforwardAgent)
+    with pytest.raises(ValueError, match="residual base must be one of .*got 'best-constant'"):
+        build_base(ENV_ID, DIFFICULTY, env, "best-constant")

@@ -149,7 +149,8 @@ def build_parser():
                      help="training seeds as A:B, half-open, with 0 ≤ A < B (default: %(default)s)")
     run.add_argument("--algos", nargs="+", metavar="ALGO",
                      help="learned agents: ppo, ppo-stack<N> for a policy on the last N observations, "
-                     "ppo-residual (or ppo-residual-stack<N>) for a residual on the tuned pid+feedforward, ppo-lstm "
+                     "ppo-residual (or ppo-residual-stack<N>) for a residual on the tuned feedback baseline with "
+                     "the best validation score (pid+feedforward, pid or ilc), ppo-lstm "
                      "(or ppo-lstm-residual) for recurrent PPO, whose LSTM remembers earlier observations, ppo-cnn "
                      "(or ppo-cnn-residual, ppo-cnn-stack<N>, ppo-cnn-residual-stack<N>) for a policy that reads the "
                      "thermal image of a machine-sensor version through a CNN (default: "

@@ -1,7 +1,6 @@
 """The committed learned models: ``models/<EnvName>/<difficulty>/<algo>/seed<k>.zip``
 (package data of ``sls_agents``), each with its ``seed<k>.run.json``."""
 
-import json
 import re
 from dataclasses import dataclass
 from importlib import resources
@@ -10,6 +9,7 @@ from pathlib import Path
 from sls_env.tasks.randomization import DEFAULT_DIFFICULTY
 
 from ..common.names import ALGO_NAMES, ALGO_PATTERN
+from ..learning.run_records import read_run_record
 from .arguments import warn
 
 MODELS_ROOT = Path(__file__).resolve().parent.parent / "models"
@@ -61,26 +61,15 @@ class TrainedFor:
     """The run record they were read from."""
 
 
-def run_record_paths(model: Path) -> tuple[Path, ...]:
-    """Where a model's run record may lie: ``seed<k>.run.json`` beside a committed
-    ``seed<k>.zip``, ``run.json`` beside ``final_model.zip``, or one folder up for what
-    a run keeps below its own (``eval/best_model.zip``, ``checkpoints/``)."""
-    model = Path(model)
-    return model.with_name(f"{model.stem}.run.json"), model.parent / "run.json", model.parent.parent / "run.json"
-
-
 def trained_for(model: str | Path) -> TrainedFor | None:
-    """What ``model`` was trained on, from the first run record of :func:`run_record_paths`
-    that names its ``env_id`` and ``difficulty``; None where there is none."""
-    for path in run_record_paths(Path(model)):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        args = record.get("args") if isinstance(record, dict) else None
-        if not isinstance(args, dict) or "env_id" not in args:
-            continue
-        env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
-        difficulty = env_kwargs.get("difficulty", args.get("difficulty", DEFAULT_DIFFICULTY))
-        return TrainedFor(str(args["env_id"]), str(difficulty), path)
-    return None
+    """What ``model`` was trained on, from the first run record
+    (:func:`~sls_agents.learning.run_records.run_record_paths`) that names its ``env_id``
+    and ``difficulty``; None where there is none."""
+    found = read_run_record(model)
+    if found is None:
+        return None
+    record, path = found
+    args = record["args"]
+    env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
+    difficulty = env_kwargs.get("difficulty", args.get("difficulty", DEFAULT_DIFFICULTY))
+    return TrainedFor(str(args["env_id"]), str(difficulty), path)

@@ -5,7 +5,8 @@ A baseline's name is the key of its builder (:data:`sls_agents.controllers.regis
 and of its entry in the tuned files; a learned agent's name is its model folder's
 (``models/<EnvName>/<difficulty>/<algo>/``) and says how it was trained:
 ``ppo``, ``ppo-stack<N>`` (the last N observations stacked), ``ppo-residual`` (a
-residual on the tuned :data:`sls_agents.learning.residual.RESIDUAL_BASE`),
+residual on the tuned feedback baseline that
+:func:`sls_agents.learning.residual.choose_base` chooses on validation scores),
 ``ppo-residual-stack<N>``, ``ppo-lstm`` (recurrent PPO: an LSTM carries what earlier
 observations showed) or ``ppo-lstm-residual``; ``ppo-cnn``, ``ppo-cnn-residual`` and their
 ``-stack<N>`` read the thermal image of a machine-sensor version through a small CNN
@@ -70,7 +71,7 @@ PRIVILEGED_AGENTS = tuple(agent.name for agent in AGENTS if agent.privileged)
 
 LEARNED_ALGOS = tuple(agent.name for agent in AGENTS if agent.learned and not agent.needs_image)
 """What ``sls-benchmark run`` trains by default on every task: PPO on single observations, on the last
-four, as a residual on the tuned pid+feedforward, and recurrent PPO on single observations."""
+four, as a residual on the tuned feedback baseline, and recurrent PPO on single observations."""
 
 IMAGE_ALGOS = tuple(agent.name for agent in AGENTS if agent.learned and agent.needs_image)
 """What ``sls-benchmark run`` trains by default besides :data:`LEARNED_ALGOS` on a task whose

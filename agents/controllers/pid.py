@@ -54,13 +54,24 @@ def measurement_columns(env):
     return {"coax": (names.index("coax_theta"),), "image_center": (image[len(image) // 2],), "image_max": image}
 
 
+MACHINE_SETPOINTS_BELOW = (-1.6, -1.4, -1.2)
+"""Setpoints added below a grid's own where a machine-sensor version is tuned (θ −1.6 to
+−1.2: 144–168 °C). The coaxial signal and the image's pixel at the beam read the spot
+as it is lit, before the heat below it has peaked, so they sit lower than the patch
+camera's samples at the same targets' temperatures: the first tuning of ScanTrack-v2
+hard on the patch camera's setpoints chose −1.0, the grid's lowest, which says the best
+lies at or below it."""
+
+
 def with_measurements(grid, env):
     """``grid`` with its readings replaced by those ``env`` offers where they are not
-    among them (a grid written for the patch camera, tuning a machine-sensor version)."""
+    among them (a grid written for the patch camera, tuning a machine-sensor version),
+    and then :data:`MACHINE_SETPOINTS_BELOW` added to its setpoints."""
     offered = measurement_columns(env)
     if all(name in offered for name in grid["measurement"]):
         return grid
-    return {**grid, "measurement": tuple(offered)}
+    lower = tuple(value for value in MACHINE_SETPOINTS_BELOW if value < min(grid["setpoint_theta"]))
+    return {**grid, "measurement": tuple(offered), "setpoint_theta": lower + tuple(grid["setpoint_theta"])}
 
 TUNING_GRID = {
     "measurement": MEASUREMENTS,

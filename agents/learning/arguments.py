@@ -38,7 +38,8 @@ class Args:
     lstm_hidden_size: int = 64
     """Hidden units of each LSTM of a --recurrent policy (one for the policy, one for the value)."""
     residual: bool = False
-    """Learn a residual on the tuned pid+feedforward of the same task and difficulty (sls_agents.learning.residual):
+    """Learn a residual on the tuned feedback baseline (pid+feedforward, pid or ilc: the best validation score of the
+    tuned file) of the same task and difficulty (sls_agents.learning.residual):
     the policy sees the observation and that controller's action, and adds up to 0.5 action units to it."""
     image_policy: bool = False
     """Read the thermal image of a machine-sensor version (ScanTrack-v2, LayerScan-v2) through a small CNN

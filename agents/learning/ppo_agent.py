@@ -8,7 +8,7 @@ import numpy as np
 from ..common.names import frame_stack_of, is_recurrent, is_residual, reads_image
 from ..common.protocol import Agent
 from .algorithms import is_recurrent_model, reads_image_model
-from .residual import ResidualPPOAgent, augmented_space, build_base
+from .residual import ResidualPPOAgent, augmented_space, build_base, recorded_base
 from .train_ppo import check_matches, load_model
 
 
@@ -121,7 +121,8 @@ class _SingleSpaces:
 
 def load_learned_agent(path, algo: str, env, env_id: str, difficulty: str) -> Agent:
     """The committed model at ``path`` as an agent on ``env``; a residual one (by its
-    folder's name) on the tuned base of ``env_id`` at ``difficulty``."""
+    folder's name) on the tuned base of ``env_id`` at ``difficulty`` that its run record
+    names (:func:`~sls_agents.learning.residual.recorded_base`)."""
     seen = augmented_space(env.single_observation_space) if is_residual(algo) else None
     agent = load_ppo_agent(path, algo, env, seen)
     if isinstance(agent, RecurrentPPOAgent) != is_recurrent(algo):
@@ -136,10 +137,14 @@ def load_learned_agent(path, algo: str, env, env_id: str, difficulty: str) -> Ag
     if agent.frame_stack != expected:
         raise ValueError(f"model {str(path)!r} stacks {agent.frame_stack} observations, but its folder {algo!r} "
                          f"says {expected}")
-    return on_its_base(agent, algo, env, env_id, difficulty)
+    return on_its_base(agent, algo, env, env_id, difficulty, recorded_base(path) if is_residual(algo) else None)
 
 
-def on_its_base(agent: Agent, algo: str, env, env_id: str, difficulty: str) -> Agent:
+def on_its_base(agent: Agent, algo: str, env, env_id: str, difficulty: str, base: str | None = None) -> Agent:
     """A learned ``agent`` as the benchmark runs it: a residual one (by its algo's name) on
-    the tuned base of ``env_id`` at ``difficulty``, any other as it is."""
-    return ResidualPPOAgent(agent, build_base(env_id, difficulty, env), algo) if is_residual(algo) else agent
+    the tuned ``base`` of ``env_id`` at ``difficulty`` (None: the one
+    :func:`~sls_agents.learning.residual.choose_base` chooses, as training does), any
+    other as it is."""
+    if not is_residual(algo):
+        return agent
+    return ResidualPPOAgent(agent, build_base(env_id, difficulty, env, base), algo)

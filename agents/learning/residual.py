@@ -6,9 +6,12 @@ a_r ∈ [−1, 1] is added to the base's, scaled:
     a = clip(a_base + RESIDUAL_SCALE · a_r, −1, 1)
 
 (residual policy learning: Silver et al. 2018, arXiv:1812.06298; Johannink et al. 2019,
-ICRA). The base is :data:`RESIDUAL_BASE` with the parameters tuned for the same task ×
-difficulty (``agents/tuned``), built from the same observations, so the residual agent
-sees nothing the base does not: it is an observation-only agent like the base. A policy
+ICRA). The base is one of :data:`RESIDUAL_BASE_CANDIDATES` with the parameters tuned for
+the same task × difficulty (``agents/tuned``), chosen by :func:`choose_base` on the
+validation scores of that tuning and never on test episodes, and built from the same
+observations, so the residual agent sees nothing the base does not: it is an
+observation-only agent like the base. A trained model's run record names its base
+(``residual_base``); models trained before the rule correct :data:`LEGACY_RESIDUAL_BASE`. A policy
 whose output is zero is the base itself; training starts near it, with the policy's
 initial standard deviation ``exp(RESIDUAL_LOG_STD_INIT)`` of an action unit.
 
@@ -22,9 +25,15 @@ import functools
 
 import numpy as np
 
-RESIDUAL_BASE = "pid+feedforward"
-"""The tuned baseline a residual policy corrects: the best observation-only baseline by
-the physical score on ScanTrack-v1 hard among the cheap ones (docs/benchmark.md)."""
+RESIDUAL_BASE_CANDIDATES = ("pid+feedforward", "pid", "ilc")
+"""The tuned observation-only feedback baselines a residual policy may correct, in the
+order that breaks a tie of validation scores (ILC at learning gain 0 is the PID +
+feedforward itself, so that tie goes to the simpler controller)."""
+
+LEGACY_RESIDUAL_BASE = "pid+feedforward"
+"""The base of every residual model whose run record names none: chosen, before
+:func:`choose_base` existed, by its rank on ScanTrack-v1 hard's test results
+(docs/agents.md). Those models keep it, since they were trained on it."""
 
 RESIDUAL_SCALE = 0.5
 """How far the residual can move the action, in action units (1 unit is max_power_w / 2):
@@ -66,13 +75,63 @@ def augmented_space(space):
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def build_base(env_id, difficulty, env):
-    """The tuned :data:`RESIDUAL_BASE` of ``env_id`` at ``difficulty``, on ``env``."""
+def choose_base(env_id, difficulty, directory=None):
+    """The residual base of ``env_id`` at ``difficulty``: the candidate of
+    :data:`RESIDUAL_BASE_CANDIDATES` with the best validation score in its tuned file
+    (``directory``, or the shipped one), as ``{"name", "rule", "validation_scores"}``
+    (the record a training run keeps). A ValueError names the tuning command where the
+    file tunes none of them."""
+    from ..controllers.tuned import load_tuned, tuning_command
+
+    tuned = load_tuned(env_id, difficulty, directory).get("baselines", {})
+    scores = {name: float(tuned[name]["validation"]["score"]) for name in RESIDUAL_BASE_CANDIDATES
+              if name in tuned and "validation" in tuned[name]}
+    if not scores:
+        raise ValueError(f"the tuned file of {env_id!r} at {difficulty!r} tunes none of the residual bases "
+                         f"{RESIDUAL_BASE_CANDIDATES}; tune them with: {tuning_command(env_id, difficulty)}")
+    best = max(scores, key=lambda name: (scores[name], -RESIDUAL_BASE_CANDIDATES.index(name)))
+    return {"name": best, "rule": "the best validation score of the tuned file among "
+            f"{list(RESIDUAL_BASE_CANDIDATES)}, ties to the first", "validation_scores": scores}
+
+
+def build_base(env_id, difficulty, env, base=None):
+    """The tuned residual base ``base`` of ``env_id`` at ``difficulty``, on ``env`` (None:
+    the one :func:`choose_base` chooses). The controller knows its own name as
+    ``residual_base_name``."""
     # imported here: the registry builds the MPC baselines too, which solve with osqp (the
     # train extra), and a residual policy's base needs none of it
     from ..controllers.registry import BASELINES
 
-    return BASELINES[RESIDUAL_BASE](env_id, difficulty, env)
+    name = choose_base(env_id, difficulty)["name"] if base is None else base
+    if name not in RESIDUAL_BASE_CANDIDATES:
+        raise ValueError(f"residual base must be one of {RESIDUAL_BASE_CANDIDATES}, got {name!r}")
+    controller = BASELINES[name](env_id, difficulty, env)
+    controller.residual_base_name = name
+    return controller
+
+
+def recorded_base(model):
+    """The residual base the model file ``model`` was trained on, as its run record names
+    it: :data:`LEGACY_RESIDUAL_BASE` where the record predates the rule and names none,
+    the one :func:`choose_base` would choose (None) where the model has no record at all."""
+    from .run_records import read_run_record
+
+    found = read_run_record(model)
+    if found is None:
+        return None
+    base = found[0].get("residual_base")
+    return base["name"] if isinstance(base, dict) and "name" in base else LEGACY_RESIDUAL_BASE
+
+
+def base_of(venv):
+    """The name of the residual base inside the (possibly frame-stacked) SB3 vector env
+    ``venv``; None where it holds no residual wrapper."""
+    while venv is not None:
+        base = getattr(venv, "base", None)
+        if base is not None and hasattr(base, "residual_base_name"):
+            return base.residual_base_name
+        venv = getattr(venv, "venv", None)
+    return None
 
 
 def residual_vec_env(venv, base):

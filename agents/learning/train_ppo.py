@@ -45,7 +45,7 @@ from .callbacks import (
     sintering_logger,
     stop_at_rollout_boundary,
 )
-from .residual import RESIDUAL_LOG_STD_INIT, augmented_names, build_base, residual_vec_env
+from .residual import RESIDUAL_LOG_STD_INIT, augmented_names, base_of, build_base, choose_base, residual_vec_env
 from .resume import RESUME_FILE, load_resume_state, restore_callbacks, save_resume_state, set_rng_states
 from .threads import one_torch_thread
 
@@ -312,7 +312,8 @@ def _train(args, out, settings, state, command):
         except RolloutBoundary:
             wall_s = earlier_wall_s + time.perf_counter() - started
             save_resume_state(out, model, (venv, eval_venv), callbacks, target, wall_s)
-            write_record(out, args, settings, model, wall_s, command, finished=False, target=target)
+            write_record(out, args, settings, model, wall_s, command, finished=False, target=target,
+                         residual_base=base_of(venv))
             raise TrainingInterrupted(int(model.num_timesteps), target, out) from None
         finally:
             venv.close()
@@ -322,7 +323,8 @@ def _train(args, out, settings, state, command):
     archive = io.BytesIO()
     model.save(archive)
     write_bytes_atomically(out / "final_model.zip", archive.getvalue())
-    record = write_record(out, args, settings, model, wall_s, command, finished=True, target=target)
+    record = write_record(out, args, settings, model, wall_s, command, finished=True, target=target,
+                          residual_base=base_of(venv))
     (out / RESUME_FILE).unlink(missing_ok=True)
     return out / "final_model.zip", record
 
@@ -362,9 +364,10 @@ def _resumed_model(state, venv):
     return model
 
 
-def write_record(out, args, settings, model, wall_s, command, finished, target):
-    """run.json: the run's arguments, hyperparameters and steps, and whether it finished (if not, the command that
-    resumes it)."""
+def write_record(out, args, settings, model, wall_s, command, finished, target, residual_base=None):
+    """run.json: the run's arguments, hyperparameters and steps, whether it finished (if not, the command that
+    resumes it), and a residual policy's base (``residual_base``: its name) with the validation scores it was
+    chosen by."""
     record = {"args": asdict(args), "env_kwargs": settings, "frame_stack": args.frame_stack,
               "algorithm": type(model).__name__, "features_extractor": type(model.policy.features_extractor).__name__,
               "hyperparameters": model_hyperparameters(model),
@@ -372,6 +375,9 @@ def write_record(out, args, settings, model, wall_s, command, finished, target):
               "finished": finished,
               "train_env_seeds": [train_env_seed(args.seed, args.env_streams),
                                   train_env_seed(args.seed, args.env_streams) + args.num_envs]}
+    if residual_base is not None:
+        chosen = choose_base(args.env_id, settings.get("difficulty", "easy"))
+        record["residual_base"] = chosen if chosen["name"] == residual_base else {"name": residual_base}
     if not finished:
         record["total_timesteps"] = int(target)
         record["resume_command"] = command
