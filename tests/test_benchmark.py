@@ -382,3 +382,15 @@ def test_without_leaves_baselines_out_even_the_references(tmp_path, models_root,
     assert header["normalized_score"]["available"] is False
     assert evaluate(tmp_path / "other", models_root, monkeypatch, "--without", "mpc-everything") == 2
     assert "--without: unknown baseline(s) 'mpc-everything'" in capsys.readouterr().err
+
+
+def test_a_headline_task_counts_as_run_in_either_observed_version_and_v0_covers_none():
+    from sls_agents.benchmark.report import _headline_missing
+
+    everything = ["LayerScan easy", "LayerScan medium", "LayerScan hard", "ScanTrack hard"]
+    assert _headline_missing({}) == everything
+    # the first release's scene is no headline task, and an easier ScanTrack level is a sanity task
+    assert _headline_missing({("sls_env/LayerScan-v0", "easy"): None, ("sls_env/ScanTrack-v2", "medium"): None}) \
+        == everything
+    assert _headline_missing({("sls_env/ScanTrack-v2", "hard"): None, ("sls_env/LayerScan-v1", "hard"): None}) \
+        == ["LayerScan easy", "LayerScan medium"]

@@ -34,15 +34,31 @@ without degradation on a headline task (:data:`HEADLINE_TASKS`)."""
 
 BEHAVIOUR_FIGURE = "behaviour_ScanTrack-v1_hard.png"
 """The behaviour figure (:mod:`sls_agents.benchmark.behaviour`) the report shows when it is there."""
-TASK_ORDER = ("sls_env/LayerScan-v1", "sls_env/ScanTrack-v1", "sls_env/StaticSpot-v1", "sls_env/LayerScan-v0")
+TASK_ORDER = ("sls_env/LayerScan-v2", "sls_env/LayerScan-v1", "sls_env/ScanTrack-v2", "sls_env/ScanTrack-v1",
+              "sls_env/StaticSpot-v1", "sls_env/LayerScan-v0")
 DIFFICULTY_ORDER = ("easy", "medium", "hard")
 
-HEADLINE_TASKS = (("sls_env/LayerScan-v1", "easy"), ("sls_env/LayerScan-v1", "medium"),
+HEADLINE_TASKS = (("sls_env/LayerScan-v2", "easy"), ("sls_env/LayerScan-v2", "medium"),
+                  ("sls_env/LayerScan-v2", "hard"), ("sls_env/ScanTrack-v2", "hard"),
+                  ("sls_env/LayerScan-v1", "easy"), ("sls_env/LayerScan-v1", "medium"),
                   ("sls_env/LayerScan-v1", "hard"), ("sls_env/ScanTrack-v1", "hard"))
 """The benchmark's headline: the physical scene at every difficulty and the monolayer
-scan task at its hardest. StaticSpot and the easier ScanTrack levels are tutorial and
-sanity tasks: a constant power or the PID-plus-feedforward already nearly solves them, so
-they show that an agent works, not which one is better."""
+scan task at its hardest, observed by a machine's sensors (v2) or by the first versions'
+patch camera (v1). StaticSpot and the easier ScanTrack levels are tutorial and sanity
+tasks: a constant power or the PID-plus-feedforward already nearly solves them, so they
+show that an agent works, not which one is better."""
+
+
+def _headline_missing(runs):
+    """The headline task × difficulty pairs (by task name, any version) no run covers."""
+    covered = {(task.split("/")[-1].split("-")[0], difficulty) for task, difficulty in runs
+               if (task, difficulty) in HEADLINE_TASKS}
+    missing = []
+    for task, difficulty in HEADLINE_TASKS:
+        name = task.split("/")[-1].split("-")[0]
+        if (name, difficulty) not in covered and f"{name} {difficulty}" not in missing:
+            missing.append(f"{name} {difficulty}")
+    return missing
 
 
 REPORT_METRICS = (
@@ -551,8 +567,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                   "the learned ones get away with, is in [agents.md](agents.md#what-the-agents-actually-do), drawn by "
                   "`python -m sls_agents.benchmark.behaviour`:", "",
                   f"![Every agent on the same hard ScanTrack test episode]({_relative(behaviour, out)})"]
-    missing = [f"{task.split('/')[-1]} {difficulty}" for task, difficulty in HEADLINE_TASKS
-               if (task, difficulty) not in runs]
+    missing = _headline_missing(runs)
     if missing:
         lines += ["", "## Not in this report", "", f"No run was given for the headline tasks {', '.join(missing)}."]
     text = "\n".join(lines) + "\n"
