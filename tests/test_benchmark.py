@@ -394,3 +394,25 @@ def test_a_headline_task_counts_as_run_in_either_observed_version_and_v0_covers_
         == everything
     assert _headline_missing({("sls_env/ScanTrack-v2", "hard"): None, ("sls_env/LayerScan-v1", "hard"): None}) \
         == ["LayerScan easy", "LayerScan medium"]
+
+
+def test_the_reference_is_picked_by_its_validation_score_not_on_the_test_episodes():
+    rng = np.random.default_rng(7)
+    hardness = rng.uniform(0.5, 0.9, 100)
+    rows = (score_rows("pid", hardness) + score_rows("pid+feedforward", hardness + 0.01)
+            + score_rows("ppo", hardness + 0.02, learned=True))
+    summaries = report.summarise(rows, resamples=500)
+    # on the test episodes pid+feedforward is better, but its tuning found pid the better
+    assert report.references(summaries) == ("pid+feedforward", "ppo")
+    validation = {"pid": 0.95, "pid+feedforward": 0.94, "ppo": 0.99}  # a learned agent's score is never read
+    assert report.references(summaries, validation) == ("pid", "ppo")
+    differences = report.paired_differences(rows, "pid", "ppo", resamples=500)
+    text = report.comparison_statement(differences, summaries, validation["pid"])
+    assert text.startswith("**Paired against `pid`**, the best non-learned observation-only agent by its "
+                           "validation score (s = 0.950 on the tuning's validation episodes, not these)")
+    assert "(the best by mean of 1 learned" not in text
+    # an agent without a validation score is not a candidate while another has one
+    assert report.references(summaries, {"pid+feedforward": 0.5}) == ("pid+feedforward", "ppo")
+    assert report.validation_scores("sls_env/ScanTrack-v2", "hard")["pid+feedforward"] == pytest.approx(0.9595,
+                                                                                                         abs=1e-4)
+    assert report.validation_scores("sls_env/ScanTrack-v1", "nonexistent") == {}

@@ -167,16 +167,36 @@ class Difference:
     best_learned: bool = False
 
 
-def references(summaries):
-    """``(reference, best learned)``: the best non-learned and the best learned agent that
-    see only the observation, by mean score (the first in the benchmark's order on a tie);
-    either None where there is none."""
-    def best(candidates):
+def validation_scores(env_id, difficulty):
+    """``{baseline: mean s on its tuning's validation episodes}`` from the shipped tuned
+    file of ``env_id`` at ``difficulty`` (``agents/tuned``); empty where there is none."""
+    from ..controllers.tuned import load_tuned
+
+    try:
+        tuned = load_tuned(env_id, difficulty).get("baselines", {})
+    except ValueError:
+        return {}
+    return {name: float(record["validation"]["score"]) for name, record in tuned.items()
+            if isinstance(record, dict) and "validation" in record}
+
+
+def references(summaries, validation=None):
+    """``(reference, best learned)``: the non-learned agent that sees only the observation
+    with the best ``validation`` score (``{agent: s on validation episodes}``, as the
+    tuning found it, so that the reference is never picked on the test episodes; where
+    no such agent has one, the best by test mean), and the learned agent with the best
+    test mean; the first in the benchmark's order on a tie, either None where there is
+    none."""
+    def best(candidates, score):
         candidates = list(candidates)
-        return max(candidates, key=lambda s: _score(s)[0]).name if candidates else None
+        return max(candidates, key=score).name if candidates else None
 
     observation_only = [s for s in summaries if not s.privileged]
-    return (best(s for s in observation_only if not s.learned), best(s for s in observation_only if s.learned))
+    baselines = [s for s in observation_only if not s.learned]
+    validated = [s for s in baselines if validation and s.name in validation]
+    reference = (best(validated, lambda s: validation[s.name]) if validated
+                 else best(baselines, lambda s: _score(s)[0]))
+    return reference, best((s for s in observation_only if s.learned), lambda s: _score(s)[0])
 
 
 def paired_differences(rows, reference, best_learned=None, seeds=None, resamples=BOOTSTRAP_RESAMPLES):
@@ -288,9 +308,10 @@ def _score(summary):
     return summary.intervals["score"]
 
 
-def comparison_statement(differences, summaries):
+def comparison_statement(differences, summaries, reference_validation=None):
     """The claims of one task × difficulty, each worded from a paired interval on the same
-    episodes: who is better or worse than the best non-learned observation-only agent,
+    episodes: who is better or worse than the best non-learned observation-only agent (by
+    its validation score ``reference_validation`` where it has one, else by test mean),
     who is not separated from it, and where the best learned and the privileged reference
     stand against it."""
     if not differences:
@@ -312,13 +333,17 @@ def comparison_statement(differences, summaries):
                              ("same s on every episode", "the same s on every episode")):
         if verdict in groups:
             parts.append(f"{wording}: {', '.join(quote(d) for d in groups[verdict])}")
-    text = (f"**Paired against `{reference}`**, the best non-learned observation-only agent by mean "
-            f"(s = {mean:.3f}), on the same {episodes} episodes: " + "; ".join(parts) + ".")
+    chosen = (f"by its validation score (s = {reference_validation:.3f} on the tuning's validation episodes, not "
+              "these)" if reference_validation is not None else "by mean on these episodes (no validation score)")
+    text = (f"**Paired against `{reference}`**, the best non-learned observation-only agent {chosen} "
+            f"(s = {mean:.3f} here), on the same {episodes} episodes: " + "; ".join(parts) + ".")
     learned = [d for d in differences if d.best_learned]
     if learned:
         top = learned[0]
+        count = sum(d.learned for d in differences)
         text += (f" Best learned against best non-learned: `{top.agent}` against `{reference}`, "
-                 f"Δs = {format_difference(top.interval)}: {claim(top)}.")
+                 f"Δs = {format_difference(top.interval)}: {claim(top)}"
+                 + (f" (the best by mean of {count} learned agents on these episodes)" if count > 1 else "") + ".")
     for difference in (d for d in differences if d.privileged):
         text += (f" The privileged `{difference.agent}` against `{reference}`: "
                  f"Δs = {format_difference(difference.interval)}: {claim(difference)}.")
@@ -462,8 +487,11 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         "agent and training seed alike, and a learned agent's training seeds as a second, nested level (a claim on "
         "a learned agent is one on its training recipe, and another training run differs as much as the committed "
         "ones do). A claim is made where the 95 % interval of the difference excludes 0; where it includes 0, "
-        f"the two are not separated. ⚠ marks a claim from fewer than {FEW_EPISODES} episodes. The best agents by "
-        "mean, against which the others are compared, are picked on the same test episodes.",
+        f"the two are not separated. ⚠ marks a claim from fewer than {FEW_EPISODES} episodes. The reference "
+        "against which the others are compared, the best non-learned observation-only agent, is picked by the "
+        "validation score its tuning recorded (agents/tuned), never on the test episodes (by test mean only where "
+        "a task has no tuned file); the best learned agent is the one with the best mean on the test episodes, "
+        "one of several learned agents, so a claim on it is the best of several comparisons.",
         "",
         "Every cell is the mean over episodes and its 95 % bootstrap interval from the same paired bootstrap "
         "(episodes drawn once per resample, shared by every agent and training seed; a learned agent's "
@@ -475,17 +503,18 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         "",
         "## Paired differences on the same episodes",
         "",
-        "Each agent against the best non-learned agent that sees only the observation, per task × difficulty, "
-        "on every test episode of the run:",
+        "Each agent against the best non-learned agent that sees only the observation (by its validation "
+        "score), per task × difficulty, on every test episode of the run:",
         "",
     ]
     analyses = {}
     for key in order:
         directory, header, rows = runs[key]
         summaries = summarise(rows, resamples)
-        reference, best_learned = references(summaries)
+        validation = validation_scores(*key)
+        reference, best_learned = references(summaries, validation)
         differences = paired_differences(rows, reference, best_learned, resamples=resamples) if reference else []
-        analyses[key] = (summaries, reference, best_learned, differences)
+        analyses[key] = (summaries, reference, best_learned, differences, validation.get(reference))
     headline = [key for key in order if key in HEADLINE_TASKS]
     for title, keys in (("Headline tasks", headline),
                         ("Tutorial and sanity tasks", [key for key in order if key not in HEADLINE_TASKS])):
@@ -502,7 +531,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     split_entries, notes = [], []
     for key in order:
         directory, header, rows = runs[key]
-        summaries, reference, best_learned, _ = analyses[key]
+        summaries, reference, best_learned, _, _ = analyses[key]
         name = f"{key[0].split('/')[-1]} {key[1]}"
         split = split_by_distribution(header, rows)
         if split.in_seeds is None:
@@ -535,7 +564,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     for key in order:
         directory, header, rows = runs[key]
         env_id, difficulty = key
-        summaries, reference, best_learned, differences = analyses[key]
+        summaries, reference, best_learned, differences, reference_validation = analyses[key]
         name = str(env_id).split("/")[-1]
         figure = figures_dir / f"{name}-{difficulty}.png"
         plot_summaries(summaries, f"{name} {difficulty}", figure)
@@ -546,7 +575,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                   + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
                   + (f" by `{header['command']}`" if header.get("command") else "") + ".", ""]
         lines.append(markdown_table(summaries))
-        lines += ["", comparison_statement(differences, summaries)]
+        lines += ["", comparison_statement(differences, summaries, reference_validation)]
         information = information_statement(rows, differences, resamples)
         if information:
             lines += ["", information]

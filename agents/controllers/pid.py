@@ -59,8 +59,9 @@ MACHINE_SETPOINTS_BELOW = (-1.6, -1.4, -1.2)
 −1.2: 144–168 °C). The coaxial signal and the image's pixel at the beam read the spot
 as it is lit, before the heat below it has peaked, so they sit lower than the patch
 camera's samples at the same targets' temperatures: the first tuning of ScanTrack-v2
-hard on the patch camera's setpoints chose −1.0, the grid's lowest, which says the best
-lies at or below it."""
+hard on the patch camera's setpoints chose −1.0, the grid's lowest, which left open
+whether the best lay below it. On the widened grid the PID chose −1.0 again and the PID
++ feedforward −0.8, both inside it (agents/tuned/ScanTrack-v2-hard.json)."""
 
 
 def with_measurements(grid, env):
