@@ -409,7 +409,7 @@ def test_the_reference_is_picked_by_its_validation_score_not_on_the_test_episode
     differences = report.paired_differences(rows, "pid", "ppo", resamples=500)
     text = report.comparison_statement(differences, summaries, validation["pid"])
     assert text.startswith("**Paired against `pid`**, the best non-learned observation-only agent by its "
-                           "validation score (s = 0.950 on the tuning's validation episodes, not these)")
+                           "validation score (s = 0.950 on the tuning's validation episodes, not these; s = ")
     assert "(the best by mean of 1 learned" not in text
     # an agent without a validation score is not a candidate while another has one
     assert report.references(summaries, {"pid+feedforward": 0.5}) == ("pid+feedforward", "ppo")

@@ -334,9 +334,10 @@ def comparison_statement(differences, summaries, reference_validation=None):
         if verdict in groups:
             parts.append(f"{wording}: {', '.join(quote(d) for d in groups[verdict])}")
     chosen = (f"by its validation score (s = {reference_validation:.3f} on the tuning's validation episodes, not "
-              "these)" if reference_validation is not None else "by mean on these episodes (no validation score)")
-    text = (f"**Paired against `{reference}`**, the best non-learned observation-only agent {chosen} "
-            f"(s = {mean:.3f} here), on the same {episodes} episodes: " + "; ".join(parts) + ".")
+              f"these; s = {mean:.3f} here)" if reference_validation is not None
+              else f"by mean on these episodes, having no validation score (s = {mean:.3f})")
+    text = (f"**Paired against `{reference}`**, the best non-learned observation-only agent {chosen}, on the same "
+            f"{episodes} episodes: " + "; ".join(parts) + ".")
     learned = [d for d in differences if d.best_learned]
     if learned:
         top = learned[0]
