@@ -18,7 +18,8 @@ import numpy as np
 
 from .models import committed_models
 
-TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1", "sls_env/LayerScan-v0")
+TASKS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1", "sls_env/ScanTrack-v2", "sls_env/LayerScan-v0",
+         "sls_env/LayerScan-v1")
 DIFFICULTIES = ("easy", "medium", "hard")
 
 
