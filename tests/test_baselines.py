@@ -2,6 +2,7 @@
 shipped tuned parameters, and the PID's edge over a constant power."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,10 @@ from sls_env.tasks.observation import PATCH_SAMPLES, TIME_LEFT_SHARE
 
 ENV_IDS = ["sls_env/StaticSpot-v1", "sls_env/ScanTrack-v1"]
 SHIPPED = [(env_id, difficulty) for env_id in ENV_IDS for difficulty in ("easy", "medium", "hard")]
+TUNED_DIR = Path(__file__).resolve().parent.parent / "agents" / "tuned"
+SHIPPED += sorted({(table["env_id"], table["difficulty"])
+                   for table in (json.loads(path.read_text()) for path in TUNED_DIR.glob("*.json"))} - set(SHIPPED))
+"""Every task × difficulty with a shipped tuned file: each must tune every baseline."""
 
 
 @pytest.mark.parametrize("name", list(BASELINES))
