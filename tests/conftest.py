@@ -17,3 +17,33 @@ def ray_instance():
     ray.init(num_cpus=2, include_dashboard=False, logging_level="warning")
     yield ray
     ray.shutdown()
+
+
+WARMED_TASKS = (("sls_env/ScanTrack-v1", "hard"), ("sls_env/StaticSpot-v1", "easy"))
+"""The tasks the commands' interrupt tests run in subprocesses (tests/test_agent_interrupts.py)."""
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels():
+    """Each test process compiles the engine's kernels for those tasks, single and batched,
+    before its first test, so that they are in numba's cache by the time a subprocess
+    needs them: from an empty cache (a fresh clone) a command started by a test otherwise
+    compiles them again itself, inside the test's time limits. With a warm cache this
+    only loads them."""
+    import gymnasium as gym
+    import numpy as np
+
+    import sls_env  # noqa: F401 (registers the envs)
+
+    for env_id, difficulty in WARMED_TASKS:
+        for members in (1, 2):
+            env = gym.make_vec(env_id, num_envs=members, vectorization_mode="vector_entry_point",
+                               difficulty=difficulty)
+            env.reset(seed=0)
+            for _ in range(3):
+                env.step(np.zeros((members, 1), np.float32))
+            env.close()
+        single = gym.make(env_id, difficulty=difficulty)
+        single.reset(seed=0)
+        single.step(np.zeros(1, np.float32))
+        single.close()
