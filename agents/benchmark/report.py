@@ -170,14 +170,12 @@ class Difference:
 def validation_scores(env_id, difficulty):
     """``{baseline: mean s on its tuning's validation episodes}`` from the shipped tuned
     file of ``env_id`` at ``difficulty`` (``agents/tuned``); empty where there is none."""
-    from ..controllers.tuned import load_tuned
+    from ..controllers import tuned
 
     try:
-        tuned = load_tuned(env_id, difficulty).get("baselines", {})
+        return tuned.validation_scores(env_id, difficulty)
     except ValueError:
         return {}
-    return {name: float(record["validation"]["score"]) for name, record in tuned.items()
-            if isinstance(record, dict) and "validation" in record}
 
 
 def references(summaries, validation=None):

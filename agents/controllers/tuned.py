@@ -71,6 +71,15 @@ def load_tuned(env_id, difficulty, directory=None):
     return table
 
 
+def validation_scores(env_id, difficulty, directory=None):
+    """``{baseline: mean s on its tuning's validation episodes}`` of the tuned file of
+    ``env_id`` at ``difficulty`` (the shipped one, or the one in ``directory``); a missing
+    file is :func:`load_tuned`'s ValueError."""
+    tuned = load_tuned(env_id, difficulty, directory).get("baselines", {})
+    return {name: float(record["validation"]["score"]) for name, record in tuned.items()
+            if isinstance(record, dict) and "validation" in record}
+
+
 def tuned_parameters(env_id, difficulty, baseline, directory=None):
     """The tuned ``parameters`` of one baseline; a ValueError names what is missing."""
     table = load_tuned(env_id, difficulty, directory)

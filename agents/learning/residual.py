@@ -81,11 +81,10 @@ def choose_base(env_id, difficulty, directory=None):
     (``directory``, or the shipped one), as ``{"name", "rule", "validation_scores"}``
     (the record a training run keeps). A ValueError names the tuning command where the
     file tunes none of them."""
-    from ..controllers.tuned import load_tuned, tuning_command
+    from ..controllers.tuned import tuning_command, validation_scores
 
-    tuned = load_tuned(env_id, difficulty, directory).get("baselines", {})
-    scores = {name: float(tuned[name]["validation"]["score"]) for name in RESIDUAL_BASE_CANDIDATES
-              if name in tuned and "validation" in tuned[name]}
+    validated = validation_scores(env_id, difficulty, directory)
+    scores = {name: validated[name] for name in RESIDUAL_BASE_CANDIDATES if name in validated}
     if not scores:
         raise ValueError(f"the tuned file of {env_id!r} at {difficulty!r} tunes none of the residual bases "
                          f"{RESIDUAL_BASE_CANDIDATES}; tune them with: {tuning_command(env_id, difficulty)}")
@@ -97,16 +96,18 @@ def choose_base(env_id, difficulty, directory=None):
 def build_base(env_id, difficulty, env, base=None):
     """The tuned residual base ``base`` of ``env_id`` at ``difficulty``, on ``env`` (None:
     the one :func:`choose_base` chooses). The controller knows its own name as
-    ``residual_base_name``."""
+    ``residual_base_name`` and how it was chosen as ``residual_base_choice`` (what a
+    training run records)."""
     # imported here: the registry builds the MPC baselines too, which solve with osqp (the
     # train extra), and a residual policy's base needs none of it
     from ..controllers.registry import BASELINES
 
-    name = choose_base(env_id, difficulty)["name"] if base is None else base
+    choice = choose_base(env_id, difficulty) if base is None else {"name": base}
+    name = choice["name"]
     if name not in RESIDUAL_BASE_CANDIDATES:
         raise ValueError(f"residual base must be one of {RESIDUAL_BASE_CANDIDATES}, got {name!r}")
     controller = BASELINES[name](env_id, difficulty, env)
-    controller.residual_base_name = name
+    controller.residual_base_name, controller.residual_base_choice = name, choice
     return controller
 
 
@@ -124,12 +125,13 @@ def recorded_base(model):
 
 
 def base_of(venv):
-    """The name of the residual base inside the (possibly frame-stacked) SB3 vector env
-    ``venv``; None where it holds no residual wrapper."""
+    """How the residual base inside the (possibly frame-stacked) SB3 vector env ``venv``
+    was chosen (:func:`build_base`'s ``residual_base_choice``); None where it holds no
+    residual wrapper."""
     while venv is not None:
         base = getattr(venv, "base", None)
-        if base is not None and hasattr(base, "residual_base_name"):
-            return base.residual_base_name
+        if base is not None and hasattr(base, "residual_base_choice"):
+            return base.residual_base_choice
         venv = getattr(venv, "venv", None)
     return None
 

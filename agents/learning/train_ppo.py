@@ -45,7 +45,7 @@ from .callbacks import (
     sintering_logger,
     stop_at_rollout_boundary,
 )
-from .residual import RESIDUAL_LOG_STD_INIT, augmented_names, base_of, build_base, choose_base, residual_vec_env
+from .residual import RESIDUAL_LOG_STD_INIT, augmented_names, base_of, build_base, residual_vec_env
 from .resume import RESUME_FILE, load_resume_state, restore_callbacks, save_resume_state, set_rng_states
 from .threads import one_torch_thread
 
@@ -366,8 +366,8 @@ def _resumed_model(state, venv):
 
 def write_record(out, args, settings, model, wall_s, command, finished, target, residual_base=None):
     """run.json: the run's arguments, hyperparameters and steps, whether it finished (if not, the command that
-    resumes it), and a residual policy's base (``residual_base``: its name) with the validation scores it was
-    chosen by."""
+    resumes it), and a residual policy's base (``residual_base``: its name, and the rule and validation scores it
+    was chosen by)."""
     record = {"args": asdict(args), "env_kwargs": settings, "frame_stack": args.frame_stack,
               "algorithm": type(model).__name__, "features_extractor": type(model.policy.features_extractor).__name__,
               "hyperparameters": model_hyperparameters(model),
@@ -376,8 +376,7 @@ def write_record(out, args, settings, model, wall_s, command, finished, target, 
               "train_env_seeds": [train_env_seed(args.seed, args.env_streams),
                                   train_env_seed(args.seed, args.env_streams) + args.num_envs]}
     if residual_base is not None:
-        chosen = choose_base(args.env_id, settings.get("difficulty", "easy"))
-        record["residual_base"] = chosen if chosen["name"] == residual_base else {"name": residual_base}
+        record["residual_base"] = residual_base
     if not finished:
         record["total_timesteps"] = int(target)
         record["resume_command"] = command
