@@ -31,9 +31,9 @@ def test_without_the_train_extra_row_e_is_left_out_with_one_line(monkeypatch, ca
     real = bench.importlib.util.find_spec
     monkeypatch.setattr(bench.importlib.util, "find_spec",
                         lambda name, *args: None if name == "stable_baselines3" else real(name, *args))
-    assert main(["--quick"]) == 0
+    assert main(["--quick", "--rows", "a,e,f"]) == 0
     captured = capsys.readouterr()
-    assert not re.search(r"^\| e \|", captured.out, re.MULTILINE)
+    assert not re.search(r"^\| [ef] \|", captured.out, re.MULTILINE)
     assert re.search(r"^\| a \|", captured.out, re.MULTILINE)
     assert "rows e and f (SB3 PPO) left out" in captured.err and "pip install 'sls_env[train]'" in captured.err
 
