@@ -34,8 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import quad
-from scipy.special import erfc, erfcx
-from scipy.stats import ncx2
+from scipy.special import chdtr, chndtr, erfc, erfcx
 
 from ..dem.validation import require_positive
 
@@ -84,7 +83,11 @@ def disc_share(offset_m, s_m2, radius_m):
     """D(b, s): the share of an isotropic Gaussian of variance 2s per axis, centred ``offset_m``
     from the centre of a disc of ``radius_m``, that lies in the disc."""
     variance = 2.0 * np.asarray(s_m2, dtype=float)
-    return ncx2.cdf(radius_m**2 / variance, 2, np.asarray(offset_m, dtype=float) ** 2 / variance)
+    x, centrality = radius_m**2 / variance, np.asarray(offset_m, dtype=float) ** 2 / variance
+    # the non-central χ² CDF with 2 degrees of freedom (the central one at zero offset), as
+    # scipy.stats.ncx2.cdf computes it, called as ufuncs: the quadrature calls this tens of
+    # thousands of times, and the distribution's argument handling cost 3× the functions
+    return np.where(centrality != 0.0, chndtr(x, 2.0, centrality), chdtr(2.0, x))
 
 
 def _disc_nodes(radius_m, radial=6, angular=12):
