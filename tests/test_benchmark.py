@@ -374,6 +374,22 @@ def test_whether_feedback_is_needed():
     assert "cannot be made" in report.feedback_statement(open_loop[2:])
 
 
+def test_below_the_threshold_feedback_is_needed_only_where_a_feedback_agent_beats_the_open_loop():
+    # no agent reaches 80 %: the verdict rests on the best feedback agent against the best
+    # open-loop one, paired on the same episodes
+    hardness = np.random.default_rng(3).uniform(0.5, 0.7, 100)
+    rows = score_rows("open-loop-cem", hardness) + score_rows("pid", hardness - 0.01)
+    rows += score_rows("ppo", [hardness + 0.02, hardness + 0.03], learned=True)
+    summaries = report.summarise(rows, resamples=500)
+    text = report.feedback_statement(summaries, rows, resamples=500)
+    assert text.startswith("**Task needs feedback: yes.**")
+    assert "`ppo`, against the best open-loop one, `open-loop-cem`" in text and "Δs = +0.0250" in text
+    without_ppo = [row for row in rows if row["agent"] != "ppo"]
+    text = report.feedback_statement(report.summarise(without_ppo, resamples=500), without_ppo, resamples=500)
+    assert text.startswith("**Task needs feedback: not shown.**") and "no feedback agent beats the open loop" in text
+    assert "`pid`, against the best open-loop one" in text and "worse: interval below 0" in text
+
+
 def test_without_leaves_baselines_out_even_the_references(tmp_path, models_root, monkeypatch, capsys):
     out = tmp_path / "run"
     assert evaluate(out, models_root, monkeypatch, "--agents", "pid", "--without", "mpc-privileged") == 0

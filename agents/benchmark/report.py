@@ -30,7 +30,8 @@ from .run import physical_score
 
 FEEDBACK_THRESHOLD = 0.80
 """The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
-without degradation on a headline task (:data:`HEADLINE_TASKS`)."""
+without degradation on a headline task (:data:`HEADLINE_TASKS`), and the best feedback
+agent beats the best open-loop one (:func:`feedback_statement`)."""
 
 BEHAVIOUR_FIGURE = "behaviour_ScanTrack-v1_hard.png"
 """The behaviour figure (:mod:`sls_agents.benchmark.behaviour`) the report shows when it is there."""
@@ -400,8 +401,13 @@ def scale_note(summaries):
             "physical difference: read the physical columns first.")
 
 
-def feedback_statement(summaries):
-    """Whether a constant power or an open-loop schedule reaches the feedback threshold."""
+def feedback_statement(summaries, rows=None, resamples=BOOTSTRAP_RESAMPLES):
+    """Whether the task needs feedback: yes where no constant power or open-loop schedule
+    reaches the feedback threshold and, given the run's ``rows``, the best feedback agent
+    (observation-only, not open loop, learned or not; by test mean) beats the best
+    open-loop one (by test mean) on s, paired on the same episodes. Below the threshold but
+    not beaten, it is not shown: the threshold alone would call a task that no agent
+    solves one that needs feedback."""
     open_loop = [s for s in summaries if s.name in OPEN_LOOP_AGENTS]
     if not open_loop:
         return (f"The 'task needs feedback' check cannot be made: none of {', '.join(OPEN_LOOP_AGENTS)} was evaluated.")
@@ -411,8 +417,23 @@ def feedback_statement(summaries):
     if reaching:
         return (f"**Task needs feedback: not shown.** {', '.join(f'`{s.name}`' for s in reaching)} reaches a mean of "
                 f"≥ {threshold} sintered without degradation without looking at the camera ({quoted}).")
-    return (f"**Task needs feedback: yes.** No constant power or open-loop schedule (no agent whose power ignores "
-            f"the measured temperatures) reaches a mean of {threshold} sintered without degradation ({quoted}).")
+    below = (f"No constant power or open-loop schedule (no agent whose power ignores the measured temperatures) "
+             f"reaches a mean of {threshold} sintered without degradation ({quoted})")
+    feedback = [s for s in summaries if s.name not in OPEN_LOOP_AGENTS and not s.privileged]
+    if rows is None or not feedback:
+        return f"**Task needs feedback: yes.** {below}."
+    best_open = max(open_loop, key=lambda s: _score(s)[0])
+    best_feedback = max(feedback, key=lambda s: _score(s)[0])
+    difference, = [d for d in paired_differences(rows, best_open.name, resamples=resamples)
+                   if d.agent == best_feedback.name]
+    warning = " ⚠" if few(difference.episodes) else ""
+    paired = (f"the best feedback agent by mean, `{best_feedback.name}`, against the best open-loop one, "
+              f"`{best_open.name}` (by mean too), on the same {difference.episodes} episodes{warning}: "
+              f"Δs = {format_difference(difference.interval)}")
+    if difference.interval[1] > 0.0:
+        return f"**Task needs feedback: yes.** {below}, and {paired}."
+    return (f"**Task needs feedback: not shown.** {below}, but no feedback agent beats the open loop: {paired} "
+            f"({claim(difference)}).")
 
 
 def plot_summaries(summaries, title, path):
@@ -581,7 +602,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         if scale_note(summaries):
             lines += ["", scale_note(summaries)]
         if key in HEADLINE_TASKS:
-            lines += ["", feedback_statement(summaries)]
+            lines += ["", feedback_statement(summaries, rows, resamples)]
         notes = _run_notes(header)
         if notes:
             lines += ["", notes]
