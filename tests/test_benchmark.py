@@ -432,3 +432,14 @@ def test_the_reference_is_picked_by_its_validation_score_not_on_the_test_episode
     assert report.validation_scores("sls_env/ScanTrack-v2", "hard")["pid+feedforward"] == pytest.approx(0.9595,
                                                                                                          abs=1e-4)
     assert report.validation_scores("sls_env/ScanTrack-v1", "nonexistent") == {}
+
+
+def test_the_best_learned_agents_severity_is_paired_against_the_references():
+    hardness = np.random.default_rng(4).uniform(0.5, 0.7, 100)
+    rows = score_rows("pid", hardness) + score_rows("ppo", [hardness + 0.02, hardness + 0.03], learned=True)
+    for row in rows:  # ppo overheats about twice as long as pid on every episode
+        row.update(severity_k_s=(2.0 if row["agent"] == "ppo" else 1.0) * row["sintered_without_degradation"],
+                   peak_excess_k=1.0, power_swing_w=0.1)
+    text = report.severity_statement(rows, "pid", "ppo", resamples=500)
+    assert "`ppo` − `pid` = +0.6" in text and "more severe: interval above 0" in text
+    assert report.severity_statement([{**row, "severity_k_s": None} for row in rows], "pid", "ppo") == ""

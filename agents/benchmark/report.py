@@ -289,6 +289,28 @@ def recorded_severity(rows):
     return all(row.get(key) is not None for row in rows for key, *_ in SEVERITY_METRICS)
 
 
+def severity_statement(rows, reference, best_learned, resamples=BOOTSTRAP_RESAMPLES):
+    """The best learned agent's severity (degree-seconds above 300 °C) against the
+    reference's, paired on the same episodes, so that a claim on s says whether it was
+    bought with worse overheating; empty where the run has no severity columns or no
+    such pair."""
+    if not (reference and best_learned and recorded_severity(rows)):
+        return ""
+    agents = _by_agent(rows)
+    seeds = sorted({row["seed"] for row in rows})
+    bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
+    values = {name: episode_values(agents[name], "severity_k_s", seeds) for name in (best_learned, reference)}
+    mean, low, high = bootstrap.difference(best_learned, values[best_learned], reference, values[reference])
+    verdict = ("more severe: interval above 0" if low > 0.0 else "less severe: interval below 0" if high < 0.0
+               else "not separated: interval includes 0")
+    def signed(value):
+        return f"{value:+.3g}".replace("-", "−")
+
+    return (f"Severity of the best learned against the reference, paired on the same {len(seeds)} episodes: "
+            f"`{best_learned}` − `{reference}` = {signed(mean)} [{signed(low)}, {signed(high)}] K·s above 300 °C "
+            f"({verdict}).")
+
+
 def severity_table(entries):
     """How badly and how smoothly: ``entries`` are ``(task, difficulty, summaries)``;
     each cell the mean and its 95 % bootstrap interval (the same bootstrap as the
@@ -596,6 +618,9 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                   + (f" by `{header['command']}`" if header.get("command") else "") + ".", ""]
         lines.append(markdown_table(summaries))
         lines += ["", comparison_statement(differences, summaries, reference_validation)]
+        severity = severity_statement(rows, reference, best_learned, resamples)
+        if severity:
+            lines += ["", severity]
         information = information_statement(rows, differences, resamples)
         if information:
             lines += ["", information]
