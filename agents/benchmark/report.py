@@ -198,18 +198,20 @@ def references(summaries, validation=None):
     return reference, best((s for s in observation_only if s.learned), lambda s: _score(s)[0])
 
 
-def paired_differences(rows, reference, best_learned=None, seeds=None, resamples=BOOTSTRAP_RESAMPLES):
+def paired_differences(rows, reference, best_learned=None, seeds=None, resamples=BOOTSTRAP_RESAMPLES,
+                       metric="score"):
     """Each agent but ``reference`` against it on ``seeds`` (default: every test seed of
-    ``rows``), in the benchmark's order, from one paired bootstrap over those episodes."""
+    ``rows``), in the benchmark's order, from one paired bootstrap over those episodes, on
+    ``metric`` (a results column, or the score s)."""
     agents = _by_agent(rows)
     seeds = sorted({row["seed"] for row in rows}) if seeds is None else list(seeds)
     bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
-    base = episode_values(agents[reference], "score", seeds)
+    base = episode_values(agents[reference], metric, seeds)
     differences = []
     for name in agent_order(rows):
         if name == reference:
             continue
-        values = episode_values(agents[name], "score", seeds)
+        values = episode_values(agents[name], metric, seeds)
         identical = bool(np.all(values == base))
         differences.append(Difference(
             agent=name, learned=agents[name][0]["learned"], privileged=agents[name][0]["privileged"],
@@ -296,17 +298,17 @@ def severity_statement(rows, reference, best_learned, resamples=BOOTSTRAP_RESAMP
     such pair."""
     if not (reference and best_learned and recorded_severity(rows)):
         return ""
-    agents = _by_agent(rows)
-    seeds = sorted({row["seed"] for row in rows})
-    bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
-    values = {name: episode_values(agents[name], "severity_k_s", seeds) for name in (best_learned, reference)}
-    mean, low, high = bootstrap.difference(best_learned, values[best_learned], reference, values[reference])
+    # every agent in the benchmark's order, as for s, so that each agent's training seeds
+    # are resampled by the same draw as in its claim on s
+    difference, = [d for d in paired_differences(rows, reference, resamples=resamples, metric="severity_k_s")
+                   if d.agent == best_learned]
+    mean, low, high = difference.interval
     verdict = ("more severe: interval above 0" if low > 0.0 else "less severe: interval below 0" if high < 0.0
                else "not separated: interval includes 0")
     def signed(value):
         return f"{value:+.3g}".replace("-", "−")
 
-    return (f"Severity of the best learned against the reference, paired on the same {len(seeds)} episodes: "
+    return (f"Severity of the best learned against the reference, paired on the same {difference.episodes} episodes: "
             f"`{best_learned}` − `{reference}` = {signed(mean)} [{signed(low)}, {signed(high)}] K·s above 300 °C "
             f"({verdict}).")
 
