@@ -149,6 +149,35 @@ def test_a_batch_pass_over_unpadded_rows_is_each_members_padded_pass_bit_for_bit
         np.testing.assert_array_equal(flows[:, b], flows_b[:, 0])
 
 
+@pytest.mark.parametrize("distinct", [False, True])
+@pytest.mark.parametrize("members", [8, 13])
+def test_a_members_heat_pass_does_not_depend_on_its_place_in_the_batch(members, distinct):
+    """A batch's first eight members run in eight vector lanes of their own, the rest four
+    at a time and one by one: the same members in the reverse order, with the same
+    conductivity scales, give the same rates and books to round-off (the vector lanes
+    may fuse a radiated heat's multiply-add where the scalar code does not: a few ulp)."""
+    from sls_env.dem.integrators import _laser_arrays
+
+    def heat_pass(order):
+        simulator = Simulator(paper_scene(), batch_size=members)
+        scale = np.linspace(0.8, 1.6, members) if distinct else np.full(members, 1.3)
+        simulator.heat_model.set_conductivity_scale(scale[order])
+        simulator.advance(1e-3, laser_power_w=np.linspace(0.5, 2.0, members)[order])
+        source = simulator._temperature_k
+        out, flows = np.empty_like(source), np.zeros((4, members))
+        kernels._heat_pass(simulator.heat_model.kernel_operator(), *_laser_arrays(None, members), source, 1e-4,
+                           True, out, flows, 1e-4, False)
+        return source, out, flows
+
+    forward, reverse = np.arange(members), np.arange(members)[::-1]
+    source, out, flows = heat_pass(forward)
+    assert np.ptp(source, axis=1).max() > 1.0  # the members differ
+    source_r, out_r, flows_r = heat_pass(reverse)
+    np.testing.assert_array_equal(source_r[:, reverse], source)
+    np.testing.assert_allclose(out_r[:, reverse], out, rtol=1e-14, atol=0.0)
+    np.testing.assert_allclose(flows_r[:, reverse], flows, rtol=1e-12, atol=0.0)
+
+
 @pytest.mark.parametrize("members", [1, 3, 6, 8])
 def test_member_extremes_and_hottest_are_numpys_column_extremes(members):
     rng = np.random.default_rng(members)

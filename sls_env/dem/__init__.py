@@ -6,13 +6,16 @@ first use, so that importing one engine module does not read the shipped bed.
 Importing the engine installs the notice a terminal shows while its kernels compile
 (:mod:`.compilation`), the lock that keeps their disk cache whole when several
 processes compile at once, and numba's threads, which a kernel loaded from that cache
-needs launched before it runs (:mod:`.kernel_cache`).
+needs launched before it runs (:mod:`.kernel_cache`), and LLVM's SLP vectorizer for
+the kernels' own compilations (:mod:`.slp_vectorizer`).
 """
 
 from .compilation import announce_compilation
 from .kernel_cache import launch_threading_layer, lock_kernel_cache
+from .slp_vectorizer import vectorize_kernels
 
 announce_compilation()
+vectorize_kernels()
 lock_kernel_cache()
 launch_threading_layer()
 

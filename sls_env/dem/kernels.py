@@ -287,6 +287,33 @@ def _four_member_sums(start, stop, row_column, row_w_k, source, b):
 
 
 @_inlined
+def _eight_member_sums(start, stop, row_column, row_w_k, source, b):
+    """:func:`_four_member_sums` for members b..b+7: eight chains side by side, which the
+    SLP vectorizer (:mod:`.slp_vectorizer`) packs into one eight-lane multiply-add an
+    entry (the entry's eight temperatures are contiguous in the ``(N, B)`` layout)."""
+    t0 = t1 = t2 = t3 = t4 = t5 = t6 = t7 = 0.0
+    if start < stop:
+        j = row_column[start]
+        weight = row_w_k[start]
+        t0, t1, t2, t3 = (weight * source[j, b], weight * source[j, b + 1], weight * source[j, b + 2],
+                          weight * source[j, b + 3])
+        t4, t5, t6, t7 = (weight * source[j, b + 4], weight * source[j, b + 5], weight * source[j, b + 6],
+                          weight * source[j, b + 7])
+        for k in range(start + 1, stop):
+            j = row_column[k]
+            weight = row_w_k[k]
+            t0 += weight * source[j, b]
+            t1 += weight * source[j, b + 1]
+            t2 += weight * source[j, b + 2]
+            t3 += weight * source[j, b + 3]
+            t4 += weight * source[j, b + 4]
+            t5 += weight * source[j, b + 5]
+            t6 += weight * source[j, b + 6]
+            t7 += weight * source[j, b + 7]
+    return t0, t1, t2, t3, t4, t5, t6, t7
+
+
+@_inlined
 def _one_member_sum(start, stop, row_column, row_w_k, source, b):
     """:func:`_four_member_sums` for member b alone."""
     t0 = 0.0
@@ -315,11 +342,15 @@ def _padded_sums(neighbour_index, neighbour_w_k, i, source, total):
 
 
 @_compile
-def _row_sum(start, stop, row_column, row_w_k, source, total):
-    """total[b] = Σ_k w_k·source[j_k, b] over one CSR row's entries, four members at a
-    time (:func:`_four_member_sums`)."""
+def _row_sum(start, stop, row_column, row_w_k, source, total, b=0):
+    """total[m] = Σ_k w_k·source[j_k, m] over one CSR row's entries for the members m from
+    ``b`` on, eight at a time, then four (:func:`_eight_member_sums`,
+    :func:`_four_member_sums`)."""
     members = total.shape[0]
-    b = 0
+    while b + 8 <= members:
+        (total[b], total[b + 1], total[b + 2], total[b + 3], total[b + 4], total[b + 5], total[b + 6],
+         total[b + 7]) = _eight_member_sums(start, stop, row_column, row_w_k, source, b)
+        b += 8
     while b + 4 <= members:
         total[b], total[b + 1], total[b + 2], total[b + 3] = _four_member_sums(start, stop, row_column, row_w_k,
                                                                                source, b)
@@ -339,8 +370,12 @@ def _heat_rows(operator, source, scale, add_source, out, first, last, sums, memb
     exits (they cost more than the padding). A batch runs each row's own entries (CSR),
     four members at a time with their sums and boundary terms in locals: padding would
     cost it a pass over the members per empty slot (LayerScan's rows average 7.3 entries
-    of 12), and sums kept in arrays a store and a reload per entry. Each member's
-    arithmetic is the single member's, operation for operation. Walls and convection add
+    of 12), and sums kept in arrays a store and a reload per entry. A batch of eight to
+    fifteen members runs its first eight in eight such locals, which the SLP vectorizer
+    makes one vector instruction an entry (:func:`_eight_member_sums`; 8-member LayerScan
+    pass 113 → 54–60 µs). Each member's arithmetic is the single member's, operation for
+    operation, except that the eight vector lanes may fuse a radiated heat's multiply and
+    add where the scalar code rounds them apart (a few ulp). Walls and convection add
     only their constant g·T_w + hA·T_a here, their T-proportional parts being in M's
     diagonal. A bed without radiation has ``radiates`` 0 and never forms T⁴. Sums are
     kept in locals: summing into ``sums`` would chain every term through a store and a
@@ -402,8 +437,76 @@ def _heat_rows(operator, source, scale, add_source, out, first, last, sums, memb
             constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
             c = boundary_coefficient[slot, 3]
         factor = scale * inverse_capacity[i]
-        # four members at a time, their sums and boundary terms in locals (see _four_member_sums)
+        # eight members at a time, then four, their sums and boundary terms in locals (see
+        # _four_member_sums)
         b = 0
+        while b + 8 <= members:
+            t0, t1, t2, t3, t4, t5, t6, t7 = _eight_member_sums(start, stop, row_column, row_w_k, source, b)
+            if boundary:
+                v0, v1, v2, v3 = source[i, b], source[i, b + 1], source[i, b + 2], source[i, b + 3]
+                v4, v5, v6, v7 = source[i, b + 4], source[i, b + 5], source[i, b + 6], source[i, b + 7]
+                t0, heat0 = _boundary_lane(t0, v0, constant, c, radiates, ambient_fourth)
+                t1, heat1 = _boundary_lane(t1, v1, constant, c, radiates, ambient_fourth)
+                t2, heat2 = _boundary_lane(t2, v2, constant, c, radiates, ambient_fourth)
+                t3, heat3 = _boundary_lane(t3, v3, constant, c, radiates, ambient_fourth)
+                t4, heat4 = _boundary_lane(t4, v4, constant, c, radiates, ambient_fourth)
+                t5, heat5 = _boundary_lane(t5, v5, constant, c, radiates, ambient_fourth)
+                t6, heat6 = _boundary_lane(t6, v6, constant, c, radiates, ambient_fourth)
+                t7, heat7 = _boundary_lane(t7, v7, constant, c, radiates, ambient_fourth)
+                wall[b] += g * v0
+                wall[b + 1] += g * v1
+                wall[b + 2] += g * v2
+                wall[b + 3] += g * v3
+                wall[b + 4] += g * v4
+                wall[b + 5] += g * v5
+                wall[b + 6] += g * v6
+                wall[b + 7] += g * v7
+                convection[b] += h * v0
+                convection[b + 1] += h * v1
+                convection[b + 2] += h * v2
+                convection[b + 3] += h * v3
+                convection[b + 4] += h * v4
+                convection[b + 5] += h * v5
+                convection[b + 6] += h * v6
+                convection[b + 7] += h * v7
+                if radiates:
+                    radiation[b] += heat0
+                    radiation[b + 1] += heat1
+                    radiation[b + 2] += heat2
+                    radiation[b + 3] += heat3
+                    radiation[b + 4] += heat4
+                    radiation[b + 5] += heat5
+                    radiation[b + 6] += heat6
+                    radiation[b + 7] += heat7
+                if add_source:
+                    out[i, b] = v0 + factor * t0
+                    out[i, b + 1] = v1 + factor * t1
+                    out[i, b + 2] = v2 + factor * t2
+                    out[i, b + 3] = v3 + factor * t3
+                    out[i, b + 4] = v4 + factor * t4
+                    out[i, b + 5] = v5 + factor * t5
+                    out[i, b + 6] = v6 + factor * t6
+                    out[i, b + 7] = v7 + factor * t7
+                else:
+                    out[i, b] = factor * t0
+                    out[i, b + 1] = factor * t1
+                    out[i, b + 2] = factor * t2
+                    out[i, b + 3] = factor * t3
+                    out[i, b + 4] = factor * t4
+                    out[i, b + 5] = factor * t5
+                    out[i, b + 6] = factor * t6
+                    out[i, b + 7] = factor * t7
+            elif add_source:
+                out[i, b], out[i, b + 1] = source[i, b] + factor * t0, source[i, b + 1] + factor * t1
+                out[i, b + 2], out[i, b + 3] = source[i, b + 2] + factor * t2, source[i, b + 3] + factor * t3
+                out[i, b + 4], out[i, b + 5] = source[i, b + 4] + factor * t4, source[i, b + 5] + factor * t5
+                out[i, b + 6], out[i, b + 7] = source[i, b + 6] + factor * t6, source[i, b + 7] + factor * t7
+            else:
+                out[i, b], out[i, b + 1], out[i, b + 2], out[i, b + 3] = (factor * t0, factor * t1, factor * t2,
+                                                                          factor * t3)
+                out[i, b + 4], out[i, b + 5], out[i, b + 6], out[i, b + 7] = (factor * t4, factor * t5, factor * t6,
+                                                                              factor * t7)
+            b += 8
         while b + 4 <= members:
             t0, t1, t2, t3 = _four_member_sums(start, stop, row_column, row_w_k, source, b)
             v0, v1, v2, v3 = source[i, b], source[i, b + 1], source[i, b + 2], source[i, b + 3]
@@ -528,37 +631,132 @@ def _member_scaled_rows(operator, source, scale, add_source, out, first, last, s
     row_start, row_column, row_w_k = operator.row_start, operator.row_column, operator.row_w_k
     neighbour_index, neighbour_w_k = operator.neighbour_index, operator.neighbour_w_k
     wide = members >= WIDE_BATCH_MEMBERS
+    constant = g = h = c = leak = 0.0
     for i in range(first, last):
+        slot = boundary_slot[i]
+        boundary = slot != NO_BOUNDARY_SLOT
+        if boundary:
+            constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
+            c = boundary_coefficient[slot, 3]
+            leak = g + h
+        factor = scale * inverse_capacity[i]
+        lead = 0
+        if not wide and members >= 8:  # the first eight members in locals, one vector lane each
+            b, lead = 0, 8
+            t0, t1, t2, t3, t4, t5, t6, t7 = _eight_member_sums(row_start[i], row_start[i + 1], row_column,
+                                                                row_w_k, source, b)
+            v0, v1, v2, v3 = source[i, b], source[i, b + 1], source[i, b + 2], source[i, b + 3]
+            v4, v5, v6, v7 = source[i, b + 4], source[i, b + 5], source[i, b + 6], source[i, b + 7]
+            if boundary:
+                t0 = member_scale[b] * t0 + constant - leak * v0
+                t1 = member_scale[b + 1] * t1 + constant - leak * v1
+                t2 = member_scale[b + 2] * t2 + constant - leak * v2
+                t3 = member_scale[b + 3] * t3 + constant - leak * v3
+                t4 = member_scale[b + 4] * t4 + constant - leak * v4
+                t5 = member_scale[b + 5] * t5 + constant - leak * v5
+                t6 = member_scale[b + 6] * t6 + constant - leak * v6
+                t7 = member_scale[b + 7] * t7 + constant - leak * v7
+                wall[b] += g * v0
+                wall[b + 1] += g * v1
+                wall[b + 2] += g * v2
+                wall[b + 3] += g * v3
+                wall[b + 4] += g * v4
+                wall[b + 5] += g * v5
+                wall[b + 6] += g * v6
+                wall[b + 7] += g * v7
+                convection[b] += h * v0
+                convection[b + 1] += h * v1
+                convection[b + 2] += h * v2
+                convection[b + 3] += h * v3
+                convection[b + 4] += h * v4
+                convection[b + 5] += h * v5
+                convection[b + 6] += h * v6
+                convection[b + 7] += h * v7
+                if radiates:
+                    square0 = v0 * v0
+                    square1 = v1 * v1
+                    square2 = v2 * v2
+                    square3 = v3 * v3
+                    square4 = v4 * v4
+                    square5 = v5 * v5
+                    square6 = v6 * v6
+                    square7 = v7 * v7
+                    heat0 = c * (ambient_fourth - square0 * square0)
+                    heat1 = c * (ambient_fourth - square1 * square1)
+                    heat2 = c * (ambient_fourth - square2 * square2)
+                    heat3 = c * (ambient_fourth - square3 * square3)
+                    heat4 = c * (ambient_fourth - square4 * square4)
+                    heat5 = c * (ambient_fourth - square5 * square5)
+                    heat6 = c * (ambient_fourth - square6 * square6)
+                    heat7 = c * (ambient_fourth - square7 * square7)
+                    t0 += heat0
+                    t1 += heat1
+                    t2 += heat2
+                    t3 += heat3
+                    t4 += heat4
+                    t5 += heat5
+                    t6 += heat6
+                    t7 += heat7
+                    radiation[b] += heat0
+                    radiation[b + 1] += heat1
+                    radiation[b + 2] += heat2
+                    radiation[b + 3] += heat3
+                    radiation[b + 4] += heat4
+                    radiation[b + 5] += heat5
+                    radiation[b + 6] += heat6
+                    radiation[b + 7] += heat7
+            else:
+                t0 *= member_scale[b]
+                t1 *= member_scale[b + 1]
+                t2 *= member_scale[b + 2]
+                t3 *= member_scale[b + 3]
+                t4 *= member_scale[b + 4]
+                t5 *= member_scale[b + 5]
+                t6 *= member_scale[b + 6]
+                t7 *= member_scale[b + 7]
+            if add_source:
+                out[i, b] = v0 + factor * t0
+                out[i, b + 1] = v1 + factor * t1
+                out[i, b + 2] = v2 + factor * t2
+                out[i, b + 3] = v3 + factor * t3
+                out[i, b + 4] = v4 + factor * t4
+                out[i, b + 5] = v5 + factor * t5
+                out[i, b + 6] = v6 + factor * t6
+                out[i, b + 7] = v7 + factor * t7
+            else:
+                out[i, b] = factor * t0
+                out[i, b + 1] = factor * t1
+                out[i, b + 2] = factor * t2
+                out[i, b + 3] = factor * t3
+                out[i, b + 4] = factor * t4
+                out[i, b + 5] = factor * t5
+                out[i, b + 6] = factor * t6
+                out[i, b + 7] = factor * t7
         if wide:  # the padded rows with the members innermost (see _wide_batch_rows)
             _padded_sums(neighbour_index, neighbour_w_k, i, source, total)
-        else:
-            _row_sum(row_start[i], row_start[i + 1], row_column, row_w_k, source, total)
-        slot = boundary_slot[i]
-        if slot != NO_BOUNDARY_SLOT:
-            constant, g, h = boundary_coefficient[slot, 0], boundary_coefficient[slot, 1], boundary_coefficient[slot, 2]
-            leak = g + h
-            for b in range(members):
+        elif lead < members:
+            _row_sum(row_start[i], row_start[i + 1], row_column, row_w_k, source, total, lead)
+        if boundary:
+            for b in range(lead, members):
                 value = source[i, b]
                 total[b] = member_scale[b] * total[b] + constant - leak * value
                 wall[b] += g * value
                 convection[b] += h * value
             if radiates:
-                c = boundary_coefficient[slot, 3]
-                for b in range(members):
+                for b in range(lead, members):
                     value = source[i, b]
                     square = value * value
                     heat = c * (ambient_fourth - square * square)
                     total[b] += heat
                     radiation[b] += heat
         else:
-            for b in range(members):
+            for b in range(lead, members):
                 total[b] *= member_scale[b]
-        factor = scale * inverse_capacity[i]
         if add_source:
-            for b in range(members):
+            for b in range(lead, members):
                 out[i, b] = source[i, b] + factor * total[b]
         else:
-            for b in range(members):
+            for b in range(lead, members):
                 out[i, b] = factor * total[b]
     for b in range(members):
         sums[0, b] += wall[b]
