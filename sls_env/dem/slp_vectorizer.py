@@ -27,7 +27,7 @@ from numba.core import config, event
 
 class SLPWhileCompiling(event.Listener):
     """Sets numba's ``SLP_VECTORIZE`` to 1 from the start of the outermost compilation of
-    a kernel of a module under ``package`` to its end, and back to what it was."""
+    a kernel of a module under ``package`` to its end, and back to 0, where it was 0."""
 
     def __init__(self, package: str = "sls_env") -> None:
         self.package = package
@@ -40,7 +40,9 @@ class SLPWhileCompiling(event.Listener):
         return module == self.package or module.startswith(self.package + ".")
 
     def on_start(self, compile_event: event.Event) -> None:
-        opens = not any(self._opened) and self._ours(compile_event)
+        # a setting already on (numba's own environment variable, another listener) is
+        # left for whoever set it to restore
+        opens = not config.SLP_VECTORIZE and not any(self._opened) and self._ours(compile_event)
         if opens:
             self._saved = config.SLP_VECTORIZE
             config.SLP_VECTORIZE = 1
