@@ -193,11 +193,12 @@ def dose_state(members, seed, rows=300):
     return temperature_k, previous_k, previous_rate, dose, gate_k, rng
 
 
-@pytest.mark.parametrize("members", [1, 5])
+@pytest.mark.parametrize("members", [1, 5, 8])
 @pytest.mark.parametrize("edge_above_gate_k", [10.0, -60.0])
 def test_track_dose_equals_track_then_accumulate_dose_to_the_bit(members, edge_above_gate_k):
     """... and adds each particle's clipped excess above the window's upper edge, whether
-    that edge lies above the dose's gate or below it."""
+    that edge lies above the dose's gate or below it (one member, a batch, and the eight
+    members that have a pass of their own)."""
     from sls_env.dem.decomposition import PA12_KINETICS, accumulate_dose
     from sls_env.envs.tracking import (
         CONSTANT_NAMES,

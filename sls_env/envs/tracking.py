@@ -369,7 +369,115 @@ def track_dose(temperature_k, masks, particles, report, constants):
     severities of that substep are not defined."""
     if temperature_k.shape[1] == 1:
         return _track_dose_single(temperature_k, masks, particles, report, constants)
+    if temperature_k.shape[1] == 8:
+        return _track_dose_eight(temperature_k, masks, particles, report, constants)
     return _track_dose_batch(temperature_k, masks, particles, report, constants)
+
+
+@_compile
+def _track_dose_eight(temperature_k, masks, particles, report, constants):
+    """:func:`_track_dose_batch` of exactly eight members (the training recipe's batch, and
+    one AVX-512 register of temperatures): the members' running maxima, peaks, window
+    flags and finiteness probes as eight locals side by side, which the SLP vectorizer
+    (:mod:`~sls_env.dem.slp_vectorizer`) runs in vector lanes, and the rows indexed, not
+    sliced; the same operations in the same order as the general path, so the same
+    numbers (a LayerScan-v1 substep's pass 80–86 → 50 µs). Kept apart from the general
+    path: joined to it in one function, or with the row's dose and severity in a helper,
+    the compiled pass ran at 220–400 µs."""
+    rows, members = temperature_k.shape
+    (reached, exceeded, peak_k, dose, previous_k, previous_rate, severity, low_k, high_k, gate_k, log_prefactor,
+     activation_k, step_s) = _dose_books(masks, particles, constants)
+    open_severity = report[OPEN_SEVERITY_ROW]
+    top0 = top1 = top2 = top3 = top4 = top5 = top6 = top7 = -np.inf
+    probe0 = probe1 = probe2 = probe3 = probe4 = probe5 = probe6 = probe7 = 0.0
+    for i in range(rows):
+        v0, v1, v2, v3 = temperature_k[i, 0], temperature_k[i, 1], temperature_k[i, 2], temperature_k[i, 3]
+        v4, v5, v6, v7 = temperature_k[i, 4], temperature_k[i, 5], temperature_k[i, 6], temperature_k[i, 7]
+        s0, s1, s2, s3 = previous_k[i, 0], previous_k[i, 1], previous_k[i, 2], previous_k[i, 3]
+        s4, s5, s6, s7 = previous_k[i, 4], previous_k[i, 5], previous_k[i, 6], previous_k[i, 7]
+        top0 = top0 if top0 >= v0 else v0
+        top1 = top1 if top1 >= v1 else v1
+        top2 = top2 if top2 >= v2 else v2
+        top3 = top3 if top3 >= v3 else v3
+        top4 = top4 if top4 >= v4 else v4
+        top5 = top5 if top5 >= v5 else v5
+        top6 = top6 if top6 >= v6 else v6
+        top7 = top7 if top7 >= v7 else v7
+        tallest = peak_k[i, 0]
+        peak_k[i, 0] = tallest if tallest >= v0 else v0
+        tallest = peak_k[i, 1]
+        peak_k[i, 1] = tallest if tallest >= v1 else v1
+        tallest = peak_k[i, 2]
+        peak_k[i, 2] = tallest if tallest >= v2 else v2
+        tallest = peak_k[i, 3]
+        peak_k[i, 3] = tallest if tallest >= v3 else v3
+        tallest = peak_k[i, 4]
+        peak_k[i, 4] = tallest if tallest >= v4 else v4
+        tallest = peak_k[i, 5]
+        peak_k[i, 5] = tallest if tallest >= v5 else v5
+        tallest = peak_k[i, 6]
+        peak_k[i, 6] = tallest if tallest >= v6 else v6
+        tallest = peak_k[i, 7]
+        peak_k[i, 7] = tallest if tallest >= v7 else v7
+        probe0 += v0 * 0.0
+        probe1 += v1 * 0.0
+        probe2 += v2 * 0.0
+        probe3 += v3 * 0.0
+        probe4 += v4 * 0.0
+        probe5 += v5 * 0.0
+        probe6 += v6 * 0.0
+        probe7 += v7 * 0.0
+        reached[i, 0] = reached[i, 0] | (v0 >= low_k)
+        reached[i, 1] = reached[i, 1] | (v1 >= low_k)
+        reached[i, 2] = reached[i, 2] | (v2 >= low_k)
+        reached[i, 3] = reached[i, 3] | (v3 >= low_k)
+        reached[i, 4] = reached[i, 4] | (v4 >= low_k)
+        reached[i, 5] = reached[i, 5] | (v5 >= low_k)
+        reached[i, 6] = reached[i, 6] | (v6 >= low_k)
+        reached[i, 7] = reached[i, 7] | (v7 >= low_k)
+        exceeded[i, 0] = exceeded[i, 0] | (v0 > high_k)
+        exceeded[i, 1] = exceeded[i, 1] | (v1 > high_k)
+        exceeded[i, 2] = exceeded[i, 2] | (v2 > high_k)
+        exceeded[i, 3] = exceeded[i, 3] | (v3 > high_k)
+        exceeded[i, 4] = exceeded[i, 4] | (v4 > high_k)
+        exceeded[i, 5] = exceeded[i, 5] | (v5 > high_k)
+        exceeded[i, 6] = exceeded[i, 6] | (v6 > high_k)
+        exceeded[i, 7] = exceeded[i, 7] | (v7 > high_k)
+        warm = ((s0 > gate_k) | (v0 > gate_k) | (s1 > gate_k) | (v1 > gate_k) | (s2 > gate_k) | (v2 > gate_k)
+                | (s3 > gate_k) | (v3 > gate_k) | (s4 > gate_k) | (v4 > gate_k) | (s5 > gate_k) | (v5 > gate_k)
+                | (s6 > gate_k) | (v6 > gate_k) | (s7 > gate_k) | (v7 > gate_k))
+        hot = ((s0 > high_k) | (v0 > high_k) | (s1 > high_k) | (v1 > high_k) | (s2 > high_k) | (v2 > high_k)
+               | (s3 > high_k) | (v3 > high_k) | (s4 > high_k) | (v4 > high_k) | (s5 > high_k) | (v5 > high_k)
+               | (s6 > high_k) | (v6 > high_k) | (s7 > high_k) | (v7 > high_k))
+        if hot:
+            for b in range(members):
+                added = excess_integral(previous_k[i, b], temperature_k[i, b], high_k, step_s)
+                severity[i, b] += added
+                open_severity[b] += added
+        if warm:
+            for b in range(members):
+                start, end = previous_k[i, b], temperature_k[i, b]
+                if start > gate_k or end > gate_k:
+                    start_rate = previous_rate[i, b]
+                    if start_rate < 0.0:
+                        start_rate = _rate(start, log_prefactor, activation_k)
+                    end_rate = _rate(end, log_prefactor, activation_k)
+                    dose[i, b] += step_s * _log_mean_rate(start_rate, end_rate, start, end, activation_k)
+                    previous_rate[i, b] = end_rate
+                elif previous_rate[i, b] >= 0.0:
+                    previous_rate[i, b] = -1.0
+                previous_k[i, b] = end
+        else:
+            rate_row, start_row = previous_rate[i], previous_k[i]
+            for b in range(members):
+                held = rate_row[b]
+                rate_row[b] = -1.0 if held >= 0.0 else held
+                start_row[b] = temperature_k[i, b]
+    report[HOTTEST_ROW, 0], report[HOTTEST_ROW, 1] = top0 - ZERO_CELSIUS_K, top1 - ZERO_CELSIUS_K
+    report[HOTTEST_ROW, 2], report[HOTTEST_ROW, 3] = top2 - ZERO_CELSIUS_K, top3 - ZERO_CELSIUS_K
+    report[HOTTEST_ROW, 4], report[HOTTEST_ROW, 5] = top4 - ZERO_CELSIUS_K, top5 - ZERO_CELSIUS_K
+    report[HOTTEST_ROW, 6], report[HOTTEST_ROW, 7] = top6 - ZERO_CELSIUS_K, top7 - ZERO_CELSIUS_K
+    return np.isfinite(probe0 + probe1 + probe2 + probe3 + probe4 + probe5 + probe6 + probe7)
 
 
 @njit(cache=True, nogil=True, inline="always")
