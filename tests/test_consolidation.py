@@ -260,6 +260,45 @@ def test_necks_refreshed_only_where_due_stay_within_the_tolerance_on_the_physica
     assert state.consolidation.max() > 0.5 and state.refreshes - refreshes >= 30
 
 
+def test_an_advance_refreshes_the_due_particles_contacts_as_a_refresh_of_every_contact_would():
+    """An advance refreshes only the contacts of the particles whose growth outgrew its
+    allowance; the necks, conductances, active set, excess and allowances it leaves are
+    those of the refresh that visits every contact, to the bit."""
+    import copy
+
+    env = gym.make_vec("sls_env/LayerScan-v1", num_envs=3, vectorization_mode="vector_entry_point",
+                       difficulty="hard")
+    env.reset(seed=5)
+    for _ in range(30):
+        env.step(np.full((3, 1), 0.7, dtype=np.float32))
+    simulator = env.unwrapped._batch.simulator
+    state = simulator._consolidation
+    temperature_k = simulator._temperature_k + 40.0  # a hot substep: many particles outgrow their allowance
+    scale, duration_s = np.ones(3), 2e-5
+    fast, full = copy.deepcopy(state), copy.deepcopy(state)
+    fast_temperature, full_temperature = temperature_k.copy(), temperature_k.copy()
+    assert fast.advance(fast_temperature, duration_s, scale) in (True, False)
+    module = consolidation_module
+    module._exchange_excess(full._contacts, full._rows, full._active[0], full._excess, full._share, full._stale,
+                            full._share_key, scale, full._inverse_capacity, duration_s, full_temperature)
+    assert module._grow(full_temperature, duration_s, full._kinetics, full._radii, full.consolidation, full.melt,
+                        full._melt_term, full._rate, full._root_at_refresh, full._allowance, full._due, full._melting,
+                        full.melt, False, full._scratch)
+    due = int(full._due.sum())
+    assert 0 < due < len(full._due) // 2  # a refresh of some particles, not of all
+    module._refresh_contacts(full._contacts, full._rows, full._active, full._excess, full._stale, full._radii,
+                             full.consolidation, full._root_at_refresh, full._allowance, full._due,
+                             *full._refresh_arguments())
+    np.testing.assert_array_equal(fast_temperature, full_temperature)
+    assert fast._active[0] == full._active[0] > 0
+    for name in ("_neck_radius", "_conductance", "_lowest", "operator_w_k", "_excess", "_stale", "_above",
+                 "_allowance", "_root_at_refresh", "_due", "consolidation", "melt"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(full, name), err_msg=name)
+    np.testing.assert_array_equal(fast._rows[:fast._active[0]], full._rows[:full._active[0]])
+    assert not fast._touched.any()  # the marks of the contacts visited are cleared
+    assert not np.array_equal(full._neck_radius, state._neck_radius)  # the refresh moved some necks
+
+
 def test_a_reset_returns_members_to_loose_powder_and_the_operator_to_the_powders():
     simulator = Simulator(consolidating_scene(523.15, consolidation=Consolidation(rebuild_tolerance=0.0)), batch_size=2)
     cold = bed_conductivity_w_mk(simulator)

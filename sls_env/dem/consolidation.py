@@ -305,6 +305,15 @@ class ConsolidationState:
         self._share = np.zeros((edges, members))
         self._stale = np.ones(edges, dtype=np.bool_)
         self._above = np.zeros(edges, dtype=np.bool_)  # the contacts in the active set
+        # each particle's contacts, in order (rows touch_start[i]:touch_start[i + 1] of
+        # touch_contact), so that a refresh visits the due particles' contacts alone
+        ends = np.concatenate([contacts[:, 0], contacts[:, 1]])
+        order = np.argsort(ends, kind="stable")
+        self._touch_contact = np.ascontiguousarray(np.concatenate([np.arange(edges)] * 2)[order], dtype=np.int64)
+        self._touch_start = np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=count))]).astype(np.int64)
+        self._touched = np.zeros(edges, dtype=np.bool_)
+        self._touching = np.empty(edges, dtype=np.int64)
+        self._due_rows = np.empty(count, dtype=np.int64)
         self._share_key = np.full(1 + members, np.nan)  # the advance and scales the shares hold
         self.refreshes = 0
         self.rebuilds = 0
@@ -348,7 +357,8 @@ class ConsolidationState:
             np.asarray(conductivity_scale, dtype=float), self._inverse_capacity, float(duration_s), temperature_k,
             self._kinetics, self._radii, self.consolidation, self.melt, self._melt_term, self._rate,
             self._root_at_refresh, self._allowance, self._due, self._melting,
-            melted_fraction if given else self.melt, given, self._scratch, *self._refresh_arguments())
+            melted_fraction if given else self.melt, given, self._scratch, self._touch_start, self._touch_contact,
+            self._touched, self._touching, self._due_rows, *self._refresh_arguments())
         if outcome:
             self.refreshes += 1
             self.rebuilds += outcome == _REBUILT
@@ -498,21 +508,47 @@ tolerance (the caller rebuilds the operator)."""
 @njit(cache=True, nogil=True)
 def _advance(contacts, rows, active, excess, share, stale, share_key, scale, inverse_capacity, duration_s,
              temperature, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh, allowance, due,
-             melting, melted, follow_melted, scratch, geometry, neck, conductance, solid_w_mk, gas, nodes, weights,
-             lowest, operator, above, rebuild_tolerance, allowance_factor):
+             melting, melted, follow_melted, scratch, touch_start, touch_contact, touched, touching, due_rows,
+             geometry, neck, conductance, solid_w_mk, gas, nodes, weights, lowest, operator, above,
+             rebuild_tolerance, allowance_factor):
     """One advance's consolidation in a single call: the exchange of the excess over it,
-    the states' growth, and, where some state outgrew its allowance, the refresh; returns
-    0, :data:`_REFRESHED` or :data:`_REBUILT`."""
+    the states' growth, and, where some state outgrew its allowance, the refresh of the
+    due particles' contacts (:func:`_refresh_within`, the values of
+    :func:`_refresh_contacts` at the cost of those contacts: a few dozen particles are
+    due at a LayerScan substep, of 5000); returns 0, :data:`_REFRESHED` or
+    :data:`_REBUILT`."""
     _exchange_excess(contacts, rows, active[0], excess, share, stale, share_key, scale, inverse_capacity,
                      duration_s, temperature)
     if not _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh,
                  allowance, due, melting, melted, follow_melted, scratch):
         return 0
-    if _refresh_contacts(contacts, rows, active, excess, stale, radii, consolidation, root_at_refresh, allowance, due,
-                        geometry, neck, conductance, solid_w_mk, gas, nodes, weights, lowest, operator, above,
-                        rebuild_tolerance, allowance_factor):
+    particles, contacts_of_due = _due_contacts(due, touch_start, touch_contact, touched, touching, due_rows)
+    if _refresh_within(contacts, touching[:contacts_of_due], due_rows[:particles], rows, active, excess, stale, radii,
+                       consolidation, root_at_refresh, allowance, due, geometry, neck, conductance, solid_w_mk, gas,
+                       nodes, weights, lowest, operator, above, rebuild_tolerance, allowance_factor):
         return _REBUILT
     return _REFRESHED
+
+
+@njit(cache=True, nogil=True)
+def _due_contacts(due, touch_start, touch_contact, touched, touching, due_rows):
+    """The due particles into ``due_rows`` and every contact of theirs, once each, into
+    ``touching`` (``touched`` marks them on the way and is left clear); returns how many
+    of each."""
+    particles = contacts_of_due = 0
+    for i in range(due.shape[0]):
+        if due[i]:
+            due_rows[particles] = i
+            particles += 1
+            for q in range(touch_start[i], touch_start[i + 1]):
+                p = touch_contact[q]
+                if not touched[p]:
+                    touched[p] = True
+                    touching[contacts_of_due] = p
+                    contacts_of_due += 1
+    for q in range(contacts_of_due):
+        touched[touching[q]] = False
+    return particles, contacts_of_due
 
 
 @njit(cache=True, nogil=True, inline="always")
