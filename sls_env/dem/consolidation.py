@@ -295,7 +295,7 @@ class ConsolidationState:
         # β·(1 − M)ⁿ as of each particle's M: M moves in only a third of the molten
         # particles' substeps, so the power is taken only where it moved
         self._melt_term = np.zeros((count, members))
-        self._scratch = np.zeros((2, count, members))  # the exponentials' arguments and results
+        self._scratch = np.zeros((3, count, members))  # the exponentials' arguments and results, flags
         self._rows = np.empty(edges, dtype=np.int64)  # the contacts some member conducts more through, in order
         self._active = np.zeros(1, dtype=np.int64)  # how many of them
         self._excess = np.zeros((edges, members))
@@ -388,7 +388,7 @@ class ConsolidationState:
         members = self.consolidation.shape[1]
         states = {name: np.ascontiguousarray(getattr(self, attribute)[rows]) for name, attribute in _GROWTH_STATES}
         states["radii"] = np.ascontiguousarray(self._radii[rows])
-        states["scratch"] = np.zeros((2, len(rows), members))
+        states["scratch"] = np.zeros((3, len(rows), members))
         return states
 
     def grow_rows(self, states, temperature_k, duration_s, melted_fraction=None):
@@ -713,7 +713,7 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
     as of ``melt``, and is taken afresh only where M moved.
 
     The exponentials run in passes of their own over the rows from the first particle
-    some member melts to the last, through ``scratch`` ``(2, N, B)``: :func:`_exp` and
+    some member melts to the last, through ``scratch`` ``(3, N, B)``: :func:`_exp` and
     :func:`_expm1` are arithmetic, which the compiler runs in vector lanes over a flat
     loop of two arrays (the members of one particle, with their many arrays, are too few
     and too entangled for it), within 2 ulp of the C library's."""
@@ -733,30 +733,27 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
                 continue
             melting[i] = True
         first, last = min(first, i), i
-        for b in range(members):
-            t = temperature[i, b]
-            held = melt[i, b]
-            m = held
-            if follow_melted:
-                m = melted[i, b]
-            elif t > onset:
-                m = max(m, min((t - onset) / span, 1.0))
-            if m != held:
-                melt[i, b] = m
-                melt_term[i, b] = coefficient * _power(1.0 - m, exponent)
-            exponent_of[i, b] = -activation / t - melt_term[i, b]
     if last < 0:
         return False
     # flat views over whole rows, indexed from 0: a slice of rows loses its layout, an
     # index from an offset its sign, and either loop then its lanes
     start, stop = first * members, (last + 1) * members
     arrhenius = exponent_of.reshape(-1)[start:stop]
+    hot = temperature.reshape(-1)[start:stop]
+    # without a melt to follow, ``melted`` is M itself, which the pass writes: it reads T
+    # in its place (and ignores it), so that no argument it writes aliases one it reads
+    _melt_and_exponents(hot, melt.reshape(-1)[start:stop], melted.reshape(-1)[start:stop] if follow_melted else hot,
+                        follow_melted, melt_term.reshape(-1)[start:stop], kinetics, arrhenius)
     _exp_in_place(arrhenius)
     if frenkel <= 0.0:
         relax, held_rate = decay.reshape(-1)[start:stop], rate.reshape(-1)[start:stop]
         for k in range(relax.shape[0]):
             relax[k] = -0.5 * (held_rate[k] + constant * arrhenius[k]) * duration_s
         _expm1_in_place(relax)
+        return _relax_states(first, last, melting, constant, members, melt.reshape(-1)[start:stop], arrhenius,
+                             relax, held_rate, consolidation.reshape(-1)[start:stop],
+                             root_at_refresh.reshape(-1)[start:stop], allowance.reshape(-1)[start:stop], due,
+                             scratch[2].reshape(-1)[start:stop])
     grew = False
     for i in range(first, last + 1):
         if not melting[i]:
@@ -766,17 +763,69 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
             if m <= 0.0:
                 continue
             c = consolidation[i, b]
-            if frenkel > 0.0:
-                new_rate = constant * exponent_of[i, b] * m / radii[i]
-                c = min(c + 0.5 * (rate[i, b] + new_rate) * duration_s, 1.0)
-            else:
-                new_rate = constant * exponent_of[i, b]
-                c = c - (1.0 - c) * decay[i, b]
+            new_rate = constant * exponent_of[i, b] * m / radii[i]
+            c = min(c + 0.5 * (rate[i, b] + new_rate) * duration_s, 1.0)
             rate[i, b] = new_rate
             consolidation[i, b] = c
             if math.sqrt(c) - root_at_refresh[i, b] > allowance[i, b]:
                 due[i] = True
                 grew = True
+    return grew
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _melt_and_exponents(temperature, melt, melted, follow_melted, melt_term, kinetics, out):
+    """:func:`_grow`'s melt step over flat rows: M rises to the melted share of T (or is
+    ``melted``, with ``follow_melted``), β·(1 − M)ⁿ is taken afresh where M moved, and
+    out = −E/T − β(1 − M)ⁿ. Plain selects, which run in vector lanes where a branch per
+    entry (M moves in about a third of them, at random) kept the loop scalar and
+    mispredicted; numba's default error model would also test every division for a zero
+    divisor, a branch of its own, where the numpy model divides as IEEE 754 does (T is
+    never 0 K here). Rows no member melts are below the onset in every member and hold
+    M = 0, so they keep their M and β-term."""
+    constant, activation, coefficient, exponent, onset, span, frenkel = kinetics
+    fourth = exponent == 4.0
+    for k in range(out.shape[0]):
+        t, held = temperature[k], melt[k]
+        ramp = max(held, min((t - onset) / span, 1.0)) if t > onset else held
+        m = melted[k] if follow_melted else ramp
+        left = 1.0 - m
+        square = left * left
+        term = coefficient * (square * square if fourth else _power(left, exponent))
+        moved = m != held
+        melt[k] = m
+        melt_term[k] = term if moved else melt_term[k]
+        out[k] = -activation / t - melt_term[k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _relax_states(first, last, melting, constant, members, melt, arrhenius, decay, rate, consolidation,
+                  root_at_refresh, allowance, due, outgrew):
+    """Childs–Tontowi's step of :func:`_grow` over the flat rows ``first..last``: where
+    M > 0, C relaxes by its decay and k takes the new rate; ``outgrew`` (a flat scratch of
+    its own: an argument that may alias another makes the compiled loop fall back to its
+    scalar version) marks where √C passed its allowance, and its rows are marked ``due``.
+    Plain selects over the flat rows, which run in vector lanes (√C included), where a
+    branch per entry kept them scalar; entries with M = 0 keep their C and k, as rows no
+    member melts do (their M is 0). Returns whether any row is due."""
+    for k in range(melt.shape[0]):
+        active = melt[k] > 0.0
+        c = consolidation[k]
+        relaxed = c - (1.0 - c) * decay[k]
+        rate[k] = constant * arrhenius[k] if active else rate[k]
+        consolidation[k] = relaxed if active else c
+        passed = math.sqrt(relaxed) - root_at_refresh[k] > allowance[k]
+        outgrew[k] = 1.0 if active & passed else 0.0
+    grew = False
+    for i in range(first, last + 1):
+        if not melting[i]:
+            continue
+        base = (i - first) * members
+        for b in range(members):
+            if outgrew[base + b] != 0.0:
+                due[i] = True
+                grew = True
+                break
     return grew
 
 
