@@ -561,50 +561,78 @@ def settle_melting_mixture(temperature_k, fraction, front_k, excess_k, latent_k,
     A particle that melts further has its root on the melting curve, where the equation
     is G(T) = T + F(T)(λ + κ(T − T_p)) = T_raw + e_old whatever the particle: the inverse
     table of G (:func:`mixture_inverse_table`) gives the guess, one Newton step polishes
-    it, and :func:`_mixture_root` takes over where that step is not small."""
-    rows, members = temperature_k.shape
+    it, and :func:`_mixture_root` takes over where that step is not small.
+
+    Most entries of a bed under a beam settle at the melted fraction they hold, below
+    their melt front: a first pass settles those in plain selects over the flat ``(N·B,)``
+    views (:func:`_settle_at_held_fraction`, in vector lanes) and marks the rest, which a
+    second pass solves one by one; the same arithmetic as entry by entry. The second
+    pass is written out here, not in a helper: numba's inlining of a helper that takes
+    the arrays counts each of them in and out of its references at every call, which cost
+    more than the solve (tried: 3.5× slower)."""
+    temperature, held_fraction = temperature_k.reshape(-1), fraction.reshape(-1)
+    fronts, excesses = front_k.reshape(-1), excess_k.reshape(-1)
+    melting = np.empty(temperature.shape[0], dtype=np.bool_)
+    _settle_at_held_fraction(temperature, held_fraction, fronts, excesses, latent_k - excess * reference_k, excess,
+                             onset_k, end_k, melting)
     level_intervals = level_temperature_k.shape[0] - 1
-    for i in range(rows):
-        for b in range(members):
-            raw = temperature_k[i, b]
-            old = fraction[i, b]
-            if old == 0.0 and not raw > onset_k:  # solid and below the onset; a NaN passes on untouched
-                continue
-            level = raw + excess_k[i, b]
-            # the temperature of this enthalpy at the melted fraction held
-            held = (level - old * (latent_k - excess * reference_k)) / (1.0 + excess * old)
-            front = front_k[i, b]
-            if not held > front or front >= end_k:
-                temperature_k[i, b] = held
-                excess_k[i, b] = level - held
-                continue
-            all_melted = (level - latent_k + excess * reference_k) / (1.0 + excess)
-            if all_melted >= end_k:
-                temperature_k[i, b] = all_melted
-                fraction[i, b] = 1.0
-                front_k[i, b] = end_k
-                excess_k[i, b] = level - all_melted
-                continue
-            high = min(held, end_k)
-            k, t = _interval(level, level_low_k, level_per_k, level_intervals)
-            current = min(max(_hermite(k, t, level_temperature_k, level_slopes), front), high)
-            melted, rate = _fraction_and_rate(current, onset_k, end_k, per_k, values, slopes)
-            latent = latent_k + excess * (current - reference_k)
-            step = (current + melted * latent - level) / (1.0 + rate * latent + excess * melted)
-            if abs(step) <= POLISH_LIMIT_K:
-                # the root is then within ≈ |G''/G'|·step²/2 ≲ 1e-12 K of this step's end
-                current -= step
-                melted -= rate * step
-            else:
-                current = _mixture_root(level, front, high, latent_k, excess, reference_k, onset_k, end_k, per_k,
-                                        values, slopes)
-                melted = _melted_fraction(current, onset_k, end_k, per_k, values, slopes)
-            melted = min(melted, 1.0)
-            if not melted > old:
-                temperature_k[i, b] = held
-                excess_k[i, b] = level - held
-                continue
-            temperature_k[i, b] = current
-            fraction[i, b] = melted
-            front_k[i, b] = current
-            excess_k[i, b] = level - current
+    for k in range(temperature.shape[0]):
+        if not melting[k]:
+            continue
+        old = held_fraction[k]
+        level = temperature[k] + excesses[k]
+        held = (level - old * (latent_k - excess * reference_k)) / (1.0 + excess * old)
+        front = fronts[k]
+        all_melted = (level - latent_k + excess * reference_k) / (1.0 + excess)
+        if all_melted >= end_k:
+            temperature[k] = all_melted
+            held_fraction[k] = 1.0
+            fronts[k] = end_k
+            excesses[k] = level - all_melted
+            continue
+        high = min(held, end_k)
+        interval, t = _interval(level, level_low_k, level_per_k, level_intervals)
+        current = min(max(_hermite(interval, t, level_temperature_k, level_slopes), front), high)
+        melted, rate = _fraction_and_rate(current, onset_k, end_k, per_k, values, slopes)
+        latent = latent_k + excess * (current - reference_k)
+        step = (current + melted * latent - level) / (1.0 + rate * latent + excess * melted)
+        if abs(step) <= POLISH_LIMIT_K:
+            # the root is then within ≈ |G''/G'|·step²/2 ≲ 1e-12 K of this step's end
+            current -= step
+            melted -= rate * step
+        else:
+            current = _mixture_root(level, front, high, latent_k, excess, reference_k, onset_k, end_k, per_k, values,
+                                    slopes)
+            melted = _melted_fraction(current, onset_k, end_k, per_k, values, slopes)
+        melted = min(melted, 1.0)
+        if not melted > old:
+            temperature[k] = held
+            excesses[k] = level - held
+            continue
+        temperature[k] = current
+        held_fraction[k] = melted
+        fronts[k] = current
+        excesses[k] = level - current
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _settle_at_held_fraction(temperature, fraction, front_k, excess_k, held_latent_k, excess, onset_k, end_k,
+                             melting):
+    """:func:`settle_melting_mixture`'s first pass: each flat entry that is molten or above
+    the onset and whose enthalpy at the fraction it holds lies at or below its melt front
+    (or whose front has reached the end of the melt) settles there; ``melting`` marks
+    those that melt further. Plain selects (``|`` and ``&``, not "or" and "and", whose
+    branches would keep the loop scalar) under numpy's error model (numba's default would
+    test each division for a zero divisor, another branch); a NaN passes on untouched or
+    settles at its held fraction, as entry by entry."""
+    for k in range(temperature.shape[0]):
+        raw, old, held_excess, front = temperature[k], fraction[k], excess_k[k], front_k[k]
+        level = raw + held_excess
+        # the temperature of this enthalpy at the melted fraction held
+        held = (level - old * held_latent_k) / (1.0 + excess * old)
+        settles = (old != 0.0) | (raw > onset_k)  # else solid below the onset
+        on_held = (not held > front) | (front >= end_k)
+        at_held = settles & on_held
+        temperature[k] = held if at_held else raw
+        excess_k[k] = level - held if at_held else held_excess
+        melting[k] = settles & (not on_held)
