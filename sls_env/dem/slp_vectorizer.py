@@ -13,9 +13,11 @@ same to the bit; what changes is the speed (the 8-member LayerScan heat pass, me
 2.1× in isolation).
 
 numba reads its ``SLP_VECTORIZE`` setting each time it builds an optimisation pipeline,
-so :class:`SLPWhileCompiling` sets it for the duration of each compilation that one of
-this package's kernels starts (and of the kernels that compilation compiles on the way),
-and restores it after: other numba code in the process keeps numba's default. The
+so :class:`SLPWhileCompiling` sets it for the duration of the compilation of each kernel
+written for it (:data:`SLP_KERNELS`, and of what that compilation compiles on the way),
+and restores it after: every other kernel, here or elsewhere in the process, keeps
+numba's default. The vectorizer is kept to those kernels because the others gained
+nothing from it (consolidation's, measured) while it lengthens every compilation. The
 miscompilation guard is the test suite: every env's recorded trajectory
 (``tests/test_recorded_trajectories.py``) and the kernels' agreement with their numpy
 expressions are checked on the code compiled this way. A kernel loaded from the disk
@@ -24,20 +26,29 @@ cache runs whatever code the cache holds.
 
 from numba.core import config, event
 
+SLP_KERNELS = frozenset({
+    "sls_env.dem.kernels._heat_rows",
+    "sls_env.dem.kernels._member_scaled_rows",
+    "sls_env.envs.tracking._track_dose_eight",
+})
+"""The kernels written as eight scalar lanes side by side for the SLP vectorizer, by
+module and name."""
+
 
 class SLPWhileCompiling(event.Listener):
     """Sets numba's ``SLP_VECTORIZE`` to 1 from the start of the outermost compilation of
-    a kernel of a module under ``package`` to its end, and back to 0, where it was 0."""
+    a kernel named in ``kernels`` (``module.qualname``) to its end, and back to 0, where
+    it was 0."""
 
-    def __init__(self, package: str = "sls_env") -> None:
-        self.package = package
+    def __init__(self, kernels=SLP_KERNELS) -> None:
+        self.kernels = frozenset(kernels)
         self._opened: list[bool] = []  # per compilation in progress: whether it switched SLP on
         self._saved = None
 
     def _ours(self, compile_event: event.Event) -> bool:
         function = getattr(compile_event.data.get("dispatcher"), "py_func", None)
-        module = getattr(function, "__module__", None) or ""
-        return module == self.package or module.startswith(self.package + ".")
+        name = f"{getattr(function, '__module__', '')}.{getattr(function, '__qualname__', '')}"
+        return name in self.kernels
 
     def on_start(self, compile_event: event.Event) -> None:
         # a setting already on (numba's own environment variable, another listener) is
