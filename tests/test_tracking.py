@@ -206,9 +206,10 @@ def test_track_dose_equals_track_then_accumulate_dose_to_the_bit(members, edge_a
         OPEN_SEVERITY_ROW,
         PARTICLE_NAMES,
         REPORT_NAMES,
-        track_dose,
+        dose_tracker,
     )
 
+    track_dose = dose_tracker(members)
     temperature_k, previous_k, previous_rate, dose, gate_k, rng = dose_state(members, 2)
     _, masks, _, _ = random_state(members, 3, rows=len(temperature_k))
     peak_k = temperature_k + rng.uniform(-20.0, 20.0, temperature_k.shape)

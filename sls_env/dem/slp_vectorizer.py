@@ -1,4 +1,4 @@
-"""LLVM's SLP vectorizer, switched on while this package's kernels compile.
+"""LLVM's SLP vectorizer, switched on while the kernels written for it compile.
 
 numba turns off LLVM's superword-level-parallelism (SLP) vectorizer by default since
 numba 0.57 (numba pull request 8852, after miscompilations reported in issues 8681 and

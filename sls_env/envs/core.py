@@ -77,12 +77,12 @@ from .tracking import (
     TRUNCATED_ROW,
     WINDOW_ROW,
     decomposition_counts,
+    dose_tracker,
     pack_settings,
     plan_lit,
     reset_books,
     summarise_books,
     track_and_close,
-    track_dose,
 )
 
 Floats = NDArray[np.float64]
@@ -297,6 +297,7 @@ class EpisodeBatch:
         if multirate is not None:  # the substeps advance the beam's neighbourhood alone
             multirate.open_step(self._columns)
             advance = multirate.substep
+        track_dose = dose_tracker(masks.shape[2])  # masks: (4, N, B)
         for beam in range(self.beam_substeps):
             # held over the beam substep's pieces; a still beam has one deposit
             deposit = share.deposit(self._columns[beam] if moves else None, absorbed * lit[beam])

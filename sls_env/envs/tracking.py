@@ -369,9 +369,14 @@ def track_dose(temperature_k, masks, particles, report, constants):
     severities of that substep are not defined."""
     if temperature_k.shape[1] == 1:
         return _track_dose_single(temperature_k, masks, particles, report, constants)
-    if temperature_k.shape[1] == 8:
-        return _track_dose_eight(temperature_k, masks, particles, report, constants)
     return _track_dose_batch(temperature_k, masks, particles, report, constants)
+
+
+def dose_tracker(members):
+    """The compiled :func:`track_dose` for a batch of ``members``: a batch of eight takes
+    :func:`_track_dose_eight`, the same numbers faster, chosen here rather than inside
+    :func:`track_dose` so that it compiles only in a process that runs such a batch."""
+    return _track_dose_eight if members == 8 else track_dose
 
 
 @_compile
