@@ -373,7 +373,7 @@ def _heat_rows(operator, source, scale, add_source, out, first, last, sums, memb
     of 12), and sums kept in arrays a store and a reload per entry. A batch of eight to
     fifteen members runs its first eight in eight such locals, which the SLP vectorizer
     makes one vector instruction an entry (:func:`_eight_member_sums`; 8-member LayerScan
-    pass 113 → 54–60 µs). Each member's arithmetic is the single member's, operation for
+    pass 122–176 → 67–71 µs, alternated). Each member's arithmetic is the single member's, operation for
     operation, except that the eight vector lanes may fuse a radiated heat's multiply and
     add where the scalar code rounds them apart (a few ulp). Walls and convection add
     only their constant g·T_w + hA·T_a here, their T-proportional parts being in M's
