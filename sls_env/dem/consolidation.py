@@ -716,8 +716,11 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
     some member melts to the last, through ``scratch`` ``(3, N, B)``: :func:`_exp` and
     :func:`_expm1` are arithmetic, which the compiler runs in vector lanes over a flat
     loop of two arrays (the members of one particle, with their many arrays, are too few
-    and too entangled for it), within 2 ulp of the C library's."""
-    constant, activation, coefficient, exponent, onset, span, frenkel = kinetics
+    and too entangled for it), within 2 ulp of the C library's. The melt step
+    (:func:`_melt_and_exponents`) and Childs–Tontowi's relaxation (:func:`_relax_states`)
+    run as flat passes of plain selects over the same rows; Frenkel's law stays row by
+    row."""
+    constant, onset, frenkel = kinetics[0], kinetics[4], kinetics[6]
     members = temperature.shape[1]
     exponent_of, decay = scratch[0], scratch[1]
     first, last = temperature.shape[0], -1
