@@ -62,7 +62,7 @@ def test_the_threaded_pass_computes_what_the_serial_one_does(threaded):
     laser = _laser_arrays(deposit, 5)
     source = simulator._temperature_k
     results = []
-    for mode in (False, threaded):
+    for mode in (None, threaded):  # None: the serial pass the envs' beds take
         out, flows = np.empty_like(source), np.zeros((4, 5))
         kernels._heat_pass(operator, *laser, source, 1e-4, True, out, flows, 1e-4, mode)
         results.append((out, flows))
@@ -72,6 +72,24 @@ def test_the_threaded_pass_computes_what_the_serial_one_does(threaded):
     scalars = operator.scalars
     gross_j = 1e-4 * scalars[kernels.WALL_K] * scalars[kernels.WALL_SUM]
     np.testing.assert_allclose(results[1][1], results[0][1], rtol=1e-12, atol=1e-13 * gross_j)
+
+
+def test_a_serial_pass_leaves_the_threaded_rows_out_of_its_compiled_code():
+    """A bed too small for threads passes ``threaded=None``, and the pass compiled for it
+    calls the serial rows only: compiling the threaded ones as well cost 5–6 s of every
+    signature's cold start."""
+    from sls_env.dem.integrators import _laser_arrays, _threaded
+
+    simulator = Simulator(paper_scene(), batch_size=2)
+    source = simulator._temperature_k
+    assert _threaded(source) is None
+    out, flows = np.empty_like(source), np.zeros((4, 2))
+    kernels._heat_pass(simulator.heat_model.kernel_operator(), *_laser_arrays(None, 2), source, 1e-4, True, out,
+                       flows, 1e-4, None)
+    serial = [signature for signature in kernels._heat_pass.signatures if str(signature[-2]) == "none"]
+    code = kernels._heat_pass.inspect_llvm(serial[0])
+    assert "7kernels10_heat_rows" in code  # numba's mangled name of the serial rows
+    assert "heat_rows_threaded" not in code
 
 
 def test_substep_counts_match_between_backends():

@@ -131,7 +131,9 @@ def _require_scaled_members(member_conduction, members):
 
 
 def _threaded(temperature_k):
-    return temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS
+    """The kernels' ``threaded``: True for a bed large enough to share among threads, else
+    None, which keeps the threaded pass out of the compiled code (:func:`kernels._heat_pass`)."""
+    return True if temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS else None
 
 
 def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_w, ledger):
@@ -306,7 +308,7 @@ class RKL2:
         if work is None or work.shape[1:] != shape:
             work = self._work = np.empty((5, *shape))
         return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work, shared.flows,
-                shape[0] >= kernels.THREADED_MIN_ROWS, *shared.arguments)
+                True if shape[0] >= kernels.THREADED_MIN_ROWS else None, *shared.arguments)
 
     def count_taken(self, passes, rounds):
         """Counts the stage passes and rounds of an advance made through

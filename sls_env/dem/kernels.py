@@ -786,10 +786,16 @@ def _heat_pass(operator, laser_rows, laser_share, laser_power_w, source, scale, 
     """out = [source +] scale·C⁻¹·q(source), q the whole heat rate (W), and book_scale ×
     each effect's heat flow added to ``flows``: the walls' T_w·Σg − Σg·T (convection
     likewise), the radiated heat, and the laser's, which a scatter over the lit
-    particles adds last. ``threaded`` shares the rows among numba's threads."""
+    particles adds last. ``threaded`` True shares the rows among numba's threads; None
+    runs them on this one and leaves the threaded rows out of the compiled code (numba
+    drops a branch on an argument's ``is None`` where the argument is None), so that a
+    bed too small for threads never compiles them: 5–6 s of every signature's cold start.
+    False works as None but compiles both."""
     rows, members = source.shape
     sums = np.zeros((3, members))
-    if threaded:
+    if threaded is None:
+        _heat_rows(operator, source, scale, add_source, out, 0, rows, sums, member_conduction)
+    elif threaded:
         _heat_rows_threaded(operator, source, scale, add_source, out, sums, member_conduction)
     else:
         _heat_rows(operator, source, scale, add_source, out, 0, rows, sums, member_conduction)
@@ -1129,7 +1135,8 @@ def rkl2_advance(operator, member_conduction, laser_rows, laser_share, laser_pow
             member_hottest_k(base, operator, hottest)
         else:
             member_extremes(base, extremes)
-            hottest[:] = rate_high  # the hottest particle (the extremes now hold T)
+            for b in range(members):  # element by element: a slice copy compiles its shape check's message
+                hottest[b] = rate_high[b]  # the hottest particle (the extremes now hold T)
         for b in range(members):
             span[b] = hottest[b] - coldest if coldest == coldest else 0.0
         # first try: every member's whole remaining step, its stiffness at the predicted end
@@ -1239,8 +1246,10 @@ def rkl2_advance(operator, member_conduction, laser_rows, laser_share, laser_pow
                 left_s[b] -= piece[b]
         if last:
             break
-        work[0, :, :] = current
         base = work[0]
+        for i in range(rows):
+            for b in range(members):
+                base[i, b] = current[i, b]
     return passes, rounds
 
 

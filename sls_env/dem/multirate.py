@@ -413,7 +413,7 @@ class MultirateStep:
         laser_rows = remap_laser_rows(deposit.rows, self._near_of)
         kernels.rkl2_advance_spread(*near.arguments, model.member_conduction, laser_rows, deposit.share,
                                     deposit.power_w, before, 1, float(duration_s), STABILITY_SAFETY, 0,
-                                    self.tolerance_k, out, self._work, flows, False)
+                                    self.tolerance_k, out, self._work, flows, None)
         interface_heat_j(before, out, near.inverse_capacity, near.kept, flows, self._heat_in_j)
         book = simulator.ledger.open_flow_rows(model.booked_rows_with_laser)
         book += flows
@@ -488,7 +488,7 @@ class MultirateStep:
         no_rows, no_share = np.empty((2, 0), dtype=np.int64), np.empty(0)
         kernels.rkl2_advance_spread(*far.arguments, model.member_conduction, no_rows, no_share,
                                     np.zeros(start.shape[1]), start, 1, float(duration_s), STABILITY_SAFETY, 0,
-                                    self.tolerance_k, out, np.empty((5, *start.shape)), flows, False)
+                                    self.tolerance_k, out, np.empty((5, *start.shape)), flows, None)
         far_in = np.zeros(start.shape[1])
         interface_heat_j(start, out, far.inverse_capacity, far.kept, flows, far_in)
         book = simulator.ledger.open_flow_rows(model.booked_rows)

@@ -25,13 +25,12 @@ if TYPE_CHECKING:
     from ..dem.simulator import Simulator
 
 
-NUMBER_NAMES = ("count", "step_s", "safety", "minimum_stages", "tolerance_k", "threaded", "substep_s")
+NUMBER_NAMES = ("count", "step_s", "safety", "minimum_stages", "tolerance_k", "substep_s")
 """Entries of :func:`still_step`'s ``numbers``: :func:`~sls_env.dem.kernels.rkl2_advance`'s
-steps, their length (s), its safety, least stages, tolerance (K) and whether it shares
-rows among threads (the whole numbers and the flag held as floats, exactly), and the
-control step's one integration substep, s. One array crosses into the call where seven
-numbers would each be typed."""
-COUNT, STEP_S, SAFETY, MINIMUM_STAGES, TOLERANCE_K, THREADED, SUBSTEP_S = range(len(NUMBER_NAMES))
+steps, their length (s), its safety, least stages and tolerance (K) (the whole numbers
+held as floats, exactly), and the control step's one integration substep, s. One array
+crosses into the call where six numbers would each be typed."""
+COUNT, STEP_S, SAFETY, MINIMUM_STAGES, TOLERANCE_K, SUBSTEP_S = range(len(NUMBER_NAMES))
 
 BEAM_NAMES = ("absorbed_scale", "gain", "delivered_j")
 """Rows of :func:`still_step`'s ``beam`` ``(3, B)``: each member's gain × absorption
@@ -41,19 +40,20 @@ ABSORBED_SCALE, GAIN, DELIVERED_J = range(len(BEAM_NAMES))
 
 
 @njit(cache=True, nogil=True)
-def still_step(temperature, out, power_w, numbers, work, flows, neighbour_index, neighbour_w_k, inverse_capacity,
-               boundary_slot, boundary_coefficient, radiation_index, stability_rates, scalars, row_start, row_column,
-               row_w_k, member_conduction, laser_rows, laser_share, laser_power_w, beam, masks, particles,
-               watched_rows, patch_index, settings, state, observation, report, features, lit_share, constants,
-               coax_rows, coax_particle, coax_weight):
+def still_step(temperature, out, power_w, numbers, work, flows, threaded, neighbour_index, neighbour_w_k,
+               inverse_capacity, boundary_slot, boundary_coefficient, radiation_index, stability_rates, scalars,
+               row_start, row_column, row_w_k, member_conduction, laser_rows, laser_share, laser_power_w, beam,
+               masks, particles, watched_rows, patch_index, settings, state, observation, report, features,
+               lit_share, constants, coax_rows, coax_particle, coax_weight):
     """One control step of a still beam: each member's absorbed power
     ``power_w · absorbed_scale · lit`` written into the deposit's ``laser_power_w`` (the
     beam share's :meth:`~sls_env.dem.beam_share.BeamShare.open_step` and ``deposit``),
     the energy its laser delivers ``lit · power_w · gain · substep_s`` into ``beam``'s
     last row (``close_step``), :func:`~sls_env.dem.kernels.rkl2_advance` from
     ``temperature`` into ``out``, then :func:`~sls_env.envs.tracking.track_and_close`
-    of ``out`` (``numbers``: :data:`NUMBER_NAMES`; ``beam``: :data:`BEAM_NAMES`).
-    Returns ``(passes, rounds, finite)``."""
+    of ``out`` (``numbers``: :data:`NUMBER_NAMES`; ``beam``: :data:`BEAM_NAMES`;
+    ``threaded``: the advance's, True or None, so that a bed too small for threads does
+    not compile them). Returns ``(passes, rounds, finite)``."""
     last_lit, substep_s = report.shape[0] - 1, numbers[SUBSTEP_S]
     absorbed_scale, gain, delivered_j = beam[ABSORBED_SCALE], beam[GAIN], beam[DELIVERED_J]
     for b in range(power_w.shape[0]):
@@ -63,7 +63,7 @@ def still_step(temperature, out, power_w, numbers, work, flows, neighbour_index,
                             radiation_index, stability_rates, scalars, row_start, row_column, row_w_k)
     passes, rounds = rkl2_advance(operator, member_conduction, laser_rows, laser_share, laser_power_w, temperature,
                                   int(numbers[COUNT]), numbers[STEP_S], numbers[SAFETY], int(numbers[MINIMUM_STAGES]),
-                                  numbers[TOLERANCE_K], out, work, flows, numbers[THREADED] != 0.0)
+                                  numbers[TOLERANCE_K], out, work, flows, threaded)
     finite = track_and_close(out, masks, particles, watched_rows, patch_index, power_w, settings, state, observation,
                              report, features, lit_share, delivered_j, constants, coax_rows, coax_particle, coax_weight)
     return passes, rounds, finite
@@ -111,10 +111,10 @@ class StillStep:
         if heat is None:
             return False
         count, step_s, safety, minimum_stages, tolerance_k, work, flows, threaded, *operator = heat
-        numbers = np.array([count, step_s, safety, minimum_stages, tolerance_k, threaded, self._substep_s], dtype=float)
+        numbers = np.array([count, step_s, safety, minimum_stages, tolerance_k, self._substep_s], dtype=float)
         self._beam[ABSORBED_SCALE], self._beam[GAIN] = absorbed_scale, gain
         self._operator = model.kernel_operator()
-        self._arguments = (numbers, work, flows, *operator, self._beam,
+        self._arguments = (numbers, work, flows, threaded, *operator, self._beam,
                            *batch.close_arguments(batch.schedule.patch_particles_at(batch.step_count)))
         return True
 
