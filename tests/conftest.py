@@ -29,21 +29,30 @@ def compiled_kernels():
     before its first test, so that they are in numba's cache by the time a subprocess
     needs them: from an empty cache (a fresh clone) a command started by a test otherwise
     compiles them again itself, inside the test's time limits. With a warm cache this
-    only loads them."""
+    only loads them.
+
+    Every other worker warms them in the opposite order: numba looks in its disk cache
+    before it compiles a signature, so two workers starting on an empty cache each compile
+    what the other has not written yet, where in the same order both compiled everything
+    (two workers' warm-up 73 s → 55–60 s of wall, two alternated rounds)."""
     import gymnasium as gym
     import numpy as np
 
     import sls_env  # noqa: F401 (registers the envs)
 
-    for env_id, difficulty in WARMED_TASKS:
-        for members in (1, 2):
-            env = gym.make_vec(env_id, num_envs=members, vectorization_mode="vector_entry_point",
-                               difficulty=difficulty)
-            env.reset(seed=0)
-            for _ in range(3):
-                env.step(np.zeros((members, 1), np.float32))
-            env.close()
-        single = gym.make(env_id, difficulty=difficulty)
-        single.reset(seed=0)
-        single.step(np.zeros(1, np.float32))
-        single.close()
+    runs = [(env_id, difficulty, members) for env_id, difficulty in WARMED_TASKS for members in (1, 2, None)]
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    if worker[2:].isdigit() and int(worker[2:]) % 2:
+        runs.reverse()
+    for env_id, difficulty, members in runs:
+        if members is None:
+            single = gym.make(env_id, difficulty=difficulty)
+            single.reset(seed=0)
+            single.step(np.zeros(1, np.float32))
+            single.close()
+            continue
+        env = gym.make_vec(env_id, num_envs=members, vectorization_mode="vector_entry_point", difficulty=difficulty)
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(np.zeros((members, 1), np.float32))
+        env.close()
