@@ -82,7 +82,7 @@ def test_a_serial_pass_leaves_the_threaded_rows_out_of_its_compiled_code():
 
     simulator = Simulator(paper_scene(), batch_size=2)
     source = simulator._temperature_k
-    assert _threaded(source) is None
+    assert _threaded(source.shape[0]) is None
     out, flows = np.empty_like(source), np.zeros((4, 2))
     kernels._heat_pass(simulator.heat_model.kernel_operator(), *_laser_arrays(None, 2), source, 1e-4, True, out,
                        flows, 1e-4, None)

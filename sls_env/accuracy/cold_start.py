@@ -16,7 +16,8 @@ import os
 import subprocess
 import sys
 import tempfile
-from statistics import median
+
+from .timing import median_and_range
 
 DEFAULT_ENVS = ("sls_env/StaticSpot-v1", "sls_env/ScanTrack-v2", "sls_env/LayerScan-v2")
 
@@ -81,21 +82,21 @@ def cold_and_warm(runs, repeats):
     return samples
 
 
-def _spread(values):
-    return f"{median(values):7.2f} [{min(values):.2f}, {max(values):.2f}]"
-
-
 def report(samples):
     """The table :func:`cold_and_warm`'s samples make: one line per env and members."""
     lines = ["first step (make, reset, step), seconds: median [min, max] over the runs",
              f"{'env':32s} {'members':>7s}  {'cold':>22s}  {'of it compiling':>22s}  {'warm':>22s}"]
     cold, warm = samples["cold"], samples["warm"]
+
+    def row(label, members, seconds, compiling_s, warm_s):
+        return (f"{label:32s} {members:>7}  {median_and_range(seconds):>22s}  {median_and_range(compiling_s):>22s}  "
+                f"{median_and_range(warm_s):>22s}")
+
     for k, (env_id, members, _, _) in enumerate(cold[0]):
-        lines.append(f"{env_id:32s} {members:7d}  {_spread([run[k][2] for run in cold]):>22s}  "
-                     f"{_spread([run[k][3] for run in cold]):>22s}  {_spread([run[k][2] for run in warm]):>22s}")
-    totals = [sum(step[2] for step in run) for run in cold], [sum(step[2] for step in run) for run in warm]
-    lines.append(f"{'all, in one process':32s} {'':7s}  {_spread(totals[0]):>22s}  "
-                 f"{_spread([sum(step[3] for step in run) for run in cold]):>22s}  {_spread(totals[1]):>22s}")
+        lines.append(row(env_id, members, [run[k][2] for run in cold], [run[k][3] for run in cold],
+                         [run[k][2] for run in warm]))
+    lines.append(row("all, in one process", "", [sum(step[2] for step in run) for run in cold],
+                     [sum(step[3] for step in run) for run in cold], [sum(step[2] for step in run) for run in warm]))
     return "\n".join(lines)
 
 

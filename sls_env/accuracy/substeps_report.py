@@ -8,11 +8,11 @@ from pathlib import Path
 from statistics import median
 
 import matplotlib
-import numpy as np
 
 from ..dem.files import open_whole, write_text_whole, write_whole
 from ..tasks.layer_scan import LAYER_SUBSTEP_TRAVEL_M
 from .beam_substeps import POLICIES, REFERENCE_TRAVEL_M, VECTOR_ENVS
+from .timing import median_and_range
 
 FIGURE_DPI = 110
 """Resolution of the figure, dots per inch."""
@@ -39,11 +39,6 @@ def write_csv(path, study):
             writer.writerow((f"{split.travel_m * 1e6:g}", split.substeps, seed, policy, f"{split.deviation_k[k]:.6g}",
                              f"{split.sintered[k]:.6g}", f"{split.degraded[k]:.6g}", f"{split.energy[k]:.3g}",
                              f"{split.step_s[k] * 1e3:.6g}"))
-
-
-def _spread(values, scale=1.0, digits=2):
-    values = np.asarray(values, dtype=float) * scale
-    return f"{np.median(values):.{digits}f} [{values.min():.{digits}f}, {values.max():.{digits}f}]"
 
 
 def plot(path, study):
@@ -157,8 +152,9 @@ def write_report(doc_path, study, figure_path, csv_path, command):
         name = f"{split.travel_m * 1e6:g} µm" + (" (reference)" if split.reference else "") + (
             " (the env's)" if split.travel_m == LAYER_SUBSTEP_TRAVEL_M else "")
         lines.append(
-            f"| {name} | {split.substeps} | {_spread(split.deviation_k)} | {_spread(split.sintered, digits=3)} | "
-            f"{_spread(split.degraded, digits=4)} | {max(abs(e) for e in split.energy):.1e} | "
+            f"| {name} | {split.substeps} | {median_and_range(split.deviation_k)} | "
+            f"{median_and_range(split.sintered, digits=3)} | "
+            f"{median_and_range(split.degraded, digits=4)} | {max(abs(e) for e in split.energy):.1e} | "
             f"{median(split.step_s) * 1e3:.2f} | {vector} | {'–' if bound is None else f'{bound:.3f}'} |")
     if study.pendulum_ppo_steps_per_s:
         rates = study.pendulum_ppo_steps_per_s

@@ -130,10 +130,11 @@ def _require_scaled_members(member_conduction, members):
         )
 
 
-def _threaded(temperature_k):
-    """The kernels' ``threaded``: True for a bed large enough to share among threads, else
-    None, which keeps the threaded pass out of the compiled code (:func:`kernels._heat_pass`)."""
-    return True if temperature_k.shape[0] >= kernels.THREADED_MIN_ROWS else None
+def _threaded(rows):
+    """The kernels' ``threaded`` for a bed of ``rows`` particles: True where it is large
+    enough to share among threads, else None, which keeps the threaded pass out of the
+    compiled code (:func:`kernels._heat_pass`)."""
+    return True if rows >= kernels.THREADED_MIN_ROWS else None
 
 
 def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_w, ledger):
@@ -147,7 +148,7 @@ def _compiled_euler(model, temperature_k, duration_s, max_step_s, safety, laser_
     _require_scaled_members(model.member_conduction, members)
     taken = kernels.euler_advance_spread(*model.kernel_operator(), model.member_conduction,
                                          *_laser_arrays(laser_w, members), temperature_k, duration_s, max_step_s,
-                                         safety, out, scratch, flows, _threaded(temperature_k))
+                                         safety, out, scratch, flows, _threaded(temperature_k.shape[0]))
     return out, taken
 
 
@@ -286,7 +287,7 @@ class RKL2:
             work = self._work = np.empty((5, *temperature_k.shape))
         passes, rounds = kernels.rkl2_advance_spread(
             *shared.arguments, temperature_k, count, float(step_s), self.safety, self.stages or 0, self.tolerance_k,
-            out, work, shared.flows, _threaded(temperature_k),
+            out, work, shared.flows, _threaded(temperature_k.shape[0]),
         )
         self.stages_taken += passes
         self.steps_taken += rounds
@@ -308,7 +309,7 @@ class RKL2:
         if work is None or work.shape[1:] != shape:
             work = self._work = np.empty((5, *shape))
         return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work, shared.flows,
-                True if shape[0] >= kernels.THREADED_MIN_ROWS else None, *shared.arguments)
+                _threaded(shape[0]), *shared.arguments)
 
     def count_taken(self, passes, rounds):
         """Counts the stage passes and rounds of an advance made through

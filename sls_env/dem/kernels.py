@@ -793,9 +793,7 @@ def _heat_pass(operator, laser_rows, laser_share, laser_power_w, source, scale, 
     False works as None but compiles both."""
     rows, members = source.shape
     sums = np.zeros((3, members))
-    if threaded is None:
-        _heat_rows(operator, source, scale, add_source, out, 0, rows, sums, member_conduction)
-    elif threaded:
+    if threaded is not None and threaded:
         _heat_rows_threaded(operator, source, scale, add_source, out, sums, member_conduction)
     else:
         _heat_rows(operator, source, scale, add_source, out, 0, rows, sums, member_conduction)
