@@ -18,6 +18,7 @@ from sls_env.dem.laser import Laser, LaserDeposit
 from sls_env.dem.material import PA12
 from sls_env.dem.packing import packed_bed_3d
 from sls_env.dem.paper import paper_scene
+from sls_env.dem.ray_sums import fixed_point
 from sls_env.dem.simulator import Simulator
 
 DIAMETER_M = 2.0 * RADIUS_M
@@ -205,6 +206,38 @@ def test_shares_come_beam_by_beam_once_per_particle_and_many_beams_are_the_beams
         assert np.all(np.diff(alone) > 0)
 
 
+def test_a_path_carries_its_sums_and_gives_every_beam_as_summed_afresh_bit_for_bit(powder_bed):
+    # centres a tenth of a beam radius apart carry the disc's sums from one to the next
+    # (adding the rays taken in, taking away those left), a jump sums afresh, and a
+    # parked beam repeats: every beam must be what it is alone, to the last bit
+    particles, box = powder_bed
+    beam_radius_m = 100e-6
+    fp = footprint(particles.positions_m, particles.radii_m, beam_radius_m, box.size_m[:2] / 2)
+    start, end = np.array([0.05e-3, 0.08e-3]), box.size_m[:2] - 0.05e-3
+    along = start + np.linspace(0.0, 1.0, 30)[:, None] * (end - start)
+    back = end - np.linspace(0.0, 1.0, 12)[:, None] * np.array([0.6 * beam_radius_m, 0.0])
+    centers = np.concatenate([along, along[-1:], back, along[:3]])  # parked, then back, then a jump
+    assert np.median(np.linalg.norm(np.diff(centers, axis=0), axis=1)) < 0.25 * beam_radius_m
+    particle, beam, share, remainder = fp.deposit_shares(centers)
+    balance = fp.beam_balance(centers)
+    for k in range(len(centers)):
+        alone, _, alone_share, alone_remainder = fp.deposit_shares(centers[k])
+        np.testing.assert_array_equal(particle[beam == k], alone)
+        np.testing.assert_array_equal(share[beam == k], alone_share)
+        np.testing.assert_array_equal(remainder[:, k], alone_remainder[:, 0])
+        assert balance.missed[k] == fp.beam_balance(centers[k]).missed[0]
+    np.testing.assert_allclose(balance.absorbed + balance.reflected + balance.transmitted, 1.0, rtol=0, atol=1e-13)
+
+
+def test_ray_shares_are_held_in_fixed_point_to_within_two_to_the_minus_81():
+    values = np.array([0.0, 1e-300, 2.0 ** -81, 1e-17, 0.05, 1.0 / 3.0, 0.95, 1.0, 4096.5])
+    high, low = fixed_point(values)
+    back = high.astype(float) * 2.0 ** -40 + low.astype(float) * 2.0 ** -80
+    assert np.all(np.abs(back - values) <= 2.0 ** -81 + 4e-16 * values)
+    with pytest.raises(ValueError, match=r"ray shares must lie in \[0, 2\.09715e\+06\); got values from -0\.1"):
+        fixed_point([0.2, -0.1])
+
+
 def depth_scene(layers=6, **parameters):
     """The paper's beam on a simple-cubic bed of ``layers`` layers, absorbing through its depth."""
     base = paper_scene(layers=layers, absorbed_fraction=1.0)
@@ -250,7 +283,7 @@ def absorption_forbidden(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("depth absorption ran in a scene without it")
 
-    for name in ("check_scene", "DepthFootprint", "_count_crossings", "_follow_rays", "_gather_beams"):
+    for name in ("check_scene", "DepthFootprint", "_count_crossings", "_follow_rays", "gather_beams"):
         monkeypatch.setattr(absorption, name, refuse)
     monkeypatch.setattr(scene_module, "check_depth_absorption", refuse)
 

@@ -2,6 +2,7 @@
 
 from dataclasses import replace
 
+import numba
 import numpy as np
 import pytest
 
@@ -84,10 +85,10 @@ def test_a_serial_pass_leaves_the_threaded_rows_out_of_its_compiled_code():
     source = simulator._temperature_k
     assert _threaded(source.shape[0]) is None
     out, flows = np.empty_like(source), np.zeros((4, 2))
-    kernels._heat_pass(simulator.heat_model.kernel_operator(), *_laser_arrays(None, 2), source, 1e-4, True, out,
-                       flows, 1e-4, None)
-    serial = [signature for signature in kernels._heat_pass.signatures if str(signature[-2]) == "none"]
-    code = kernels._heat_pass.inspect_llvm(serial[0])
+    # compiled here, uncached: a pass loaded from the kernel cache has no LLVM code to read
+    fresh = numba.njit(nogil=True, fastmath={"contract"})(kernels._heat_pass.py_func)
+    fresh(simulator.heat_model.kernel_operator(), *_laser_arrays(None, 2), source, 1e-4, True, out, flows, 1e-4, None)
+    code = fresh.inspect_llvm(fresh.signatures[0])
     assert "7kernels10_heat_rows" in code  # numba's mangled name of the serial rows
     assert "heat_rows_threaded" not in code
 

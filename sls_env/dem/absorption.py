@@ -98,6 +98,7 @@ from .attenuation import BedRays, calibrated_extinction_m
 from .laser import BeamFootprint
 from .material import PA12
 from .ray_march import ColumnGrid, RayGrid, _count_crossings, _ray_hits, _ray_position, _union_chords
+from .ray_sums import fixed_point, gather_beams
 from .validation import require_in_range, require_positive
 
 _compile = njit(cache=True, nogil=True)
@@ -286,14 +287,16 @@ class DepthFootprint(BeamFootprint):
             self.solid_extinction_length_m = self.solid_path_fraction * absorption.bed_penetration_depth_m
         self._ray_starts = np.zeros(self.ray_grid.count + 1, np.int64)
         np.cumsum(crossings, out=self._ray_starts[1:])
-        self._crossed = np.empty(self._ray_starts[-1], np.int32)
-        self._absorbed_fraction = np.empty(self._ray_starts[-1])
-        self._ray_reflected = np.empty(self.ray_grid.count)
-        self._ray_transmitted = np.empty(self.ray_grid.count)
-        self._ray_missed = np.empty(self.ray_grid.count)
+        crossed = np.empty(self._ray_starts[-1], np.int32)
+        absorbed = np.empty(self._ray_starts[-1])
+        lost = np.empty((3, self.ray_grid.count))  # reflected, transmitted, met no particle
         _follow_rays(*self.ray_grid.arrays(), *columns.arrays(), float(absorption.absorptance),
-                     self.solid_extinction_length_m, self._ray_starts, self._crossed, self._absorbed_fraction,
-                     self._ray_reflected, self._ray_transmitted, self._ray_missed)
+                     self.solid_extinction_length_m, self._ray_starts, crossed, absorbed, *lost)
+        # the profiles as ray_sums adds them, each entry's particle beside its share
+        high, low = fixed_point(absorbed)
+        self._crossings = np.stack([crossed.astype(np.int64), high, low], axis=1)
+        high, low = fixed_point(lost)
+        self._losses = np.ascontiguousarray(np.stack([high, low], axis=2).transpose(1, 0, 2)).reshape(-1, 6)
         self.rays_per_beam = len(self.beam_rays_m(np.asarray(laser.center_m, dtype=float)))
 
     def attenuation_profile(self):
@@ -310,11 +313,8 @@ class DepthFootprint(BeamFootprint):
         reflected = np.empty(len(centers))
         transmitted = np.empty(len(centers))
         missed = np.empty(len(centers))
-        particle, beam, share = _gather_beams(
-            centers, self._radius_rays, *self.ray_grid.arrays(), self._ray_starts, self._crossed,
-            self._absorbed_fraction, self._ray_reflected, self._ray_transmitted, self._ray_missed, self._count,
-            reflected, transmitted, missed,
-        )
+        particle, beam, share = gather_beams(centers, self._radius_rays, *self.ray_grid.arrays(), self._ray_starts,
+                                             self._crossings, self._losses, self._count, reflected, transmitted, missed)
         return particle, beam, share, reflected, transmitted, missed
 
     def absorbed_share(self, centers_m):
@@ -355,7 +355,7 @@ class DepthFootprint(BeamFootprint):
             extinction = (f"δ_bed = {absorption.bed_penetration_depth_m * 1e6:.4g} µm → δ_s = φ_ray·δ_bed = "
                           f"{self.solid_extinction_length_m * 1e6:.4g} µm (φ_ray = {self.solid_path_fraction:.3f})")
         return (f"A = {absorption.absorptance:g}, {extinction}; rays {self.ray_grid.spacing_m * 1e6:.3g} µm apart, "
-                f"{self.rays_per_beam} a beam, {len(self._crossed):.3g} ray–particle crossings stored; the light "
+                f"{self.rays_per_beam} a beam, {len(self._crossings):.3g} ray–particle crossings stored; the light "
                 f"leaving the bed's bottom is absorbed by the substrate (a heat sink at the preheat)")
 
 
@@ -394,95 +394,3 @@ def _follow_rays(origin, axes, spacing, nu, nv, slots, members, starts, cell_ori
                 slot += 1
                 flux = kept
         reflected[ray], transmitted[ray] = 1.0 - absorptance, flux
-
-
-@_compile
-def _gather_beams(centers, radius_rays, origin, axes, spacing, nu, nv, ray_starts, crossed, absorbed, ray_reflected,
-                  ray_transmitted, ray_missed, count, reflected, transmitted, missed):
-    """``(particle, beam, share)`` rows of every beam centre, from the stored profiles of
-    the rays within ``radius_rays`` spacings of it; ``reflected[k]``, ``transmitted[k]``
-    and ``missed[k]`` receive beam k's lost shares and the share of its rays that met no
-    particle. A ray of the lattice beyond the stored grid meets no particle: it counts in
-    the beam and leaves below. A beam centred where the one before it was (a parked
-    beam) repeats its rows."""
-    total = np.zeros(count)
-    seen_by = np.full(count, -1, np.int64)
-    touched = np.empty(count, np.int64)
-    capacity = 1024
-    particle_out = np.empty(capacity, np.int64)
-    beam_out = np.empty(capacity, np.int64)
-    share_out = np.empty(capacity)
-    found = 0
-    previous = 0  # the first row of the beam before
-    for k in range(centers.shape[0]):
-        if k > 0 and centers[k, 0] == centers[k - 1, 0] and centers[k, 1] == centers[k - 1, 1]:
-            reflected[k], transmitted[k], missed[k] = reflected[k - 1], transmitted[k - 1], missed[k - 1]
-            repeated = found - previous
-            if found + repeated > capacity:
-                capacity = max(2 * capacity, found + repeated)
-                particle_out = _grown(particle_out, capacity, found)
-                beam_out = _grown(beam_out, capacity, found)
-                share_out = _grown(share_out, capacity, found)
-            for r in range(repeated):
-                particle_out[found + r] = particle_out[previous + r]
-                beam_out[found + r] = k
-                share_out[found + r] = share_out[previous + r]
-            previous = found
-            found += repeated
-            continue
-        previous = found
-        dx, dy = centers[k, 0] - origin[0], centers[k, 1] - origin[1]
-        uc = (dx * axes[0, 0] + dy * axes[0, 1]) / spacing
-        vc = (dx * axes[1, 0] + dy * axes[1, 1]) / spacing
-        rays, lit = 0, 0
-        lost_above, lost_below, unmet = 0.0, 0.0, 0.0
-        for j in range(int(math.ceil(vc - radius_rays)), int(math.floor(vc + radius_rays)) + 1):
-            half = math.sqrt(max(radius_rays * radius_rays - (j - vc) ** 2, 0.0))
-            i0, i1 = int(math.ceil(uc - half)), int(math.floor(uc + half))
-            if i1 < i0:
-                continue
-            rays += i1 - i0 + 1
-            first, last = max(i0, 0), min(i1, nu - 1)
-            if j < 0 or j >= nv or last < first:
-                lost_below += i1 - i0 + 1
-                unmet += i1 - i0 + 1
-                continue
-            lost_below += (i1 - i0) - (last - first)
-            unmet += (i1 - i0) - (last - first)
-            for ray in range(j * nu + first, j * nu + last + 1):
-                lost_above += ray_reflected[ray]
-                lost_below += ray_transmitted[ray]
-                unmet += ray_missed[ray]
-            for entry in range(ray_starts[j * nu + first], ray_starts[j * nu + last + 1]):
-                i = crossed[entry]
-                if seen_by[i] != k:
-                    seen_by[i] = k
-                    touched[lit] = i
-                    lit += 1
-                total[i] += absorbed[entry]
-        scale = 1.0 / rays
-        reflected[k] = lost_above * scale
-        transmitted[k] = lost_below * scale
-        missed[k] = unmet * scale
-        if found + lit > capacity:
-            capacity = max(2 * capacity, found + lit)
-            particle_out = _grown(particle_out, capacity, found)
-            beam_out = _grown(beam_out, capacity, found)
-            share_out = _grown(share_out, capacity, found)
-        ordered = touched[:lit]
-        ordered.sort()  # in place: np.sort would allocate a copy for every beam
-        for i in ordered:
-            if total[i] > 0.0:
-                particle_out[found] = i
-                beam_out[found] = k
-                share_out[found] = total[i] * scale
-                found += 1
-            total[i] = 0.0
-    return particle_out[:found].copy(), beam_out[:found].copy(), share_out[:found].copy()
-
-
-@_compile
-def _grown(array, capacity, used):
-    larger = np.empty(capacity, array.dtype)
-    larger[:used] = array[:used]
-    return larger

@@ -72,7 +72,7 @@ class RayGrid:
     def rays_in_disc_m(self, center_m, radius_rays):
         """World (x, y) of the grid's rays within ``radius_rays`` spacings of
         ``center_m`` (those of the grid's lattice beyond its rectangle included), m: the
-        rays :func:`_gather_beams` sums, chosen by the same rule."""
+        rays :func:`~sls_env.dem.ray_sums.gather_beams` sums, chosen by the same rule."""
         grid = (np.asarray(center_m, dtype=float) - self.origin_m) @ self.axes.T / self.spacing_m
         rows = np.arange(math.ceil(grid[1] - radius_rays), math.floor(grid[1] + radius_rays) + 1)
         points = []
