@@ -19,9 +19,19 @@ def test_the_parts_of_a_layer_scan_step_add_up_to_the_whole():
     assert "| part | share |" in table and "LayerScan-v1, 2-member vector env" in table
 
 
+def test_a_drawn_path_spends_its_resets_in_the_beam_lookups():
+    # hard draws a path every episode: its resets look the beam up, through the depth
+    # footprint's ray sums among others, which the profile must count as lookups
+    profile = profile_steps("sls_env/LayerScan-v1", num_envs=1, steps=80, warm_steps=2, difficulty="hard")
+    shares = {row.part: row.share for row in profile.rows}
+    assert shares["beam-path lookups (resets)"] > 0.01
+    assert "LayerScan-v1 hard, 1-member vector env" in format_profile(profile)
+
+
 @pytest.mark.parametrize("argv, words", [(["--env-id", "CartPole-v1"], ["--env-id", "'CartPole-v1'"]),
                                          (["--num-envs", "0"], ["--num-envs", "at least 1", "0"]),
-                                         (["--steps", "-3"], ["--steps", "-3"])])
+                                         (["--steps", "-3"], ["--steps", "-3"]),
+                                         (["--difficulty", "extreme"], ["--difficulty", "'extreme'", "easy"])])
 def test_bad_arguments_are_refused_in_one_line(argv, words, capsys):
     assert study.main(["profile", *argv]) == 2
     error = capsys.readouterr().err.strip()

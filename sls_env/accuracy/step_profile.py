@@ -21,7 +21,8 @@ PARTS = (
     ("conduction (RKL2 stages)", ("dem/kernels.py", "dem/integrators.py", "dem/heat.py", "dem/multirate.py")),
     ("latent heat", ("dem/latent_heat.py",)),
     ("consolidation", ("dem/consolidation.py",)),
-    ("beam-path lookups (resets)", ("dem/absorption.py", "dem/beam_grid.py", "tasks/hatch.py", "envs/schedule.py")),
+    ("beam-path lookups (resets)", ("dem/absorption.py", "dem/ray_sums.py", "dem/beam_grid.py", "tasks/hatch.py",
+                                    "envs/schedule.py")),
     ("beam deposit and books", ("dem/beam_share.py", "dem/energy.py", "dem/laser.py")),
     ("peak tracking and decomposition", ("envs/tracking.py", "dem/decomposition.py")),
 )
@@ -39,6 +40,7 @@ class ProfileRow(NamedTuple):
 
 class StepProfile(NamedTuple):
     env_id: str
+    difficulty: str | None
     num_envs: int
     steps: int
     rows: list
@@ -54,8 +56,9 @@ def _part_of(filename):
     return BETWEEN
 
 
-def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_steps=50, seed=0):
-    """Step the native vector env of ``env_id`` with ``num_envs`` members by uniform random
+def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_steps=50, seed=0, difficulty=None):
+    """Step the native vector env of ``env_id`` with ``num_envs`` members (at its default
+    difficulty, or ``difficulty``) by uniform random
     actions (episodes reset as they end, so resets are counted at their share), first
     ``warm_steps`` unprofiled (compiling and warming the caches), then ``steps`` under
     cProfile, then ``steps`` plain."""
@@ -65,7 +68,8 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+        options = {} if difficulty is None else {"difficulty": difficulty}
+        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **options)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     shape = (num_envs,) + env.single_action_space.shape
@@ -98,13 +102,14 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
     rows = [ProfileRow(part, seconds / whole, seconds / env_steps * 1e6)
             for part, seconds in totals.items()]
     rows.sort(key=lambda row: -row.share)
-    return StepProfile(env_id, num_envs, steps, rows, profiled_s / steps * 1e3, plain_s / steps * 1e3)
+    return StepProfile(env_id, difficulty, num_envs, steps, rows, profiled_s / steps * 1e3, plain_s / steps * 1e3)
 
 
 def format_profile(profile):
     """The profile as a Markdown table, its step time without the profiler in the heading."""
     lines = [
-        f"{profile.env_id}, {profile.num_envs}-member vector env, {profile.steps} steps of random power: "
+        f"{profile.env_id}{'' if profile.difficulty is None else ' ' + profile.difficulty}, "
+        f"{profile.num_envs}-member vector env, {profile.steps} steps of random power: "
         f"{profile.plain_ms_per_step:.2f} ms a vector step "
         f"({profile.plain_ms_per_step / profile.num_envs * 1e3:.0f} µs an env-step; "
         f"{profile.profiled_ms_per_step:.2f} ms under the profiler)",

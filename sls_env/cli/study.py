@@ -23,6 +23,7 @@ from ..accuracy.runs import REFERENCE_STEP_S, ScenarioStudy
 from ..accuracy.scenarios import scenarios
 from ..accuracy.settings import QUICK_SWEEPS, SWEEPS, preset_setting, settings_matrix
 from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
+from ..tasks.randomization import DIFFICULTIES
 from .checks import refuse_unwritable
 from .failures import one_line_stops
 from .run_folder import FORCE_HELP, FolderRefused, claim_run_folder, doc_in, writes
@@ -176,6 +177,9 @@ def build_parser():
     profile.add_argument("--num-envs", type=int, default=8, help="vector env members (default: %(default)s)")
     profile.add_argument("--steps", type=int, default=300, help="profiled vector steps (default: %(default)s)")
     profile.add_argument("--seed", type=int, default=0, help="seed of the episodes and actions (default: %(default)s)")
+    profile.add_argument("--difficulty", default=None,
+                         help="randomisation preset: easy, medium or hard (default: the env's own, easy); hard "
+                              "draws a new path every episode, so its resets look the beam up")
     return parser
 
 
@@ -197,8 +201,13 @@ def run_profile(args):
         if value < 1:
             print(f"{prog}: error: {flag} must be at least 1, got {value}", file=sys.stderr)
             return 2
+    if args.difficulty not in (None, *DIFFICULTIES):
+        print(f"{prog}: error: --difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}",
+              file=sys.stderr)
+        return 2
     with one_line_stops(prog, []) as stop:
-        print(format_profile(profile_steps(args.env_id, args.num_envs, args.steps, seed=args.seed)))
+        print(format_profile(profile_steps(args.env_id, args.num_envs, args.steps, seed=args.seed,
+                                           difficulty=args.difficulty)))
         return 0
     return stop.status
 
