@@ -7,6 +7,10 @@ module names. Everything cProfile attributes to Python functions of the package 
 numpy is "Python and numpy between the compiled calls"; the profiler's own overhead
 inflates that part (about 1 µs a call), which is why the table also gives the step's time
 without the profiler (measured right after, so on a loaded machine the two move apart).
+A moving beam's env runs a step's substeps as one compiled call
+(:mod:`~sls_env.envs.moving_step`), which cProfile cannot split: the profile runs them as
+separate calls, the same kernels on the same numbers, and gives the plain step's time
+both ways.
 """
 
 import cProfile
@@ -46,6 +50,10 @@ class StepProfile(NamedTuple):
     rows: list
     profiled_ms_per_step: float
     plain_ms_per_step: float
+    """Without the profiler, the substeps as separate calls (as profiled)."""
+    fused_ms_per_step: float | None
+    """Without the profiler, the substeps as one compiled call (None where a step has
+    no such call: a still beam, the multirate preset)."""
 
 
 def _part_of(filename):
@@ -58,10 +66,13 @@ def _part_of(filename):
 
 def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_steps=50, seed=0, difficulty=None):
     """Step the native vector env of ``env_id`` with ``num_envs`` members (at its default
-    difficulty, or ``difficulty``) by uniform random
-    actions (episodes reset as they end, so resets are counted at their share), first
-    ``warm_steps`` unprofiled (compiling and warming the caches), then ``steps`` under
-    cProfile, then ``steps`` plain."""
+    difficulty, or ``difficulty``) by uniform random actions (episodes reset as they end,
+    so resets are counted at their share), first ``warm_steps`` unprofiled (compiling and
+    warming the caches), then ``steps`` plain; then, with the substeps as separate
+    compiled calls, ``warm_steps`` again, ``steps`` under cProfile and ``steps`` plain. cProfile sees one compiled call
+    as one function, so the parts are told apart only where the substeps are not fused
+    into one call (:meth:`~sls_env.envs.core.EpisodeBatch.unfuse_substeps`): the same
+    kernels on the same numbers, which the plain times of both ways bracket."""
     import gymnasium as gym
 
     import sls_env  # noqa: F401  (registers the envs)
@@ -78,8 +89,20 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
     def actions():
         return rng.uniform(low, high, shape).astype(env.single_action_space.dtype)
 
+    def plain_s():
+        started = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions())
+        return time.perf_counter() - started
+
     for _ in range(warm_steps):
         env.step(actions())
+    batch = env.unwrapped._batch
+    fused_s = plain_s() if batch.fuses_substeps else None
+    if fused_s is not None:  # the separate calls load their kernels on their first steps
+        batch.unfuse_substeps()
+        for _ in range(warm_steps):
+            env.step(actions())
     profiler = cProfile.Profile()
     started = time.perf_counter()
     profiler.enable()
@@ -87,10 +110,7 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
         env.step(actions())
     profiler.disable()
     profiled_s = time.perf_counter() - started
-    started = time.perf_counter()
-    for _ in range(steps):
-        env.step(actions())
-    plain_s = time.perf_counter() - started
+    unfused_s = plain_s()
     env.close()
     totals = {part: 0.0 for part, _ in PARTS}
     totals[BETWEEN] = 0.0
@@ -102,17 +122,20 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
     rows = [ProfileRow(part, seconds / whole, seconds / env_steps * 1e6)
             for part, seconds in totals.items()]
     rows.sort(key=lambda row: -row.share)
-    return StepProfile(env_id, difficulty, num_envs, steps, rows, profiled_s / steps * 1e3, plain_s / steps * 1e3)
+    return StepProfile(env_id, difficulty, num_envs, steps, rows, profiled_s / steps * 1e3, unfused_s / steps * 1e3,
+                       None if fused_s is None else fused_s / steps * 1e3)
 
 
 def format_profile(profile):
     """The profile as a Markdown table, its step time without the profiler in the heading."""
+    fused = ("" if profile.fused_ms_per_step is None else
+             f"; {profile.fused_ms_per_step:.2f} ms with its substeps in one compiled call, as the env steps")
     lines = [
         f"{profile.env_id}{'' if profile.difficulty is None else ' ' + profile.difficulty}, "
-        f"{profile.num_envs}-member vector env, {profile.steps} steps of random power: "
-        f"{profile.plain_ms_per_step:.2f} ms a vector step "
+        f"{profile.num_envs}-member vector env, {profile.steps} steps of random power, its substeps as separate "
+        f"compiled calls: {profile.plain_ms_per_step:.2f} ms a vector step "
         f"({profile.plain_ms_per_step / profile.num_envs * 1e3:.0f} µs an env-step; "
-        f"{profile.profiled_ms_per_step:.2f} ms under the profiler)",
+        f"{profile.profiled_ms_per_step:.2f} ms under the profiler{fused})",
         "",
         "| part | share | µs per env-step, profiled |",
         "|---|---|---|",

@@ -170,7 +170,9 @@ def build_parser():
             "they end), --steps steps under cProfile after 50 unprofiled ones, and print how its time splits "
             "between conduction, latent heat, consolidation, beam-path lookups, the beam's deposit, peak tracking "
             "and decomposition, and the Python and numpy between the compiled calls, per env-step, beside the "
-            "step's time without the profiler."
+            "step's time without the profiler. cProfile cannot split one compiled call, so the profiled steps run "
+            "a moving beam's substeps as separate calls (the same numbers); the heading gives the plain step's "
+            "time both that way and as the env runs it, its substeps in one call."
         ),
     )
     profile.add_argument("--env-id", default="sls_env/LayerScan-v1", help="registered env (default: %(default)s)")

@@ -221,6 +221,15 @@ class BeamShare:
         order = np.argsort(rows[1], kind="stable")
         return np.ascontiguousarray(rows[:, order]), np.concatenate(parts_share)[order], remainder
 
+    def path_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None] | None:
+        """A moving beam's tables as :meth:`deposit` reads them, for a caller that gathers
+        its deposits in a compiled call of its own (:func:`gather_deposit`):
+        ``(offsets, particle, share, remainder)``, ``remainder`` ``(2, B, columns)`` or
+        None, the arrays of the last :meth:`load`; None for a still beam."""
+        if self._still is not None or self._offsets is None:
+            return None
+        return self._offsets, self._particle, self._share, self._remainder
+
     def still_arrays(self) -> tuple[LaserDeposit, np.ndarray, np.ndarray] | None:
         """A still beam's deposit with each member's gain × absorption scale and gain,
         ``(B,)`` each, for a caller that computes :meth:`open_step`, :meth:`deposit` and

@@ -351,18 +351,29 @@ class ConsolidationState:
         also runs latent heat, is the melt the latent-heat model holds, which M then
         follows instead of its own linear ramp (one melt for both effects). Returns True
         when the operator must be rebuilt from :meth:`conductance_w_k`."""
+        head, tail = self.advance_arguments(conductivity_scale, melted_fraction)
+        outcome = _advance(*head, float(duration_s), temperature_k, *tail)
+        self.count_outcome(outcome != 0, outcome == REBUILT)
+        return outcome == REBUILT
+
+    def advance_arguments(self, conductivity_scale, melted_fraction=None):
+        """What :meth:`advance` passes :func:`_advance` before its duration and
+        temperatures and after them, ``(head, tail)``, for a caller that advances inside
+        a compiled call of its own and counts each outcome with :meth:`count_outcome`."""
         given = melted_fraction is not None
-        outcome = _advance(
-            self._contacts, self._rows, self._active, self._excess, self._share, self._stale, self._share_key,
-            np.asarray(conductivity_scale, dtype=float), self._inverse_capacity, float(duration_s), temperature_k,
-            self._kinetics, self._radii, self.consolidation, self.melt, self._melt_term, self._rate,
-            self._root_at_refresh, self._allowance, self._due, self._melting,
-            melted_fraction if given else self.melt, given, self._scratch, self._touch_start, self._touch_contact,
-            self._touched, self._touching, self._due_rows, *self._refresh_arguments())
-        if outcome:
-            self.refreshes += 1
-            self.rebuilds += outcome == _REBUILT
-        return outcome == _REBUILT
+        head = (self._contacts, self._rows, self._active, self._excess, self._share, self._stale, self._share_key,
+                np.asarray(conductivity_scale, dtype=float), self._inverse_capacity)
+        tail = (self._kinetics, self._radii, self.consolidation, self.melt, self._melt_term, self._rate,
+                self._root_at_refresh, self._allowance, self._due, self._melting,
+                melted_fraction if given else self.melt, given, self._scratch, self._touch_start,
+                self._touch_contact, self._touched, self._touching, self._due_rows, *self._refresh_arguments())
+        return head, tail
+
+    def count_outcome(self, refreshed, rebuilt):
+        """Counts ``refreshed`` advances made through :meth:`advance_arguments` that
+        refreshed conductances, ``rebuilt`` of them moving the operator's base."""
+        self.refreshes += refreshed
+        self.rebuilds += rebuilt
 
     # multirate stepping (sls_env.dem.multirate) exchanges and grows the beam's
     # neighbourhood after every substep and the rest of the bed once per control step
@@ -499,7 +510,7 @@ _GROWTH_STATES = (("consolidation", "consolidation"), ("melt", "melt"), ("melt_t
 """The per-particle states :func:`_grow` moves, by the names :meth:`ConsolidationState.gather_rows`
 gives them and their attributes."""
 
-_REFRESHED, _REBUILT = 1, 2
+REFRESHED, REBUILT = 1, 2
 """What :func:`_advance` returns besides 0 (the states grew within their allowances):
 the conductances were refreshed, or refreshed and the operator's base moved past its
 tolerance (the caller rebuilds the operator)."""
@@ -515,8 +526,8 @@ def _advance(contacts, rows, active, excess, share, stale, share_key, scale, inv
     the states' growth, and, where some state outgrew its allowance, the refresh of the
     due particles' contacts (:func:`_refresh_within`, the values of
     :func:`_refresh_contacts` at the cost of those contacts: a few dozen particles are
-    due at a LayerScan substep, of 5000); returns 0, :data:`_REFRESHED` or
-    :data:`_REBUILT`."""
+    due at a LayerScan substep, of 5000); returns 0, :data:`REFRESHED` or
+    :data:`REBUILT`."""
     _exchange_excess(contacts, rows, active[0], excess, share, stale, share_key, scale, inverse_capacity,
                      duration_s, temperature)
     if not _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh,
@@ -526,8 +537,8 @@ def _advance(contacts, rows, active, excess, share, stale, share_key, scale, inv
     if _refresh_within(contacts, touching[:contacts_of_due], due_rows[:particles], rows, active, excess, stale, radii,
                        consolidation, root_at_refresh, allowance, due, geometry, neck, conductance, solid_w_mk, gas,
                        nodes, weights, lowest, operator, above, rebuild_tolerance, allowance_factor):
-        return _REBUILT
-    return _REFRESHED
+        return REBUILT
+    return REFRESHED
 
 
 @njit(cache=True, nogil=True)

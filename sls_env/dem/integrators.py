@@ -311,6 +311,23 @@ class RKL2:
         return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work, shared.flows,
                 _threaded(shape[0]), *shared.arguments)
 
+    def substep_arguments(self, model, ledger, shape, duration_s):
+        """:meth:`fused_arguments` for a caller that gathers a laser deposit of its own
+        for each advance (a moving beam's): ``(count, step_s, safety, minimum_stages,
+        tolerance_k, work, flows, threaded)``, then the operator's fields and the member
+        conduction, the flows' laser row opened. None where the advance is not the
+        compiled one."""
+        if not model.compiled:
+            return None
+        count, step_s = equal_steps(duration_s, self.max_step_s)
+        _require_scaled_members(model.member_conduction, shape[1])
+        work = self._work
+        if work is None or work.shape[1:] != shape:
+            work = self._work = np.empty((5, *shape))
+        return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work,
+                ledger.open_flow_rows(model.booked_rows_with_laser), _threaded(shape[0]), *model.kernel_operator(),
+                model.member_conduction)
+
     def count_taken(self, passes, rounds):
         """Counts the stage passes and rounds of an advance made through
         :meth:`fused_arguments`."""

@@ -290,6 +290,17 @@ class MeltState:
                                self.latent_over_specific_heat_k, self.capacity_excess, self.latent_heat.peak_k,
                                *self._curve, *self._inverse)
 
+    def settle_arguments(self):
+        """What :meth:`settle` passes its kernel after the temperatures, for a caller that
+        settles inside a compiled call of its own: ``(mixture, arguments)``, ``mixture``
+        whether the kernel is :func:`settle_melting_mixture` (a melt specific heat) or
+        :func:`settle_melting`. The arrays are this state's own, settled in place."""
+        if self.excess_k is None:
+            return False, (self.fraction, self.front_k, self.latent_over_specific_heat_k, *self._curve,
+                           *self._inverse)
+        return True, (self.fraction, self.front_k, self.excess_k, self.latent_over_specific_heat_k,
+                      self.capacity_excess, self.latent_heat.peak_k, *self._curve, *self._inverse)
+
     def reset(self, members, temperature_k):
         """Puts the masked batch members' fractions back on the melting curve of their
         (new) temperatures."""

@@ -358,14 +358,57 @@ class Simulator:
         after it but the clock: a static bed without latent heat or consolidation."""
         return not self.moves and self.runs_heat and self._melt is None and self._consolidation is None
 
-    def adopt_advanced(self, temperature_k: NDArray[np.float64], duration_s: float) -> None:
+    def adopt_advanced(self, temperature_k: NDArray[np.float64], duration_s: float, advances: int = 1) -> None:
         """Takes ``temperature_k`` ``(N, B)``, a fresh array of this bed's temperatures
-        ``duration_s`` seconds on, as advanced by a caller's compiled call that fused the
-        integrator's advance (the envs' still beam) into its own: what
-        :meth:`advance_deposit` would leave on a bed that :attr:`advances_heat_alone`,
-        for a deposit without a remainder to book."""
+        ``advances`` advances of ``duration_s`` seconds on, as advanced by a caller's
+        compiled call that fused them into its own: on a bed that
+        :attr:`advances_heat_alone`, one advance by the integrator (the envs' still beam),
+        for a deposit without a remainder to book; on any static bed, advances made
+        through :meth:`substep_arguments` (a moving beam's), which book their own."""
         self._temperature_k = temperature_k
-        self._tick(duration_s)
+        for _ in range(advances):
+            self._tick(duration_s)
+
+    def substep_arguments(self, duration_s: float) -> tuple | None:
+        """What a caller needs to make :meth:`advance_deposit`'s advances of
+        ``duration_s`` inside a compiled call of its own, deposits of its own making
+        (the envs' moving beam: :mod:`sls_env.envs.moving_step`): ``(pieces, piece_s,
+        heat, melt, consolidation)``, the advance's equal pieces (one refresh of the
+        necks each), the RKL2 arguments of a piece
+        (:meth:`~sls_env.dem.integrators.RKL2.substep_arguments`), the melt's
+        ``(mixture, arguments)`` (:meth:`~sls_env.dem.latent_heat.MeltState.settle_arguments`)
+        and consolidation's ``(head, tail)``
+        (:meth:`~sls_env.dem.consolidation.ConsolidationState.advance_arguments`), each
+        None where the scene has no such effect. None where an advance is not made so:
+        a moving bed, no heat, or another integrator than the compiled RKL2. A piece
+        whose consolidation returns :data:`~sls_env.dem.consolidation.REBUILT` must be
+        followed by :meth:`rebuild_heat_model`, and the arguments taken anew."""
+        from .integrators import RKL2
+
+        if self.moves or not self.runs_heat or type(self.integrator) is not RKL2:
+            return None
+        pieces, piece_s = 1, duration_s
+        if self._consolidation is not None:
+            pieces, piece_s = equal_steps(duration_s, self.scene.consolidation.refresh_interval_s)
+        heat = self.integrator.substep_arguments(self.heat_model, self.ledger, self._temperature_k.shape, piece_s)
+        if heat is None:
+            return None
+        melt = None if self._melt is None else self._melt.settle_arguments()
+        consolidation = (None if self._consolidation is None else self._consolidation.advance_arguments(
+            self._conductivity_scale, self._melted_for_consolidation()))
+        return pieces, piece_s, heat, melt, consolidation
+
+    def count_consolidation(self, refreshed: int, rebuilt: int) -> None:
+        """Counts the consolidation advances made through :meth:`substep_arguments` that
+        refreshed conductances (``refreshed``) and moved the operator's base
+        (``rebuilt``); nothing without consolidation."""
+        if self._consolidation is not None:
+            self._consolidation.count_outcome(refreshed, rebuilt)
+
+    def rebuild_heat_model(self) -> None:
+        """The heat model built anew from the contacts' conductances (what an advance does
+        when consolidation moves the operator's base)."""
+        self._build_heat_model()
 
     def _advance_static(self, duration_s, laser_w):
         """A static bed's temperatures over ``duration_s``, then the melt and the necks.

@@ -34,6 +34,7 @@ from ..tasks.observation import (
 from ..tasks.patches import absorption_field
 from ..tasks.protocol import Task
 from ..tasks.reward import REWARD_TERMS
+from .moving_step import MovingStep
 from .schedule import BeamSchedule
 from .settings import EpisodeSettings
 from .still_step import StillStep
@@ -167,6 +168,9 @@ class EpisodeBatch:
         self.sensor = Sensor(batch_size, width, self.observation_low, self.observation_high, layout.channels)
         self._still_step = (StillStep(self, self._substep_s) if self._multirate is None and StillStep.fits(
             self.simulator, self.schedule.beam_moves, self.tracked_substeps) else None)
+        self._moving_step = (MovingStep(self, self._substep_s, self._substeps_per_beam)
+                             if self._multirate is None and MovingStep.fits(self.simulator, self.schedule.beam_moves)
+                             else None)
 
     @classmethod
     def for_task(cls, task: Task, batch_size: int, **keywords: Any) -> EpisodeBatch:
@@ -292,22 +296,26 @@ class EpisodeBatch:
         substep_s, per_beam, lit = self._substep_s, self._substeps_per_beam, self._lit
         moves = schedule.beam_moves
         absorbed = share.open_step(power_w)
-        last_beam, last_piece = self.beam_substeps - 1, per_beam - 1
-        advance, multirate = simulator.advance_deposit, self._multirate
-        if multirate is not None:  # the substeps advance the beam's neighbourhood alone
-            multirate.open_step(self._columns)
-            advance = multirate.substep
-        track_dose = dose_tracker(masks.shape[2])  # masks: (4, N, B)
-        for beam in range(self.beam_substeps):
-            # held over the beam substep's pieces; a still beam has one deposit
-            deposit = share.deposit(self._columns[beam] if moves else None, absorbed * lit[beam])
-            for piece in range(per_beam):
-                advance(substep_s, deposit)
-                temperature_k = simulator.temperatures_k_view()
-                if beam == last_beam and piece == last_piece:
-                    break  # tracked with the close of the step below
-                if not track_dose(temperature_k, masks, particles, report, constants):
-                    raise FloatingPointError(NON_FINITE_TEMPERATURE)
+        multirate = self._multirate
+        if self._moving_step is not None:
+            temperature_k = self._moving_step.advance(self._columns, lit, absorbed)
+        else:
+            last_beam, last_piece = self.beam_substeps - 1, per_beam - 1
+            advance = simulator.advance_deposit
+            if multirate is not None:  # the substeps advance the beam's neighbourhood alone
+                multirate.open_step(self._columns)
+                advance = multirate.substep
+            track_dose = dose_tracker(masks.shape[2])  # masks: (4, N, B)
+            for beam in range(self.beam_substeps):
+                # held over the beam substep's pieces; a still beam has one deposit
+                deposit = share.deposit(self._columns[beam] if moves else None, absorbed * lit[beam])
+                for piece in range(per_beam):
+                    advance(substep_s, deposit)
+                    temperature_k = simulator.temperatures_k_view()
+                    if beam == last_beam and piece == last_piece:
+                        break  # tracked with the close of the step below
+                    if not track_dose(temperature_k, masks, particles, report, constants):
+                        raise FloatingPointError(NON_FINITE_TEMPERATURE)
         if multirate is not None:
             # the far field over the step (its dose completed there): the close below
             # tracks the whole bed at the step's end, the far particles' peaks with it
@@ -326,6 +334,23 @@ class EpisodeBatch:
                                schedule.coax_particle, schedule.coax_weight):
             raise FloatingPointError(NON_FINITE_TEMPERATURE)
         self._observation = self.sensor.observe(self._observation_exact, self.step_count)
+
+    @property
+    def fuses_substeps(self) -> bool:
+        """Whether a step runs its substeps as one compiled call
+        (:class:`~sls_env.envs.moving_step.MovingStep`)."""
+        return self._moving_step is not None
+
+    def unfuse_substeps(self) -> None:
+        """From here on, run a step's substeps as separate compiled calls from Python: the
+        same numbers, to the bit, at the cost of the Python between the calls; what a
+        profiler needs to tell the parts of a step apart (``sls-study profile``)."""
+        self._moving_step = None
+
+    def tracking_arguments(self) -> tuple:
+        """What :func:`~sls_env.envs.tracking.track_dose` takes of this batch after the
+        temperatures: ``(masks, particles, report, constants)``."""
+        return self._masks, self._particles, self._report, self._constants
 
     def close_arguments(self, patch: NDArray[np.int64]) -> tuple:
         """What :func:`~sls_env.envs.tracking.track_and_close` takes of this batch,
