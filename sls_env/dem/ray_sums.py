@@ -98,10 +98,9 @@ def gather_beams(centers, radius_rays, origin, axes, spacing, nu, nv, ray_starts
     runs = np.empty((4 * (2 * int(radius_rays) + 3), 4), np.int64)
     # the disc's reflected, transmitted and unmet shares, high and low words
     reflected_high = reflected_low = transmitted_high = transmitted_low = unmet_high = unmet_low = 0
-    capacity = 1024
-    particle_out = np.empty(capacity, np.int64)
-    beam_out = np.empty(capacity, np.int64)
-    share_out = np.empty(capacity)
+    particle_out = np.empty(1024, np.int64)
+    beam_out = np.empty(1024, np.int64)
+    share_out = np.empty(1024)
     found = 0
     previous = 0  # the first row of the beam before
     carried = False  # whether the sums hold a disc, at (last_u, last_v)
@@ -110,11 +109,7 @@ def gather_beams(centers, radius_rays, origin, axes, spacing, nu, nv, ray_starts
         if k > 0 and centers[k, 0] == centers[k - 1, 0] and centers[k, 1] == centers[k - 1, 1]:
             reflected[k], transmitted[k], missed[k] = reflected[k - 1], transmitted[k - 1], missed[k - 1]
             repeated = found - previous
-            if found + repeated > capacity:
-                capacity = max(2 * capacity, found + repeated)
-                particle_out = _grown(particle_out, capacity, found)
-                beam_out = _grown(beam_out, capacity, found)
-                share_out = _grown(share_out, capacity, found)
+            particle_out, beam_out, share_out = _with_room(particle_out, beam_out, share_out, found, repeated)
             for r in range(repeated):
                 particle_out[found + r] = particle_out[previous + r]
                 beam_out[found + r] = k
@@ -223,19 +218,24 @@ def gather_beams(centers, radius_rays, origin, axes, spacing, nu, nv, ray_starts
             else:
                 held[i] = False
         held_count = sorted_count = kept
-        ordered = live
-        if found + held_count > capacity:
-            capacity = max(2 * capacity, found + held_count)
-            particle_out = _grown(particle_out, capacity, found)
-            beam_out = _grown(beam_out, capacity, found)
-            share_out = _grown(share_out, capacity, found)
+        particle_out, beam_out, share_out = _with_room(particle_out, beam_out, share_out, found, held_count)
         for q in range(held_count):
-            i = ordered[q]
+            i = live[q]
             particle_out[found] = i
             beam_out[found] = k
             share_out[found] = _value(total_high[i], total_low[i]) * scale
             found += 1
     return particle_out[:found].copy(), beam_out[:found].copy(), share_out[:found].copy()
+
+
+@_compile
+def _with_room(particle_out, beam_out, share_out, used, needed):
+    """The output rows with room for ``needed`` more past the ``used`` ones: as they are,
+    or copied into arrays twice as long (or as long as needed)."""
+    if used + needed <= particle_out.shape[0]:
+        return particle_out, beam_out, share_out
+    capacity = max(2 * particle_out.shape[0], used + needed)
+    return _grown(particle_out, capacity, used), _grown(beam_out, capacity, used), _grown(share_out, capacity, used)
 
 
 @_compile
