@@ -230,12 +230,14 @@ def test_a_path_carries_its_sums_and_gives_every_beam_as_summed_afresh_bit_for_b
 
 
 def test_ray_shares_are_held_in_fixed_point_to_within_two_to_the_minus_81():
-    values = np.array([0.0, 1e-300, 2.0 ** -81, 1e-17, 0.05, 1.0 / 3.0, 0.95, 1.0, 4096.5])
+    values = np.array([0.0, 1e-300, 2.0 ** -81, 1e-17, 0.05, 1.0 / 3.0, 0.95, np.nextafter(1.0, 0.0), 1.0])
     high, low = fixed_point(values)
     back = high.astype(float) * 2.0 ** -40 + low.astype(float) * 2.0 ** -80
     assert np.all(np.abs(back - values) <= 2.0 ** -81 + 4e-16 * values)
-    with pytest.raises(ValueError, match=r"ray shares must lie in \[0, 2\.09715e\+06\); got values from -0\.1"):
-        fixed_point([0.2, -0.1])
+    for bad, shown in (([0.2, -0.1], "from -0.1 to 0.2"), ([0.2, 1.5], "from 0.2 to 1.5")):
+        with pytest.raises(ValueError, match=rf"ray shares must lie in \[0, 1\] \(of a ray's power\); got values "
+                                             rf"{shown}"):
+            fixed_point(bad)
 
 
 def depth_scene(layers=6, **parameters):

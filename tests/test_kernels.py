@@ -86,7 +86,8 @@ def test_a_serial_pass_leaves_the_threaded_rows_out_of_its_compiled_code():
     assert _threaded(source.shape[0]) is None
     out, flows = np.empty_like(source), np.zeros((4, 2))
     # compiled here, uncached: a pass loaded from the kernel cache has no LLVM code to read
-    fresh = numba.njit(nogil=True, fastmath={"contract"})(kernels._heat_pass.py_func)
+    options = {name: value for name, value in kernels._heat_pass.targetoptions.items() if name != "cache"}
+    fresh = numba.njit(**options)(kernels._heat_pass.py_func)
     fresh(simulator.heat_model.kernel_operator(), *_laser_arrays(None, 2), source, 1e-4, True, out, flows, 1e-4, None)
     code = fresh.inspect_llvm(fresh.signatures[0])
     assert "7kernels10_heat_rows" in code  # numba's mangled name of the serial rows

@@ -27,6 +27,11 @@ vector env at a fixed and a drawn path, a single LayerScan env, a single ScanTra
 (a cheap step, where the Python weighs most) and sls-bench row g's 64-member batch."""
 
 
+class NotFused(ValueError):
+    """An env whose steps do not run their substeps as one call (a still beam's steps
+    are one call of their own), so that there is nothing to compare."""
+
+
 def parse_case(text):
     """``(env_id, difficulty, members)`` of ``env_id:difficulty:members``, or a
     ValueError saying what is wrong."""
@@ -59,8 +64,8 @@ def time_case(env_id, difficulty, members, blocks, seconds_a_block=0.4, warm_ste
                                difficulty=difficulty)
         batch = env.unwrapped._batch
         if not batch.fuses_substeps:
-            raise ValueError(f"{env_id} does not fuse its substeps (a still beam steps in one call of its own); "
-                             f"give an env whose beam moves")
+            raise NotFused(f"{env_id} does not fuse its substeps (a still beam steps in one call of its own); "
+                           f"give an env whose beam moves")
         if not fused:
             batch.unfuse_substeps()
         env.reset(seed=seed)
@@ -124,7 +129,7 @@ def main(argv=None):
     for case in cases:
         try:
             fused, looped = time_case(*case, blocks=args.blocks)
-        except ValueError as error:
+        except NotFused as error:
             parser.error(str(error))
         results.append((case, fused, looped))
     print(report(results))

@@ -68,11 +68,14 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
     """Step the native vector env of ``env_id`` with ``num_envs`` members (at its default
     difficulty, or ``difficulty``) by uniform random actions (episodes reset as they end,
     so resets are counted at their share), first ``warm_steps`` unprofiled (compiling and
-    warming the caches), then ``steps`` plain; then, with the substeps as separate
-    compiled calls, ``warm_steps`` again, ``steps`` under cProfile and ``steps`` plain. cProfile sees one compiled call
-    as one function, so the parts are told apart only where the substeps are not fused
-    into one call (:meth:`~sls_env.envs.core.EpisodeBatch.unfuse_substeps`): the same
-    kernels on the same numbers, which the plain times of both ways bracket."""
+    warming the caches), then ``steps`` under cProfile and ``steps`` plain. cProfile sees
+    one compiled call as one function, so where the env runs its substeps as one call
+    (a moving beam: :mod:`~sls_env.envs.moving_step`) it first steps ``steps`` plain
+    that way, then runs them as separate calls
+    (:meth:`~sls_env.envs.core.EpisodeBatch.unfuse_substeps`: the same kernels on the
+    same numbers) for ``warm_steps`` more and the profiled and plain steps. The two
+    plain times come one after the other, on different stretches of the episodes, not
+    alternated (``python -m sls_env.accuracy.fused_substeps`` compares the two ways)."""
     import gymnasium as gym
 
     import sls_env  # noqa: F401  (registers the envs)
@@ -128,14 +131,16 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
 
 def format_profile(profile):
     """The profile as a Markdown table, its step time without the profiler in the heading."""
-    fused = ("" if profile.fused_ms_per_step is None else
-             f"; {profile.fused_ms_per_step:.2f} ms with its substeps in one compiled call, as the env steps")
+    fused = profile.fused_ms_per_step is not None
+    separate = ", its substeps as separate compiled calls" if fused else ""
+    as_stepped = (f"; {profile.fused_ms_per_step:.2f} ms with its substeps in one compiled call, as the env steps"
+                  if fused else "")
     lines = [
         f"{profile.env_id}{'' if profile.difficulty is None else ' ' + profile.difficulty}, "
-        f"{profile.num_envs}-member vector env, {profile.steps} steps of random power, its substeps as separate "
-        f"compiled calls: {profile.plain_ms_per_step:.2f} ms a vector step "
+        f"{profile.num_envs}-member vector env, {profile.steps} steps of random power{separate}: "
+        f"{profile.plain_ms_per_step:.2f} ms a vector step "
         f"({profile.plain_ms_per_step / profile.num_envs * 1e3:.0f} µs an env-step; "
-        f"{profile.profiled_ms_per_step:.2f} ms under the profiler{fused})",
+        f"{profile.profiled_ms_per_step:.2f} ms under the profiler{as_stepped})",
         "",
         "| part | share | µs per env-step, profiled |",
         "|---|---|---|",

@@ -167,7 +167,8 @@ def build_parser():
              "physics (prints a Markdown table; writes nothing)",
         description=(
             "Step the native vector env of --env-id with --num-envs members by random actions (episodes reset as "
-            "they end), --steps steps under cProfile after 50 unprofiled ones, and print how its time splits "
+            "they end), --steps steps under cProfile after 50 unprofiled ones (for a moving beam, after --steps "
+            "plain steps and 50 more), and print how its time splits "
             "between conduction, latent heat, consolidation, beam-path lookups, the beam's deposit, peak tracking "
             "and decomposition, and the Python and numpy between the compiled calls, per env-step, beside the "
             "step's time without the profiler. cProfile cannot split one compiled call, so the profiled steps run "

@@ -352,12 +352,12 @@ class ConsolidationState:
         follows instead of its own linear ramp (one melt for both effects). Returns True
         when the operator must be rebuilt from :meth:`conductance_w_k`."""
         head, tail = self.advance_arguments(conductivity_scale, melted_fraction)
-        outcome = _advance(*head, float(duration_s), temperature_k, *tail)
+        outcome = consolidate(*head, float(duration_s), temperature_k, *tail)
         self.count_outcome(outcome != 0, outcome == REBUILT)
         return outcome == REBUILT
 
     def advance_arguments(self, conductivity_scale, melted_fraction=None):
-        """What :meth:`advance` passes :func:`_advance` before its duration and
+        """What :meth:`advance` passes :func:`consolidate` before its duration and
         temperatures and after them, ``(head, tail)``, for a caller that advances inside
         a compiled call of its own and counts each outcome with :meth:`count_outcome`."""
         given = melted_fraction is not None
@@ -511,17 +511,17 @@ _GROWTH_STATES = (("consolidation", "consolidation"), ("melt", "melt"), ("melt_t
 gives them and their attributes."""
 
 REFRESHED, REBUILT = 1, 2
-"""What :func:`_advance` returns besides 0 (the states grew within their allowances):
+"""What :func:`consolidate` returns besides 0 (the states grew within their allowances):
 the conductances were refreshed, or refreshed and the operator's base moved past its
 tolerance (the caller rebuilds the operator)."""
 
 
 @njit(cache=True, nogil=True)
-def _advance(contacts, rows, active, excess, share, stale, share_key, scale, inverse_capacity, duration_s,
-             temperature, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh, allowance, due,
-             melting, melted, follow_melted, scratch, touch_start, touch_contact, touched, touching, due_rows,
-             geometry, neck, conductance, solid_w_mk, gas, nodes, weights, lowest, operator, above,
-             rebuild_tolerance, allowance_factor):
+def consolidate(contacts, rows, active, excess, share, stale, share_key, scale, inverse_capacity, duration_s,
+                temperature, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh, allowance, due,
+                melting, melted, follow_melted, scratch, touch_start, touch_contact, touched, touching, due_rows,
+                geometry, neck, conductance, solid_w_mk, gas, nodes, weights, lowest, operator, above,
+                rebuild_tolerance, allowance_factor):
     """One advance's consolidation in a single call: the exchange of the excess over it,
     the states' growth, and, where some state outgrew its allowance, the refresh of the
     due particles' contacts (:func:`_refresh_within`, the values of

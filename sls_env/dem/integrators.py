@@ -303,13 +303,17 @@ class RKL2:
         one (a numpy model)."""
         if not model.compiled:
             return None
-        count, step_s = equal_steps(duration_s, self.max_step_s)
         shared = self._shared.update(model, laser_w, ledger, shape[1])
+        return (*self._fused_numbers(shape, duration_s), shared.flows, _threaded(shape[0]), *shared.arguments)
+
+    def _fused_numbers(self, shape, duration_s):
+        """``(count, step_s, safety, minimum_stages, tolerance_k, work)`` of an advance of
+        ``duration_s`` of ``shape`` temperatures made in a caller's compiled call."""
+        count, step_s = equal_steps(duration_s, self.max_step_s)
         work = self._work
         if work is None or work.shape[1:] != shape:
             work = self._work = np.empty((5, *shape))
-        return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work, shared.flows,
-                _threaded(shape[0]), *shared.arguments)
+        return count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work
 
     def substep_arguments(self, model, ledger, shape, duration_s):
         """:meth:`fused_arguments` for a caller that gathers a laser deposit of its own
@@ -319,18 +323,13 @@ class RKL2:
         compiled one."""
         if not model.compiled:
             return None
-        count, step_s = equal_steps(duration_s, self.max_step_s)
         _require_scaled_members(model.member_conduction, shape[1])
-        work = self._work
-        if work is None or work.shape[1:] != shape:
-            work = self._work = np.empty((5, *shape))
-        return (count, float(step_s), self.safety, self.stages or 0, self.tolerance_k, work,
-                ledger.open_flow_rows(model.booked_rows_with_laser), _threaded(shape[0]), *model.kernel_operator(),
-                model.member_conduction)
+        return (*self._fused_numbers(shape, duration_s), ledger.open_flow_rows(model.booked_rows_with_laser),
+                _threaded(shape[0]), *model.kernel_operator(), model.member_conduction)
 
     def count_taken(self, passes, rounds):
-        """Counts the stage passes and rounds of an advance made through
-        :meth:`fused_arguments`."""
+        """Counts the stage passes and rounds of advances made through
+        :meth:`fused_arguments` or :meth:`substep_arguments`."""
         self.stages_taken += passes
         self.steps_taken += rounds
 

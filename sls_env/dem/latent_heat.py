@@ -282,13 +282,8 @@ class MeltState:
     def settle(self, temperature_k):
         """Moves the ``(N, B)`` temperatures an integrator has just advanced (in place) and
         the melted fractions to the state of the same enthalpy."""
-        if self.excess_k is None:
-            settle_melting(temperature_k, self.fraction, self.front_k, self.latent_over_specific_heat_k,
-                           *self._curve, *self._inverse)
-            return
-        settle_melting_mixture(temperature_k, self.fraction, self.front_k, self.excess_k,
-                               self.latent_over_specific_heat_k, self.capacity_excess, self.latent_heat.peak_k,
-                               *self._curve, *self._inverse)
+        mixture, arguments = self.settle_arguments()
+        (settle_melting_mixture if mixture else settle_melting)(temperature_k, *arguments)
 
     def settle_arguments(self):
         """What :meth:`settle` passes its kernel after the temperatures, for a caller that

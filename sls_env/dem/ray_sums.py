@@ -21,7 +21,7 @@ by up to 1.4e-14 of a share on LayerScan's bed.
 The carried sums visit the entries of a few hundred rays a centre, scattered over the
 disc's edge, where the sums afresh visit every entry of the disc in long runs: a carried
 entry costs about three times as much (its memory is not in the caches yet), so a
-LayerScan path's gather is about twice as fast, not the ten times its entry count says.
+LayerScan path's gather is about twice as fast, not the 4.5 times its entry count says.
 """
 
 import math
@@ -39,10 +39,11 @@ _LOW_UNIT = 2.0 ** (-2 * _HIGH_BITS)
 _ONE = 1 << _HIGH_BITS
 """1 in high-word units: a whole ray."""
 
-LARGEST_SUMMED = 2.0 ** 21
-"""Largest value the fixed point holds (a sum of ≤ 2²¹ whole rays, which no beam of
-:data:`~sls_env.dem.absorption.MAX_RAYS_PER_BEAM_RADIUS` reaches: 1.3e5 rays) without
-its high word passing 2⁶¹."""
+LARGEST_SHARE = 1.0
+"""The largest share a ray's profile may hold (of the ray's unit power): a disc's sum is
+then at most its ray count, under 2¹⁷ for a beam of
+:data:`~sls_env.dem.absorption.MAX_RAYS_PER_BEAM_RADIUS` (1.3e5 rays), whose high word
+stays under 2⁵⁸, far from int64's 2⁶³."""
 
 INCREMENTAL_SHIFT = 0.5
 """A beam centred within this share of its radius of the one gathered before it carries
@@ -51,12 +52,12 @@ approach the disc's own number). Either way the sums are the same, bit for bit."
 
 
 def fixed_point(values):
-    """``(high, low)`` int64 words of non-negative ``values`` below
-    :data:`LARGEST_SUMMED`: value = high·2⁻⁴⁰ + low·2⁻⁸⁰ to within 2⁻⁸¹."""
+    """``(high, low)`` int64 words of ray shares ``values``, each from 0 to
+    :data:`LARGEST_SHARE`: value = high·2⁻⁴⁰ + low·2⁻⁸⁰ to within 2⁻⁸¹."""
     values = np.asarray(values, dtype=float)
-    if values.size and not (np.all(values >= 0.0) and np.all(values < LARGEST_SUMMED)):
-        raise ValueError(f"ray shares must lie in [0, {LARGEST_SUMMED:g}); got values from {values.min():g} to "
-                         f"{values.max():g}")
+    if values.size and not (np.all(values >= 0.0) and np.all(values <= LARGEST_SHARE)):
+        raise ValueError(f"ray shares must lie in [0, {LARGEST_SHARE:g}] (of a ray's power); got values from "
+                         f"{values.min():g} to {values.max():g}")
     scaled = np.ldexp(values, _HIGH_BITS)  # exact: a power of two
     high = np.floor(scaled)
     # the fraction of a float is exact; its 2⁴⁰ multiple is rounded once
@@ -94,8 +95,10 @@ def gather_beams(centers, radius_rays, origin, axes, spacing, nu, nv, ray_starts
     row_first = np.zeros(nv, np.int64)
     row_last = np.full(nv, -1, np.int64)
     rows_low, rows_high = 0, -1  # the grid rows the carried disc holds rays in
-    # the rows' runs to take in (+1) or away (−1): (row, first, last, sign), ≤ 4 a row
-    runs = np.empty((4 * (2 * int(radius_rays) + 3), 4), np.int64)
+    # the rows' runs to take in (+1) or away (−1): (row, first, last, sign), at most two a
+    # row over the rows of the carried disc and the new one, which lie within
+    # (2 + INCREMENTAL_SHIFT)·radius + 2 rows of each other
+    runs = np.empty((2 * (int(math.ceil((2.0 + INCREMENTAL_SHIFT) * radius_rays)) + 3), 4), np.int64)
     # the disc's reflected, transmitted and unmet shares, high and low words
     reflected_high = reflected_low = transmitted_high = transmitted_low = unmet_high = unmet_low = 0
     particle_out = np.empty(1024, np.int64)

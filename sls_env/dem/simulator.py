@@ -387,9 +387,7 @@ class Simulator:
 
         if self.moves or not self.runs_heat or type(self.integrator) is not RKL2:
             return None
-        pieces, piece_s = 1, duration_s
-        if self._consolidation is not None:
-            pieces, piece_s = equal_steps(duration_s, self.scene.consolidation.refresh_interval_s)
+        pieces, piece_s = self._pieces(duration_s)
         heat = self.integrator.substep_arguments(self.heat_model, self.ledger, self._temperature_k.shape, piece_s)
         if heat is None:
             return None
@@ -416,9 +414,7 @@ class Simulator:
         conducts only after it: with consolidation on, an advance longer than
         ``consolidation.refresh_interval_s`` is taken in equal pieces no longer than that,
         each followed by its own refresh."""
-        pieces, piece_s = 1, duration_s
-        if self._consolidation is not None:
-            pieces, piece_s = equal_steps(duration_s, self.scene.consolidation.refresh_interval_s)
+        pieces, piece_s = self._pieces(duration_s)
         for _ in range(pieces):
             self._temperature_k = self.integrator.advance(self.heat_model, self._temperature_k, piece_s, laser_w,
                                                           self.ledger)
@@ -426,6 +422,13 @@ class Simulator:
                 self._melt.settle(self._temperature_k)
             self._consolidate(piece_s)
         self.ledger.add_beam_remainder(laser_w, duration_s)
+
+    def _pieces(self, duration_s):
+        """``(count, length)`` of the equal pieces an advance of ``duration_s`` is taken in:
+        one, or with consolidation on, as many as keep each within its refresh interval."""
+        if self._consolidation is None:
+            return 1, duration_s
+        return equal_steps(duration_s, self.scene.consolidation.refresh_interval_s)
 
     def _consolidate(self, duration_s):
         """Consolidation after an advance: the members' necks beyond the operator, the

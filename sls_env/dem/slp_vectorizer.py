@@ -29,7 +29,7 @@ from numba.core import config, event
 SLP_KERNELS = frozenset({
     "sls_env.dem.kernels._heat_rows",
     "sls_env.dem.kernels._member_scaled_rows",
-    "sls_env.envs.tracking._track_dose_eight",
+    "sls_env.envs.tracking.track_dose_eight",
 })
 """The kernels written as eight scalar lanes side by side for the SLP vectorizer, by
 module and name."""

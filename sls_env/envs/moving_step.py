@@ -15,10 +15,12 @@ the step (:func:`~sls_env.envs.tracking.track_and_close`) stays a call of its ow
 schedule marks the step's active particles between the two.
 
 What it wins is the Python, which weighs most where a step is cheap: measured in one
-process, blocks of steps alternating with the loop in Python (docs/performance.md), a
-single ScanTrack-v2 env at "hard" steps 1.2× as fast, a single LayerScan-v1 env 1.09×,
-while an 8-member LayerScan-v1 vector env, whose compiled physics takes 90 % of its
-step, gains 1–4 %.
+process, blocks of steps alternating with the loop in Python
+(``python -m sls_env.accuracy.fused_substeps``, two runs in docs/performance.md), a
+single ScanTrack-v2 env at "hard" steps 1.17× as fast, a single LayerScan-v1 env
+1.06–1.09×, while an 8-member LayerScan-v1 vector env, whose compiled physics takes
+90 % of its step, gains 1–4 % at "easy" and −2 to +5 % at "hard", and a 64-member
+ScanTrack batch nothing measurable.
 """
 
 from __future__ import annotations
@@ -27,11 +29,11 @@ import numpy as np
 from numba import njit
 
 from ..dem.beam_share import gather_deposit
-from ..dem.consolidation import REBUILT, _advance
+from ..dem.consolidation import REBUILT, consolidate
 from ..dem.integrators import NON_FINITE_TEMPERATURE, RKL2
 from ..dem.kernels import HeatOperator, rkl2_advance
 from ..dem.latent_heat import settle_melting, settle_melting_mixture
-from .tracking import _track_dose_eight, track_dose
+from .tracking import track_dose, track_dose_eight
 
 NUMBER_NAMES = ("count", "step_s", "safety", "minimum_stages", "tolerance_k", "substep_s", "piece_s", "pieces",
                 "substeps_per_beam")
@@ -44,15 +46,17 @@ COUNT, STEP_S, SAFETY, MINIMUM_STAGES, TOLERANCE_K, SUBSTEP_S, PIECE_S, PIECES, 
     len(NUMBER_NAMES))
 
 DONE, REBUILD, NOT_FINITE = 0, 1, 2
-"""What :func:`moving_substeps` stopped at: every substep taken; a piece whose
-consolidation moved the operator's base (the heat model must be rebuilt before the
-next); temperatures that are no longer finite."""
+"""Why :func:`moving_substeps` stopped, as bits: 0 when every substep is taken; REBUILD
+where a piece's consolidation moved the operator's base (the heat model must be rebuilt
+before the next piece), NOT_FINITE where the temperatures are no longer finite (the step
+fails), both where the same piece did both (the loop in Python rebuilds before it finds
+the temperatures gone)."""
 
-OUTCOME_NAMES = ("substeps", "passes", "rounds", "refreshed", "rebuilt")
+OUTCOME_NAMES = ("substeps", "passes", "rounds", "refreshes", "rebuilds")
 """Entries of :func:`moving_substeps`'s ``outcome``, counted over the call: integration
 substeps completed, RKL2 stage passes and rounds, consolidation advances that refreshed
 conductances and that moved the operator's base."""
-SUBSTEPS, PASSES, ROUNDS, REFRESHED, REBUILT_COUNT = range(len(OUTCOME_NAMES))
+SUBSTEPS, PASSES, ROUNDS, REFRESHES, REBUILDS = range(len(OUTCOME_NAMES))
 
 
 @njit(cache=True, nogil=True)
@@ -71,11 +75,11 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
     arguments of :func:`~sls_env.dem.latent_heat.settle_melting_mixture` or
     :func:`~sls_env.dem.latent_heat.settle_melting` after the temperatures, the other
     None) and consolidation's advance (``consolidation_head`` and ``_tail``, the
-    arguments of :func:`~sls_env.dem.consolidation._advance` around the duration and
+    arguments of :func:`~sls_env.dem.consolidation.consolidate` around the duration and
     temperatures, or None); at the end of each integration substep the deposit's lost
     light into ``beam_remainder_j`` (``remainder`` ``(2, B, columns)`` or None) and, but
     after the last, the peaks and doses (``eight``: True for a batch of eight, which
-    takes :func:`~sls_env.envs.tracking._track_dose_eight`, else None). ``threaded``:
+    takes :func:`~sls_env.envs.tracking.track_dose_eight`, else None). ``threaded``:
     the advance's, True or None. Counts into ``outcome`` (:data:`OUTCOME_NAMES`) and
     returns ``(temperature, next, stop)``: the temperatures reached, the flat index to
     take up from and :data:`DONE`, :data:`REBUILD` or :data:`NOT_FINITE`."""
@@ -107,9 +111,9 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
             settle_melting(temperature, *melt_plain)
         rebuild = False
         if consolidation_head is not None:
-            advance = _advance(*(consolidation_head + (piece_s, temperature) + consolidation_tail))
-            outcome[REFRESHED] += advance != 0
-            outcome[REBUILT_COUNT] += advance == REBUILT
+            advance = consolidate(*(consolidation_head + (piece_s, temperature) + consolidation_tail))
+            outcome[REFRESHES] += advance != 0
+            outcome[REBUILDS] += advance == REBUILT
             rebuild = advance == REBUILT
         if flat % pieces == pieces - 1:  # the end of an integration substep
             if remainder is not None:
@@ -120,11 +124,11 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
             outcome[SUBSTEPS] += 1
             if flat < last:  # the last is tracked with the close of the step
                 if eight is not None:
-                    finite = _track_dose_eight(temperature, masks, particles, report, constants)
+                    finite = track_dose_eight(temperature, masks, particles, report, constants)
                 else:
                     finite = track_dose(temperature, masks, particles, report, constants)
                 if not finite:
-                    return temperature, flat + 1, NOT_FINITE
+                    return temperature, flat + 1, NOT_FINITE | (REBUILD if rebuild else DONE)
         if rebuild:
             return temperature, flat + 1, REBUILD
     return temperature, last + 1, DONE
@@ -158,9 +162,9 @@ class MovingStep:
 
     def advance(self, columns: np.ndarray, lit: np.ndarray, absorbed: np.ndarray) -> np.ndarray:
         """Every substep of the step, the beam at ``columns`` ``(S, B)`` of the loaded
-        tables with ``lit`` ``(S, B)`` shares of it on, its absorbed power at a share of
-        1 ``absorbed`` ``(B,)`` W; returns the temperatures after the last substep, its
-        peaks and doses left to the close."""
+        tables with the shares ``lit[:S]`` of it on (the batch's lit rows, ``(S + 1, B)``),
+        its absorbed power at a share of 1 ``absorbed`` ``(B,)`` W; returns the
+        temperatures after the last substep, its peaks and doses left to the close."""
         simulator, batch = self._simulator, self._batch
         tables = simulator.beam_share.path_tables()
         offsets, particle, share, remainder = tables
@@ -185,15 +189,12 @@ class MovingStep:
                 particles, report, constants, eight, outcome)
             simulator.adopt_advanced(temperature_k, self._substep_s, int(outcome[SUBSTEPS]) - taken)
             taken = int(outcome[SUBSTEPS])
-            if stop == NOT_FINITE:
-                break
-            if stop == REBUILD:
+            if stop & REBUILD:
                 simulator.rebuild_heat_model()
-                if start < total * pieces:
-                    continue
-            break
+            if stop & NOT_FINITE or stop == DONE or start == total * pieces:
+                break
         simulator.integrator.count_taken(int(outcome[PASSES]), int(outcome[ROUNDS]))
-        simulator.count_consolidation(int(outcome[REFRESHED]), int(outcome[REBUILT_COUNT]))
-        if stop == NOT_FINITE:
+        simulator.count_consolidation(int(outcome[REFRESHES]), int(outcome[REBUILDS]))
+        if stop & NOT_FINITE:
             raise FloatingPointError(NON_FINITE_TEMPERATURE)
         return temperature_k

@@ -374,13 +374,13 @@ def track_dose(temperature_k, masks, particles, report, constants):
 
 def dose_tracker(members):
     """The compiled :func:`track_dose` for a batch of ``members``: a batch of eight takes
-    :func:`_track_dose_eight`, the same numbers faster, chosen here rather than inside
+    :func:`track_dose_eight`, the same numbers faster, chosen here rather than inside
     :func:`track_dose` so that it compiles only in a process that runs such a batch."""
-    return _track_dose_eight if members == 8 else track_dose
+    return track_dose_eight if members == 8 else track_dose
 
 
 @_compile
-def _track_dose_eight(temperature_k, masks, particles, report, constants):
+def track_dose_eight(temperature_k, masks, particles, report, constants):
     """:func:`_track_dose_batch` of exactly eight members (the training recipe's batch, and
     one AVX-512 register of temperatures): the members' running maxima, peaks, window
     flags and finiteness probes as eight locals side by side, which the SLP vectorizer
