@@ -63,7 +63,7 @@ def interrupted(prog, argv, out, begun):
     process.send_signal(signal.SIGINT)
     stderr = process.communicate(timeout=120)[1]
     reader.join(timeout=10)
-    return process.returncode, lines, without_warnings(stderr)
+    return process.returncode, lines, without_worker_teardown(without_warnings(stderr))
 
 
 PYTHON_WARNING = re.compile(r"\.py:\d+: \w*Warning: ")
@@ -85,6 +85,32 @@ def without_warnings(stderr):
             continue
         if ": warning:" not in line:
             kept.append(line)
+    return kept
+
+
+RAY_WORKER_LINE = re.compile(r"^(?:\x1b\[\d+m)?\((?P<worker>[\w.-]+ pid=\d+)\)")
+"""The prefix Ray puts on a line it forwards from a worker, ``(name pid=N)``, colour codes
+and all."""
+
+
+def without_worker_teardown(lines):
+    """``lines`` but the blocks Ray forwards from a worker it tears down with SIGTERM while
+    a weak reference's callback runs: Ray's own handler then raises inside the callback and
+    Python prints "Exception ignored" with its traceback (``in sigterm_handler``). A
+    trial's worker can be ended so when its trial finishes, before the command has any
+    Ctrl-C to answer and its output to quieten; the lines are Ray's, not the command's,
+    and every other line still counts."""
+    blocks, kept = [], []
+    for line in lines:
+        match = RAY_WORKER_LINE.match(line)
+        worker = match["worker"] if match else None
+        if blocks and blocks[-1][0] == worker:
+            blocks[-1][1].append(line)
+        else:
+            blocks.append((worker, [line]))
+    for worker, block in blocks:
+        if worker is None or not any("in sigterm_handler" in line for line in block):
+            kept.extend(block)
     return kept
 
 
