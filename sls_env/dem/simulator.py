@@ -358,6 +358,16 @@ class Simulator:
         after it but the clock: a static bed without latent heat or consolidation."""
         return not self.moves and self.runs_heat and self._melt is None and self._consolidation is None
 
+    @property
+    def advances_in_one_call(self) -> bool:
+        """Whether a caller may make this bed's advances inside a compiled call of its own
+        (:meth:`adopt_advanced`, :meth:`substep_arguments`): a static bed that runs heat,
+        advanced by the compiled RKL2."""
+        from .integrators import RKL2
+
+        return (not self.moves and self.runs_heat and type(self.integrator) is RKL2
+                and self.heat_model.compiled)
+
     def adopt_advanced(self, temperature_k: NDArray[np.float64], duration_s: float, advances: int = 1) -> None:
         """Takes ``temperature_k`` ``(N, B)``, a fresh array of this bed's temperatures
         ``advances`` advances of ``duration_s`` seconds on, as advanced by a caller's
@@ -383,14 +393,10 @@ class Simulator:
         a moving bed, no heat, or another integrator than the compiled RKL2. A piece
         whose consolidation returns :data:`~sls_env.dem.consolidation.REBUILT` must be
         followed by :meth:`rebuild_heat_model`, and the arguments taken anew."""
-        from .integrators import RKL2
-
-        if self.moves or not self.runs_heat or type(self.integrator) is not RKL2:
+        if not self.advances_in_one_call:
             return None
         pieces, piece_s = self._pieces(duration_s)
         heat = self.integrator.substep_arguments(self.heat_model, self.ledger, self._temperature_k.shape, piece_s)
-        if heat is None:
-            return None
         melt = None if self._melt is None else self._melt.settle_arguments()
         consolidation = (None if self._consolidation is None else self._consolidation.advance_arguments(
             self._conductivity_scale, self._melted_for_consolidation()))

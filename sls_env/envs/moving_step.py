@@ -30,7 +30,7 @@ from numba import njit
 
 from ..dem.beam_share import gather_deposit
 from ..dem.consolidation import REBUILT, consolidate
-from ..dem.integrators import NON_FINITE_TEMPERATURE, RKL2
+from ..dem.integrators import NON_FINITE_TEMPERATURE
 from ..dem.kernels import HeatOperator, rkl2_advance
 from ..dem.latent_heat import settle_melting, settle_melting_mixture
 from .tracking import track_dose, track_dose_eight
@@ -157,8 +157,7 @@ class MovingStep:
         """Whether a step of a batch on ``simulator`` is what :func:`moving_substeps`
         computes: a moving beam over a static bed advanced by the compiled RKL2 (the
         caller rules out the multirate split)."""
-        return (beam_moves and simulator.beam_share is not None and not simulator.moves and simulator.runs_heat
-                and type(simulator.integrator) is RKL2 and simulator.heat_model.compiled)
+        return beam_moves and simulator.beam_share is not None and simulator.advances_in_one_call
 
     def advance(self, columns: np.ndarray, lit: np.ndarray, absorbed: np.ndarray) -> np.ndarray:
         """Every substep of the step, the beam at ``columns`` ``(S, B)`` of the loaded

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from ..dem.integrators import NON_FINITE_TEMPERATURE, RKL2
+from ..dem.integrators import NON_FINITE_TEMPERATURE
 from ..dem.kernels import HeatOperator, rkl2_advance
 from .tracking import FIRST_LIT_ROW, track_and_close
 
@@ -94,7 +94,7 @@ class StillStep:
         only conducts, advanced by the compiled RKL2 (the caller rules out the
         multirate split)."""
         return (not beam_moves and tracked_substeps == 1 and simulator.advances_heat_alone
-                and type(simulator.integrator) is RKL2 and simulator.heat_model.compiled)
+                and simulator.advances_in_one_call)
 
     def prepare(self) -> bool:
         """Gathers the arguments of the batch's step as they are now; False (and the
