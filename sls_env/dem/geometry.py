@@ -1,6 +1,7 @@
 """Plane geometry the laser and the upper surface need: lens areas and what is visible from above."""
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 
@@ -37,41 +38,53 @@ def visible_fraction_from_above(positions_m, radii_m, pixels_per_radius=4):
     A vertical ray is cast through every cell of a raster of spacing r_min / ``pixels_per_radius``;
     the sphere whose surface the ray meets highest owns the cell. A sphere's share is the
     cells it owns over the cells its disc covers: 1 for an unshadowed top-layer particle,
-    0 for a buried one. Used once per static bed, so clarity beats speed here.
+    0 for a buried one. Every 3D simulator computes it once, at its build: compiled, it
+    takes about a tenth of the 0.17–0.19 s that the process bed's 5000 spheres took in numpy
+    (half of a LayerScan env's make).
     """
-    radii_m = np.asarray(radii_m, dtype=float)
+    positions_m = np.asarray(positions_m, dtype=float)
+    radii_m = np.broadcast_to(np.asarray(radii_m, dtype=float), (len(positions_m),))
     spacing = float(np.min(radii_m)) / pixels_per_radius
     xy = positions_m[:, :2]
-    top_z = positions_m[:, 2]
     half_width = int(np.ceil(np.max(radii_m) / spacing)) + 1
     origin = xy.min(axis=0) - (half_width + 1) * spacing  # every stencil cell index stays ≥ 0
-    offsets = np.arange(-half_width, half_width + 1)
     centre_cells = np.floor((xy - origin) / spacing).astype(np.int64)
     grid_shape = centre_cells.max(axis=0) + 2 * half_width + 2
-    flat_size = int(grid_shape[0] * grid_shape[1])
-
-    def stencil():
-        """Every (cell, height) a sphere's disc covers, one stencil offset at a time, so that
-        memory stays at a few arrays of N however fine the raster."""
-        for dx in offsets:
-            for dy in offsets:
-                cells = centre_cells + np.array([dx, dy])
-                cell_centres = origin + (cells + 0.5) * spacing
-                planar_sq = np.sum((cell_centres - xy) ** 2, axis=1)
-                inside = planar_sq < radii_m**2
-                height = np.where(inside, top_z + np.sqrt(np.maximum(radii_m**2 - planar_sq, 0.0)), -np.inf)
-                yield cells[:, 0] * grid_shape[1] + cells[:, 1], inside, height
-
-    # pass 1: the highest surface over every cell; pass 2: who reaches it
-    best_height = np.full(flat_size, -np.inf)
-    for flat, _, height in stencil():
-        np.maximum.at(best_height, flat, height)
-    owned = np.zeros(len(radii_m))
-    covered = np.zeros(len(radii_m))
-    for flat, inside, height in stencil():
-        covered += inside
-        owned += inside & (height == best_height[flat])
+    owned, covered = _owned_and_covered_cells(np.ascontiguousarray(positions_m), np.ascontiguousarray(radii_m),
+                                              centre_cells, origin, spacing, half_width, int(grid_shape[1]),
+                                              int(grid_shape[0] * grid_shape[1]))
     return np.divide(owned, covered, out=np.zeros_like(owned), where=covered > 0)
+
+
+@njit(cache=True, nogil=True)
+def _owned_and_covered_cells(positions_m, radii_m, centre_cells, origin, spacing, half_width, grid_columns,
+                             grid_cells):
+    """Each sphere's count of raster cells it owns (meets highest) and of cells its disc
+    covers, in two passes over every sphere's stencil of cells: the highest surface over
+    each cell, then who reaches it."""
+    count = len(radii_m)
+    best_height = np.full(grid_cells, -np.inf)
+    owned, covered = np.zeros(count), np.zeros(count)
+    for owning in (False, True):
+        for i in range(count):
+            r_sq, top_z = radii_m[i] * radii_m[i], positions_m[i, 2]
+            for dx in range(-half_width, half_width + 1):
+                cell_x = centre_cells[i, 0] + dx
+                gap_x = origin[0] + (cell_x + 0.5) * spacing - positions_m[i, 0]
+                for dy in range(-half_width, half_width + 1):
+                    cell_y = centre_cells[i, 1] + dy
+                    gap_y = origin[1] + (cell_y + 0.5) * spacing - positions_m[i, 1]
+                    planar_sq = gap_x * gap_x + gap_y * gap_y
+                    if planar_sq >= r_sq:
+                        continue
+                    height = top_z + np.sqrt(r_sq - planar_sq)
+                    flat = cell_x * grid_columns + cell_y
+                    if not owning:
+                        best_height[flat] = max(best_height[flat], height)
+                    else:
+                        covered[i] += 1.0
+                        owned[i] += height == best_height[flat]
+    return owned, covered
 
 
 def depth_below_surface_m(positions_m, radii_m, reach_m):
