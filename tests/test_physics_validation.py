@@ -36,6 +36,23 @@ def test_before_heat_diffuses_the_rise_is_the_beer_lambert_deposit_over_the_heat
         assert rise == pytest.approx(expected, rel=1e-3)
 
 
+@pytest.mark.parametrize("speed_m_s", [0.0, 2.0])
+def test_the_rises_at_many_times_are_the_rises_computed_one_time_at_a_time(speed_m_s):
+    # the times are taken as one running integral; each must still be its own integral
+    # from 0, to the quadrature's tolerance, in whatever order the times come
+    radius, depth, times = 200e-6, 140e-6, np.array([4e-4, 1e-4, 2.5e-4, 0.0, 2.5e-4])
+    keywords = {"speed_m_s": speed_m_s, "observe_radius_m": 100e-6, "observe_depth_m": (0.0, 60e-6)}
+    together = beam_rise_k(POWDER, 1.0, radius, depth, times, **keywords)
+    alone = [beam_rise_k(POWDER, 1.0, radius, depth, [time], **keywords)[0] for time in times]
+    assert together[3] == 0.0 and together[2] == together[4]
+    np.testing.assert_allclose(together, alone, rtol=1e-5)
+
+
+def test_a_negative_time_is_refused_naming_it():
+    with pytest.raises(ValueError, match=r"times_s must be finite and at least 0 s, got -0.0001 among them"):
+        beam_rise_k(POWDER, 1.0, 200e-6, 140e-6, [1e-4, -1e-4])
+
+
 def test_the_depth_factor_conserves_the_source_and_stays_finite_for_a_thin_one():
     z = np.linspace(0.0, 5e-3, 200_001)
     for depth, s in ((140e-6, 1e-10), (140e-6, 1e-8), (1e-9, 1e-10)):

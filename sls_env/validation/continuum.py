@@ -129,14 +129,24 @@ def beam_rise_k(medium, absorbed_power_w, beam_radius_m, depth_m, times_s, speed
         lateral = point_weights @ disc_share(offset, s, beam_radius_m)
         return lateral * (depth_weights @ depth_factor_per_m(depths, s, depth_m))
 
-    rises = []
-    for time in np.atleast_1d(np.asarray(times_s, dtype=float)):
-        # the lag when the source has left the observed disc or spread past the depth
-        breaks = [lag for lag in (beam_radius_m / speed_m_s if speed_m_s else None, depth_m**2 / alpha)
-                  if lag is not None and 0.0 < lag < time]
-        value = quad(integrand, 0.0, time, points=breaks or None, epsabs=0.0, epsrel=rtol, limit=400)[0]
-        rises.append(scale * value)
-    return np.array(rises)
+    times_s = np.atleast_1d(np.asarray(times_s, dtype=float))
+    refused = times_s[~(np.isfinite(times_s) & (times_s >= 0.0))]
+    if len(refused):
+        raise ValueError(f"times_s must be finite and at least 0 s, got {float(refused[0])!r} among them")
+    # the lags when the source has left the observed disc or spread past the depth
+    breaks = [lag for lag in (beam_radius_m / speed_m_s if speed_m_s else None, depth_m**2 / alpha) if lag]
+    # the integrand does not depend on t, so the rise at each time is a running integral:
+    # each piece between consecutive times is integrated once, not again for every later time
+    order = np.argsort(times_s, kind="stable")
+    rises, total, start = np.empty(len(times_s)), 0.0, 0.0
+    for index in order:
+        end = times_s[index]
+        if end > start:
+            inside = [lag for lag in breaks if start < lag < end]
+            total += quad(integrand, start, end, points=inside or None, epsabs=0.0, epsrel=rtol, limit=400)[0]
+            start = end
+        rises[index] = scale * total
+    return rises
 
 
 def surface_disc_centre_rise_k(medium, flux_w_m2, radius_m, time_s):
