@@ -48,7 +48,7 @@ class SurfaceGrid:
     def within(self, centers_m, radius_m):
         """``(particle, beam)`` rows: particles whose centres lie within ``radius_m`` of
         each centre (``<=``, as the tree's ball query)."""
-        centers = np.ascontiguousarray(np.atleast_2d(centers_m), dtype=float)
+        centers = _writable_rows(centers_m)
         capacity = _candidate_count(centers, radius_m, *self.arrays())
         particle = np.empty(capacity, np.int64)
         beam = np.empty(capacity, np.int64)
@@ -59,7 +59,7 @@ class SurfaceGrid:
         """``(particle, beam, share)``: for every particle whose centre lies within
         ``reach_m`` of a beam centre, ``weight[particle] · lens area / (π r_beam²)``,
         where the lens is its disc's overlap with the beam; rows with no overlap dropped."""
-        centers = np.ascontiguousarray(np.atleast_2d(centers_m), dtype=float)
+        centers = _writable_rows(centers_m)
         capacity = _candidate_count(centers, reach_m, *self.arrays())
         particle = np.empty(capacity, np.int64)
         beam = np.empty(capacity, np.int64)
@@ -73,6 +73,13 @@ class SurfaceGrid:
         out = np.empty(len(points), np.int64)
         _nearest(points, *self.arrays(), out)
         return out
+
+
+def _writable_rows(centers_m):
+    """``centers_m`` as a C-ordered, writable float array of rows: the kernels read it only,
+    but a read-only array is another type to numba, compiled for again."""
+    centers = np.ascontiguousarray(np.atleast_2d(centers_m), dtype=float)
+    return centers if centers.flags.writeable else centers.copy()
 
 
 @_compile

@@ -237,7 +237,10 @@ class EpisodeBatch:
         # one member's target rows are already unique and sorted; the members' together are
         # the rows of the target mask that any member marks (each member's column holds its
         # schedule's targets since its reset), sorted as np.unique would give them
-        self._watched_rows = (self.schedule.targets(0) if self.size == 1 else
+        # a writable copy of the single member's (read-only, cached) rows: a read-only array
+        # is another type to numba, and every kernel taking it compiled twice, once for a
+        # single env and once for a batch
+        self._watched_rows = (self.schedule.targets(0).copy() if self.size == 1 else
                               np.flatnonzero(self.targets.any(axis=1)))
         self.schedule.mark_active(self.active, self.step_count)
         # the hottest in K, then in °C: the subtraction is monotonic, so this is the hottest

@@ -332,7 +332,9 @@ class BeamSchedule:
         if not self.beam_moves:
             return self._still_patch
         steps = np.minimum(step_count, self.patch_particles.shape[1] - 1)
-        return self.patch_particles[self._members, steps]
+        patch = self.patch_particles[self._members, steps]
+        patch.flags.writeable = False  # as the still beam's: to numba another flag is another type to compile for
+        return patch
 
     def mark_active(self, active, step_count):
         """``active`` ``(N, B)``: the particles under each member's lit beam at its
