@@ -166,8 +166,10 @@ def paper_scene_trace(advance, exposure_s=6e-3, samples=6):
     return np.array(out)
 
 
-def compare_with_paper_style(repeats, target_error_k):
-    """Wall time of the engine and of the paper-style code at equal error (c)."""
+def compare_with_paper_style(repeats, target_error_k, reference_step_s=None):
+    """Wall time of the engine and of the paper-style code at equal error (c), the error
+    against explicit Euler at ``reference_step_s`` (default a tenth of the converged
+    step)."""
     from sls_env.dem.calibration import CONVERGED_STEP_S
     from sls_env.dem.fidelity import FIDELITY_PRESETS
     from sls_env.dem.paper import paper_scene
@@ -176,7 +178,8 @@ def compare_with_paper_style(repeats, target_error_k):
     scene = paper_scene()
     power = scene.laser.power_w
     reference = Simulator(scene, integrator="explicit_euler")
-    reference_trace = paper_scene_trace(lambda d: _advance_fixed(reference, d, CONVERGED_STEP_S / 10, power))
+    reference_step_s = CONVERGED_STEP_S / 10 if reference_step_s is None else reference_step_s
+    reference_trace = paper_scene_trace(lambda d: _advance_fixed(reference, d, reference_step_s, power))
     targets = Simulator(scene).footprint.particles_within(scene.laser.center_m, scene.laser.radius_m)[0]
 
     def error(trace):
@@ -444,7 +447,12 @@ def run(quick=False, repeats=5, groups=GROUPS):
 
 
 def paper_scene_row(quick, repeats):
-    comparison = compare_with_paper_style(1 if quick else repeats, target_error_k=0.1)
+    # --quick checks that the row runs: a 1 K target against the converged step's run, not
+    # 0.1 K against a run at a tenth of it (13 of its 15 s)
+    from sls_env.dem.calibration import CONVERGED_STEP_S
+
+    comparison = (compare_with_paper_style(1, target_error_k=1.0, reference_step_s=CONVERGED_STEP_S) if quick
+                  else compare_with_paper_style(repeats, target_error_k=0.1))
     return Row("c", f"paper scene runs/s at equal error ({comparison['engine_preset']} "
                f"{comparison['engine_error_k']:.3f} K vs paper-style Δt = {comparison['paper_step_s'] * 1e3:.3g} ms, "
                f"{comparison['paper_error_k']:.3f} K)", comparison["engine_runs_per_s"], comparison["paper_runs_per_s"],
