@@ -48,7 +48,12 @@ stays under 2⁵⁸, far from int64's 2⁶³."""
 INCREMENTAL_SHIFT = 0.5
 """A beam centred within this share of its radius of the one gathered before it carries
 that one's sums; one further away sums its disc afresh (the rays that change then
-approach the disc's own number). Either way the sums are the same, bit for bit."""
+approach the disc's own number). Either way the sums are the same, bit for bit. Measured
+on LayerScan's bed (a 200 µm beam of 32 ray spacings, straight paths of 20 centres or
+more, this kernel recompiled with the shift at 0 and at 1.5, medians of three rounds):
+carried over fresh 0.20 at steps of 0.02 radius, 0.33 at 0.1 (a LayerScan substep's),
+0.53 at 0.3, 0.70 at 0.49, 0.86 at 0.6, then 1.08 at 0.8 and 1.21 at 1.0: carrying wins
+up to about 0.7 of the radius, and 0.5 keeps within it."""
 
 
 def fixed_point(values):
