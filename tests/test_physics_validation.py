@@ -36,6 +36,7 @@ def test_before_heat_diffuses_the_rise_is_the_beer_lambert_deposit_over_the_heat
         assert rise == pytest.approx(expected, rel=1e-3)
 
 
+@pytest.mark.filterwarnings("error::scipy.integrate.IntegrationWarning")
 @pytest.mark.parametrize("speed_m_s", [0.0, 2.0])
 def test_the_rises_at_many_times_are_the_rises_computed_one_time_at_a_time(speed_m_s):
     # the times are taken as one running integral; each must still be its own integral

@@ -57,3 +57,8 @@ def test_a_random_polydisperse_bed_is_seen_as_a_cell_by_cell_ray_cast_sees_it(pi
     expected = ray_cast_fraction(positions, radii, pixels_per_radius)
     assert 0.0 < expected.mean() < 1.0 and np.any(expected == 0.0) and np.any(expected == 1.0)
     np.testing.assert_array_equal(visible_fraction_from_above(positions, radii, pixels_per_radius), expected)
+
+
+def test_radii_that_are_neither_one_nor_one_per_particle_are_refused_naming_them():
+    with pytest.raises(ValueError, match=r"radii_m must be one radius or one per particle \(3\), got shape \(2,\)"):
+        visible_fraction_from_above(np.zeros((3, 3)), np.full(2, 25e-6))

@@ -38,7 +38,7 @@ def parse_case(text):
     ValueError saying what is wrong."""
     parts = text.rsplit(":", 2)
     if len(parts) != 3:
-        raise ValueError(f"a case is env_id:difficulty:members, e.g. sls_env/LayerScan-v1:easy:8; got {text!r}")
+        raise ValueError(f"a case is env_id:difficulty:members, e.g. sls_env/LayerScan-v1:easy:1; got {text!r}")
     env_id, difficulty, members = parts
     if difficulty not in DIFFICULTIES:
         raise ValueError(f"a case's difficulty must be one of {', '.join(DIFFICULTIES)}, got {difficulty!r} "
@@ -65,9 +65,11 @@ def time_case(env_id, difficulty, members, blocks, seconds_a_block=0.4, warm_ste
                                difficulty=difficulty)
         batch = env.unwrapped._batch
         if not batch.fuses_substeps:
-            raise NotFused(f"{env_id} with {members} member{'s' * (members > 1)} does not fuse its substeps (a "
-                           f"still beam steps in one call of its own, a batch from Python); give a single env "
-                           f"whose beam moves")
+            why = ("a batch steps them from Python" if members > 1 and batch.schedule.beam_moves else
+                   "a still beam steps in one call of its own" if not batch.schedule.beam_moves else
+                   "it steps them from Python")
+            raise NotFused(f"{env_id} with {members} member{'s' * (members > 1)} does not fuse its substeps ({why}); "
+                           f"give a single env whose beam moves")
         if not fused:
             batch.unfuse_substeps()
         env.reset(seed=seed)

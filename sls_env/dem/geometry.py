@@ -43,7 +43,11 @@ def visible_fraction_from_above(positions_m, radii_m, pixels_per_radius=4):
     (half of a LayerScan env's make).
     """
     positions_m = np.asarray(positions_m, dtype=float)
-    radii_m = np.broadcast_to(np.asarray(radii_m, dtype=float), (len(positions_m),))
+    radii_m = np.asarray(radii_m, dtype=float)
+    if radii_m.ndim > 1 or radii_m.size not in (1, len(positions_m)):
+        raise ValueError(f"radii_m must be one radius or one per particle ({len(positions_m)}), got shape "
+                         f"{radii_m.shape}")
+    radii_m = np.array(np.broadcast_to(radii_m, (len(positions_m),)))  # writable: one type for the kernel
     spacing = float(np.min(radii_m)) / pixels_per_radius
     xy = positions_m[:, :2]
     half_width = int(np.ceil(np.max(radii_m) / spacing)) + 1

@@ -143,7 +143,11 @@ def beam_rise_k(medium, absorbed_power_w, beam_radius_m, depth_m, times_s, speed
         end = times_s[index]
         if end > start:
             inside = [lag for lag in breaks if start < lag < end]
-            total += quad(integrand, start, end, points=inside or None, epsabs=0.0, epsrel=rtol, limit=400)[0]
+            # a piece need only be exact to within the tolerance of the sum it joins: a late
+            # piece worth nothing (a moving beam's source long gone) otherwise exhausts
+            # quad's subdivisions on its own relative error
+            total += quad(integrand, start, end, points=inside or None, epsabs=0.5 * rtol * total, epsrel=rtol,
+                          limit=400)[0]
             start = end
         rises[index] = scale * total
     return rises
