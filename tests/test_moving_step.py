@@ -1,9 +1,9 @@
 """A moving beam's substeps in one compiled call (sls_env.envs.moving_step) give the
 numbers of the same substeps called one by one from Python, to the bit: temperatures,
 melt, observations, rewards, peaks and doses, the energy books, the clock and the
-counters, over episodes and their resets, with the melt and the necks and without them,
-and across the heat model's rebuilds when consolidation moves the operator's base. Only
-single envs fuse (batches gain nothing measurable from it)."""
+counters, over episodes and their resets, a batch of eight (its own tracking pass) and
+others, with the melt and the necks and without them, and across the heat model's
+rebuilds when consolidation moves the operator's base."""
 
 from dataclasses import replace
 
@@ -55,8 +55,8 @@ def _count_step_rebuilds(batch):
     return rebuilds
 
 
-def _trace(env_id, difficulty, steps, fused):
-    env = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", difficulty=difficulty)
+def _trace(env_id, difficulty, num_envs, steps, fused):
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", difficulty=difficulty)
     batch = env.unwrapped._batch
     assert batch.fuses_substeps
     if not fused:
@@ -66,8 +66,8 @@ def _trace(env_id, difficulty, steps, fused):
     rng = np.random.default_rng(5)
     rows = []
     for step in range(steps):
-        if step == 7:  # an episode cut short and begun anew
-            env.reset(seed=6)
+        if num_envs > 1 and step == 7:  # one member's episode restarts alone, the others go on
+            env.reset(options={"reset_mask": np.arange(num_envs) == 1})
         observation, reward, terminated, truncated, info = env.step(
             rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32))
         rows.append(np.concatenate([np.ravel(observation), reward, info["cost"], terminated, truncated,
@@ -75,15 +75,15 @@ def _trace(env_id, difficulty, steps, fused):
     return np.array(rows), _counts(batch), rebuilds[0], batch.fuses_substeps
 
 
-@pytest.mark.parametrize("env_id, difficulty, steps", [
-    ("sls_env/LayerScan-v1", "hard", 60),  # a drawn path, the melt's own c_p, the necks
-    ("sls_env/LayerScan-v0", "easy", 60),  # rebuilds of the heat model within steps
-    ("sls_env/LayerScan-v2", "medium", 30),
-    ("sls_env/ScanTrack-v1", "hard", 80),  # no melt, no necks, no books of lost light
+@pytest.mark.parametrize("env_id, difficulty, num_envs, steps", [
+    ("sls_env/LayerScan-v1", "hard", 8, 60),  # the eight-member tracking pass, the melt's own c_p, the necks
+    ("sls_env/LayerScan-v0", "easy", 3, 60),  # rebuilds of the heat model within steps
+    ("sls_env/LayerScan-v2", "medium", 1, 30),
+    ("sls_env/ScanTrack-v1", "hard", 2, 80),  # no melt, no necks, no books of lost light
 ])
-def test_the_substeps_in_one_call_give_the_python_loop_s_numbers_to_the_bit(env_id, difficulty, steps):
-    fused, fused_counts, fused_rebuilds, still_fused = _trace(env_id, difficulty, steps, fused=True)
-    looped, looped_counts, looped_rebuilds, _ = _trace(env_id, difficulty, steps, fused=False)
+def test_the_substeps_in_one_call_give_the_python_loop_s_numbers_to_the_bit(env_id, difficulty, num_envs, steps):
+    fused, fused_counts, fused_rebuilds, still_fused = _trace(env_id, difficulty, num_envs, steps, fused=True)
+    looped, looped_counts, looped_rebuilds, _ = _trace(env_id, difficulty, num_envs, steps, fused=False)
     assert still_fused
     assert np.array_equal(fused, looped)
     assert fused_counts == looped_counts and fused_rebuilds == looped_rebuilds
@@ -113,11 +113,11 @@ def _batch_trace(batch, steps, power_w):
 def test_an_advance_of_several_refresh_pieces_gives_the_python_loop_s_numbers_to_the_bit():
     traces = []
     for fused in (True, False):
-        batch = EpisodeBatch.for_task(_FineRefreshTask(), 1)
+        batch = EpisodeBatch.for_task(_FineRefreshTask(), 2)
         assert batch.simulator.substep_arguments(batch._substep_s)[0] == 3  # pieces a substep
         if not fused:
             batch.unfuse_substeps()
-        traces.append(_batch_trace(batch, 25, np.array([19.0])))
+        traces.append(_batch_trace(batch, 25, np.array([16.0, 22.0])))
     (fused, fused_counts, fused_rebuilds), (looped, looped_counts, looped_rebuilds) = traces
     assert np.array_equal(fused, looped)
     assert fused_counts == looped_counts and fused_rebuilds == looped_rebuilds
@@ -126,14 +126,14 @@ def test_an_advance_of_several_refresh_pieces_gives_the_python_loop_s_numbers_to
 def test_temperatures_gone_non_finite_stop_the_step_as_the_python_loop_does():
     states = []
     for fused in (True, False):
-        batch = EpisodeBatch.for_task(LayerScanTask(), 1)
+        batch = EpisodeBatch.for_task(LayerScanTask(), 2)
         if not fused:
             batch.unfuse_substeps()
-        batch.reset(np.ones(1, dtype=bool), [np.random.default_rng(0)])
-        batch.step(np.full(1, 15.0))
-        batch.simulator.temperatures_k_view()[10, 0] = np.nan
+        batch.reset(np.ones(2, dtype=bool), [np.random.default_rng(k) for k in range(2)])
+        batch.step(np.full(2, 15.0))
+        batch.simulator.temperatures_k_view()[10, 1] = np.nan
         with pytest.raises(FloatingPointError, match=NON_FINITE_TEMPERATURE):
-            batch.step(np.full(1, 15.0))
+            batch.step(np.full(2, 15.0))
         simulator = batch.simulator
         states.append((simulator.time_s, simulator.integrator.stages_taken, _counts(batch),
                        simulator.heat_model.kernel_operator().row_w_k.copy()))
@@ -142,9 +142,8 @@ def test_temperatures_gone_non_finite_stop_the_step_as_the_python_loop_does():
     assert np.array_equal(operator_a, operator_b)
 
 
-def test_a_single_env_s_moving_beam_fuses_its_substeps_and_batches_and_still_beams_do_not():
-    assert EpisodeBatch.for_task(LayerScanTask(), 1).fuses_substeps
-    assert not EpisodeBatch.for_task(LayerScanTask(), 2).fuses_substeps  # gains nothing measurable
-    assert not EpisodeBatch.for_task(StaticSpotTask(), 1).fuses_substeps
+def test_moving_beams_fuse_their_substeps_and_still_beams_do_not():
+    assert EpisodeBatch.for_task(LayerScanTask(), 2).fuses_substeps
+    assert not EpisodeBatch.for_task(StaticSpotTask(), 2).fuses_substeps
     # the multirate preset splits the substeps between the beam's neighbourhood and the rest
-    assert not EpisodeBatch.for_task(LayerScanTask(), 1, fidelity="multirate").fuses_substeps
+    assert not EpisodeBatch.for_task(LayerScanTask(), 2, fidelity="multirate").fuses_substeps

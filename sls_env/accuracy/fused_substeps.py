@@ -20,17 +20,16 @@ import numpy as np
 from ..tasks.randomization import DIFFICULTIES
 from .timing import median_and_range
 
-DEFAULT_CASES = ("sls_env/LayerScan-v1:easy:1", "sls_env/LayerScan-v1:hard:1", "sls_env/ScanTrack-v2:hard:1")
-"""``env_id:difficulty:members`` of each case: a single LayerScan env at a fixed and at a
-drawn path, and a single ScanTrack env (a cheap step, where the Python weighs most). Only
-single envs fuse their substeps: batches gained nothing measurable (module
-:mod:`sls_env.envs.moving_step`)."""
+DEFAULT_CASES = ("sls_env/LayerScan-v1:easy:8", "sls_env/LayerScan-v1:easy:1", "sls_env/LayerScan-v1:hard:8",
+                 "sls_env/ScanTrack-v2:hard:1", "sls_env/ScanTrack-v1:hard:64")
+"""``env_id:difficulty:members`` of each case: the training recipe's 8-member LayerScan
+vector env at a fixed and a drawn path, a single LayerScan env, a single ScanTrack env
+(a cheap step, where the Python weighs most) and sls-bench row g's 64-member batch."""
 
 
 class NotFused(ValueError):
     """An env whose steps do not run their substeps as one call (a still beam's steps
-    are one call of their own, a batch's substeps are called from Python), so that there
-    is nothing to compare."""
+    are one call of their own), so that there is nothing to compare."""
 
 
 def parse_case(text):
@@ -38,7 +37,7 @@ def parse_case(text):
     ValueError saying what is wrong."""
     parts = text.rsplit(":", 2)
     if len(parts) != 3:
-        raise ValueError(f"a case is env_id:difficulty:members, e.g. sls_env/LayerScan-v1:easy:1; got {text!r}")
+        raise ValueError(f"a case is env_id:difficulty:members, e.g. sls_env/LayerScan-v1:easy:8; got {text!r}")
     env_id, difficulty, members = parts
     if difficulty not in DIFFICULTIES:
         raise ValueError(f"a case's difficulty must be one of {', '.join(DIFFICULTIES)}, got {difficulty!r} "
@@ -65,11 +64,8 @@ def time_case(env_id, difficulty, members, blocks, seconds_a_block=0.4, warm_ste
                                difficulty=difficulty)
         batch = env.unwrapped._batch
         if not batch.fuses_substeps:
-            why = ("a batch steps them from Python" if members > 1 and batch.schedule.beam_moves else
-                   "a still beam steps in one call of its own" if not batch.schedule.beam_moves else
-                   "it steps them from Python")
-            raise NotFused(f"{env_id} with {members} member{'s' * (members > 1)} does not fuse its substeps ({why}); "
-                           f"give a single env whose beam moves")
+            raise NotFused(f"{env_id} does not fuse its substeps (a still beam steps in one call of its own); "
+                           f"give an env whose beam moves")
         if not fused:
             batch.unfuse_substeps()
         env.reset(seed=seed)

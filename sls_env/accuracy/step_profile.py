@@ -70,7 +70,7 @@ def profile_steps(env_id="sls_env/LayerScan-v1", num_envs=8, steps=300, warm_ste
     so resets are counted at their share), first ``warm_steps`` unprofiled (compiling and
     warming the caches), then ``steps`` under cProfile and ``steps`` plain. cProfile sees
     one compiled call as one function, so where the env runs its substeps as one call
-    (a single env's moving beam: :mod:`~sls_env.envs.moving_step`) it first steps ``steps`` plain
+    (a moving beam: :mod:`~sls_env.envs.moving_step`) it first steps ``steps`` plain
     that way, then runs them as separate calls
     (:meth:`~sls_env.envs.core.EpisodeBatch.unfuse_substeps`: the same kernels on the
     same numbers) for ``warm_steps`` more and the profiled and plain steps. The two

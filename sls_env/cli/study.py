@@ -167,13 +167,13 @@ def build_parser():
              "physics (prints a Markdown table; writes nothing)",
         description=(
             "Step the native vector env of --env-id with --num-envs members by random actions (episodes reset as "
-            "they end), --steps steps under cProfile after 50 unprofiled ones (for a single env's moving beam, after "
-            "--steps plain steps and 50 more), and print how its time splits "
+            "they end), --steps steps under cProfile after 50 unprofiled ones (for a moving beam, after --steps "
+            "plain steps and 50 more), and print how its time splits "
             "between conduction, latent heat, consolidation, beam-path lookups, the beam's deposit, peak tracking "
             "and decomposition, and the Python and numpy between the compiled calls, per env-step, beside the "
             "step's time without the profiler. cProfile cannot split one compiled call, so the profiled steps run "
-            "a moving beam's substeps as separate calls (the same numbers); for a single env (--num-envs 1), whose "
-            "substeps run in one call, the heading gives the plain step's time both that way and as the env runs it."
+            "a moving beam's substeps as separate calls (the same numbers); the heading gives the plain step's "
+            "time both that way and as the env runs it, its substeps in one call."
         ),
     )
     profile.add_argument("--env-id", default="sls_env/LayerScan-v1", help="registered env (default: %(default)s)")

@@ -16,14 +16,14 @@ schedule marks the step's active particles between the two.
 
 What it wins is the Python, which weighs most where a step is cheap: measured in one
 process, blocks of steps alternating with the loop in Python
-(``python -m sls_env.accuracy.fused_substeps``, docs/performance.md), a single
-ScanTrack-v2 env at "hard" steps 1.17× as fast and a single LayerScan-v1 env
-1.06–1.09×. Batches step their substeps from Python: an 8-member LayerScan-v1 vector
-env, whose compiled physics takes 90 % of its step, gained 1–4 % at "easy" and −2 to
-+5 % at "hard", and a 64-member ScanTrack batch nothing measurable, while every kind of
-batch (its own tracking pass at eight members, its own conduction where members'
-scales differ) was another signature of this function to compile, 7–18 s each on a
-fresh install's first step and 9 of the 12 signatures the test suite compiled.
+(``python -m sls_env.accuracy.fused_substeps``, two runs in docs/performance.md), a
+single ScanTrack-v2 env at "hard" steps 1.17× as fast, a single LayerScan-v1 env
+1.06–1.09×, while an 8-member LayerScan-v1 vector env, whose compiled physics takes
+90 % of its step, gains 1–4 % at "easy" and −2 to +5 % at "hard" (1.11 in a later
+15-block run), and a 64-member ScanTrack batch nothing measurable. Each combination of
+the optional pieces is a signature numba compiles on a first step (7–18 s each): whether
+the batch takes the eight-lane tracking pass is therefore a flag read at run time, not
+a None that would compile a second signature.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from ..dem.consolidation import REBUILT, consolidate
 from ..dem.integrators import NON_FINITE_TEMPERATURE
 from ..dem.kernels import HeatOperator, rkl2_advance
 from ..dem.latent_heat import settle_melting, settle_melting_mixture
-from .tracking import track_dose
+from .tracking import track_dose, track_dose_eight
 
 NUMBER_NAMES = ("count", "step_s", "safety", "minimum_stages", "tolerance_k", "substep_s", "piece_s", "pieces",
                 "substeps_per_beam")
@@ -67,7 +67,7 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
                     beam_remainder_j, work, flows, threaded, neighbour_index, neighbour_w_k, inverse_capacity,
                     boundary_slot, boundary_coefficient, radiation_index, stability_rates, scalars, row_start,
                     row_column, row_w_k, member_conduction, melt_mixture, melt_plain, consolidation_head,
-                    consolidation_tail, masks, particles, report, constants, outcome):
+                    consolidation_tail, masks, particles, report, constants, eight, outcome):
     """The control step's pieces from flat index ``start`` on (beam substep, its
     integration substeps, their pieces: ``(beam · substeps_per_beam + substep) · pieces +
     piece``; ``numbers``: :data:`NUMBER_NAMES`): at each beam substep the deposit of
@@ -81,7 +81,9 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
     arguments of :func:`~sls_env.dem.consolidation.consolidate` around the duration and
     temperatures, or None); at the end of each integration substep the deposit's lost
     light into ``beam_remainder_j`` (``remainder`` ``(2, B, columns)`` or None) and, but
-    after the last, the peaks and doses. ``threaded``:
+    after the last, the peaks and doses (``eight``: whether the batch is of eight, which
+    takes :func:`~sls_env.envs.tracking.track_dose_eight`; a flag read at run time, so
+    that a batch of eight and any other share a compiled signature). ``threaded``:
     the advance's, True or None. Counts into ``outcome`` (:data:`OUTCOME_NAMES`) and
     returns ``(temperature, next, stop)``: the temperatures reached, the flat index to
     take up from and :data:`DONE`, :data:`REBUILD` or :data:`NOT_FINITE`."""
@@ -125,7 +127,10 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
                     beam_remainder_j[1, b] += remainder[1, b, columns[beam, b]] * held_j
             outcome[SUBSTEPS] += 1
             if flat < last:  # the last is tracked with the close of the step
-                finite = track_dose(temperature, masks, particles, report, constants)
+                if eight:
+                    finite = track_dose_eight(temperature, masks, particles, report, constants)
+                else:
+                    finite = track_dose(temperature, masks, particles, report, constants)
                 if not finite:
                     return temperature, flat + 1, NOT_FINITE | (REBUILD if rebuild else DONE)
         if rebuild:
@@ -153,12 +158,10 @@ class MovingStep:
 
     @staticmethod
     def fits(simulator, beam_moves: bool) -> bool:
-        """Whether a step on ``simulator`` is what :func:`moving_substeps` computes and
-        wins on: a single env's moving beam over a static bed advanced by the compiled
-        RKL2 (the caller rules out the multirate split; batches gain nothing measurable,
-        see the module docstring)."""
-        return (beam_moves and (simulator.batch_size or 1) == 1 and simulator.beam_share is not None
-                and simulator.advances_in_one_call)
+        """Whether a step of a batch on ``simulator`` is what :func:`moving_substeps`
+        computes: a moving beam over a static bed advanced by the compiled RKL2 (the
+        caller rules out the multirate split)."""
+        return beam_moves and simulator.beam_share is not None and simulator.advances_in_one_call
 
     def advance(self, columns: np.ndarray, lit: np.ndarray, absorbed: np.ndarray) -> np.ndarray:
         """Every substep of the step, the beam at ``columns`` ``(S, B)`` of the loaded
@@ -169,6 +172,7 @@ class MovingStep:
         tables = simulator.beam_share.path_tables()
         offsets, particle, share, remainder = tables
         masks, particles, report, constants = batch.tracking_arguments()
+        eight = masks.shape[2] == 8
         outcome, numbers = self._outcome, self._numbers
         outcome[:] = 0
         start, temperature_k = 0, simulator.temperatures_k_view()
@@ -185,7 +189,7 @@ class MovingStep:
                 temperature_k, start, numbers, columns, lit, absorbed, offsets, particle, share, remainder,
                 simulator.ledger.beam_remainder_j, work, flows, threaded, *operator,
                 melt_arguments if mixture else None, None if mixture else melt_arguments, head, tail, masks,
-                particles, report, constants, outcome)
+                particles, report, constants, eight, outcome)
             simulator.adopt_advanced(temperature_k, self._substep_s, int(outcome[SUBSTEPS]) - taken)
             taken = int(outcome[SUBSTEPS])
             if stop & REBUILD:
