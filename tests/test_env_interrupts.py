@@ -64,10 +64,14 @@ def run_to_end(words):
     return stdout
 
 
-def assert_one_line(stderr, prefix):
+def assert_one_line(stderr, prefix, status=None):
+    """The one line of ``stderr``, which must start with ``prefix``; ``status``, where
+    given, is named in the failure (an empty stderr says nothing of how the command ended:
+    seen once, not reproduced, for sls-reproduce's Ctrl-C on a cold kernel cache)."""
     lines = stderr.strip().splitlines()
-    assert "Traceback" not in stderr, stderr
-    assert len(lines) == 1 and lines[0].startswith(prefix), stderr
+    said = f"exit status {status}, stderr {stderr!r}"
+    assert "Traceback" not in stderr, said
+    assert len(lines) == 1 and lines[0].startswith(prefix), said
     return lines[0]
 
 
@@ -159,7 +163,7 @@ def claimed(name, out):
 def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
     build, prog, prints, _, _ = COMMANDS[name]
     status, stderr = interrupt(build(tmp_path, long=True), first_line=prints, claimed=claimed(name, tmp_path))
-    line = assert_one_line(stderr, f"{prog}: interrupted; ")
+    line = assert_one_line(stderr, f"{prog}: interrupted; ", status)
     assert status == 130, stderr
     assert "kept" in line or "nothing" in line
     assert not [path for path in tmp_path.rglob(".*partial*")], "a partial file was left"
