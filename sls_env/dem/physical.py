@@ -90,7 +90,7 @@ surface where 140 µm is declared (:mod:`.attenuation`). Kept so that v0 reprodu
 def physical_scene(power_w=PHYSICAL_POWER_W, preheat_c=PHYSICAL_PREHEAT_C, chamber_c=None, beam_center_m=None,
                    beam_radius_m=PHYSICAL_BEAM_RADIUS_M, effects=PHYSICAL_EFFECTS, material=PA2200_PARTICLES,
                    depth_absorption=None, gas_gap=None, consolidation=None, latent_heat=PA2200_MELTING,
-                   bulk_density_kg_m3=PA2200_POWDER.bulk_density_kg_m3):
+                   bulk_density_kg_m3=PA2200_POWDER.bulk_density_kg_m3, bed_path=None):
     """The process-scale PA12 scene (see the module docstring); every keyword defaults
     to the documented process value: PA 2200's records (:mod:`.pa2200`: solid PA12
     particles, the melt's own specific heat, the bulk density measured in the machine)
@@ -105,11 +105,13 @@ def physical_scene(power_w=PHYSICAL_POWER_W, preheat_c=PHYSICAL_PREHEAT_C, chamb
     (:func:`~.process_bed.bulk_solid_fraction`), so that the bed holds the heat capacity
     per volume of a powder of that bulk density (e.g. the 463 kg/m³ measured in the
     machine, :data:`~.pa2200.PA2200_POWDER`) while keeping its packing, and with it its
-    conductivity. The scene's material then carries that density."""
-    particles, box = process_bed(material.density_kg_m3)
+    conductivity. The scene's material then carries that density. ``bed_path`` (an .npz
+    of ``python -m sls_env.dem.process_bed --seed S``) puts the scene on another packing
+    of the same recipe instead of the shipped one."""
+    particles, box = process_bed(material.density_kg_m3, bed_path)
     if bulk_density_kg_m3 is not None:
         material = bulk_density_material(material, bulk_density_kg_m3, bulk_solid_fraction(particles, box))
-        particles, box = process_bed(material.density_kg_m3)
+        particles, box = process_bed(material.density_kg_m3, bed_path)
     chamber_c = preheat_c if chamber_c is None else chamber_c
     lower, upper = np.asarray(box.lower_m), np.asarray(box.upper_m)
     center = 0.5 * (lower[:2] + upper[:2]) if beam_center_m is None else np.asarray(beam_center_m, dtype=float)

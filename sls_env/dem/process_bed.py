@@ -32,11 +32,12 @@ PROCESS_BED_FILE = "process_bed.npz"
 """The shipped bed, in ``sls_env/dem/data``."""
 
 
-def pack_process_bed():
-    """Pack the bed anew: ``(particles, box, report)`` (about ten minutes on one core)."""
+def pack_process_bed(seed=PROCESS_BED_SEED):
+    """Pack the bed anew: ``(particles, box, report)`` (about ten minutes on one core);
+    another ``seed`` packs another bed of the same recipe (radii and drop drawn anew)."""
     from .packing import packed_bed_3d
 
-    return packed_bed_3d(PA12, PROCESS_BED_COLUMNS, PROCESS_BED_ROWS, PROCESS_BED_LAYERS, seed=PROCESS_BED_SEED,
+    return packed_bed_3d(PA12, PROCESS_BED_COLUMNS, PROCESS_BED_ROWS, PROCESS_BED_LAYERS, seed=seed,
                          radius_m=0.5 * PA12_MEDIAN_DIAMETER_M, polydisperse=True, max_settling_time_s=0.3,
                          geometric_std=PA12_GEOMETRIC_STD)
 
@@ -46,23 +47,26 @@ def save_bed(path, particles, box):
                         box_lower_m=box.lower_m, box_upper_m=box.upper_m)
 
 
-def _stored(*names):
-    with resources.files(__package__).joinpath("data", PROCESS_BED_FILE).open("rb") as handle:
+def _stored(names, path=None):
+    source = resources.files(__package__).joinpath("data", PROCESS_BED_FILE) if path is None else Path(path)
+    with source.open("rb") as handle:
         stored = np.load(handle)
         return [stored[name] for name in names]
 
 
-def process_bed_box():
-    """The shipped bed's bounding box (its bed planes and the open top at its highest sphere)."""
-    lower, upper = _stored("box_lower_m", "box_upper_m")
+def process_bed_box(path=None):
+    """The shipped bed's bounding box (its bed planes and the open top at its highest
+    sphere), or that of the bed ``save_bed`` wrote to ``path``."""
+    lower, upper = _stored(("box_lower_m", "box_upper_m"), path)
     return Box(tuple(lower), tuple(upper))
 
 
-def process_bed(density_kg_m3=PA12.density_kg_m3):
+def process_bed(density_kg_m3=PA12.density_kg_m3, path=None):
     """The shipped bed: ``(particles, box)``, particles in cell order at rest, masses from
-    ``density_kg_m3``."""
-    positions, radii = _stored("positions_m", "radii_m")
-    return Particles.spheres(positions, radii, density_kg_m3), process_bed_box()
+    ``density_kg_m3``; or the bed ``save_bed`` wrote to ``path`` (another seed's, packed
+    by this module's command)."""
+    positions, radii = _stored(("positions_m", "radii_m"), path)
+    return Particles.spheres(positions, radii, density_kg_m3), process_bed_box(path)
 
 
 def bulk_solid_fraction(particles, box, middle=(0.3, 0.7)):
@@ -83,8 +87,10 @@ def main(argv=None):
         description="Pack the physical scenes' process-scale PA12 bed again (5000 log-normal spheres, d50 = 60 µm, "
                     "dropped and settled under gravity; about ten minutes) and write it as an .npz.")
     parser.add_argument("--out", type=Path, required=True, help="the .npz file to write")
+    parser.add_argument("--seed", type=int, default=PROCESS_BED_SEED,
+                        help="seed of the radii and the drop (default: %(default)s, the shipped bed's)")
     args = parser.parse_args(argv)
-    particles, box, report = pack_process_bed()
+    particles, box, report = pack_process_bed(args.seed)
     save_bed(args.out, particles, box)
     print(f"{particles.count} particles in a {' × '.join(f'{size * 1e3:.3g}' for size in box.size_m)} mm box; {report}")
     return 0
