@@ -1,0 +1,127 @@
+"""How much LayerScan's outcome depends on which packing of its powder the beam scans:
+the same episodes at fixed powers on the shipped process bed and on other packings of
+the same recipe (``python -m sls_env.dem.process_bed --seed S --out FILE``, ten minutes
+each), before drawing beds from a bank is built into the task.
+
+``python -m sls_env.accuracy.bed_variation --beds FILE [FILE ...]`` runs LayerScan-v1's
+task (:class:`~sls_env.tasks.layer_scan.MachineLayerScanTask`) at a difficulty, each
+episode under a constant power, on each bed with the same seeds (so the same drawn path,
+field and noise on each), and prints per bed and power the mean and standard deviation
+over the episodes of s = sintered without degradation − degraded per target, and each
+other bed's paired difference from the shipped one with its 95 % interval (the normal
+approximation over the episodes). A bed's difference beside the episodes' own spread on
+one bed says whether the packing is a source of variation the task should draw.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_POWERS_W = (13.0, 16.0, 19.0)
+"""Constant powers, W: about the best constant on the nominal hatch and 3 W either side."""
+
+FIRST_SEED = 40000
+"""The episodes' seeds count up from here (outside the benchmark's train, validation and
+test ranges)."""
+
+
+def task_on_bed(path=None):
+    """LayerScan-v1's task on the bed at ``path`` (None: the shipped one)."""
+    from ..dem.physical import physical_scene
+    from ..dem.process_bed import process_bed_box
+    from ..tasks.layer_scan import MachineLayerScanTask
+
+    class OnBed(MachineLayerScanTask):
+        bed_size_m = tuple(process_bed_box(path).size_m[:2])
+
+        def build_scene(self, preheat_c):
+            first = self.path(self.nominal_path).waypoints_m[0]
+            return physical_scene(power_w=0.0, preheat_c=preheat_c, beam_center_m=tuple(first), bed_path=path)
+
+    return OnBed()
+
+
+def scores(path, powers_w, seeds, difficulty):
+    """``{power: s per episode}`` of the episodes ``seeds`` on the bed at ``path``, each
+    at a constant power, one batch of ``len(seeds)`` members."""
+    from ..envs.core import EpisodeBatch
+
+    batch = EpisodeBatch.for_task(task_on_bed(path), len(seeds), difficulty=difficulty)
+    result = {}
+    for power in powers_w:
+        batch.reset(np.ones(len(seeds), dtype=bool), [np.random.default_rng(seed) for seed in seeds])
+        done = np.zeros(len(seeds), dtype=bool)
+        score = np.zeros(len(seeds))
+        while not done.all():
+            _, _, terminated, truncated = batch.step(np.full(len(seeds), float(power)))
+            ended = (terminated | truncated) & ~done
+            if ended.any():  # read before the member's next reset: a batch does not reset itself
+                summary = batch.episode_summary()
+                now = summary["sintered_without_degradation"] - summary["degraded_per_target"]
+                score[ended] = now[ended]
+                done |= ended
+        result[power] = score
+    return result
+
+
+def report(names, results, powers_w, difficulty):
+    """The Markdown table of :func:`scores` per bed (``names[0]`` the reference)."""
+    lines = [f"LayerScan-v1 at {difficulty}, {len(results[0][powers_w[0]])} episodes a bed, the same seeds on each:",
+             "", "| power (W) | bed | s, mean | s, sd over episodes | paired difference from the first, mean "
+             "[95 %] |", "|---|---|---|---|---|"]
+    for power in powers_w:
+        base = results[0][power]
+        for name, result in zip(names, results, strict=True):
+            s = result[power]
+            difference = s - base
+            half = 1.96 * difference.std(ddof=1) / np.sqrt(len(difference))
+            paired = ("–" if result is results[0] else
+                      f"{difference.mean():+.4f} [{difference.mean() - half:+.4f}, {difference.mean() + half:+.4f}]")
+            lines.append(f"| {power:g} | {name} | {s.mean():.4f} | {s.std(ddof=1):.4f} | {paired} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    from ..tasks.randomization import DIFFICULTIES
+
+    parser = argparse.ArgumentParser(
+        prog="python -m sls_env.accuracy.bed_variation",
+        description="Run the same LayerScan-v1 episodes at constant powers on the shipped process bed and on other "
+                    "packings of its recipe (written by python -m sls_env.dem.process_bed --seed S --out FILE), and "
+                    "print each bed's s = clean - degraded and its paired difference from the shipped bed.")
+    parser.add_argument("--beds", nargs="+", type=Path, required=True, metavar="FILE",
+                        help="the other packings' .npz files")
+    parser.add_argument("--powers", nargs="+", type=float, default=list(DEFAULT_POWERS_W), metavar="W",
+                        help="constant powers, W (default: %(default)s)")
+    parser.add_argument("--episodes", type=int, default=8, help="episodes a bed and power (default: %(default)s)")
+    parser.add_argument("--difficulty", default="easy", help=f"one of {', '.join(DIFFICULTIES)} (default: easy)")
+    args = parser.parse_args(argv)
+    if args.episodes < 2:
+        parser.error(f"--episodes must be at least 2 (a spread needs two), got {args.episodes}")
+    if args.difficulty not in DIFFICULTIES:
+        parser.error(f"--difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}")
+    from ..tasks.layer_scan import MachineLayerScanTask
+
+    highest = MachineLayerScanTask.default_max_power_w
+    for power in args.powers:
+        if not 0.0 <= power <= highest:
+            parser.error(f"--powers must lie in [0, {highest:g}] W (the task's largest power), got {power:g}")
+    for path in args.beds:
+        if not path.is_file():
+            parser.error(f"--beds: no file {path}")
+    seeds = list(range(FIRST_SEED, FIRST_SEED + args.episodes))
+    names = ["shipped", *(str(path) for path in args.beds)]
+    results = []
+    for path in (None, *args.beds):
+        try:
+            results.append(scores(path, args.powers, seeds, args.difficulty))
+        except (OSError, KeyError, ValueError) as error:
+            parser.error(f"--beds: could not use {path} as a bed: {error}")
+    print(report(names, results, args.powers, args.difficulty))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""The bed-variation study runs the same episodes on two packings and refuses what it
+cannot run, naming it."""
+
+import pytest
+
+from sls_env.accuracy import bed_variation
+from sls_env.dem.material import PA12
+from sls_env.dem.particles import Particles
+from sls_env.dem.process_bed import process_bed, save_bed
+
+
+@pytest.fixture(scope="module")
+def mirrored_bed(tmp_path_factory):
+    """The shipped bed mirrored in x: another packing, every sphere moved, the same box."""
+    particles, box = process_bed()
+    positions = particles.positions_m.copy()
+    positions[:, 0] = box.lower_m[0] + box.upper_m[0] - positions[:, 0]
+    path = tmp_path_factory.mktemp("beds") / "mirrored.npz"
+    save_bed(path, Particles.spheres(positions, particles.radii_m, PA12.density_kg_m3), box)
+    return path
+
+
+def test_the_same_episodes_on_the_shipped_bed_give_a_paired_difference_of_zero():
+    shipped = bed_variation.scores(None, (16.0,), [1, 2], "easy")[16.0]
+    again = bed_variation.scores(None, (16.0,), [1, 2], "easy")[16.0]
+    assert (shipped == again).all() and 0.0 < shipped.min() < 1.0
+
+
+def test_a_second_packing_is_run_on_the_same_episodes_and_reported(mirrored_bed, capsys):
+    assert bed_variation.main(["--beds", str(mirrored_bed), "--powers", "16", "--episodes", "2"]) == 0
+    table = capsys.readouterr().out
+    assert "| 16 | shipped |" in table and f"| 16 | {mirrored_bed} |" in table
+    assert "LayerScan-v1 at easy, 2 episodes a bed" in table
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--beds", "nowhere.npz"], "--beds: no file nowhere.npz"),
+    (["--beds", "x.npz", "--episodes", "1"], "--episodes must be at least 2 (a spread needs two), got 1"),
+    (["--beds", "x.npz", "--powers", "-1"], "--powers must lie in [0, 30] W (the task's largest power), got -1"),
+    (["--beds", "x.npz", "--difficulty", "extreme"], "--difficulty must be one of easy, medium, hard, got 'extreme'"),
+])
+def test_bad_arguments_are_refused_naming_the_value(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        bed_variation.main(argv)
+    assert message in capsys.readouterr().err
