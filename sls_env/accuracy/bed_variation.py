@@ -11,6 +11,15 @@ over the episodes of s = sintered without degradation − degraded per target, a
 other bed's paired difference from the shipped one with its 95 % interval (the normal
 approximation over the episodes). A bed's difference beside the episodes' own spread on
 one bed says whether the packing is a source of variation the task should draw.
+
+Run with two packings of seeds 2027 and 2028 (solid fractions 0.548 and 0.553, the
+shipped bed's 0.540) and 16 episodes (2026-12-25): at "easy", whose episodes share one
+path and differ by little else, the beds moved s by −0.014 to +0.001 at 13, 16 and 19 W
+(5 of 6 intervals excluding 0), up to seven times the episodes' own spread on one bed
+(sd 0.0012–0.0027): there the packing is the larger source of variation. At "hard", where
+the drawn paths spread s by 0.12, the beds moved it by −0.008 to +0.002 (1 of 6 intervals
+excluding 0), as large as some of the paired differences between agents that the
+benchmark reports on the one shipped bed.
 """
 
 import argparse
