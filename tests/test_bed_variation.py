@@ -31,6 +31,13 @@ def test_a_second_packing_is_run_on_the_same_episodes_and_reported(mirrored_bed,
     table = capsys.readouterr().out
     assert "| 16 | shipped |" in table and f"| 16 | {mirrored_bed} |" in table
     assert "LayerScan-v1 at easy, 2 episodes a bed" in table
+    assert "| 19 | shipped |" not in table and "s − s at 16 W" in table  # one power: no contrast rows
+
+    assert bed_variation.main(["--beds", str(mirrored_bed), "--powers", "13", "16", "--episodes", "2"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 16 | ")]
+    assert len(rows) == 4  # each bed's s at 16 W, then its contrast with 13 W
+    moved = [row.removesuffix(" |").split(" | ")[-1] for row in rows[2:]]
+    assert moved[0] == "–" and moved[1].startswith(("+", "-"))
 
 
 @pytest.mark.parametrize("argv, message", [

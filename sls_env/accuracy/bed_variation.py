@@ -10,7 +10,11 @@ field and noise on each), and prints per bed and power the mean and standard dev
 over the episodes of s = sintered without degradation − degraded per target, and each
 other bed's paired difference from the shipped one with its 95 % interval (the normal
 approximation over the episodes). A bed's difference beside the episodes' own spread on
-one bed says whether the packing is a source of variation the task should draw.
+one bed says whether the packing is a source of variation the task should draw. A second
+table takes each power against the first on the same episodes, a paired difference
+between two constant controllers as the benchmark's claims are, and how much it moves
+from one bed to another: a level shift that every controller shares cancels in such a
+difference, a change of that difference does not.
 
 Run with two packings of seeds 2027 and 2028 (solid fractions 0.548 and 0.553, the
 shipped bed's 0.540) and 16 episodes (2026-12-25): at "easy", whose episodes share one
@@ -18,8 +22,10 @@ path and differ by little else, the beds moved s by −0.014 to +0.001 at 13, 16
 (5 of 6 intervals excluding 0), up to seven times the episodes' own spread on one bed
 (sd 0.0012–0.0027): there the packing is the larger source of variation. At "hard", where
 the drawn paths spread s by 0.12, the beds moved it by −0.008 to +0.002 (1 of 6 intervals
-excluding 0), as large as some of the paired differences between agents that the
-benchmark reports on the one shipped bed.
+excluding 0). The paired difference between two constant powers (16 and 19 W against
+13 W) moved with the packing by −0.0086 to +0.0094 (4 of 8 intervals excluding 0, 2 at
+each difficulty): as large as some of the paired differences between agents that the
+benchmark reports on the one shipped bed, which may then not hold on another packing.
 """
 
 import argparse
@@ -75,8 +81,16 @@ def scores(path, powers_w, seeds, difficulty):
     return result
 
 
+def _mean_and_interval(values):
+    half = 1.96 * values.std(ddof=1) / np.sqrt(len(values))
+    return f"{values.mean():+.4f} [{values.mean() - half:+.4f}, {values.mean() + half:+.4f}]"
+
+
 def report(names, results, powers_w, difficulty):
-    """The Markdown table of :func:`scores` per bed (``names[0]`` the reference)."""
+    """The Markdown tables of :func:`scores` per bed (``names[0]`` the reference): each
+    bed's s and its paired difference from the reference, then each power's contrast
+    with the first power (two controllers' paired difference, as the benchmark's claims
+    are) and how much that contrast moves from the reference bed."""
     lines = [f"LayerScan-v1 at {difficulty}, {len(results[0][powers_w[0]])} episodes a bed, the same seeds on each:",
              "", "| power (W) | bed | s, mean | s, sd over episodes | paired difference from the first, mean "
              "[95 %] |", "|---|---|---|---|---|"]
@@ -84,11 +98,19 @@ def report(names, results, powers_w, difficulty):
         base = results[0][power]
         for name, result in zip(names, results, strict=True):
             s = result[power]
-            difference = s - base
-            half = 1.96 * difference.std(ddof=1) / np.sqrt(len(difference))
-            paired = ("–" if result is results[0] else
-                      f"{difference.mean():+.4f} [{difference.mean() - half:+.4f}, {difference.mean() + half:+.4f}]")
+            paired = "–" if result is results[0] else _mean_and_interval(s - base)
             lines.append(f"| {power:g} | {name} | {s.mean():.4f} | {s.std(ddof=1):.4f} | {paired} |")
+    first = powers_w[0]
+    lines += ["", f"Each power against {first:g} W on the same episodes (a paired difference between two constant "
+              "controllers), and how that difference moves from the first bed's:", "",
+              f"| power (W) | bed | s − s at {first:g} W [95 %] | its change from the first bed's [95 %] |",
+              "|---|---|---|---|"]
+    for power in powers_w[1:]:
+        base = results[0][power] - results[0][first]
+        for name, result in zip(names, results, strict=True):
+            contrast = result[power] - result[first]
+            moved = "–" if result is results[0] else _mean_and_interval(contrast - base)
+            lines.append(f"| {power:g} | {name} | {_mean_and_interval(contrast)} | {moved} |")
     return "\n".join(lines)
 
 
