@@ -74,3 +74,18 @@ def physical_spot_task():
             return physical_scene(power_w=0.0, preheat_c=preheat_c, beam_center_m=PAPER_BEAM_CENTER_M)
 
     return PhysicalSpotTask()
+
+
+def mirrored_process_bed(path):
+    """The shipped process bed mirrored in x, written to ``path`` as
+    ``python -m sls_env.dem.process_bed`` writes a packing: every sphere moved, the same
+    box and radii. Returns ``(mirrored positions, shipped particles, box)``."""
+    from sls_env.dem.material import PA12
+    from sls_env.dem.particles import Particles
+    from sls_env.dem.process_bed import process_bed, save_bed
+
+    particles, box = process_bed()
+    mirrored = particles.positions_m.copy()
+    mirrored[:, 0] = box.lower_m[0] + box.upper_m[0] - mirrored[:, 0]
+    save_bed(path, Particles.spheres(mirrored, particles.radii_m, PA12.density_kg_m3), box)
+    return mirrored, particles, box

@@ -2,21 +2,16 @@
 cannot run, naming it."""
 
 import pytest
+from helpers import mirrored_process_bed
 
 from sls_env.accuracy import bed_variation
-from sls_env.dem.material import PA12
-from sls_env.dem.particles import Particles
-from sls_env.dem.process_bed import process_bed, save_bed
 
 
 @pytest.fixture(scope="module")
 def mirrored_bed(tmp_path_factory):
     """The shipped bed mirrored in x: another packing, every sphere moved, the same box."""
-    particles, box = process_bed()
-    positions = particles.positions_m.copy()
-    positions[:, 0] = box.lower_m[0] + box.upper_m[0] - positions[:, 0]
     path = tmp_path_factory.mktemp("beds") / "mirrored.npz"
-    save_bed(path, Particles.spheres(positions, particles.radii_m, PA12.density_kg_m3), box)
+    mirrored_process_bed(path)
     return path
 
 

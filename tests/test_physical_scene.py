@@ -3,13 +3,12 @@ untouched, and its books closing."""
 
 import numpy as np
 import pytest
+from helpers import mirrored_process_bed
 
 from sls_env.dem import physical_scene
-from sls_env.dem.material import PA12
 from sls_env.dem.paper import CALIBRATED_ABSORBED_FRACTION, paper_scene
-from sls_env.dem.particles import Particles
 from sls_env.dem.physical import PHYSICAL_EFFECTS
-from sls_env.dem.process_bed import process_bed, process_bed_box, save_bed
+from sls_env.dem.process_bed import process_bed_box
 from sls_env.dem.simulator import Simulator
 
 NEW_EFFECTS = ("latent_heat", "gas_conduction", "consolidation", "depth_absorption")
@@ -80,12 +79,8 @@ def test_layer_scan_at_the_extremes_of_power_keeps_every_observation_in_its_spac
 def test_the_scene_stands_on_another_packing_when_given_its_file(tmp_path):
     # another packing of the recipe, as `python -m sls_env.dem.process_bed --seed S` writes
     # it: here the shipped one mirrored in x, so that every sphere moves but the box stays
-    particles, box = process_bed()
-    mirrored = particles.positions_m.copy()
-    mirrored[:, 0] = box.lower_m[0] + box.upper_m[0] - mirrored[:, 0]
-    other = Particles.spheres(mirrored, particles.radii_m, PA12.density_kg_m3)
     path = tmp_path / "other_bed.npz"
-    save_bed(path, other, box)
+    mirrored, particles, box = mirrored_process_bed(path)
     assert process_bed_box(path) == box
     scene = physical_scene(bed_path=path)
     np.testing.assert_array_equal(scene.particles.positions_m, mirrored)

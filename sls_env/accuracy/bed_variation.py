@@ -42,28 +42,13 @@ FIRST_SEED = 40000
 test ranges)."""
 
 
-def task_on_bed(path=None):
-    """LayerScan-v1's task on the bed at ``path`` (None: the shipped one)."""
-    from ..dem.physical import physical_scene
-    from ..dem.process_bed import process_bed_box
-    from ..tasks.layer_scan import MachineLayerScanTask
-
-    class OnBed(MachineLayerScanTask):
-        bed_size_m = tuple(process_bed_box(path).size_m[:2])
-
-        def build_scene(self, preheat_c):
-            first = self.path(self.nominal_path).waypoints_m[0]
-            return physical_scene(power_w=0.0, preheat_c=preheat_c, beam_center_m=tuple(first), bed_path=path)
-
-    return OnBed()
-
-
 def scores(path, powers_w, seeds, difficulty):
     """``{power: s per episode}`` of the episodes ``seeds`` on the bed at ``path``, each
     at a constant power, one batch of ``len(seeds)`` members."""
     from ..envs.core import EpisodeBatch
+    from ..tasks.layer_scan import MachineLayerScanTask
 
-    batch = EpisodeBatch.for_task(task_on_bed(path), len(seeds), difficulty=difficulty)
+    batch = EpisodeBatch.for_task(MachineLayerScanTask(bed_path=path), len(seeds), difficulty=difficulty)
     result = {}
     for power in powers_w:
         batch.reset(np.ones(len(seeds), dtype=bool), [np.random.default_rng(seed) for seed in seeds])

@@ -54,7 +54,7 @@ def visible_fraction_from_above(positions_m, radii_m, pixels_per_radius=4):
     origin = xy.min(axis=0) - (half_width + 1) * spacing  # every stencil cell index stays ≥ 0
     centre_cells = np.floor((xy - origin) / spacing).astype(np.int64)
     grid_shape = centre_cells.max(axis=0) + 2 * half_width + 2
-    owned, covered = _owned_and_covered_cells(np.ascontiguousarray(positions_m), np.ascontiguousarray(radii_m),
+    owned, covered = _owned_and_covered_cells(np.ascontiguousarray(positions_m), radii_m,
                                               centre_cells, origin, spacing, half_width, int(grid_shape[1]),
                                               int(grid_shape[0] * grid_shape[1]))
     return np.divide(owned, covered, out=np.zeros_like(owned), where=covered > 0)

@@ -146,16 +146,22 @@ class MachineLayerScanTask(LayerScanTask):
     path_features = PATH_FEATURES + (LASER_FEATURE,)
     deprecated_damage_key = False
 
-    def __init__(self, skywriting=True, sensors="patch"):
+    def __init__(self, skywriting=True, sensors="patch", bed_path=None):
+        """``bed_path``: an .npz of ``python -m sls_env.dem.process_bed --seed S``, another
+        packing of the shipped bed's recipe to scan (None: the shipped bed)."""
         super().__init__(sensors)
         self.skywriting = require_flag("skywriting", skywriting)
+        self.bed_path = bed_path
+        if bed_path is not None:
+            self.bed_size_m = tuple(process_bed_box(bed_path).size_m[:2])
 
     def build_scene(self, preheat_c):
         """The physical scene as it now stands (:func:`~sls_env.dem.physical.physical_scene`'s
         defaults): PA 2200's records, the bulk density measured in the machine, and optics
-        that realise their declared depth below the bed's mean surface."""
+        that realise their declared depth below the bed's mean surface; on
+        :attr:`bed_path`'s packing where one is given."""
         first = self.path(self.nominal_path).waypoints_m[0]
-        return physical_scene(power_w=0.0, preheat_c=preheat_c, beam_center_m=tuple(first))
+        return physical_scene(power_w=0.0, preheat_c=preheat_c, beam_center_m=tuple(first), bed_path=self.bed_path)
 
 
 class MachineSensorLayerScanTask(MachineLayerScanTask):
@@ -172,5 +178,5 @@ class MachineSensorLayerScanTask(MachineLayerScanTask):
     default_reward_weights = MACHINE_VERSION_REWARD_WEIGHTS
     settle_cooldown = "damage"
 
-    def __init__(self, skywriting=True, sensors="machine"):
-        super().__init__(skywriting, sensors)
+    def __init__(self, skywriting=True, sensors="machine", bed_path=None):
+        super().__init__(skywriting, sensors, bed_path)
