@@ -88,7 +88,8 @@ def test_results_have_the_eight_columns_and_one_row_per_agent_training_seed_and_
     header, rows = read_rows(run_dir)
     assert tuple(header[:8]) == REQUIRED_COLUMNS
     assert header[8:] == ["training_seed", "decomposed_per_target", "params", "severity_k_s", "peak_excess_k",
-                          "power_swing_w"]
+                          "power_swing_w", "bed"]
+    assert {row["bed"] for row in rows} == {""}  # no beds given: every episode on the env's own
     # every agent and training seed played the same episodes: the same draws per test seed
     draws = {}
     for row in rows:

@@ -40,6 +40,7 @@ from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt
 from sls_env.cli.run_folder import LOCK_FILE
+from sls_env.dem.bed_bank import bed_of_episode
 
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import SEVERITY_KEYS, make_batch_env, run_episodes
@@ -77,6 +78,9 @@ class Cell:
     interrupted_run: bytes = None
     """For ``training``: the packed folder of this training, interrupted in an earlier run
     (:func:`resumable_training`), to resume rather than train from step 0."""
+    beds: tuple = ()
+    """Bed files (``bed_path`` of the env) the episodes play, each on the one its seed picks
+    (:func:`sls_env.dem.bed_bank.bed_of_episode`); empty: the env's own bed."""
 
     def __post_init__(self):
         learned = self.model is not None or self.training is not None
@@ -111,6 +115,8 @@ class Cell:
             identity["model_sha256"] = hashlib.sha256(self.model).hexdigest()
         else:
             identity["tuned_sha256"] = self.tuned_digest
+        if self.beds:  # a cell on the env's own bed is identified as before beds could be given
+            identity["beds_sha256"] = [file_digest(path) for path in self.beds]
         return identity
 
 
@@ -118,6 +124,10 @@ def training_identity(args):
     """The sls-train settings that decide a trained model
     (:func:`~sls_agents.learning.arguments.defining_settings`)."""
     return defining_settings(args)
+
+
+def file_digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def parameters_digest(value):
@@ -160,7 +170,7 @@ def failed_outcome(error, trace, wall_time_s, worker=None):
 
 
 def _evaluate(cell):
-    training_wall_s, trained_steps, archive = 0.0, None, None
+    training_wall_s, trained_steps, archive, path = 0.0, None, None, None
     with tempfile.TemporaryDirectory(prefix="sls-cell-") as scratch:
         scratch = Path(scratch)
         if cell.learned or "torch" in sys.modules:
@@ -184,38 +194,67 @@ def _evaluate(cell):
             training_wall_s, trained_steps = time.perf_counter() - started, record["num_timesteps"]
             archive = pack_folder(run_dir)
         started = time.perf_counter()
-        env = make_batch_env(cell.env_id, len(cell.seeds), difficulty=cell.difficulty, split=cell.split)
+        groups = episode_groups(cell.seeds, cell.beds)
         try:
-            if cell.learned:
-                try:
-                    agent = load_learned_agent(path, cell.agent, env, cell.env_id, cell.difficulty)
-                except ValueError as error:  # name the model where it lies, not its scratch copy
-                    raise ValueError(str(error).replace(str(path), str(_model_file(cell)))) from None
-            else:
-                agent = cell.builder(cell.env_id, cell.difficulty, env)
-            records = run_episodes(agent, cell.env_id, cell.seeds, env=env)
+            played = [(bed, _play(cell, path, seeds, bed)) for bed, seeds in groups]
         except (KeyboardInterrupt, SystemError) as error:
             if archive is None or not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
                 raise
             # trained, not yet evaluated: the finished training is kept, to be taken up untrained
             raise CellInterrupted(cell, trained_steps, trained_steps, archive) from None
-        finally:
-            env.close()
+    agent = played[0][1][0]
     learned = bool(getattr(agent, "learned", cell.learned))
     privileged = bool(getattr(agent, "privileged", False))
-    rows = [{
-        "agent": cell.agent, "learned": learned, "privileged": privileged, "seed": int(seed),
-        "sintered_without_degradation": float(sintered), "degraded_per_target": float(degraded),
-        "energy_delivered_j": float(energy), "normalized_score": None, "training_seed": cell.training_seed,
-        "episode_return": float(episode_return), "decomposed_per_target": float(decomposed),
-        **{key: float(getattr(records, key)[index]) for key in SEVERITY_KEYS},
-        "params": {name: float(values[index]) for name, values in records.params.items()},
-    } for index, (seed, sintered, degraded, energy, episode_return, decomposed) in enumerate(zip(
-        records.seeds, records.sintered_without_degradation, records.degraded_per_target, records.energy_j,
-        records.returns, records.decomposed_per_target))]
-    return {"rows": rows, "description": str(getattr(agent, "name", cell.agent)), "learned": learned,
-            "privileged": privileged, "evaluation_wall_time_s": time.perf_counter() - started,
+    rows = {}
+    for bed, (_, records) in played:
+        for index, seed in enumerate(records.seeds):
+            rows[int(seed)] = {
+                "agent": cell.agent, "learned": learned, "privileged": privileged, "seed": int(seed),
+                "sintered_without_degradation": float(records.sintered_without_degradation[index]),
+                "degraded_per_target": float(records.degraded_per_target[index]),
+                "energy_delivered_j": float(records.energy_j[index]), "normalized_score": None,
+                "training_seed": cell.training_seed, "episode_return": float(records.returns[index]),
+                "decomposed_per_target": float(records.decomposed_per_target[index]),
+                **{key: float(getattr(records, key)[index]) for key in SEVERITY_KEYS},
+                "params": {name: float(values[index]) for name, values in records.params.items()},
+                "bed": None if bed is None else bed_name(bed),
+            }
+    return {"rows": [rows[int(seed)] for seed in cell.seeds], "description": str(getattr(agent, "name", cell.agent)),
+            "learned": learned, "privileged": privileged, "evaluation_wall_time_s": time.perf_counter() - started,
             "training_wall_time_s": training_wall_s, "trained_steps": trained_steps, "model_archive": archive}
+
+
+def episode_groups(seeds, beds):
+    """``[(bed, seeds)]``: the seeds each bed plays (:func:`~sls_env.dem.bed_bank.bed_of_episode`),
+    in the order of ``beds``, leaving out a bed no seed picks; ``[(None, seeds)]`` without beds."""
+    if not beds:
+        return [(None, tuple(seeds))]
+    picks = [bed_of_episode(seed, len(beds)) for seed in seeds]
+    groups = [(bed, tuple(seed for seed, pick in zip(seeds, picks) if pick == index)) for index, bed in enumerate(beds)]
+    return [(bed, group) for bed, group in groups if group]
+
+
+def bed_name(path):
+    """How results.csv names a bed: its file's name without the extension."""
+    return Path(path).stem
+
+
+def _play(cell, model_path, seeds, bed):
+    """``(agent, records)`` of the cell's agent on ``seeds``, in one batched env on ``bed``
+    (None: the env's own)."""
+    env = make_batch_env(cell.env_id, len(seeds), difficulty=cell.difficulty, split=cell.split,
+                         **({} if bed is None else {"bed_path": str(bed)}))
+    try:
+        if cell.learned:
+            try:
+                agent = load_learned_agent(model_path, cell.agent, env, cell.env_id, cell.difficulty)
+            except ValueError as error:  # name the model where it lies, not its scratch copy
+                raise ValueError(str(error).replace(str(model_path), str(_model_file(cell)))) from None
+        else:
+            agent = cell.builder(cell.env_id, cell.difficulty, env)
+        return agent, run_episodes(agent, cell.env_id, seeds, env=env)
+    finally:
+        env.close()
 
 
 def _model_file(cell):

@@ -31,6 +31,7 @@ a controller's share of the gap between doing nothing clever and knowing everyth
 
 import argparse
 import contextlib
+import inspect
 import shlex
 import sys
 from collections.abc import Sequence
@@ -38,9 +39,11 @@ from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder, clear_run_files
+from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_paths
+from sls_env.dem.process_bed import process_bed_box
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
-from ..common.cli import check_env_id, needs_train_extra
+from ..common.cli import check_env_id, needs_train_extra, sls_env_ids
 from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import (
     ALGO_NAMES,
@@ -58,7 +61,7 @@ from ..common.seeds import TEST_SEED_BASE
 from ..learning.image_columns import observes_image
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES
-from .cells import CellInterrupted
+from .cells import CellInterrupted, bed_name, file_digest
 from .executors import InProcess, OnRay
 from .models import MODELS_ROOT, committed_models
 from .plan import check_agent_names, check_hyperparams, check_train_args, load_baselines, plan_training
@@ -102,6 +105,16 @@ def build_parser():
                          help="baselines to leave out, the references too: e.g. the MPCs, which solve a QP per member "
                          "and step (about a minute an episode on LayerScan); without "
                          f"{PRIVILEGED_REFERENCE} the normalized score is left empty")
+        beds = sub.add_mutually_exclusive_group()
+        beds.add_argument("--beds", nargs="+", type=Path, metavar="FILE",
+                          help="play the test episodes on these beds, each episode on the one its seed picks (seed "
+                          "modulo their count, so that consecutive seeds share them out evenly and every agent plays "
+                          "an episode on the same bed): .npz packings of 'python -m sls_env.dem.process_bed --seed S', "
+                          "for envs that take a bed_path (LayerScan-v1, -v2); results.csv names each row's bed "
+                          "(default: the env's own bed)")
+        beds.add_argument("--bed-bank", action="store_true",
+                          help="--beds with the shipped bank of settled beds, packings no agent was trained or tuned "
+                          f"on (seeds {', '.join(map(str, BANK_SEEDS))}: sls_env.dem.bed_bank)")
         sub.add_argument("--out", required=True, type=Path, help="directory for results.csv and benchmark.json")
         sub.add_argument("--models-root", type=Path, default=MODELS_ROOT, help=argparse.SUPPRESS)
         sub.add_argument("--force", action="store_true",
@@ -213,6 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {args.out} and its figures in {report_figures_dir(args.out, args.figures)}")
             return 0
         check_env_id(args.env_id)
+        args.beds = check_beds(args.env_id, bank_bed_paths() if args.bed_bank else args.beds or (),
+                               "--bed-bank" if args.bed_bank else "--beds")
         seeds = parse_seed_range(args.seeds)
         check_ray_arguments(args)
         check_out_dir(args.out)
@@ -252,7 +267,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 clear_run_files(args.out)
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
-                                        command=command, executor=executor)
+                                        command=command, executor=executor, beds=args.beds)
     except (KeyboardInterrupt, SystemError) as error:
         if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
             raise
@@ -281,11 +296,39 @@ def run_settings(args):
                 "agents": sorted(args.agents) if args.agents else None}
     if args.without:  # a run without it is identified as before
         settings["without"] = sorted(args.without)
+    if args.beds:  # so is a run on the env's own bed
+        settings["beds_sha256"] = [file_digest(path) for path in args.beds]
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
                         train_args=args.train_args,
                         hyperparams=[str(path) for path in args.hyperparams] if args.hyperparams else None)
     return settings
+
+
+def check_beds(env_id, beds, flag="--beds"):
+    """``beds`` as paths, each a readable packing with a name of its own, for an env that
+    takes a ``bed_path``; else a UsageError (or the ValueError naming a file that is not one)."""
+    beds = tuple(Path(path) for path in beds)
+    if not beds:
+        return beds
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    def takes_bed(name):
+        spec = gym.spec(name)
+        return "bed_path" in inspect.signature(load_env_creator(spec.vector_entry_point or spec.entry_point)).parameters
+
+    if not takes_bed(env_id):
+        raise UsageError(f"{flag}: {env_id} plays only its own bed; the envs that take another (a bed_path) are "
+                         f"{', '.join(name for name in sls_env_ids() if takes_bed(name))}")
+    names = [bed_name(path) for path in beds]
+    doubled = sorted({name for name in names if names.count(name) > 1})
+    if doubled:
+        raise UsageError(f"{flag}: results.csv names a bed by its file's name, and {', '.join(doubled)} is given "
+                         "more than once")
+    for path in beds:
+        process_bed_box(path)  # a ValueError naming bed_path and the file, if it is not a packing
+    return beds
 
 
 def check_ray_arguments(args):

@@ -24,6 +24,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from sls_env.dem.bed_bank import bed_of_episode
+
 from .arguments import PROG, UsageError
 from .run import REQUIRED_COLUMNS, SEVERITY_COLUMNS
 
@@ -100,6 +102,7 @@ def _parse_row(raw: dict[str, str]) -> Row:
         # the severity and smoothness of the episode, K·s, K and W: never below 0
         **{name: number(name, 0.0) if raw.get(name) else None for name in SEVERITY_COLUMNS},
         "params": _params(raw["params"]) if raw.get("params") else None,
+        "bed": raw.get("bed") or None,
     }
 
 
@@ -158,6 +161,18 @@ def check_run(header: dict[str, Any], rows: list[Row]) -> str:
         if row["params"] != first["params"]:
             return (f"seed {row['seed']} drew other params for agent {row['agent']!r} than for "
                     f"{first['agent']!r}: its rows are not of the same episode")
+    return _check_beds(header, rows)
+
+
+def _check_beds(header: dict[str, Any], rows: list[Row]) -> str:
+    """Every row plays the bed its seed picks among those the record lists, or none if it lists none."""
+    names = [bed["name"] for bed in header.get("beds") or ()]
+    listed = ", ".join(names) if names else "none, so the env's own"
+    for row in rows:
+        due = names[bed_of_episode(row["seed"], len(names))] if names else None
+        if row.get("bed") != due:
+            return (f"seed {row['seed']} of agent {row['agent']!r} played bed {row.get('bed')!r}, where the beds the "
+                    f"record lists ({listed}) give it {due!r}")
     return ""
 
 

@@ -73,11 +73,12 @@ def plan_entries(names, baselines, models):
     return entries, missing
 
 
-def plan_cells(entries, env_id, difficulty, split, seeds):
+def plan_cells(entries, env_id, difficulty, split, seeds, beds=()):
     """One :class:`~sls_agents.benchmark.cells.Cell` per baseline and per learned agent × training
-    seed, in the entries' order."""
+    seed, in the entries' order, each playing ``beds`` (bed files; empty: the env's own)."""
     seeds = tuple(int(seed) for seed in seeds)
-    task = {"env_id": env_id, "difficulty": difficulty, "split": split, "seeds": seeds}
+    task = {"env_id": env_id, "difficulty": difficulty, "split": split, "seeds": seeds,
+            "beds": tuple(str(path) for path in beds)}
     cells = []
     for entry in entries:
         if not entry.learned:

@@ -17,7 +17,7 @@ import numpy as np
 from ..common.atomic import write_text_atomically
 from ..common.names import CONSTANT_REFERENCE, PRIVILEGED_REFERENCE
 from .arguments import warn
-from .cells import RunFolder
+from .cells import RunFolder, bed_name, file_digest
 from .distribution import task_ranges
 from .executors import InProcess, run_sweep
 from .models import committed_models, display_path
@@ -25,7 +25,7 @@ from .plan import announce, load_baselines, plan_cells, plan_entries
 
 COLUMNS = ("agent", "learned", "privileged", "seed", "sintered_without_degradation", "degraded_per_target",
            "energy_delivered_j", "normalized_score", "training_seed", "decomposed_per_target", "params",
-           "severity_k_s", "peak_excess_k", "power_swing_w")
+           "severity_k_s", "peak_excess_k", "power_swing_w", "bed")
 """results.csv's columns; readers may rely on the first eight, in this order.
 ``decomposed_per_target`` (damage by PA12's decomposition kinetics, beside the window's
 ``degraded_per_target``; ``sls_env.dem.decomposition``) came later: runs written before
@@ -34,10 +34,12 @@ is the episode's drawn parameters (``info["params"]`` at its reset) as a JSON ob
 what tells in- from out-of-distribution episodes; runs written before it lack it. Later
 again: ``severity_k_s`` (the bed's degree-seconds above the window's upper edge, K·s),
 ``peak_excess_k`` (the hottest peak's excess over it, K) and ``power_swing_w`` (the
-mean |ΔP| between consecutive control steps, W); runs written before them lack them."""
+mean |ΔP| between consecutive control steps, W); runs written before them lack them.
+Last, ``bed``: the bed file the episode played (its name without ``.npz``), where the run
+was given beds (``--beds``, ``--bed-bank``), else empty: the env's own bed."""
 
 REQUIRED_COLUMNS = COLUMNS[:8]
-SEVERITY_COLUMNS = COLUMNS[-3:]
+SEVERITY_COLUMNS = ("severity_k_s", "peak_excess_k", "power_swing_w")
 """The columns of how badly and how smoothly (see :data:`COLUMNS`)."""
 
 
@@ -139,17 +141,18 @@ def _csv_value(value):
 
 
 def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None, baselines=None, progress=True,
-                  command=None, executor=None):
+                  command=None, executor=None, beds=()):
     """Run every cell (each baseline, each learned agent × training seed) with
     ``executor`` (default: in this process), keeping each cell's record under ``out`` as
     it finishes and skipping those an earlier run finished; then write
-    ``out/results.csv`` and ``out/benchmark.json``. Returns ``(rows, failures)``, the
-    failed cells' outcomes by cell key."""
+    ``out/results.csv`` and ``out/benchmark.json``. With ``beds`` (bed files), each
+    episode plays the one its seed picks. Returns ``(rows, failures)``, the failed cells'
+    outcomes by cell key."""
     commit = _commit()  # before the work: a colleague's commit during a long run is not what ran
     baselines = load_baselines() if baselines is None else baselines
     models = committed_models(env_id, difficulty) if models is None else models
     entries, missing = plan_entries(names, baselines, models)
-    cells = plan_cells(entries, env_id, difficulty, split, seeds)
+    cells = plan_cells(entries, env_id, difficulty, split, seeds, beds)
     executor = executor or InProcess()
     records, failures = run_sweep(cells, out, executor, progress=progress, announce=announce)
     rows, meta, skipped = collect(entries, cells, records, failures, out, seeds)
@@ -170,6 +173,8 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
         "command": command, "commit": commit, "executor": executor.description,
         "train_ranges": task_ranges(env_id, difficulty, "train"),
     }
+    if beds:  # a run on the env's own bed records no beds, as before they could be given
+        header["beds"] = [{"name": bed_name(path), "sha256": file_digest(path)} for path in beds]
     path = write_results(out, rows, header)
     print(f"wrote {path} ({len(rows)} rows) and {Path(out) / 'benchmark.json'}")
     if failures:

@@ -31,6 +31,9 @@ PROCESS_BED_SEED = 2026
 PROCESS_BED_FILE = "process_bed.npz"
 """The shipped bed, in ``sls_env/dem/data``."""
 
+STORED_ARRAYS = ("positions_m", "radii_m", "box_lower_m", "box_upper_m")
+"""What :func:`save_bed` writes: the spheres' centres and radii (m) and the box's corners (m)."""
+
 
 def pack_process_bed(seed=PROCESS_BED_SEED):
     """Pack the bed anew: ``(particles, box, report)`` (about ten minutes on one core);
@@ -43,15 +46,21 @@ def pack_process_bed(seed=PROCESS_BED_SEED):
 
 
 def save_bed(path, particles, box):
-    np.savez_compressed(path, positions_m=particles.positions_m, radii_m=particles.radii_m,
-                        box_lower_m=box.lower_m, box_upper_m=box.upper_m)
+    arrays = (particles.positions_m, particles.radii_m, box.lower_m, box.upper_m)
+    np.savez_compressed(path, **dict(zip(STORED_ARRAYS, arrays)))
 
 
 def _stored(names, path=None):
     source = resources.files(__package__).joinpath("data", PROCESS_BED_FILE) if path is None else Path(path)
-    with source.open("rb") as handle:
-        stored = np.load(handle)
-        return [stored[name] for name in names]
+    try:
+        with source.open("rb") as handle:
+            stored = np.load(handle)
+            return [stored[name] for name in names]
+    except (OSError, ValueError, KeyError, EOFError) as error:
+        if path is None:  # the shipped file: a broken install, not a caller's mistake
+            raise
+        raise ValueError(f"bed_path must be an .npz of {', '.join(STORED_ARRAYS)} as save_bed writes it (python -m "
+                         f"sls_env.dem.process_bed --seed S --out FILE), got {str(path)!r}: {error}") from None
 
 
 def process_bed_box(path=None):

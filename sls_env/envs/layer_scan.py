@@ -2,6 +2,8 @@
 speeds (v1: scanned as a machine's scanner controller runs it; v2: observed by a
 machine's sensors)."""
 
+import os
+
 from ..tasks.layer_scan import LayerScanTask, MachineLayerScanTask, MachineSensorLayerScanTask
 from ..tasks.machine_sensors import PATH_START
 from . import _docs
@@ -132,6 +134,10 @@ _DOC_V1 = """
     ## Arguments
     - `skywriting` (default True): laser-off run-ins and run-outs at every vector; False:
       the beam brakes at the vector ends with the laser on;
+    - `bed_path` (default None: the shipped bed): another settled packing of the same
+      recipe to scan, an .npz of `python -m sls_env.dem.process_bed --seed S`, e.g. a
+      bed of the bank no agent was fitted on (`sls_env.dem.bed_bank.bank_bed_path`);
+      a vector env's members share it;
     - `episode_time` (default None: the path's duration plus """ + f"{LayerScanTask.cooldown_s * 1e3:g}" + """ ms);
 """ + _docs.arguments(MachineLayerScanTask()) + """
     ## Version History
@@ -170,8 +176,9 @@ class LayerScanV1Env(SinterEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, scanned as a machine scans it.\n" + _DOC_V1
     task_class = MachineLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting}
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 **keywords) -> None:
+        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)
 
 
@@ -179,8 +186,9 @@ class LayerScanV1VectorEnv(SinterVectorEnv):
     __doc__ = "LayerScan-v1 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC_V1
     task_class = MachineLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting}
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 **keywords) -> None:
+        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)
 
 
@@ -224,6 +232,10 @@ _DOC_V2 = """
     ## Arguments
     - `skywriting` (default True): laser-off run-ins and run-outs at every vector; False:
       the beam brakes at the vector ends with the laser on;
+    - `bed_path` (default None: the shipped bed): another settled packing of the same
+      recipe to scan, an .npz of `python -m sls_env.dem.process_bed --seed S`, e.g. a
+      bed of the bank no agent was fitted on (`sls_env.dem.bed_bank.bank_bed_path`);
+      a vector env's members share it;
     - `episode_time` (default None: the path's duration plus """ + f"{LayerScanTask.cooldown_s * 1e3:g}" + """ ms);
 """ + _docs.arguments(MachineSensorLayerScanTask()) + """
     ## Version History
@@ -243,8 +255,9 @@ class LayerScanV2Env(SinterEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, observed by a machine's sensors.\n" + _DOC_V2
     task_class = MachineSensorLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting}
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 **keywords) -> None:
+        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)
 
 
@@ -252,6 +265,7 @@ class LayerScanV2VectorEnv(SinterVectorEnv):
     __doc__ = "LayerScan-v2 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC_V2
     task_class = MachineSensorLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting}
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 **keywords) -> None:
+        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)

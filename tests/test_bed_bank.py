@@ -1,0 +1,183 @@
+"""The bank of settled beds: each a settled packing of the shipped recipe, played by the
+env that is given it, and spread over a benchmark run's episodes by their seeds."""
+
+import csv
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from helpers import assert_message_names
+from scipy.spatial import cKDTree
+
+from sls_agents.benchmark import cli as benchmark
+from sls_agents.benchmark.cells import episode_groups
+from sls_agents.benchmark.cli import main
+from sls_agents.common.rollouts import make_batch_env, run_episodes
+from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_path, bank_bed_paths, bed_of_episode
+from sls_env.dem.beds import PA12_MEDIAN_DIAMETER_M
+from sls_env.dem.process_bed import bulk_solid_fraction, process_bed
+from sls_env.envs.fixed_power import FixedPowerAgent
+
+SHIPPED_SOLID_FRACTION = 0.540
+"""The shipped bed's bulk solid fraction (docs/physics.md); a packing of the same recipe
+lands within a few hundredths of it."""
+
+
+@pytest.fixture(scope="module", params=BANK_SEEDS)
+def bank_bed(request):
+    return process_bed(path=bank_bed_path(request.param))
+
+
+def test_every_bank_bed_is_a_settled_packing_of_the_shipped_recipe(bank_bed):
+    particles, box = bank_bed
+    positions, radii = particles.positions_m, particles.radii_m
+    assert len(radii) == 5000
+    # at rest, as soft spheres rest: inside the bed's side planes and on its floor, and no
+    # two spheres into each other, by more than 2 % of a radius (the settled packings
+    # leave 1–1.2 %; a bed still falling or blown apart would not)
+    lower, upper = np.asarray(box.lower_m), np.asarray(box.upper_m)
+    give = 0.02 * radii
+    assert np.all(positions[:, :2] - radii[:, None] >= lower[:2] - give[:, None])
+    assert np.all(positions[:, :2] + radii[:, None] <= upper[:2] + give[:, None])
+    assert np.all(positions[:, 2] - radii >= lower[2] - give)
+    pairs = cKDTree(positions).query_pairs(2.0 * radii.max(), output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    overlap = radii[i] + radii[j] - np.linalg.norm(positions[i] - positions[j], axis=1)
+    assert np.max(overlap / np.minimum(radii[i], radii[j])) < 0.02
+    # the recipe's log-normal sizes, and a bulk about as dense as the shipped bed's
+    assert np.median(2.0 * radii) == pytest.approx(PA12_MEDIAN_DIAMETER_M, rel=0.05)
+    assert bulk_solid_fraction(particles, box) == pytest.approx(SHIPPED_SOLID_FRACTION, abs=0.02)
+
+
+def test_the_bank_holds_packings_other_than_the_shipped_bed_and_each_other():
+    beds = [process_bed()[0]] + [process_bed(path=path)[0] for path in bank_bed_paths()]
+    heights = [np.sort(particles.positions_m[:, 2]) for particles in beds]
+    for a in range(len(beds)):
+        for b in range(a + 1, len(beds)):
+            assert np.max(np.abs(heights[a] - heights[b])) > 1e-6
+
+
+def test_a_seed_outside_the_bank_is_refused_naming_it():
+    with pytest.raises(ValueError) as error:
+        bank_bed_path(2026)
+    assert_message_names(error, "seed", "2026", "2027")
+
+
+def test_consecutive_seeds_share_the_beds_out_evenly():
+    picks = [bed_of_episode(seed, 4) for seed in range(60000, 60100)]
+    assert np.bincount(picks).tolist() == [25, 25, 25, 25]
+    assert episode_groups((5, 6, 7), ()) == [(None, (5, 6, 7))]
+    assert episode_groups((4, 5, 6, 7, 8), ("a", "b", "c")) == [("a", (6,)), ("b", (4, 7)), ("c", (5, 8))]
+    with pytest.raises(ValueError) as error:
+        bed_of_episode(3, 0)
+    assert_message_names(error, "bed_count", "0")
+
+
+def test_the_env_scans_the_bed_it_is_given():
+    path = bank_bed_path(BANK_SEEDS[0])
+    env = gym.make("sls_env/LayerScan-v2", bed_path=path)
+    try:
+        env.reset(seed=0)
+        scanned = env.unwrapped.physics.positions_m
+        given = process_bed(path=path)[0].positions_m
+        order = np.lexsort(scanned.T), np.lexsort(given.T)
+        np.testing.assert_array_equal(scanned[order[0]], given[order[1]])
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("bed_path", ["missing.npz", "README.md"])
+def test_a_file_that_is_not_a_packing_is_refused_naming_bed_path(bed_path):
+    with pytest.raises(ValueError) as error:
+        gym.make("sls_env/LayerScan-v1", bed_path=bed_path)
+    assert_message_names(error, "bed_path", bed_path, "process_bed")
+
+
+# ------------------------------------------------------------------ a benchmark run on beds
+
+ENV_ID, DIFFICULTY, SEEDS = "sls_env/LayerScan-v1", "easy", (20000, 20001, 20002, 20003)
+
+
+class SinteringConstant(FixedPowerAgent):
+    """A constant 15 W, a power that melts and burns some of the targets, so that the bed
+    shows in the score."""
+
+    name = "constant 15 W"
+
+    def __init__(self, max_power_w):
+        super().__init__(15.0, max_power_w)
+
+
+@pytest.fixture(scope="module")
+def run_on_beds(tmp_path_factory):
+    out = tmp_path_factory.mktemp("beds") / "run"
+    beds = [str(path) for path in bank_bed_paths()[:2]]
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        def builder(env_id, difficulty, env):
+            return SinteringConstant(env.max_power_w)
+
+        monkeypatch.setattr(benchmark, "load_baselines", lambda: {"best-constant": builder})
+        assert main(["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", "20000:20004",
+                     "--agents", "best-constant", "--out", str(out), "--no-progress", "--beds", *beds]) == 0
+    with open(out / "results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    return out, beds, rows
+
+
+def scores(records):
+    return list(zip(records.sintered_without_degradation, records.degraded_per_target))
+
+
+def test_each_episode_plays_the_bed_its_seed_picks_as_a_batch_of_that_bed_would(run_on_beds):
+    out, beds, rows = run_on_beds
+    assert [row["bed"] for row in rows] == ["process_bed_2027", "process_bed_2028"] * 2
+    header = json.loads((out / "benchmark.json").read_text())
+    assert [bed["name"] for bed in header["beds"]] == ["process_bed_2027", "process_bed_2028"]
+    by_seed = {int(row["seed"]): (float(row["sintered_without_degradation"]), float(row["degraded_per_target"]))
+               for row in rows}
+    def play(seeds, **bed):
+        env = make_batch_env(ENV_ID, len(seeds), difficulty=DIFFICULTY, split="test", **bed)
+        try:
+            return dict(zip(seeds, scores(run_episodes(SinteringConstant(env.max_power_w), ENV_ID, seeds, env=env))))
+        finally:
+            env.close()
+
+    on_bed = {}
+    for index, bed in enumerate(beds):
+        on_bed.update(play(SEEDS[index::2], bed_path=bed))
+    assert by_seed == on_bed
+    # and the bed is what changed: the same episodes on the env's own bed score otherwise
+    shipped = play(SEEDS)
+    assert any(shipped[seed] != by_seed[seed] for seed in SEEDS)
+    assert all(0.0 < sintered < 1.0 for sintered, _ in by_seed.values())
+
+
+def test_a_row_on_another_bed_than_its_seed_picks_is_refused_by_the_report(run_on_beds, tmp_path, capsys):
+    out, _, rows = run_on_beds
+    copy = tmp_path / "run"
+    copy.mkdir()
+    (copy / "benchmark.json").write_text((out / "benchmark.json").read_text())
+    rows = [dict(row) for row in rows]
+    rows[1]["bed"] = rows[0]["bed"]
+    with open(copy / "results.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    assert main(["report", "--runs", str(copy), "--out", str(tmp_path / "page.md")]) == 2
+    error = capsys.readouterr().err
+    assert "seed 20001" in error and "process_bed_2027" in error and "process_bed_2028" in error
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--env-id", "sls_env/ScanTrack-v1", "--beds", "x.npz"], "plays only its own bed"),
+    (["--env-id", ENV_ID, "--beds", "x.npz"], "bed_path must be an .npz"),
+    (["--env-id", ENV_ID, "--beds", str(bank_bed_path(2027)), str(bank_bed_path(2027))], "more than once"),
+    (["--env-id", ENV_ID, "--bed-bank", "--beds", "x.npz"], "not allowed with"),
+])
+def test_beds_a_run_cannot_play_are_refused_before_any_work(extra, needle, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["evaluate", "--difficulty", DIFFICULTY, "--out", str(out), *extra]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("sls-benchmark: error: ") and "\n" not in error and needle in error, error
+    assert not out.exists()
