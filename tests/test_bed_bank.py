@@ -181,3 +181,64 @@ def test_beds_a_run_cannot_play_are_refused_before_any_work(extra, needle, tmp_p
     error = capsys.readouterr().err.strip()
     assert error.startswith("sls-benchmark: error: ") and "\n" not in error and needle in error, error
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ the report, bed against bed
+
+def score_rows(name, scores, bed=None, learned=False):
+    """Rows of an agent scoring ``scores`` (training seeds × episodes) on test seeds 60000…"""
+    scores = np.atleast_2d(scores)
+    return [{"agent": name, "learned": learned, "privileged": False, "seed": 60000 + episode,
+             "training_seed": training if learned else None, "sintered_without_degradation": float(value),
+             "degraded_per_target": 0.0, "bed": bed}
+            for training, row in enumerate(scores) for episode, value in enumerate(row)]
+
+
+def test_the_change_of_a_claim_is_the_paired_difference_of_the_two_claims_episode_by_episode():
+    from sls_agents.benchmark.bed_transfer import transfer, transfer_table
+
+    rng = np.random.default_rng(3)
+    hardness = rng.uniform(0.3, 0.7, 100)
+    learned = hardness + 0.02 + rng.normal(0.0, 0.001, (3, 100))
+    # on the other beds every episode is 0.01 harder for pid, the learned agent loses its
+    # lead there by 0.015 on every episode, and feedforward falls just as pid does
+    own = score_rows("pid", hardness) + score_rows("feedforward", hardness - 0.05) + score_rows("ppo", learned,
+                                                                                                 learned=True)
+    beds = (score_rows("pid", hardness - 0.01, "b") + score_rows("feedforward", hardness - 0.06, "b")
+            + score_rows("ppo", learned - 0.025, "b", learned=True))
+    changes = {agent: (own_claim, beds_claim, change)
+               for agent, own_claim, beds_claim, change in transfer(own, beds, "pid", resamples=2000)}
+    ff, ppo = changes["feedforward"], changes["ppo"]
+    assert ff[2] == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert ppo[2] == pytest.approx((-0.015, -0.015, -0.015), abs=1e-12)
+    assert ppo[0].interval[0] == pytest.approx(0.02, abs=1e-3) and ppo[1].interval[0] == pytest.approx(0.005, abs=1e-3)
+    table = transfer_table([("LayerScan-v1", "hard", [], transfer(own, beds, "pid", resamples=2000))])
+    assert "| `feedforward` | `pid` |" in table and "holds: worse: interval below 0" in table
+    assert "−0.0150 [−0.0150, −0.0150]" in table
+
+
+def test_a_run_on_other_beds_is_reported_only_beside_the_same_episodes_on_the_own_bed(run_on_beds, tmp_path, capsys):
+    out, _, _ = run_on_beds
+    assert main(["report", "--runs", str(out), "--out", str(tmp_path / "page.md")]) == 2
+    assert "give the run of the same task × difficulty on the env's own bed beside it" in capsys.readouterr().err
+
+
+def evaluate_on_own_bed(out, seeds):
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        def builder(env_id, difficulty, env):
+            return SinteringConstant(env.max_power_w)
+
+        monkeypatch.setattr(benchmark, "load_baselines", lambda: {"best-constant": builder, "pid": builder})
+        assert main(["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", seeds,
+                     "--agents", "best-constant", "--out", str(out), "--no-progress"]) == 0
+
+
+def test_the_report_takes_each_claim_on_both_beds_or_names_why_it_cannot(run_on_beds, tmp_path, capsys):
+    on_beds, _, _ = run_on_beds
+    evaluate_on_own_bed(tmp_path / "fewer", "20000:20003")
+    assert main(["report", "--runs", str(tmp_path / "fewer"), str(on_beds), "--out", str(tmp_path / "page.md")]) == 2
+    assert "must play the same episodes" in capsys.readouterr().err
+    evaluate_on_own_bed(tmp_path / "own", "20000:20004")
+    assert main(["report", "--runs", str(tmp_path / "own"), str(on_beds), "--out", str(tmp_path / "page.md")]) == 0
+    page = (tmp_path / "page.md").read_text()
+    assert "### On beds no agent was fitted on" in page and "`process_bed_2027`, `process_bed_2028`" in page

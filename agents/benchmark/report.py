@@ -11,22 +11,29 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from sls_env.dem.decomposition import DECOMPOSED_CONVERSION
 
 from ..common.names import (
-    BASELINE_NAMES,
     CONSTANT_REFERENCE,
     FIELD_HIDDEN_REFERENCE,
     OPEN_LOOP_AGENTS,
     PRIVILEGED_REFERENCE,
 )
 from .arguments import UsageError, warn
+from .bed_transfer import check_pair, per_bed_table, transfer, transfer_table
 from .bootstrap import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, PairedBootstrap
+from .claims import (
+    agent_order,
+    by_agent,
+    claim,
+    difference_table,
+    episode_values,
+    few,
+    format_difference,
+    paired_differences,
+)
 from .distribution import split_by_distribution
 from .inputs import FEW_EPISODES, episodes_per_seed, read_run
-from .run import physical_score
 
 FEEDBACK_THRESHOLD = 0.80
 """The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
@@ -92,47 +99,10 @@ class AgentSummary:
     """metric → (mean, low, high), or None where a value is missing."""
 
 
-def agent_order(rows):
-    """The agents of ``rows`` in the benchmark's order: the non-learned ones as listed in
-    :data:`BASELINE_NAMES`, then the learned ones by name."""
-    first = {}
-    for row in rows:
-        first.setdefault(row["agent"], row)
-    order = {name: index for index, name in enumerate(BASELINE_NAMES)}
-    return sorted(first, key=lambda name: (first[name]["learned"], order.get(name, len(order)), name))
-
-
-def episode_values(agent_rows, metric, seeds):
-    """An agent's ``metric`` (or the score s) on ``seeds`` as ``(training seeds, episodes)``,
-    training seeds in order; None where a value is missing."""
-    by_training = {}
-    for row in agent_rows:
-        by_training.setdefault(row["training_seed"], {})[row["seed"]] = row
-    matrix = []
-    for training in sorted(by_training, key=lambda seed: -1 if seed is None else seed):
-        episodes = [by_training[training][seed] for seed in seeds]
-        if metric == "score":
-            matrix.append(physical_score([r["sintered_without_degradation"] for r in episodes],
-                                         [r["degraded_per_target"] for r in episodes]))
-        else:
-            values = [r.get(metric) for r in episodes]
-            if any(value is None for value in values):
-                return None
-            matrix.append(values)
-    return np.asarray(matrix, dtype=float)
-
-
-def _by_agent(rows):
-    agents = {}
-    for row in rows:
-        agents.setdefault(row["agent"], []).append(row)
-    return agents
-
-
 def summarise(rows, resamples=BOOTSTRAP_RESAMPLES):
     """One :class:`AgentSummary` per agent, in the benchmark's order; every interval from
     one :class:`~sls_agents.benchmark.bootstrap.PairedBootstrap` over the run's episodes."""
-    agents = _by_agent(rows)
+    agents = by_agent(rows)
     seeds = sorted({row["seed"] for row in rows})
     bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
     summaries = []
@@ -152,20 +122,6 @@ def summarise(rows, resamples=BOOTSTRAP_RESAMPLES):
     return summaries
 
 
-@dataclass
-class Difference:
-    """One agent's score s minus the reference agent's on the same episodes."""
-
-    agent: str
-    learned: bool
-    privileged: bool
-    against: str
-    interval: tuple
-    """(mean, low, high) of the paired difference in s."""
-    episodes: int
-    identical: bool
-    """Both agents score the same on every episode (and training seed)."""
-    best_learned: bool = False
 
 
 def validation_scores(env_id, difficulty):
@@ -196,69 +152,6 @@ def references(summaries, validation=None):
     reference = (best(validated, lambda s: validation[s.name]) if validated
                  else best(baselines, lambda s: _score(s)[0]))
     return reference, best((s for s in observation_only if s.learned), lambda s: _score(s)[0])
-
-
-def paired_differences(rows, reference, best_learned=None, seeds=None, resamples=BOOTSTRAP_RESAMPLES,
-                       metric="score"):
-    """Each agent but ``reference`` against it on ``seeds`` (default: every test seed of
-    ``rows``), in the benchmark's order, from one paired bootstrap over those episodes, on
-    ``metric`` (a results column, or the score s)."""
-    agents = _by_agent(rows)
-    seeds = sorted({row["seed"] for row in rows}) if seeds is None else list(seeds)
-    bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
-    base = episode_values(agents[reference], metric, seeds)
-    differences = []
-    for name in agent_order(rows):
-        if name == reference:
-            continue
-        values = episode_values(agents[name], metric, seeds)
-        identical = bool(np.all(values == base))
-        differences.append(Difference(
-            agent=name, learned=agents[name][0]["learned"], privileged=agents[name][0]["privileged"],
-            against=reference, interval=bootstrap.difference(name, values, reference, base), episodes=len(seeds),
-            identical=identical, best_learned=name == best_learned))
-    return differences
-
-
-def claim(difference):
-    """What the paired interval says: better, worse, not separated or identical."""
-    _, low, high = difference.interval
-    if difference.identical:
-        return "same s on every episode"
-    if low > 0.0:
-        return "better: interval above 0"
-    if high < 0.0:
-        return "worse: interval below 0"
-    return "not separated: interval includes 0"
-
-
-def few(episodes):
-    return episodes < FEW_EPISODES
-
-
-def format_difference(interval):
-    def text(value):
-        return "0.0000" if round(value, 4) == 0.0 else f"{value:+.4f}".replace("-", "−")
-
-    mean, low, high = interval
-    return f"{text(mean)} [{text(low)}, {text(high)}]"
-
-
-def difference_table(entries):
-    """The paired-difference table: ``entries`` are ``(task, difficulty, subset, differences)``."""
-    header = ["task", "difficulty", "episodes", "agent", "against", "Δs = agent − against [95 % paired interval]",
-              "n", "claim"]
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join(["---"] * (len(header) - 3) + ["--:", "--:", "---"]) + "|"]
-    for task, difficulty, subset, differences in entries:
-        for difference in differences:
-            kind = "privileged" if difference.privileged else "learned" if difference.learned else "non-learned"
-            agent = f"`{difference.agent}` ({kind}" + (", best learned" if difference.best_learned else "") + ")"
-            count = f"{difference.episodes}" + (" ⚠" if few(difference.episodes) else "")
-            cells = [task, difficulty, subset, agent, f"`{difference.against}`",
-                     format_difference(difference.interval), count, claim(difference)]
-            lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
-    return "\n".join(lines)
 
 
 def format_interval(interval, scale=1.0, form="{:.3f}"):
@@ -384,7 +277,7 @@ def information_statement(rows, differences, resamples=BOOTSTRAP_RESAMPLES):
     the privileged MPC against itself with the absorptance field hidden (what knowing the
     field is worth), and the field-hidden MPC against the reference (what the true state
     and parameters and the planner are worth without it); paired, on the same episodes."""
-    agents = _by_agent(rows)
+    agents = by_agent(rows)
     by_name = {difference.agent: difference for difference in differences}
     if not differences or PRIVILEGED_REFERENCE not in by_name or FIELD_HIDDEN_REFERENCE not in by_name:
         return ""
@@ -496,18 +389,25 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     """Write the markdown report and its figures; returns the markdown text."""
     out = Path(out)
     figures_dir = report_figures_dir(out, figures_dir)
-    runs = {}
+    runs, runs_on_beds = {}, {}
     for directory in run_dirs:
         header, rows = read_run(directory)
         key = (header.get("env_id"), header.get("difficulty"))
-        if key in runs:
-            raise UsageError(f"runs {str(runs[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}; "
-                             f"give one run per task × difficulty")
-        runs[key] = (Path(directory), header, rows)
+        held = runs_on_beds if header.get("beds") else runs
+        if key in held:
+            raise UsageError(f"runs {str(held[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}"
+                             + (" on other beds" if held is runs_on_beds else "")
+                             + "; give one run per task × difficulty, and at most one more on other beds")
+        held[key] = (Path(directory), header, rows)
         episodes = episodes_per_seed(header)
         if episodes < FEW_EPISODES:
             warn(f"--runs {str(directory)!r}: the claims on {key[0]} {key[1]} rest on {episodes} test episodes per "
                  f"agent, fewer than {FEW_EPISODES}")
+    for key, (directory, _, _) in runs_on_beds.items():
+        if key not in runs:
+            raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]} on other beds: give the run of the same "
+                             "task × difficulty on the env's own bed beside it, which its claims are compared with")
+        check_pair(runs[key], runs_on_beds[key])
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",
@@ -594,6 +494,7 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     lines += notes
     if split_entries:
         lines += ["", difference_table(split_entries)]
+    lines += bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples)
     severity_entries = [(key[0].split("/")[-1], key[1], analyses[key][0]) for key in order
                         if recorded_severity(runs[key][2])]
     if severity_entries:
@@ -650,6 +551,34 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     return text
+
+
+def bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples=BOOTSTRAP_RESAMPLES):
+    """The lines on whether each claim carries to the beds of ``runs_on_beds``: empty without such runs."""
+    keys = [key for key in order if key in runs_on_beds and analyses[key][1]]
+    if not keys:
+        return []
+    entries, per_bed, sources = [], [], []
+    for key in keys:
+        task, difficulty = key[0].split("/")[-1], key[1]
+        _, reference, best_learned, _, _ = analyses[key]
+        directory, header, rows = runs_on_beds[key]
+        entries.append((task, difficulty, header["beds"], transfer(runs[key][2], rows, reference, resamples)))
+        shown = {name for name in (best_learned,) if name}
+        per_bed.append(per_bed_table(task, difficulty, rows, reference, shown, resamples))
+        beds = ", ".join(f"`{bed['name']}`" for bed in header["beds"])
+        sources.append(f"- {task} {difficulty}: run `{_relative(directory, out)}`, on {beds}"
+                       + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
+                       + (f" by `{header['command']}`" if header.get("command") else "") + ".")
+    lines = ["", "### On beds no agent was fitted on", "",
+             "Every learned agent was trained, and every baseline tuned, on the env's own bed. The same test "
+             "episodes (the same seeds, so the same draws of path, absorptance and noise) are played again on "
+             "other settled packings of the same recipe (`sls_env.dem.bed_bank`), each episode on the bed its seed "
+             "picks. Each claim is taken on both, against the same reference; the change is the paired difference "
+             "of the two claims, episode by episode, from one bootstrap over the shared episodes (a learned "
+             "agent's training seeds nested, drawn alike on both beds):", "", transfer_table(entries), "",
+             "The best learned agent's claim on each bed alone:", "", "\n\n".join(per_bed), "", *sources]
+    return lines
 
 
 def _run_notes(header):
