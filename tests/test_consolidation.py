@@ -466,3 +466,47 @@ def test_a_viscosity_law_beyond_floating_point_is_refused_at_construction(keywor
     with pytest.raises(ValueError) as error:
         Consolidation(law="frenkel", **keywords)
     assert_message_names(error, "viscosity_activation_k", "reference_temperature_k", "beyond floating point")
+
+
+@pytest.mark.parametrize("law", ["childs-tontowi", "frenkel"])
+def test_growing_only_the_runs_of_melting_rows_gives_what_growing_every_row_gives(law):
+    """An advance grows only the rows some member has melted, in runs; the rows between
+    and beyond them would not have moved: the states it leaves are those of growing every
+    row at once, to the bit, for melting rows scattered in runs near and far apart."""
+    import copy
+
+    rng = np.random.default_rng(11)
+    count, members = 400, 3
+    params = Consolidation(law=law)
+    onset = params.melt_onset_k
+    temperature = np.full((count, members), onset - 20.0) + rng.uniform(0.0, 5.0, (count, members))
+    gap = consolidation_module.RUN_GAP_ROWS
+    # runs of one row up to several, gaps either side of the merging bound, and the last row
+    hot = np.r_[3:6, 9, 30:34, 34 + gap, 34 + 2 * gap + 1, 200:260:7, 399]
+    temperature[hot, rng.integers(0, members, len(hot))] = onset + rng.uniform(1.0, 25.0, len(hot))
+    radii = np.full(count, 30e-6)
+    kinetics = params._kinetics()
+
+    def states():
+        consolidation = rng.uniform(0.0, 0.05, (count, members))
+        return {"consolidation": consolidation, "melt": np.zeros((count, members)), "melt_term": np.full(
+            (count, members), kinetics[2]), "rate": np.zeros((count, members)), "root_at_refresh": np.sqrt(
+            consolidation), "allowance": np.full((count, members), 1e-9), "due": np.zeros(count, dtype=bool),
+            "melting": np.zeros(count, dtype=bool), "scratch": np.zeros((3, count, members))}
+
+    runs = states()
+    whole = copy.deepcopy(runs)
+    for step in range(3):
+        heated = temperature + 2.0 * step
+        for state, grow in ((runs, consolidation_module._grow), (whole, None)):
+            arguments = (heated, 1e-4, kinetics, radii, state["consolidation"], state["melt"], state["melt_term"],
+                         state["rate"], state["root_at_refresh"], state["allowance"], state["due"], state["melting"],
+                         state["melt"], False, state["scratch"])
+            if grow is not None:
+                grow(*arguments)
+            else:  # mark as the advance does, then grow every row as one run
+                state["melting"] |= np.any(heated > onset, axis=1)
+                consolidation_module._grow_rows(0, count - 1, *arguments)
+    assert runs["melting"].sum() == len(hot) and runs["due"].any()
+    for name in ("consolidation", "melt", "melt_term", "rate", "due", "melting"):
+        np.testing.assert_array_equal(runs[name], whole[name], err_msg=name)

@@ -710,6 +710,18 @@ def _expm1_in_place(values):
         values[k] = _expm1(values[k])
 
 
+RUN_GAP_ROWS = 16
+"""Melting rows at most this many rows apart are grown as one run, the rows between them
+with them (their passes change nothing: no member has melted them). Merging costs these
+rows' vector work, where a run of its own costs a call of each pass (about 0.7 µs a run
+for the six): 30 steps into an 8-member LayerScan-v1 easy batch, 2,439 of 5,000 rows
+melt, in 243 runs of about 10 rows over rows 0–4,781; merged across gaps of 16 they are
+26 runs over 3,119 rows, and the advance's growth takes 1.24× less time than over the
+whole span (gaps of 4: 1.15×, 32: 1.28×, 64: 1.20×, 128: 1.08×; medians of 15 alternated
+rounds in one process). A batch with a member preheated past the melt onset (hard draws
+±6 K about 172 °C, the onset is 175 °C) melts every row, and gains nothing."""
+
+
 @njit(cache=True, nogil=True)
 def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_term, rate, root_at_refresh, allowance,
           due, melting, melted, follow_melted, scratch):
@@ -718,37 +730,62 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
     the latent-heat model's melt, itself one-way), k is the law's rate at the new (T, M),
     and ∫k dt is taken by the trapezoid rule between the advance's start and end rates
     (exact at constant T and M): Childs–Tontowi's C relaxes by exp(−∫k dt), Frenkel's
-    grows by ∫k dt up to 1. ``melting`` marks the particles some member has melted,
-    ``due`` those whose √C has grown past its allowance for some member since their
-    contacts were last computed; returns whether any has. ``melt_term`` holds β·(1 − M)ⁿ
-    as of ``melt``, and is taken afresh only where M moved.
+    grows by ∫k dt up to 1. ``melting`` marks the particles some member has melted (past
+    the onset, or with some melt to follow), ``due`` those whose √C has grown past its
+    allowance for some member since their contacts were last computed; returns whether
+    any has. ``melt_term`` holds β·(1 − M)ⁿ as of ``melt``, and is taken afresh only where
+    M moved.
 
-    The exponentials run in passes of their own over the rows from the first particle
-    some member melts to the last, through ``scratch`` ``(3, N, B)``: :func:`_exp` and
+    Only the melting rows are grown, in runs of consecutive rows (:data:`RUN_GAP_ROWS`):
+    a row no member has melted holds M = 0 and keeps its C and k, so that its passes
+    would change nothing. The beam's path leaves the melting rows scattered over nearly
+    the whole cell order, half of it a LayerScan bed's rows at mid-episode."""
+    onset = kinetics[4]
+    members = temperature.shape[1]
+    count = 0
+    for i in range(temperature.shape[0]):
+        if not melting[i]:
+            # a particle no member has melted yet costs one pass over its temperatures
+            reached = False
+            for b in range(members):
+                if temperature[i, b] > onset or (follow_melted and melted[i, b] > 0.0):
+                    reached = True
+                    break
+            if not reached:
+                continue
+            melting[i] = True
+        count += 1
+    if count == 0:
+        return False
+    grew = False
+    first = last = -1
+    for i in range(temperature.shape[0] + 1):
+        if i < temperature.shape[0] and melting[i]:
+            if first < 0:
+                first = i
+            last = i
+            continue
+        if first >= 0 and (i == temperature.shape[0] or i - last > RUN_GAP_ROWS):
+            grew |= _grow_rows(first, last, temperature, duration_s, kinetics, radii, consolidation, melt, melt_term,
+                               rate, root_at_refresh, allowance, due, melting, melted, follow_melted, scratch)
+            first = -1
+    return grew
+
+
+@njit(cache=True, nogil=True)
+def _grow_rows(first, last, temperature, duration_s, kinetics, radii, consolidation, melt, melt_term, rate,
+               root_at_refresh, allowance, due, melting, melted, follow_melted, scratch):
+    """:func:`_grow`'s advance of rows ``first..last``. The exponentials run in passes of
+    their own over these rows, through ``scratch`` ``(3, N, B)``: :func:`_exp` and
     :func:`_expm1` are arithmetic, which the compiler runs in vector lanes over a flat
     loop of two arrays (the members of one particle, with their many arrays, are too few
     and too entangled for it), within 2 ulp of the C library's. The melt step
     (:func:`_melt_and_exponents`) and Childs–Tontowi's relaxation (:func:`_relax_states`)
     run as flat passes of plain selects over the same rows; Frenkel's law stays row by
     row."""
-    constant, onset, frenkel = kinetics[0], kinetics[4], kinetics[6]
+    constant, frenkel = kinetics[0], kinetics[6]
     members = temperature.shape[1]
     exponent_of, decay = scratch[0], scratch[1]
-    first, last = temperature.shape[0], -1
-    for i in range(temperature.shape[0]):
-        if not melting[i]:
-            # a particle no member has melted yet costs one pass over its temperatures
-            reached = False
-            for b in range(members):
-                if temperature[i, b] > onset:
-                    reached = True
-                    break
-            if not reached:
-                continue
-            melting[i] = True
-        first, last = min(first, i), i
-    if last < 0:
-        return False
     # flat views over whole rows, indexed from 0: a slice of rows loses its layout, an
     # index from an offset its sign, and either loop then its lanes
     start, stop = first * members, (last + 1) * members
@@ -761,8 +798,7 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
     _exp_in_place(arrhenius)
     if frenkel <= 0.0:
         relax, held_rate = decay.reshape(-1)[start:stop], rate.reshape(-1)[start:stop]
-        for k in range(relax.shape[0]):
-            relax[k] = -0.5 * (held_rate[k] + constant * arrhenius[k]) * duration_s
+        _relax_exponents(held_rate, arrhenius, constant, duration_s, relax)
         _expm1_in_place(relax)
         return _relax_states(first, last, melting, constant, members, melt.reshape(-1)[start:stop], arrhenius,
                              relax, held_rate, consolidation.reshape(-1)[start:stop],
@@ -785,6 +821,13 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
                 due[i] = True
                 grew = True
     return grew
+
+
+@njit(cache=True, nogil=True)
+def _relax_exponents(held_rate, arrhenius, constant, duration_s, out):
+    """−∫k dt by the trapezoid rule, between the held rate and the new one, k = constant·exp(…)."""
+    for k in range(out.shape[0]):
+        out[k] = -0.5 * (held_rate[k] + constant * arrhenius[k]) * duration_s
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
