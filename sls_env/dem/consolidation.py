@@ -716,7 +716,7 @@ with them (their passes change nothing: no member has melted them). Merging cost
 rows' vector work, where a run of its own costs a call of each pass (about 0.7 µs a run
 for the six): 30 steps into an 8-member LayerScan-v1 easy batch, 2,439 of 5,000 rows
 melt, in 243 runs of about 10 rows over rows 0–4,781; merged across gaps of 16 they are
-26 runs over 3,119 rows, and the advance's growth takes 1.24× less time than over the
+26 runs over 3,119 rows, and the advance's growth runs 1.24× faster than over the
 whole span (gaps of 4: 1.15×, 32: 1.28×, 64: 1.20×, 128: 1.08×; medians of 15 alternated
 rounds in one process). A batch with a member preheated past the melt onset (hard draws
 ±6 K about 172 °C, the onset is 175 °C) melts every row, and gains nothing."""
