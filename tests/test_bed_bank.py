@@ -24,7 +24,7 @@ SHIPPED_SOLID_FRACTION = 0.540
 lands within a few hundredths of it."""
 
 
-@pytest.fixture(scope="module", params=BANK_SEEDS)
+@pytest.fixture(scope="module", params=BANK_SEEDS["test"] + BANK_SEEDS["train"])
 def bank_bed(request):
     return process_bed(path=bank_bed_path(request.param))
 
@@ -51,7 +51,8 @@ def test_every_bank_bed_is_a_settled_packing_of_the_shipped_recipe(bank_bed):
 
 
 def test_the_bank_holds_packings_other_than_the_shipped_bed_and_each_other():
-    beds = [process_bed()[0]] + [process_bed(path=path)[0] for path in bank_bed_paths()]
+    beds = [process_bed()[0]] + [process_bed(path=path)[0] for half in ("test", "train")
+                                 for path in bank_bed_paths(half)]
     heights = [np.sort(particles.positions_m[:, 2]) for particles in beds]
     for a in range(len(beds)):
         for b in range(a + 1, len(beds)):
@@ -75,7 +76,7 @@ def test_consecutive_seeds_share_the_beds_out_evenly():
 
 
 def test_the_env_scans_the_bed_it_is_given():
-    path = bank_bed_path(BANK_SEEDS[0])
+    path = bank_bed_path(BANK_SEEDS["test"][0])
     env = gym.make("sls_env/LayerScan-v2", bed_path=path)
     try:
         env.reset(seed=0)
@@ -242,3 +243,81 @@ def test_the_report_takes_each_claim_on_both_beds_or_names_why_it_cannot(run_on_
     assert main(["report", "--runs", str(tmp_path / "own"), str(on_beds), "--out", str(tmp_path / "page.md")]) == 0
     page = (tmp_path / "page.md").read_text()
     assert "### On beds no agent was fitted on" in page and "`process_bed_2027`, `process_bed_2028`" in page
+
+
+# ------------------------------------------------------------------ a bed drawn per episode
+
+def play(env, seed, steps=15):
+    observation, info = env.reset(seed=seed)
+    trace = [observation]
+    for _ in range(steps):
+        observation, reward, *_ = env.step(np.array([0.3], dtype=np.float32))
+        trace += [observation, np.array([reward], dtype=np.float32)]
+    return info, np.concatenate(trace)
+
+
+def test_an_episode_on_a_drawn_bed_is_the_episode_on_that_bed_and_its_seeds_draws_stay():
+    banked = gym.make("sls_env/LayerScan-v1", difficulty="hard", bed_bank="test")
+    on_own_bed = gym.make("sls_env/LayerScan-v1", difficulty="hard")
+    names = [path.stem for path in bank_bed_paths("test")]
+    drawn = {}
+    for seed in range(12):
+        drawn[seed] = banked.reset(seed=seed)[1]["bed"]
+        assert banked.reset(seed=seed)[1]["bed"] == drawn[seed]  # the seed decides the bed
+        # the bed is all the draw changes: the episode's parameters are the seed's
+        assert banked.reset(seed=seed)[1]["params"] == on_own_bed.reset(seed=seed)[1]["params"]
+    assert set(drawn.values()) == set(names)
+    for seed in (0, 1):
+        info, trace = play(banked, seed)
+        single = gym.make("sls_env/LayerScan-v1", difficulty="hard", bed_path=bank_bed_path(int(info["bed"][-4:])))
+        np.testing.assert_array_equal(trace, play(single, seed)[1])
+        single.close()
+    # one seed, later episodes without a seed: a sequence of beds the first seed decides
+    beds = [banked.reset(seed=5)[1]["bed"]] + [banked.reset()[1]["bed"] for _ in range(7)]
+    assert beds == [banked.reset(seed=5)[1]["bed"]] + [banked.reset()[1]["bed"] for _ in range(7)]
+    banked.close()
+    on_own_bed.close()
+
+
+def test_vectorised_single_envs_draw_their_beds_and_a_native_vector_env_refuses_a_bank():
+    envs = gym.make_vec("sls_env/LayerScan-v1", num_envs=2, vectorization_mode="sync", bed_bank="test")
+    _, info = envs.reset(seed=[3, 4])
+    assert all(bed.startswith("process_bed_20") for bed in info["bed"])
+    observations, *_ = envs.step(np.full((2, 1), 0.2, dtype=np.float32))
+    assert np.isfinite(observations).all()
+    envs.close()
+    with pytest.raises(ValueError) as error:
+        gym.make_vec("sls_env/LayerScan-v1", num_envs=2, vectorization_mode="vector_entry_point", bed_bank="test")
+    assert_message_names(error, "bed_bank", "'test'", "bed_path", "vectorization_mode='sync'")
+
+
+@pytest.mark.parametrize("keywords, needle", [
+    ({"bed_bank": "nope"}, "bed_bank must be a half of the shipped bank ('test', 'train')"),
+    ({"bed_bank": []}, "non-empty sequence of bed files, got []"),
+    ({"bed_bank": ["README.md"]}, "bed_bank: bed_path must be an .npz"),
+    ({"bed_bank": "test", "bed_path": "x.npz"}, "give one of them"),
+])
+def test_a_bank_that_is_not_one_is_refused_naming_bed_bank(keywords, needle):
+    with pytest.raises(ValueError) as error:
+        gym.make("sls_env/LayerScan-v2", **keywords)
+    assert needle in str(error.value)
+
+
+def test_sls_train_vectorises_single_envs_on_a_bank_and_refuses_a_residual_there():
+    from sls_agents.learning.train_ppo import make_vec_env
+
+    venv = make_vec_env("sls_env/LayerScan-v1", 2, 0, {"difficulty": "easy", "bed_bank": "test"})
+    observations = venv.reset()
+    assert observations.shape == (2, venv.observation_space.shape[0])
+    names = {path.stem for path in bank_bed_paths("test")}
+    for _ in range(60):  # an easy episode is 57 steps
+        observations, _, dones, infos = venv.step(np.full((2, 1), 0.3, dtype=np.float32))
+        assert np.isfinite(observations).all()
+        if dones.any():
+            break
+    assert dones.all()  # and each env's next episode is on a bed of the bank, which its info names
+    assert {info["bed"] for info in infos} <= names and all("terminal_observation" in info for info in infos)
+    venv.close()
+    with pytest.raises(ValueError) as error:
+        make_vec_env("sls_env/LayerScan-v1", 2, 0, {"difficulty": "easy", "bed_bank": "test"}, residual=True)
+    assert_message_names(error, "residual", "bed_bank='test'", "bed_path")

@@ -112,9 +112,10 @@ def build_parser():
                           "an episode on the same bed): .npz packings of 'python -m sls_env.dem.process_bed --seed S', "
                           "for envs that take a bed_path (LayerScan-v1, -v2); results.csv names each row's bed "
                           "(default: the env's own bed)")
+        test_seeds = ", ".join(map(str, BANK_SEEDS["test"]))
         beds.add_argument("--bed-bank", action="store_true",
-                          help="--beds with the shipped bank of settled beds, packings no agent was trained or tuned "
-                          f"on (seeds {', '.join(map(str, BANK_SEEDS))}: sls_env.dem.bed_bank)")
+                          help="--beds with the shipped bank's test beds, packings no agent was trained or tuned on "
+                          f"(seeds {test_seeds}: sls_env.dem.bed_bank)")
         sub.add_argument("--out", required=True, type=Path, help="directory for results.csv and benchmark.json")
         sub.add_argument("--models-root", type=Path, default=MODELS_ROOT, help=argparse.SUPPRESS)
         sub.add_argument("--force", action="store_true",
@@ -226,7 +227,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wrote {args.out} and its figures in {report_figures_dir(args.out, args.figures)}")
             return 0
         check_env_id(args.env_id)
-        args.beds = check_beds(args.env_id, bank_bed_paths() if args.bed_bank else args.beds or (),
+        args.beds = check_beds(args.env_id, bank_bed_paths("test") if args.bed_bank else args.beds or (),
                                "--bed-bank" if args.bed_bank else "--beds")
         seeds = parse_seed_range(args.seeds)
         check_ray_arguments(args)

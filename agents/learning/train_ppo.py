@@ -51,7 +51,8 @@ from .threads import one_torch_thread
 
 
 def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False):
-    """The native vector env behind SB3's VecEnv interface, with episode statistics,
+    """The native vector env behind SB3's VecEnv interface (single envs vectorised in this
+    process where ``env_kwargs`` draws a bed per episode, ``bed_bank``), with episode statistics,
     if ``residual`` as a residual policy meets it (:func:`~sls_agents.learning.residual.residual_vec_env`
     on the tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last
     ``frame_stack`` observations stacked."""
@@ -64,7 +65,16 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residua
 
     if int(frame_stack) != frame_stack or frame_stack < 1:
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
-    vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    if (env_kwargs or {}).get("bed_bank") is None:
+        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    else:
+        # a bed drawn per episode needs single envs (a native vector env's members share one bed)
+        if residual:
+            raise ValueError(f"a residual policy's base runs on the native vector env, whose members share one bed; "
+                             f"bed_bank={env_kwargs['bed_bank']!r} draws a bed per episode: train a plain policy on "
+                             "the bank, or a residual on one bed_path")
+        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync",
+                              vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}, **env_kwargs)
     venv = VecMonitor(SB3VecEnv(vector))
     if residual:
         venv = residual_vec_env(venv, build_base(env_id, (env_kwargs or {}).get("difficulty", "easy"), vector))

@@ -291,12 +291,12 @@ class SinterEnv(_BatchBacked, gym.Env):
                  integration_step_s: float | None = None, max_episode_steps: int | None = None,
                  fidelity: str | None = DEFAULT_FIDELITY, difficulty: str = randomization.DEFAULT_DIFFICULTY,
                  split: str = "train", randomize: Mapping[str, float | tuple[float, float]] | None = None) -> None:
-        self._batch = _build_batch(
-            self, 1, render_mode, max_power_w=max_power_w, control_dt=control_dt, episode_time=episode_time,
-            preheat_c=preheat_c, integration_step_s=integration_step_s, reward_weights=reward_weights,
-            max_episode_steps=max_episode_steps, fidelity=fidelity, difficulty=difficulty, split=split,
-            randomize=randomize,
+        self._batch_keywords = dict(
+            max_power_w=max_power_w, control_dt=control_dt, episode_time=episode_time, preheat_c=preheat_c,
+            integration_step_s=integration_step_s, reward_weights=reward_weights, max_episode_steps=max_episode_steps,
+            fidelity=fidelity, difficulty=difficulty, split=split, randomize=randomize,
         )
+        self._batch = _build_batch(self, 1, render_mode, **self._batch_keywords)
         self.observation_space = single_observation_space(self.task)
         self.action_space = single_action_space()
         self._watch = RangeWatch(self.task, 1)
@@ -307,14 +307,24 @@ class SinterEnv(_BatchBacked, gym.Env):
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
         super().reset(seed=check_seed(seed))
+        self._start_episode()
         observation = self._batch.reset(np.ones(1, dtype=bool), [self.np_random])[0]
         self._watch.restart()
         self._needs_reset = False
         info = self._batch.member_info(0, with_terms=False)
         info["params"] = self._batch.member_params(0)
+        info.update(self._episode_info())
         if self.render_mode == "human":
             self._show(self._frame(0))
         return observation, info
+
+    def _start_episode(self) -> None:
+        """What a reset does between seeding the env and resetting the episode: nothing here;
+        an env whose scene is drawn per episode draws it (:mod:`.bed_draw`)."""
+
+    def _episode_info(self) -> dict[str, Any]:
+        """Entries a reset's info adds about the scene drawn: none here."""
+        return {}
 
     def step(self, action: np.ndarray) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:

@@ -8,6 +8,7 @@ from ..tasks.layer_scan import LayerScanTask, MachineLayerScanTask, MachineSenso
 from ..tasks.machine_sensors import PATH_START
 from . import _docs
 from .base import SinterEnv, SinterVectorEnv
+from .bed_draw import BedBank, DrawsBed, bank_files, refuse_bank
 
 _DOC = """
     ## Description
@@ -76,6 +77,20 @@ class LayerScanVectorEnv(SinterVectorEnv):
     task_class = LayerScanTask
 
 
+_MACHINE_ARGUMENTS = """\
+    - `skywriting` (default True): laser-off run-ins and run-outs at every vector; False:
+      the beam brakes at the vector ends with the laser on;
+    - `bed_path` (default None: the shipped bed): another settled packing of the same
+      recipe to scan, an .npz of `python -m sls_env.dem.process_bed --seed S`, e.g. a
+      bed of the bank no agent was fitted on (`sls_env.dem.bed_bank.bank_bed_path`);
+      a vector env's members share it;
+    - `bed_bank` (default None; single envs only): a bed drawn per episode, from "train"
+      or "test" (the shipped bank's halves, `sls_env.dem.bed_bank.BANK_SEEDS`) or a
+      sequence of bed files; the reset's info names it (`info["bed"]`), and an episode
+      of seed s plays what the env with that `bed_path` plays at seed s (`sls_env.envs.bed_draw`);
+"""
+"""The arguments of the machine versions' scanner and bed (LayerScan-v1 and -v2)."""
+
 _DOC_V1 = """
     ## Description
     LayerScan-v0's bed, beam, hatches and window on the physical scene as it now stands
@@ -132,12 +147,7 @@ _DOC_V1 = """
     `max_episode_steps` or a shorter `episode_time`.
 """ + _docs.EPISODE_CLOCK + """
     ## Arguments
-    - `skywriting` (default True): laser-off run-ins and run-outs at every vector; False:
-      the beam brakes at the vector ends with the laser on;
-    - `bed_path` (default None: the shipped bed): another settled packing of the same
-      recipe to scan, an .npz of `python -m sls_env.dem.process_bed --seed S`, e.g. a
-      bed of the bank no agent was fitted on (`sls_env.dem.bed_bank.bank_bed_path`);
-      a vector env's members share it;
+""" + _MACHINE_ARGUMENTS + """\
     - `episode_time` (default None: the path's duration plus """ + f"{LayerScanTask.cooldown_s * 1e3:g}" + """ ms);
 """ + _docs.arguments(MachineLayerScanTask()) + """
     ## Version History
@@ -172,14 +182,17 @@ _DOC_V1 = """
 """
 
 
-class LayerScanV1Env(SinterEnv):
+class LayerScanV1Env(DrawsBed, SinterEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, scanned as a machine scans it.\n" + _DOC_V1
     task_class = MachineLayerScanTask
 
     def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
+                 bed_bank: BedBank = None, **keywords) -> None:
+        files = bank_files(bed_bank, bed_path)
+        self.task_keywords = {"skywriting": skywriting, "bed_path": files[0] if files else bed_path}
         super().__init__(*args, **keywords)
+        if files:
+            self._build_bank(files, self.task_keywords)
 
 
 class LayerScanV1VectorEnv(SinterVectorEnv):
@@ -187,7 +200,8 @@ class LayerScanV1VectorEnv(SinterVectorEnv):
     task_class = MachineLayerScanTask
 
     def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 **keywords) -> None:
+                 bed_bank: BedBank = None, **keywords) -> None:
+        refuse_bank(bed_bank)
         self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)
 
@@ -230,12 +244,7 @@ _DOC_V2 = """
     the path; truncated earlier only by `max_episode_steps` or a shorter `episode_time`.
 """ + _docs.EPISODE_CLOCK.replace("entry 50", f"entry {PATH_START - 1}") + """
     ## Arguments
-    - `skywriting` (default True): laser-off run-ins and run-outs at every vector; False:
-      the beam brakes at the vector ends with the laser on;
-    - `bed_path` (default None: the shipped bed): another settled packing of the same
-      recipe to scan, an .npz of `python -m sls_env.dem.process_bed --seed S`, e.g. a
-      bed of the bank no agent was fitted on (`sls_env.dem.bed_bank.bank_bed_path`);
-      a vector env's members share it;
+""" + _MACHINE_ARGUMENTS + """\
     - `episode_time` (default None: the path's duration plus """ + f"{LayerScanTask.cooldown_s * 1e3:g}" + """ ms);
 """ + _docs.arguments(MachineSensorLayerScanTask()) + """
     ## Version History
@@ -251,14 +260,17 @@ _DOC_V2 = """
 """
 
 
-class LayerScanV2Env(SinterEnv):
+class LayerScanV2Env(DrawsBed, SinterEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, observed by a machine's sensors.\n" + _DOC_V2
     task_class = MachineSensorLayerScanTask
 
     def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 **keywords) -> None:
-        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
+                 bed_bank: BedBank = None, **keywords) -> None:
+        files = bank_files(bed_bank, bed_path)
+        self.task_keywords = {"skywriting": skywriting, "bed_path": files[0] if files else bed_path}
         super().__init__(*args, **keywords)
+        if files:
+            self._build_bank(files, self.task_keywords)
 
 
 class LayerScanV2VectorEnv(SinterVectorEnv):
@@ -266,6 +278,7 @@ class LayerScanV2VectorEnv(SinterVectorEnv):
     task_class = MachineSensorLayerScanTask
 
     def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 **keywords) -> None:
+                 bed_bank: BedBank = None, **keywords) -> None:
+        refuse_bank(bed_bank)
         self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
         super().__init__(*args, **keywords)
