@@ -321,3 +321,34 @@ def test_sls_train_vectorises_single_envs_on_a_bank_and_refuses_a_residual_there
     with pytest.raises(ValueError) as error:
         make_vec_env("sls_env/LayerScan-v1", 2, 0, {"difficulty": "easy", "bed_bank": "test"}, residual=True)
     assert_message_names(error, "residual", "bed_bank='test'", "bed_path")
+
+
+@pytest.mark.parametrize("difficulty", ["medium", "hard"])
+def test_an_episodes_draws_are_the_same_on_every_bed(difficulty):
+    """The hatch is fitted on one area whatever the packing: a path redrawn until it fits
+    a bed's own box would differ between beds a few tens of µm apart (at hard, seed 60086
+    did on bed 2029), and the episodes then differ by more than their bed."""
+    from sls_env.tasks.layer_scan import MachineLayerScanTask
+
+    tasks = [MachineLayerScanTask()] + [MachineLayerScanTask(bed_path=path) for half in ("test", "train")
+                                        for path in bank_bed_paths(half)]
+    ranges = tasks[0].ranges(difficulty, "test")
+    for seed in range(60000, 60100):
+        first, *others = (task.draw_parameters(ranges, np.random.default_rng(seed)) for task in tasks)
+        assert all(other == first for other in others), seed
+
+
+def test_a_packing_of_another_size_is_refused_naming_bed_path(tmp_path):
+    from sls_env.dem.domain import Box
+    from sls_env.dem.material import PA12
+    from sls_env.dem.particles import Particles
+    from sls_env.dem.process_bed import process_bed_box, save_bed
+
+    particles, box = process_bed()
+    stretched = Box(box.lower_m, (box.upper_m[0] + 100e-6, box.upper_m[1], box.upper_m[2]))
+    path = tmp_path / "wider.npz"
+    save_bed(path, Particles.spheres(particles.positions_m, particles.radii_m, PA12.density_kg_m3), stretched)
+    assert process_bed_box(path).size_m[0] == pytest.approx(box.size_m[0] + 100e-6)
+    with pytest.raises(ValueError) as error:
+        gym.make("sls_env/LayerScan-v1", bed_path=path)
+    assert_message_names(error, "bed_path", "wider.npz", "within 60 µm")

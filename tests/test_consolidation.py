@@ -468,8 +468,8 @@ def test_a_viscosity_law_beyond_floating_point_is_refused_at_construction(keywor
     assert_message_names(error, "viscosity_activation_k", "reference_temperature_k", "beyond floating point")
 
 
-@pytest.mark.parametrize("law", ["childs-tontowi", "frenkel"])
-def test_growing_only_the_runs_of_melting_rows_gives_what_growing_every_row_gives(law):
+@pytest.mark.parametrize("law, follow", [("childs-tontowi", False), ("frenkel", False), ("childs-tontowi", True)])
+def test_growing_only_the_runs_of_melting_rows_gives_what_growing_every_row_gives(law, follow):
     """An advance grows only the rows some member has melted, in runs; the rows between
     and beyond them would not have moved: the states it leaves are those of growing every
     row at once, to the bit, for melting rows scattered in runs near and far apart."""
@@ -494,6 +494,13 @@ def test_growing_only_the_runs_of_melting_rows_gives_what_growing_every_row_give
             consolidation), "allowance": np.full((count, members), 1e-9), "due": np.zeros(count, dtype=bool),
             "melting": np.zeros(count, dtype=bool), "scratch": np.zeros((3, count, members))}
 
+    # a melt to follow (the latent-heat model's): some of it where T has dropped back below the onset
+    melted = np.zeros((count, members))
+    melted[hot] = rng.uniform(0.0, 0.5, (len(hot), members))
+    melted[120, 1] = 0.2
+    marked = np.zeros(count, dtype=bool)
+    marked[hot] = True
+    marked[120] = follow
     runs = states()
     whole = copy.deepcopy(runs)
     for step in range(3):
@@ -501,12 +508,12 @@ def test_growing_only_the_runs_of_melting_rows_gives_what_growing_every_row_give
         for state, grow in ((runs, consolidation_module._grow), (whole, None)):
             arguments = (heated, 1e-4, kinetics, radii, state["consolidation"], state["melt"], state["melt_term"],
                          state["rate"], state["root_at_refresh"], state["allowance"], state["due"], state["melting"],
-                         state["melt"], False, state["scratch"])
+                         melted if follow else state["melt"], follow, state["scratch"])
             if grow is not None:
                 grow(*arguments)
             else:  # mark as the advance does, then grow every row as one run
-                state["melting"] |= np.any(heated > onset, axis=1)
+                state["melting"] |= marked
                 consolidation_module._grow_rows(0, count - 1, *arguments)
-    assert runs["melting"].sum() == len(hot) and runs["due"].any()
+    assert np.array_equal(runs["melting"], marked) and runs["due"].any()
     for name in ("consolidation", "melt", "melt_term", "rate", "due", "melting"):
         np.testing.assert_array_equal(runs[name], whole[name], err_msg=name)

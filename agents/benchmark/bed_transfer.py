@@ -30,6 +30,11 @@ def check_pair(own, on_beds):
         only = sorted(cells[0] ^ cells[1], key=str)
         raise UsageError(f"runs {str(own_dir)!r} and {str(beds_dir)!r} must hold the same agents and training "
                          f"seeds to be compared bed against bed; not in both: {only[:3]}")
+    draws = [{row["seed"]: row.get("params") for row in rows} for rows in (own_rows, beds_rows)]
+    for seed, params in draws[0].items():
+        if params is not None and draws[1].get(seed) is not None and draws[1][seed] != params:
+            raise UsageError(f"runs {str(own_dir)!r} and {str(beds_dir)!r} drew other parameters for seed {seed}: "
+                             "its episodes differ by more than the bed, and cannot be compared bed against bed")
 
 
 def transfer(own_rows, beds_rows, reference, resamples=BOOTSTRAP_RESAMPLES):

@@ -79,8 +79,9 @@ class Cell:
     """For ``training``: the packed folder of this training, interrupted in an earlier run
     (:func:`resumable_training`), to resume rather than train from step 0."""
     beds: tuple = ()
-    """Bed files (``bed_path`` of the env) the episodes play, each on the one its seed picks
-    (:func:`sls_env.dem.bed_bank.bed_of_episode`); empty: the env's own bed."""
+    """The beds the episodes play, each on the one its seed picks
+    (:func:`sls_env.dem.bed_bank.bed_of_episode`), as ``(name, bytes of its .npz)`` pairs,
+    written to the cell's scratch folder for the env's ``bed_path``; empty: the env's own bed."""
 
     def __post_init__(self):
         learned = self.model is not None or self.training is not None
@@ -116,7 +117,7 @@ class Cell:
         else:
             identity["tuned_sha256"] = self.tuned_digest
         if self.beds:  # a cell on the env's own bed is identified as before beds could be given
-            identity["beds_sha256"] = [file_digest(path) for path in self.beds]
+            identity["beds"] = [[name, hashlib.sha256(data).hexdigest()] for name, data in self.beds]
         return identity
 
 
@@ -128,6 +129,11 @@ def training_identity(args):
 
 def file_digest(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def carried_beds(paths):
+    """Bed files as a cell carries them (:attr:`Cell.beds`): ``(name, bytes)`` pairs."""
+    return tuple((bed_name(path), Path(path).read_bytes()) for path in paths)
 
 
 def parameters_digest(value):
@@ -194,7 +200,11 @@ def _evaluate(cell):
             training_wall_s, trained_steps = time.perf_counter() - started, record["num_timesteps"]
             archive = pack_folder(run_dir)
         started = time.perf_counter()
-        groups = episode_groups(cell.seeds, cell.beds)
+        beds = []
+        for name, data in cell.beds:
+            beds.append(scratch / f"{name}.npz")
+            beds[-1].write_bytes(data)
+        groups = episode_groups(cell.seeds, beds)
         try:
             played = [(bed, _play(cell, path, seeds, bed)) for bed, seeds in groups]
         except (KeyboardInterrupt, SystemError) as error:

@@ -298,7 +298,7 @@ def run_settings(args):
     if args.without:  # a run without it is identified as before
         settings["without"] = sorted(args.without)
     if args.beds:  # so is a run on the env's own bed
-        settings["beds_sha256"] = [file_digest(path) for path in args.beds]
+        settings["beds"] = [[bed_name(path), file_digest(path)] for path in args.beds]
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
                         train_args=args.train_args,
@@ -328,7 +328,10 @@ def check_beds(env_id, beds, flag="--beds"):
         raise UsageError(f"{flag}: results.csv names a bed by its file's name, and {', '.join(doubled)} is given "
                          "more than once")
     for path in beds:
-        process_bed_box(path)  # a ValueError naming bed_path and the file, if it is not a packing
+        try:
+            process_bed_box(path)
+        except ValueError as error:  # it names the file and what a packing holds
+            raise UsageError(f"{flag}: {error}") from None
     return beds
 
 

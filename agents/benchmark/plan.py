@@ -13,7 +13,7 @@ from ..controllers.tuned import load_tuned
 from ..learning.arguments import parse_args
 from ..learning.hyperparams import read_hyperparams
 from .arguments import UsageError, warn
-from .cells import Cell, model_folder, parameters_digest, resumable_training, reusable_model
+from .cells import Cell, carried_beds, model_folder, parameters_digest, resumable_training, reusable_model
 from .models import MODELS_ROOT, committed_models, display_path
 
 
@@ -77,8 +77,7 @@ def plan_cells(entries, env_id, difficulty, split, seeds, beds=()):
     """One :class:`~sls_agents.benchmark.cells.Cell` per baseline and per learned agent × training
     seed, in the entries' order, each playing ``beds`` (bed files; empty: the env's own)."""
     seeds = tuple(int(seed) for seed in seeds)
-    task = {"env_id": env_id, "difficulty": difficulty, "split": split, "seeds": seeds,
-            "beds": tuple(str(path) for path in beds)}
+    task = {"env_id": env_id, "difficulty": difficulty, "split": split, "seeds": seeds, "beds": carried_beds(beds)}
     cells = []
     for entry in entries:
         if not entry.learned:

@@ -556,6 +556,10 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
 def bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples=BOOTSTRAP_RESAMPLES):
     """The lines on whether each claim carries to the beds of ``runs_on_beds``: empty without such runs."""
     keys = [key for key in order if key in runs_on_beds and analyses[key][1]]
+    for key in order:
+        if key in runs_on_beds and not analyses[key][1]:
+            warn(f"run {str(runs_on_beds[key][0])!r} on other beds is left out: {key[0]} {key[1]} has no reference "
+                 "agent (no non-learned observation-only agent) to take its claims against")
     if not keys:
         return []
     entries, per_bed, sources = [], [], []

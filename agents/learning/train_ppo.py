@@ -176,7 +176,10 @@ def policy_observation_names(venv, residual):
     env's observation names, and a residual policy's base action after them."""
     from sls_env.tasks.observation import observation_names
 
-    names = observation_names(venv.unwrapped.vector_env.unwrapped.task)
+    vector = venv.unwrapped.vector_env
+    # a native vector env holds the task; single envs vectorised (a bed drawn per episode) each hold one
+    task = getattr(vector.unwrapped, "task", None) or vector.envs[0].unwrapped.task
+    names = observation_names(task)
     return augmented_names(names) if residual else names
 
 

@@ -711,8 +711,8 @@ def _expm1_in_place(values):
 
 
 RUN_GAP_ROWS = 16
-"""Melting rows at most this many rows apart are grown as one run, the rows between them
-with them (their passes change nothing: no member has melted them). Merging costs these
+"""Melting rows with at most this many rows between them are grown as one run, the rows
+between with them (their passes change nothing: no member has melted them). Merging costs these
 rows' vector work, where a run of its own costs a call of each pass (about 0.7 µs a run
 for the six): 30 steps into an 8-member LayerScan-v1 easy batch, 2,439 of 5,000 rows
 melt, in 243 runs of about 10 rows over rows 0–4,781; merged across gaps of 16 they are

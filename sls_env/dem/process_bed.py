@@ -9,6 +9,7 @@ floating point only through the settling's chaos, not its statistics).
 
 import argparse
 import sys
+import zipfile
 from importlib import resources
 from pathlib import Path
 
@@ -56,7 +57,7 @@ def _stored(names, path=None):
         with source.open("rb") as handle:
             stored = np.load(handle)
             return [stored[name] for name in names]
-    except (OSError, ValueError, KeyError, EOFError) as error:
+    except (OSError, ValueError, KeyError, IndexError, EOFError, zipfile.BadZipFile) as error:
         if path is None:  # the shipped file: a broken install, not a caller's mistake
             raise
         raise ValueError(f"bed_path must be an .npz of {', '.join(STORED_ARRAYS)} as save_bed writes it (python -m "

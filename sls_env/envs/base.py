@@ -341,6 +341,7 @@ class SinterEnv(_BatchBacked, gym.Env):
         if terminated or truncated:
             info.update({key: float(value[0]) for key, value in batch.episode_summary().items()})
             info["params"] = batch.member_params(0)
+            info.update(self._episode_info())
             self._needs_reset = True
         if self.render_mode == "human":
             self._show(self._frame(0))

@@ -82,8 +82,10 @@ class DrawsBed:
             self.task, self._batch = self._scenes[index]
             self._bed_index = index
             self._renderer = None  # drawn for the other bed's particles
+            self._close_window()  # its frame may be another size
 
     def _episode_info(self):
+        """The bed the episode plays, in the reset's info and the last step's."""
         if not getattr(self, "_bed_files", ()):
             return {}
         return {"bed": os.path.splitext(os.path.basename(self._bed_files[self._bed_index]))[0]}

@@ -11,6 +11,7 @@ of milliseconds does not simulate (consolidation reaches C ≈ 0.5 after about 8
 200 °C). Every particle above 300 °C counts as degraded.
 """
 
+import numpy as np
 
 from ..dem.beam_share import highest_absorption_scale
 from ..dem.beds import PA12_MEDIAN_DIAMETER_M
@@ -148,12 +149,21 @@ class MachineLayerScanTask(LayerScanTask):
 
     def __init__(self, skywriting=True, sensors="patch", bed_path=None):
         """``bed_path``: an .npz of ``python -m sls_env.dem.process_bed --seed S``, another
-        packing of the shipped bed's recipe to scan (None: the shipped bed)."""
+        packing of the shipped bed's recipe to scan (None: the shipped bed). The hatch is
+        laid out and fitted on the shipped bed's area whatever the packing, so that an
+        episode's draws (its path, and the noise drawn after it) are the same on every
+        bed; a packing's own area may differ from it by less than
+        :data:`LAYER_BED_MARGIN_M` a side, which keeps every hatch on the bed."""
         super().__init__(sensors)
         self.skywriting = require_flag("skywriting", skywriting)
         self.bed_path = bed_path
         if bed_path is not None:
-            self.bed_size_m = tuple(process_bed_box(bed_path).size_m[:2])
+            size = np.asarray(process_bed_box(bed_path).size_m[:2])
+            if np.any(np.abs(size - np.asarray(self.bed_size_m)) >= LAYER_BED_MARGIN_M):
+                raise ValueError(f"bed_path {str(bed_path)!r} is a bed of {size[0] * 1e3:.3f} × {size[1] * 1e3:.3f} "
+                                 f"mm, where LayerScan's hatches are laid out on the shipped bed's "
+                                 f"{self.bed_size_m[0] * 1e3:.3f} × {self.bed_size_m[1] * 1e3:.3f} mm: a packing of "
+                                 f"its recipe, within {LAYER_BED_MARGIN_M * 1e6:.0f} µm of it a side, is allowed")
 
     def build_scene(self, preheat_c):
         """The physical scene as it now stands (:func:`~sls_env.dem.physical.physical_scene`'s
