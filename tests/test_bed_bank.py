@@ -213,7 +213,7 @@ def test_the_change_of_a_claim_is_the_paired_difference_of_the_two_claims_episod
     assert ff[2] == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
     assert ppo[2] == pytest.approx((-0.015, -0.015, -0.015), abs=1e-12)
     assert ppo[0].interval[0] == pytest.approx(0.02, abs=1e-3) and ppo[1].interval[0] == pytest.approx(0.005, abs=1e-3)
-    table = transfer_table([("LayerScan-v1", "hard", [], transfer(own, beds, "pid", resamples=2000))])
+    table = transfer_table([("LayerScan-v1", "hard", transfer(own, beds, "pid", resamples=2000))])
     assert "| `feedforward` | `pid` |" in table and "holds: worse: interval below 0" in table
     assert "−0.0150 [−0.0150, −0.0150]" in table
 

@@ -13,7 +13,7 @@ since it is the same policy.
 
 from .arguments import UsageError
 from .bootstrap import BOOTSTRAP_RESAMPLES, PairedBootstrap
-from .claims import claim, episode_values, few, format_difference, paired_differences
+from .claims import by_agent, claim, episode_count, episode_values, format_difference, paired_differences
 
 
 def check_pair(own, on_beds):
@@ -47,28 +47,24 @@ def transfer(own_rows, beds_rows, reference, resamples=BOOTSTRAP_RESAMPLES):
     on_beds = {difference.agent: difference for difference in paired_differences(beds_rows, reference, seeds=seeds,
                                                                                   resamples=resamples)}
     bootstrap = PairedBootstrap(len(seeds), resamples=resamples)
+    own_agents, beds_agents = by_agent(own_rows), by_agent(beds_rows)
 
     def change_of(name):
-        return (episode_values(_rows_of(beds_rows, name), "score", seeds)
-                - episode_values(_rows_of(own_rows, name), "score", seeds))
+        return (episode_values(beds_agents[name], "score", seeds) - episode_values(own_agents[name], "score", seeds))
 
     base = change_of(reference)
     return [(name, own[name], on_beds[name], bootstrap.difference(name, change_of(name), reference, base))
             for name in own]
 
 
-def _rows_of(rows, agent):
-    return [row for row in rows if row["agent"] == agent]
-
-
 def transfer_table(entries):
-    """``entries``: ``(task, difficulty, beds, [(agent, own, on_beds, change)])``."""
+    """``entries``: ``(task, difficulty, [(agent, own, on_beds, change)])``."""
     header = ["task", "difficulty", "agent", "against", "Δs on the env's own bed", "Δs on the other beds",
               "change [95 % paired interval]", "n", "claim on the own bed → on the other beds"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 4 + ["--:"] * 4 + ["---"]) + "|"]
-    for task, difficulty, _, rows in entries:
+    for task, difficulty, rows in entries:
         for agent, own, on_beds, change in rows:
-            count = f"{own.episodes}" + (" ⚠" if few(own.episodes) else "")
+            count = episode_count(own.episodes)
             before, after = claim(own), claim(on_beds)
             verdict = f"holds: {before}" if before == after else f"{before} → {after}"
             cells = [task, difficulty, f"`{agent}`", f"`{own.against}`", format_difference(own.interval),
@@ -77,17 +73,18 @@ def transfer_table(entries):
     return "\n".join(lines)
 
 
-def per_bed_table(task, difficulty, beds_rows, reference, agents, resamples=BOOTSTRAP_RESAMPLES):
-    """The claims of ``agents`` against ``reference`` on each bed of the run alone."""
+def per_bed_table(task, difficulty, beds_rows, reference, agent, resamples=BOOTSTRAP_RESAMPLES):
+    """The claim of ``agent`` against ``reference`` on each bed of the run alone."""
     header = ["task", "difficulty", "bed", "agent", "against", "Δs [95 % paired interval]", "n", "claim"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 5 + ["--:", "--:", "---"]) + "|"]
     for bed in sorted({row["bed"] for row in beds_rows}):
-        seeds = sorted({row["seed"] for row in beds_rows if row["bed"] == bed})
         rows = [row for row in beds_rows if row["bed"] == bed]
-        for difference in paired_differences(rows, reference, seeds=seeds, resamples=resamples):
-            if difference.agent in agents:
-                count = f"{difference.episodes}" + (" ⚠" if few(difference.episodes) else "")
-                lines.append("| " + " | ".join([task, difficulty, f"`{bed}`", f"`{difference.agent}`",
-                                                f"`{reference}`", format_difference(difference.interval), count,
-                                                claim(difference)]) + " |")
+        seeds = sorted({row["seed"] for row in rows})
+        # every agent's, though one is shown: the bootstrap draws each agent's training seeds in turn
+        difference = next(difference for difference in paired_differences(rows, reference, seeds=seeds,
+                                                                          resamples=resamples)
+                          if difference.agent == agent)
+        lines.append("| " + " | ".join([task, difficulty, f"`{bed}`", f"`{agent}`", f"`{reference}`",
+                                        format_difference(difference.interval), episode_count(difference.episodes),
+                                        claim(difference)]) + " |")
     return "\n".join(lines)

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt
 from sls_env.cli.run_folder import LOCK_FILE
-from sls_env.dem.bed_bank import bed_of_episode
+from sls_env.dem.bed_bank import bed_name, bed_of_episode
 
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
 from ..common.rollouts import SEVERITY_KEYS, make_batch_env, run_episodes
@@ -242,11 +242,6 @@ def episode_groups(seeds, beds):
     picks = [bed_of_episode(seed, len(beds)) for seed in seeds]
     groups = [(bed, tuple(seed for seed, pick in zip(seeds, picks) if pick == index)) for index, bed in enumerate(beds)]
     return [(bed, group) for bed, group in groups if group]
-
-
-def bed_name(path):
-    """How results.csv names a bed: its file's name without the extension."""
-    return Path(path).stem
 
 
 def _play(cell, model_path, seeds, bed):

@@ -105,6 +105,11 @@ def few(episodes):
     return episodes < FEW_EPISODES
 
 
+def episode_count(episodes):
+    """A claim's episode count as its tables write it, marked ⚠ under :data:`FEW_EPISODES`."""
+    return f"{episodes}" + (" ⚠" if few(episodes) else "")
+
+
 def format_difference(interval):
     def text(value):
         return "0.0000" if round(value, 4) == 0.0 else f"{value:+.4f}".replace("-", "−")
@@ -123,7 +128,7 @@ def difference_table(entries):
         for difference in differences:
             kind = "privileged" if difference.privileged else "learned" if difference.learned else "non-learned"
             agent = f"`{difference.agent}` ({kind}" + (", best learned" if difference.best_learned else "") + ")"
-            count = f"{difference.episodes}" + (" ⚠" if few(difference.episodes) else "")
+            count = episode_count(difference.episodes)
             cells = [task, difficulty, subset, agent, f"`{difference.against}`",
                      format_difference(difference.interval), count, claim(difference)]
             lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")

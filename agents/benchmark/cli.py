@@ -39,7 +39,7 @@ from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt, keep_interrupts
 from sls_env.cli.run_folder import FolderRefused, claim_run_folder, clear_run_files
-from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_paths
+from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_paths, bed_name
 from sls_env.dem.process_bed import process_bed_box
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
@@ -61,7 +61,7 @@ from ..common.seeds import TEST_SEED_BASE
 from ..learning.image_columns import observes_image
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES
-from .cells import CellInterrupted, bed_name, file_digest
+from .cells import CellInterrupted, file_digest
 from .executors import InProcess, OnRay
 from .models import MODELS_ROOT, committed_models
 from .plan import check_agent_names, check_hyperparams, check_train_args, load_baselines, plan_training

@@ -516,9 +516,8 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
         seeds = header["seeds"]
         lines += ["", f"## {name}, {difficulty}", "",
                   f"Split `{header.get('split', '?')}`, test seeds {seeds[0]}–{seeds[1] - 1} "
-                  f"({seeds[1] - seeds[0]} episodes per agent and training seed); run `{_relative(directory, out)}`"
-                  + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
-                  + (f" by `{header['command']}`" if header.get("command") else "") + ".", ""]
+                  f"({seeds[1] - seeds[0]} episodes per agent and training seed); "
+                  f"{_run_source(directory, header, out)}.", ""]
         lines.append(markdown_table(summaries))
         lines += ["", comparison_statement(differences, summaries, reference_validation)]
         severity = severity_statement(rows, reference, best_learned, resamples)
@@ -567,13 +566,11 @@ def bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples=BOO
         task, difficulty = key[0].split("/")[-1], key[1]
         _, reference, best_learned, _, _ = analyses[key]
         directory, header, rows = runs_on_beds[key]
-        entries.append((task, difficulty, header["beds"], transfer(runs[key][2], rows, reference, resamples)))
-        shown = {name for name in (best_learned,) if name}
-        per_bed.append(per_bed_table(task, difficulty, rows, reference, shown, resamples))
+        entries.append((task, difficulty, transfer(runs[key][2], rows, reference, resamples)))
+        if best_learned:
+            per_bed.append(per_bed_table(task, difficulty, rows, reference, best_learned, resamples))
         beds = ", ".join(f"`{bed['name']}`" for bed in header["beds"])
-        sources.append(f"- {task} {difficulty}: run `{_relative(directory, out)}`, on {beds}"
-                       + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
-                       + (f" by `{header['command']}`" if header.get("command") else "") + ".")
+        sources.append(f"- {task} {difficulty}: {_run_source(directory, header, out, f', on {beds}')}.")
     lines = ["", "### On beds no agent was fitted on", "",
              "Every learned agent was trained, and every baseline tuned, on the env's own bed. The same test "
              "episodes (the same seeds, so the same draws of path, absorptance and noise) are played again on "
@@ -583,6 +580,13 @@ def bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples=BOO
              "agent's training seeds nested, drawn alike on both beds):", "", transfer_table(entries), "",
              "The best learned agent's claim on each bed alone:", "", "\n\n".join(per_bed), "", *sources]
     return lines
+
+
+def _run_source(directory, header, out, what=""):
+    """``run `DIR`WHAT, evaluated at commit `C` by `COMMAND```, as far as the run records them."""
+    return (f"run `{_relative(directory, out)}`{what}"
+            + (f", evaluated at commit `{header['commit']}`" if header.get("commit") else "")
+            + (f" by `{header['command']}`" if header.get("command") else ""))
 
 
 def _run_notes(header):

@@ -14,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from sls_env.dem.bed_bank import bed_name
+
 from ..common.atomic import write_text_atomically
 from ..common.names import CONSTANT_REFERENCE, PRIVILEGED_REFERENCE
 from .arguments import warn
-from .cells import RunFolder, bed_name, file_digest
+from .cells import RunFolder, file_digest
 from .distribution import task_ranges
 from .executors import InProcess, run_sweep
 from .models import committed_models, display_path

@@ -1,7 +1,9 @@
 """How much LayerScan's outcome depends on which packing of its powder the beam scans:
 the same episodes at fixed powers on the shipped process bed and on other packings of
 the same recipe (``python -m sls_env.dem.process_bed --seed S --out FILE``, ten minutes
-each), before drawing beds from a bank is built into the task.
+each, or the shipped bank's, :mod:`sls_env.dem.bed_bank`). For the benchmark's agents
+rather than constant powers, ``sls-benchmark evaluate --bed-bank`` plays a run's episodes
+on the bank and its report takes each claim on both.
 
 ``python -m sls_env.accuracy.bed_variation --beds FILE [FILE ...]`` runs LayerScan-v1's
 task (:class:`~sls_env.tasks.layer_scan.MachineLayerScanTask`) at a difficulty, each
@@ -17,7 +19,9 @@ from one bed to another: a level shift that every controller shares cancels in s
 difference, a change of that difference does not.
 
 Run with two packings of seeds 2027 and 2028 (solid fractions 0.548 and 0.553, the
-shipped bed's 0.540) and 16 episodes (2026-12-25): at "easy", whose episodes share one
+shipped bed's 0.540) and 16 episodes (2026-12-25), when each packing's hatch was still
+centred and fitted on its own box (it is now laid out on the shipped bed's area, so a run
+now gives slightly other figures): at "easy", whose episodes share one
 path and differ by little else, the beds moved s by −0.014 to +0.001 at 13, 16 and 19 W
 (5 of 6 intervals excluding 0), up to seven times the episodes' own spread on one bed
 (sd 0.0012–0.0027): there the packing is the larger source of variation. At "hard", where

@@ -39,6 +39,12 @@ def bank_bed_paths(half="test"):
     return tuple(bank_bed_path(seed) for seed in BANK_SEEDS[half])
 
 
+def bed_name(path):
+    """How a bed is named where an episode records which it played: its file's name
+    without the extension (``process_bed_2027``)."""
+    return Path(path).stem
+
+
 def bed_of_episode(seed, bed_count):
     """The index of the bed the episode of ``seed`` plays among ``bed_count``: its seed
     modulo the count, so that consecutive test seeds share the beds out evenly and an

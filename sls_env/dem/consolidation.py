@@ -742,30 +742,22 @@ def _grow(temperature, duration_s, kinetics, radii, consolidation, melt, melt_te
     the whole cell order, half of it a LayerScan bed's rows at mid-episode."""
     onset = kinetics[4]
     members = temperature.shape[1]
-    count = 0
-    for i in range(temperature.shape[0]):
-        if not melting[i]:
-            # a particle no member has melted yet costs one pass over its temperatures
-            reached = False
-            for b in range(members):
-                if temperature[i, b] > onset or (follow_melted and melted[i, b] > 0.0):
-                    reached = True
-                    break
-            if not reached:
-                continue
-            melting[i] = True
-        count += 1
-    if count == 0:
-        return False
+    count = temperature.shape[0]
     grew = False
     first = last = -1
-    for i in range(temperature.shape[0] + 1):
-        if i < temperature.shape[0] and melting[i]:
+    for i in range(count + 1):
+        if i < count and not melting[i]:
+            # a particle no member has melted yet costs one pass over its temperatures
+            for b in range(members):
+                if temperature[i, b] > onset or (follow_melted and melted[i, b] > 0.0):
+                    melting[i] = True
+                    break
+        if i < count and melting[i]:
             if first < 0:
                 first = i
             last = i
-            continue
-        if first >= 0 and (i == temperature.shape[0] or i - last > RUN_GAP_ROWS):
+        elif first >= 0 and (i == count or i - last > RUN_GAP_ROWS):
+            # every row of the run is marked by now, and the next melting row is more than the gap away
             grew |= _grow_rows(first, last, temperature, duration_s, kinetics, radii, consolidation, melt, melt_term,
                                rate, root_at_refresh, allowance, due, melting, melted, follow_melted, scratch)
             first = -1

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..dem.bed_bank import BANK_SEEDS, bank_bed_paths
+from ..dem.bed_bank import BANK_SEEDS, bank_bed_paths, bed_name
 from ..dem.process_bed import process_bed_box
 from .base import single_observation_space
 from .core import EpisodeBatch
@@ -58,13 +58,16 @@ class DrawsBed:
     """What a single LayerScan env needs to draw its bed per episode; mixed in before
     :class:`~.base.SinterEnv`, whose reset calls :meth:`_start_episode`."""
 
-    def _build_bank(self, files, task_keywords):
+    _bed_files = ()
+    """The bank's files; empty: the env plays one bed."""
+
+    def _build_bank(self, files):
         """One task and episode batch per bed of ``files``; the env's own (built on the
         first) is kept as the first."""
         self._bed_files = files
         self._scenes = [(self.task, self._batch)]
         for path in files[1:]:
-            task = self.task_class(**{**task_keywords, "bed_path": path})
+            task = self.task_class(**{**self.task_keywords, "bed_path": path})
             batch = EpisodeBatch(EpisodeSettings.from_keywords(task, **self._batch_keywords), 1)
             if single_observation_space(task) != self.observation_space:
                 raise ValueError(f"bed_bank: the bed {str(path)!r} gives another observation space than "
@@ -73,7 +76,7 @@ class DrawsBed:
         self._bed_index = 0
 
     def _start_episode(self):
-        if not getattr(self, "_bed_files", ()):
+        if not self._bed_files:
             return
         # a stream of its own, spawned off the env's: the episode's draws are left as they are
         stream = np.random.default_rng(self.np_random.bit_generator.seed_seq.spawn(1)[0])
@@ -86,9 +89,9 @@ class DrawsBed:
 
     def _episode_info(self):
         """The bed the episode plays, in the reset's info and the last step's."""
-        if not getattr(self, "_bed_files", ()):
+        if not self._bed_files:
             return {}
-        return {"bed": os.path.splitext(os.path.basename(self._bed_files[self._bed_index]))[0]}
+        return {"bed": bed_name(self._bed_files[self._bed_index])}
 
 
 def refuse_bank(bed_bank):

@@ -91,6 +91,30 @@ _MACHINE_ARGUMENTS = """\
 """
 """The arguments of the machine versions' scanner and bed (LayerScan-v1 and -v2)."""
 
+class _MachineEnv(DrawsBed, SinterEnv):
+    """The machine versions' single env: the keywords of their scanner and bed
+    (:data:`_MACHINE_ARGUMENTS`), a bank of beds drawn per episode among them."""
+
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 bed_bank: BedBank = None, **keywords) -> None:
+        files = bank_files(bed_bank, bed_path)
+        self.task_keywords = {"skywriting": skywriting, "bed_path": files[0] if files else bed_path}
+        super().__init__(*args, **keywords)
+        if files:
+            self._build_bank(files)
+
+
+class _MachineVectorEnv(SinterVectorEnv):
+    """The machine versions' native vector env: their scanner's and bed's keywords, one
+    bed for every member."""
+
+    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
+                 bed_bank: BedBank = None, **keywords) -> None:
+        refuse_bank(bed_bank)
+        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
+        super().__init__(*args, **keywords)
+
+
 _DOC_V1 = """
     ## Description
     LayerScan-v0's bed, beam, hatches and window on the physical scene as it now stands
@@ -182,28 +206,14 @@ _DOC_V1 = """
 """
 
 
-class LayerScanV1Env(DrawsBed, SinterEnv):
+class LayerScanV1Env(_MachineEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, scanned as a machine scans it.\n" + _DOC_V1
     task_class = MachineLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 bed_bank: BedBank = None, **keywords) -> None:
-        files = bank_files(bed_bank, bed_path)
-        self.task_keywords = {"skywriting": skywriting, "bed_path": files[0] if files else bed_path}
-        super().__init__(*args, **keywords)
-        if files:
-            self._build_bank(files, self.task_keywords)
 
-
-class LayerScanV1VectorEnv(SinterVectorEnv):
+class LayerScanV1VectorEnv(_MachineVectorEnv):
     __doc__ = "LayerScan-v1 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC_V1
     task_class = MachineLayerScanTask
-
-    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 bed_bank: BedBank = None, **keywords) -> None:
-        refuse_bank(bed_bank)
-        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
-        super().__init__(*args, **keywords)
 
 
 _DOC_V2 = """
@@ -260,25 +270,11 @@ _DOC_V2 = """
 """
 
 
-class LayerScanV2Env(DrawsBed, SinterEnv):
+class LayerScanV2Env(_MachineEnv):
     __doc__ = "Consolidate a hatch of one process-scale layer, observed by a machine's sensors.\n" + _DOC_V2
     task_class = MachineSensorLayerScanTask
 
-    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 bed_bank: BedBank = None, **keywords) -> None:
-        files = bank_files(bed_bank, bed_path)
-        self.task_keywords = {"skywriting": skywriting, "bed_path": files[0] if files else bed_path}
-        super().__init__(*args, **keywords)
-        if files:
-            self._build_bank(files, self.task_keywords)
 
-
-class LayerScanV2VectorEnv(SinterVectorEnv):
+class LayerScanV2VectorEnv(_MachineVectorEnv):
     __doc__ = "LayerScan-v2 natively batched: `num_envs` episodes on one shared bed.\n" + _DOC_V2
     task_class = MachineSensorLayerScanTask
-
-    def __init__(self, *args, skywriting: bool = True, bed_path: str | os.PathLike | None = None,
-                 bed_bank: BedBank = None, **keywords) -> None:
-        refuse_bank(bed_bank)
-        self.task_keywords = {"skywriting": skywriting, "bed_path": bed_path}
-        super().__init__(*args, **keywords)
