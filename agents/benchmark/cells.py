@@ -40,10 +40,11 @@ from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt
 from sls_env.cli.run_folder import LOCK_FILE
-from sls_env.dem.bed_bank import bed_name, bed_of_episode
+from sls_env.dem.bed_bank import bed_name
 
 from ..common.atomic import partial_folder, replace_folder, write_text_atomically
-from ..common.rollouts import SEVERITY_KEYS, make_batch_env, run_episodes
+from ..common.rollouts import SEVERITY_KEYS, make_batch_env, run_episodes, seed_groups
+from ..controllers.tuned import tuned_file_name
 from ..learning.arguments import command_line, defining_settings, recorded_args
 from ..learning.ppo_agent import load_learned_agent
 from ..learning.resume import RESUME_FILE
@@ -75,6 +76,10 @@ class Cell:
     """Where ``model`` came from; for ``training``, the folder the trained run is kept in."""
     tuned_digest: str = None
     """For a baseline: a digest of its tuned parameters, which its result depends on."""
+    tuned_file: bytes = None
+    """For a baseline tuned elsewhere than the shipped tuned files (``sls-benchmark
+    evaluate --tuned DIR``): the bytes of its task's tuned file, which its builder reads
+    from the cell's scratch folder; None: the shipped file."""
     interrupted_run: bytes = None
     """For ``training``: the packed folder of this training, interrupted in an earlier run
     (:func:`resumable_training`), to resume rather than train from step 0."""
@@ -116,6 +121,8 @@ class Cell:
             identity["model_sha256"] = hashlib.sha256(self.model).hexdigest()
         else:
             identity["tuned_sha256"] = self.tuned_digest
+            if self.tuned_file is not None:  # a baseline of the shipped tuning is identified as before
+                identity["tuned_file_sha256"] = hashlib.sha256(self.tuned_file).hexdigest()
         if self.beds:  # a cell on the env's own bed is identified as before beds could be given
             identity["beds"] = [[name, hashlib.sha256(data).hexdigest()] for name, data in self.beds]
         return identity
@@ -204,9 +211,14 @@ def _evaluate(cell):
         for name, data in cell.beds:
             beds.append(scratch / f"{name}.npz")
             beds[-1].write_bytes(data)
+        tuned_dir = None
+        if cell.tuned_file is not None:
+            tuned_dir = scratch / "tuned"
+            tuned_dir.mkdir()
+            (tuned_dir / tuned_file_name(cell.env_id, cell.difficulty)).write_bytes(cell.tuned_file)
         groups = episode_groups(cell.seeds, beds)
         try:
-            played = [(bed, _play(cell, path, seeds, bed)) for bed, seeds in groups]
+            played = [(bed, _play(cell, path, seeds, bed, tuned_dir)) for bed, seeds in groups]
         except (KeyboardInterrupt, SystemError) as error:
             if archive is None or not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
                 raise
@@ -235,18 +247,14 @@ def _evaluate(cell):
 
 
 def episode_groups(seeds, beds):
-    """``[(bed, seeds)]``: the seeds each bed plays (:func:`~sls_env.dem.bed_bank.bed_of_episode`),
+    """``[(bed, seeds)]``: the seeds each bed plays (:func:`~sls_agents.common.rollouts.seed_groups`),
     in the order of ``beds``, leaving out a bed no seed picks; ``[(None, seeds)]`` without beds."""
-    if not beds:
-        return [(None, tuple(seeds))]
-    picks = [bed_of_episode(seed, len(beds)) for seed in seeds]
-    groups = [(bed, tuple(seed for seed, pick in zip(seeds, picks) if pick == index)) for index, bed in enumerate(beds)]
-    return [(bed, group) for bed, group in groups if group]
+    return [(bed, tuple(seeds[index] for index in indices)) for bed, indices in seed_groups(list(seeds), beds)]
 
 
-def _play(cell, model_path, seeds, bed):
+def _play(cell, model_path, seeds, bed, tuned_dir=None):
     """``(agent, records)`` of the cell's agent on ``seeds``, in one batched env on ``bed``
-    (None: the env's own)."""
+    (None: the env's own), a baseline tuned as in ``tuned_dir`` (None: the shipped files)."""
     env = make_batch_env(cell.env_id, len(seeds), difficulty=cell.difficulty, split=cell.split,
                          **({} if bed is None else {"bed_path": str(bed)}))
     try:
@@ -256,7 +264,8 @@ def _play(cell, model_path, seeds, bed):
             except ValueError as error:  # name the model where it lies, not its scratch copy
                 raise ValueError(str(error).replace(str(model_path), str(_model_file(cell)))) from None
         else:
-            agent = cell.builder(cell.env_id, cell.difficulty, env)
+            tuned = {} if tuned_dir is None else {"tuned_dir": tuned_dir}  # a builder of the shipped tuning takes none
+            agent = cell.builder(cell.env_id, cell.difficulty, env, **tuned)
         return agent, run_episodes(agent, cell.env_id, seeds, env=env)
     finally:
         env.close()

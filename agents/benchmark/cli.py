@@ -58,6 +58,7 @@ from ..common.names import (
 )
 from ..common.ray_session import NothingListening, RayMissing, import_ray, ray_session
 from ..common.seeds import TEST_SEED_BASE
+from ..controllers.tuned import load_tuned, tuned_file_name
 from ..learning.image_columns import observes_image
 from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
 from .bootstrap import BOOTSTRAP_RESAMPLES
@@ -151,6 +152,11 @@ def build_parser():
         f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
         "− degraded_per_target; it is empty when either is missing. Nothing is trained.")
     task_arguments(evaluate)
+    evaluate.add_argument("--tuned", type=Path, metavar="DIR",
+                          help="the baselines with the parameters of DIR/<EnvName>-<difficulty>.json instead of the "
+                          "shipped tuned file: e.g. agents/tuned/train-bank (tuned on the bed bank's train beds) or a "
+                          "re-tuning's runs/tuned; only baselines are evaluated, since a learned residual was trained "
+                          "on the shipped tuning's base (default: the shipped tuned files)")
 
     run = commands.add_parser(
         "run", help="train the learned agents that are missing, then evaluate",
@@ -241,6 +247,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "evaluate":
             models = committed_models(args.env_id, args.difficulty, args.models_root)
             check_agent_names(args.agents, baselines, models)
+            if args.tuned is not None:
+                models = check_tuned(args, models)
             if models and (args.agents is None or set(args.agents) & set(models)):
                 import stable_baselines3  # noqa: F401  (the learned agents need the train extra: fail before any work)
         else:
@@ -268,7 +276,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 clear_run_files(args.out)
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
-                                        command=command, executor=executor, beds=args.beds)
+                                        command=command, executor=executor, beds=args.beds,
+                                        tuned_dir=getattr(args, "tuned", None))
     except (KeyboardInterrupt, SystemError) as error:
         if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
             raise
@@ -299,11 +308,28 @@ def run_settings(args):
         settings["without"] = sorted(args.without)
     if args.beds:  # so is a run on the env's own bed
         settings["beds"] = [[bed_name(path), file_digest(path)] for path in args.beds]
+    if getattr(args, "tuned", None) is not None:  # and one of the shipped tuning
+        settings["tuned"] = file_digest(args.tuned / tuned_file_name(args.env_id, args.difficulty))
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
                         train_args=args.train_args,
                         hyperparams=[str(path) for path in args.hyperparams] if args.hyperparams else None)
     return settings
+
+
+def check_tuned(args, models):
+    """``--tuned DIR`` holds a tuned file of the task × difficulty and no learned agent is
+    asked for (their residual bases are the shipped tuning's); returns the models to
+    evaluate, none. Else a UsageError naming what is wrong."""
+    try:
+        load_tuned(args.env_id, args.difficulty, args.tuned)
+    except ValueError as error:
+        raise UsageError(f"--tuned: {error}") from None
+    learned = sorted(set(args.agents or ()) & set(models))
+    if learned:
+        raise UsageError(f"--tuned evaluates baselines only (a learned residual was trained on the shipped tuning's "
+                         f"base), but --agents names the learned agent(s) {', '.join(learned)}")
+    return {}
 
 
 def check_beds(env_id, beds, flag="--beds"):

@@ -34,6 +34,7 @@ from .claims import (
 )
 from .distribution import split_by_distribution
 from .inputs import FEW_EPISODES, episodes_per_seed, read_run
+from .retuned import check_retuned, retuned_section
 
 FEEDBACK_THRESHOLD = 0.80
 """The 'task needs feedback' check: no open-loop agent reaches this mean share sintered
@@ -389,15 +390,20 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     """Write the markdown report and its figures; returns the markdown text."""
     out = Path(out)
     figures_dir = report_figures_dir(out, figures_dir)
-    runs, runs_on_beds = {}, {}
+    runs, runs_on_beds, runs_retuned = {}, {}, {}
     for directory in run_dirs:
         header, rows = read_run(directory)
         key = (header.get("env_id"), header.get("difficulty"))
-        held = runs_on_beds if header.get("beds") else runs
+        if header.get("tuned"):
+            held, kind = runs_retuned, " of another tuning"
+        elif header.get("beds"):
+            held, kind = runs_on_beds, " on other beds"
+        else:
+            held, kind = runs, ""
         if key in held:
-            raise UsageError(f"runs {str(held[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}"
-                             + (" on other beds" if held is runs_on_beds else "")
-                             + "; give one run per task × difficulty, and at most one more on other beds")
+            raise UsageError(f"runs {str(held[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}{kind}; "
+                             "give one run per task × difficulty, at most one more on other beds and one of "
+                             "baselines of another tuning")
         held[key] = (Path(directory), header, rows)
         episodes = episodes_per_seed(header)
         if episodes < FEW_EPISODES:
@@ -408,6 +414,13 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
             raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]} on other beds: give the run of the same "
                              "task × difficulty on the env's own bed beside it, which its claims are compared with")
         check_pair(runs[key], runs_on_beds[key])
+    for key, (directory, header, _) in runs_retuned.items():
+        beside = runs_on_beds if header.get("beds") else runs
+        if key not in beside:
+            raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s baselines of another tuning: give the "
+                             "run of the same episodes with the shipped tuning beside it"
+                             + (", on the same beds" if header.get("beds") else ""))
+        check_retuned(beside[key], runs_retuned[key])
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",
@@ -495,6 +508,9 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     if split_entries:
         lines += ["", difference_table(split_entries)]
     lines += bed_transfer_section(order, runs, runs_on_beds, analyses, out, resamples)
+    lines += retuned_section(order, runs, runs_on_beds, runs_retuned,
+                             lambda directory, header, what: _run_source(directory, header, out, what),
+                             lambda directory: _relative(directory, out), resamples)
     severity_entries = [(key[0].split("/")[-1], key[1], analyses[key][0]) for key in order
                         if recorded_severity(runs[key][2])]
     if severity_entries:

@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import sls_env  # noqa: F401  (registers the env ids)
+from sls_env.dem.bed_bank import bed_of_episode
 
 from .protocol import Agent
 
@@ -139,3 +140,14 @@ def run_episodes(agent: Agent, env_id: str, seeds: Iterable[int], env_kwargs: di
         max_target_conversion=final["max_target_conversion"],
         **{key: final[key] for key in SEVERITY_KEYS},
     )
+
+
+def seed_groups(seeds, beds=()):
+    """``[(bed, indices into seeds)]``: which of ``seeds`` each bed plays, each seed the
+    bed it picks (:func:`~sls_env.dem.bed_bank.bed_of_episode`), leaving out a bed no seed
+    picks; ``[(None, all)]`` without beds."""
+    if not beds:
+        return [(None, list(range(len(seeds))))]
+    picks = [bed_of_episode(seed, len(beds)) for seed in seeds]
+    groups = [(bed, [index for index, pick in enumerate(picks) if pick == which]) for which, bed in enumerate(beds)]
+    return [(bed, indices) for bed, indices in groups if indices]

@@ -9,9 +9,10 @@ import time
 
 import numpy as np
 
+from sls_env.dem.bed_bank import bed_name
 from sls_env.envs.fixed_power import FixedPowerAgent
 
-from ..common.rollouts import make_batch_env, run_episodes
+from ..common.rollouts import make_batch_env, run_episodes, seed_groups
 from ..common.seeds import TEST_SEED_BASE, VALIDATION_SEED_BASE
 
 SWEEP_POINTS = 41
@@ -68,36 +69,46 @@ class CandidateScores:
         return int(np.flatnonzero(tied)[np.argmax(self.returns.mean(axis=1)[tied])])
 
 
-def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, members_per_batch=MEMBERS_PER_BATCH):
+def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, members_per_batch=MEMBERS_PER_BATCH,
+                     beds=()):
     """Every candidate on every seed (the same seeds for all, so that candidates are
     compared on the same episodes). ``make_agent(member_candidates, env)`` builds one
-    agent acting for a batch whose member m runs ``member_candidates[m]``.
+    agent acting for a batch whose member m runs ``member_candidates[m]``. With ``beds``
+    (bed files of LayerScan), each seed plays the bed it picks
+    (:func:`~sls_env.dem.bed_bank.bed_of_episode`), in one batched env per bed.
     Returns :class:`CandidateScores`."""
     seeds = [int(seed) for seed in seeds]
-    per_batch = max(1, members_per_batch // len(seeds))
-    parts = {"score": [], "sintered": [], "degraded": [], "returns": []}
-    env = None
+    groups = seed_groups(seeds, beds)
+    per_batch = max(1, members_per_batch // max(len(indices) for _, indices in groups))
+    parts = {key: np.zeros((len(candidates), len(seeds))) for key in ("score", "sintered", "degraded", "returns")}
+    envs = {}
     for start in range(0, len(candidates), per_batch):
         chunk = candidates[start:start + per_batch]
-        members = [candidate for candidate in chunk for _ in seeds]
-        if env is None or env.num_envs != len(members):
-            env = make_batch_env(env_id, len(members), **(env_kwargs or {}))
-        records = run_episodes(make_agent(members, env), env_id, seeds * len(chunk), env=env)
-        shape = (len(chunk), len(seeds))
-        parts["score"].append(physical_score(records).reshape(shape))
-        parts["sintered"].append(records.sintered_without_degradation.reshape(shape))
-        parts["degraded"].append(records.degraded_per_target.reshape(shape))
-        parts["returns"].append(records.returns.reshape(shape))
-    return CandidateScores(*(np.concatenate(parts[key]) for key in ("score", "sintered", "degraded", "returns")), seeds)
+        rows = slice(start, start + len(chunk))
+        for bed, indices in groups:
+            group_seeds = [seeds[index] for index in indices]
+            members = [candidate for candidate in chunk for _ in group_seeds]
+            env = envs.get(bed)
+            if env is None or env.num_envs != len(members):
+                bed_kwargs = {} if bed is None else {"bed_path": str(bed)}
+                env = envs[bed] = make_batch_env(env_id, len(members), **(env_kwargs or {}), **bed_kwargs)
+            records = run_episodes(make_agent(members, env), env_id, group_seeds * len(chunk), env=env)
+            shape = (len(chunk), len(group_seeds))
+            for key, values in (("score", physical_score(records)), ("sintered", records.sintered_without_degradation),
+                                ("degraded", records.degraded_per_target), ("returns", records.returns)):
+                parts[key][rows, indices] = values.reshape(shape)
+    return CandidateScores(*(parts[key] for key in ("score", "sintered", "degraded", "returns")), seeds)
 
 
-def tuning_record(parameters, procedure, scores, candidate, started_s, env_kwargs):
-    """What a tuned file keeps of one baseline (:mod:`sls_agents.controllers.tuned`)."""
+def tuning_record(parameters, procedure, scores, candidate, started_s, env_kwargs, beds=()):
+    """What a tuned file keeps of one baseline (:mod:`sls_agents.controllers.tuned`); a
+    baseline tuned on ``beds`` records their names, in the order seeds pick them."""
+    played = {"beds": [bed_name(bed) for bed in beds]} if beds else {}
     return {
         "parameters": parameters,
         "procedure": procedure,
         "objective": OBJECTIVE,
-        "validation": {**scores.mean(candidate), "seeds": scores.seeds, **(env_kwargs or {})},
+        "validation": {**scores.mean(candidate), "seeds": scores.seeds, **(env_kwargs or {}), **played},
         "wall_time_s": round(time.perf_counter() - started_s, 1),
     }
 
@@ -119,15 +130,16 @@ def best_fixed_power_agent(env_id, env_kwargs=None):
     return FixedPowerAgent(float(powers[int(np.argmax(returns))]), powers[-1])
 
 
-def tune_best_constant(env_id, seeds, env_kwargs=None, points=SWEEP_POINTS):
+def tune_best_constant(env_id, seeds, env_kwargs=None, points=SWEEP_POINTS, beds=()):
     """The constant power with the best :func:`physical_score` over ``points`` powers from 0
-    to max_power_w, each on ``seeds``; returns its tuning record."""
+    to max_power_w, each on ``seeds`` (on ``beds``, see :func:`score_candidates`); returns
+    its tuning record."""
     started = time.perf_counter()
     max_power_w = make_batch_env(env_id, 1, **(env_kwargs or {})).max_power_w
     powers = list(np.linspace(0.0, max_power_w, points))
     scores = score_candidates(lambda members, env: FixedPowerAgent(np.array(members), env.max_power_w),
-                              powers, env_id, seeds, env_kwargs)
+                              powers, env_id, seeds, env_kwargs, beds=beds)
     best = scores.best()
     procedure = (f"sls_agents.controllers.best_fixed.tune_best_constant: {points} powers evenly spaced from 0 to "
                  f"{max_power_w:g} W, each on {len(scores.seeds)} validation seeds; the best mean score wins")
-    return tuning_record({"power_w": float(powers[best])}, procedure, scores, best, started, env_kwargs)
+    return tuning_record({"power_w": float(powers[best])}, procedure, scores, best, started, env_kwargs, beds)

@@ -156,9 +156,10 @@ class PIDFeedforwardAgent(PIDAgent):
 
 
 def tune_feedforward(env_id, difficulty="easy", seeds=None, env_kwargs=None, power_points=POWER_GRID_POINTS,
-                     floors=FLOOR_GRID):
+                     floors=FLOOR_GRID, beds=()):
     """Grid search of the power at top speed × the floor share on the train split's
-    validation seeds; returns the tuning record. On a task without a speed feature the
+    validation seeds (each on the bed it picks among ``beds``, if given:
+    :func:`~.best_fixed.score_candidates`); returns the tuning record. On a task without a speed feature the
     floor does nothing and only the powers are tried."""
     started = time.perf_counter()
     env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
@@ -172,21 +173,21 @@ def tune_feedforward(env_id, difficulty="easy", seeds=None, env_kwargs=None, pow
         power, floor = np.array(members).T
         return FeedforwardAgent.from_env(env, power, floor)
 
-    scores = score_candidates(make, candidates, env_id, seeds, env_kwargs)
+    scores = score_candidates(make, candidates, env_id, seeds, env_kwargs, beds=beds)
     best = scores.best()
     procedure = (f"sls_agents.controllers.feedforward.tune_feedforward: grid of {power_points} powers at top speed "
                  f"from 0 to {probe.max_power_w:g} W × {len(floors)} floor shares {list(floors)}, each on "
                  f"{len(seeds)} validation seeds; the best mean score wins")
     power, floor = candidates[best]
     return tuning_record({"power_at_top_speed_w": power, "floor_share": floor}, procedure, scores, best, started,
-                         env_kwargs)
+                         env_kwargs, beds)
 
 
 def tune_pid_feedforward(env_id, feedforward, difficulty="easy", seeds=None, env_kwargs=None,
-                         grid=PID_FEEDFORWARD_GRID):
+                         grid=PID_FEEDFORWARD_GRID, beds=()):
     """Grid search of the PID gains and the feedforward's scale around ``feedforward``
     (the tuned ``{"power_at_top_speed_w", "floor_share"}``) on the train split's
-    validation seeds; returns the tuning record."""
+    validation seeds (on ``beds``, as :func:`tune_feedforward`); returns the tuning record."""
     started = time.perf_counter()
     env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
     seeds = validation_seeds(TUNING_SEEDS[difficulty] if seeds is None else seeds)
@@ -207,7 +208,7 @@ def tune_pid_feedforward(env_id, feedforward, difficulty="easy", seeds=None, env
         power = np.array([scaled(combo) for combo in members])
         return PIDFeedforwardAgent.from_env(env, gains, power, floor)
 
-    scores = score_candidates(make, combos, env_id, seeds, env_kwargs)
+    scores = score_candidates(make, combos, env_id, seeds, env_kwargs, beds=beds)
     best = scores.best()
     chosen = combos[best]
     gains = PIDGains(**{key: value for key, value in chosen.items() if key != "feedforward_scale"})
@@ -217,4 +218,4 @@ def tune_pid_feedforward(env_id, feedforward, difficulty="easy", seeds=None, env
                  f"{floor:g}), each on {len(seeds)} validation seeds; the best mean score wins")
     parameters = {"gains": asdict(gains), "power_at_top_speed_w": scaled(chosen),
                   "floor_share": floor}
-    return tuning_record(parameters, procedure, scores, best, started, env_kwargs)
+    return tuning_record(parameters, procedure, scores, best, started, env_kwargs, beds)

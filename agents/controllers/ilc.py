@@ -216,10 +216,11 @@ class ILCAgent:
         np.add.at(self._error_count, (members[booked], source[booked]), 1.0)
 
 
-def tune_ilc(env_id, pid_feedforward, difficulty="easy", seeds=None, env_kwargs=None, grid=ILC_GRID):
+def tune_ilc(env_id, pid_feedforward, difficulty="easy", seeds=None, env_kwargs=None, grid=ILC_GRID, beds=()):
     """Grid search of the learning gain, lead and bins around the tuned
     ``pid_feedforward`` (its tuned file entry's parameters) on the train split's
-    validation seeds; returns the tuning record."""
+    validation seeds (each on the bed it picks among ``beds``, if given:
+    :func:`~.best_fixed.score_candidates`); returns the tuning record."""
     started = time.perf_counter()
     env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
     seeds = validation_seeds(TUNING_SEEDS[difficulty] if seeds is None else seeds)
@@ -232,10 +233,10 @@ def tune_ilc(env_id, pid_feedforward, difficulty="easy", seeds=None, env_kwargs=
         columns = {name: [combo[name] for combo in members] for name in names}
         return ILCAgent.from_env(env, [gains] * len(members), top_w, floor, **columns)
 
-    scores = score_candidates(make, combos, env_id, seeds, env_kwargs)
+    scores = score_candidates(make, combos, env_id, seeds, env_kwargs, beds=beds)
     best = scores.best()
     sizes = " × ".join(f"{len(values)} {name}" for name, values in grid.items())
     procedure = (f"sls_agents.controllers.ilc.tune_ilc: grid over ILC_GRID ({sizes} = {len(combos)} candidates) "
                  f"on the tuned pid+feedforward, each on {len(seeds)} validation seeds; the best mean score wins")
     parameters = {**pid_feedforward, **combos[best]}
-    return tuning_record(parameters, procedure, scores, best, started, env_kwargs)
+    return tuning_record(parameters, procedure, scores, best, started, env_kwargs, beds)

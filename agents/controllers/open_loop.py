@@ -98,10 +98,11 @@ class OpenLoopAgent:
 
 
 def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, settings=None, start_share=None,
-                   knots=KNOTS):
+                   knots=KNOTS, beds=()):
     """Cross-entropy optimisation of the ``knots`` on the train split's validation seeds;
     ``start_share`` (a power share, by default 0.25) is the initial mean of every knot,
-    e.g. the best constant power's. Returns the tuning record, whose parameters are
+    e.g. the best constant power's; each seed plays the bed it picks among ``beds``, if
+    given (:func:`~.best_fixed.score_candidates`). Returns the tuning record, whose parameters are
     ``{"knot_shares": [...]}``."""
     started = time.perf_counter()
     settings = settings or CEMSettings()
@@ -121,7 +122,7 @@ def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, setti
     for _ in range(settings.iterations):
         population = np.clip(rng.normal(mean, std, size=(settings.population, knots)), 0.0, 1.0)
         population[0] = np.clip(mean, 0.0, 1.0)  # the current mean is always scored
-        scores = score_candidates(make, list(population), env_id, seeds, env_kwargs)
+        scores = score_candidates(make, list(population), env_id, seeds, env_kwargs, beds=beds)
         means = scores.score.mean(axis=1)
         # the best score first; among ties (several schedules sinter every target
         # cleanly) the best return, which also charges the energy
@@ -140,4 +141,4 @@ def tune_open_loop(env_id, difficulty="easy", seeds=None, env_kwargs=None, setti
                  f"wins (settings {settings.as_dict()}; best score per iteration {history})")
     scores, candidate = best_scores
     return tuning_record({"knot_shares": [float(value) for value in best_knots]}, procedure, scores,
-                         candidate, started, env_kwargs)
+                         candidate, started, env_kwargs, beds)

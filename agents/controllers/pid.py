@@ -180,9 +180,10 @@ def grid_candidates(grid):
     return [PIDGains(**dict(zip(names, values))) for values in itertools.product(*(grid[n] for n in names))]
 
 
-def tune_pid(env_id, difficulty="easy", seeds=None, grid=TUNING_GRID, env_kwargs=None):
+def tune_pid(env_id, difficulty="easy", seeds=None, grid=TUNING_GRID, env_kwargs=None, beds=()):
     """Grid search over ``grid`` on the train split's validation seeds (``seeds``: a count,
-    by default :data:`TUNING_SEEDS` of ``difficulty``); returns the tuning record whose
+    by default :data:`TUNING_SEEDS` of ``difficulty``), each on the bed it picks among
+    ``beds`` if given (:func:`~.best_fixed.score_candidates`); returns the tuning record whose
     ``parameters`` are the best :class:`PIDGains` as a dict."""
     started = time.perf_counter()
     env_kwargs = {"difficulty": difficulty, "split": "train", **(env_kwargs or {})}
@@ -190,12 +191,12 @@ def tune_pid(env_id, difficulty="easy", seeds=None, grid=TUNING_GRID, env_kwargs
     grid = with_measurements(grid, make_batch_env(env_id, 1, **env_kwargs))
     candidates = grid_candidates(grid)
     scores = score_candidates(lambda members, env: PIDAgent(members, env.control_dt, measurement_columns(env)),
-                              candidates, env_id, seeds, env_kwargs)
+                              candidates, env_id, seeds, env_kwargs, beds=beds)
     best = scores.best()
     sizes = " × ".join(f"{len(values)} {name}" for name, values in grid.items())
     procedure = (f"sls_agents.controllers.pid.tune_pid: grid search over TUNING_GRID ({sizes} = {len(candidates)} "
                  f"candidates), each on {len(seeds)} validation seeds; the best mean score wins")
-    return tuning_record(asdict(candidates[best]), procedure, scores, best, started, env_kwargs)
+    return tuning_record(asdict(candidates[best]), procedure, scores, best, started, env_kwargs, beds)
 
 
 def stored_gains(env_id, difficulty="easy"):

@@ -37,6 +37,10 @@ TUNED_FOLDER = "tuned"
 DEFAULT_TUNING_OUT = "runs/tuned"
 """Where re-tuning writes unless told otherwise."""
 
+BANK_TUNED_FOLDER = "tuned/train-bank"
+"""The shipped tuned files' folder inside the package for baselines tuned on the bank's
+train beds (``tune_baselines(..., bed_bank="train")``) rather than the env's own bed."""
+
 def tuned_file_name(env_id, difficulty):
     """``<EnvName>-<difficulty>.json``, e.g. ``ScanTrack-v1-hard.json``."""
     if difficulty not in DIFFICULTIES:
@@ -44,9 +48,10 @@ def tuned_file_name(env_id, difficulty):
     return f"{env_id.split('/')[-1]}-{difficulty}.json"
 
 
-def tuning_command(env_id, difficulty, out_dir="agents/tuned"):
+def tuning_command(env_id, difficulty, out_dir="agents/tuned", bed_bank=None):
+    bank = "" if bed_bank is None else f", bed_bank={bed_bank!r}"
     return (f"python -c \"from sls_agents.tuning.baselines import tune_baselines; "
-            f"tune_baselines('{env_id}', '{difficulty}', '{out_dir}')\"")
+            f"tune_baselines('{env_id}', '{difficulty}', '{out_dir}'{bank})\"")
 
 
 def _tuned_source(env_id, difficulty, directory):
@@ -91,9 +96,10 @@ def tuned_parameters(env_id, difficulty, baseline, directory=None):
     return entry["parameters"]
 
 
-def update_tuned_file(directory, env_id, difficulty, records):
+def update_tuned_file(directory, env_id, difficulty, records, refresh=None):
     """Write ``records`` (``{baseline: tuning record}``) into ``directory``'s tuned file of
-    the task × difficulty, keeping the entries of other baselines; returns its path."""
+    the task × difficulty, keeping the entries of other baselines; ``refresh`` is the
+    command that re-tunes it (by default :func:`tuning_command`'s). Returns its path."""
     path = Path(directory) / tuned_file_name(env_id, difficulty)
     table = json.loads(path.read_text()) if path.is_file() else {}
     if table and (table.get("env_id"), table.get("difficulty")) != (env_id, difficulty):
@@ -101,7 +107,7 @@ def update_tuned_file(directory, env_id, difficulty, records):
                          f"not {env_id!r} at {difficulty!r}")
     baselines = {**table.get("baselines", {}), **records}
     table = {"env_id": env_id, "difficulty": difficulty, "split": "train", "objective": OBJECTIVE,
-             "refresh": tuning_command(env_id, difficulty),
+             "refresh": refresh or tuning_command(env_id, difficulty),
              "baselines": {name: baselines[name] for name in sorted(baselines, key=_tuning_order)}}
     # whole or not at all: a full disk leaves the file as it was, not half a table
     return write_text_atomically(path, json.dumps(table, indent=2, ensure_ascii=False) + "\n")

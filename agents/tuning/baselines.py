@@ -1,29 +1,46 @@
 """Every tuned baseline re-tuned for one task × difficulty, each by its own procedure, into
 the tuned file (:mod:`sls_agents.controllers.tuned`)."""
 
+from sls_env.dem.bed_bank import bank_bed_paths
+
 from ..common.rollouts import make_batch_env
 from ..controllers.best_fixed import tune_best_constant, validation_seeds
 from ..controllers.feedforward import tune_feedforward, tune_pid_feedforward
 from ..controllers.ilc import tune_ilc
 from ..controllers.open_loop import tune_open_loop
 from ..controllers.pid import TUNING_SEEDS, tune_pid
-from ..controllers.tuned import DEFAULT_TUNING_OUT, tuned_file_name, update_tuned_file
+from ..controllers.tuned import (
+    BANK_TUNED_FOLDER,
+    DEFAULT_TUNING_OUT,
+    tuned_file_name,
+    tuning_command,
+    update_tuned_file,
+)
 
 
-def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, progress=print):
+def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, progress=print, bed_bank=None):
     """Tune every baseline of :data:`sls_agents.common.names.TUNED_BASELINES` for ``env_id``
     at ``difficulty`` on the train split's validation seeds (``seeds``: how many, by default
     8 at easy and 16 otherwise) and write ``out_dir/<EnvName>-<difficulty>.json`` after each, so that an
-    interrupted run keeps what it finished. Returns the file's path."""
+    interrupted run keeps what it finished. With ``bed_bank="train"`` (LayerScan only), each
+    validation seed plays the bank's train bed it picks instead of the env's own bed; the
+    test half is held out from every fit and refused. Returns the file's path."""
     tuned_file_name(env_id, difficulty)
     count = TUNING_SEEDS[difficulty] if seeds is None else seeds
     validation_seeds(count)
+    if bed_bank not in (None, "train"):
+        raise ValueError(f"bed_bank must be None (the env's own bed) or 'train' (the bank's train beds; its test "
+                         f"beds are held out from tuning), got {bed_bank!r}")
+    beds = bank_bed_paths(bed_bank) if bed_bank else ()
     env_kwargs = {"difficulty": difficulty, "split": "train"}
+    # the command that refreshes the shipped file of this kind
+    refresh = (tuning_command(env_id, difficulty, f"agents/{BANK_TUNED_FOLDER}", bed_bank=bed_bank) if bed_bank
+               else tuning_command(env_id, difficulty))
     records = {}
 
     def done(name, record):
         records[name] = record
-        path = update_tuned_file(out_dir, env_id, difficulty, {name: record})
+        path = update_tuned_file(out_dir, env_id, difficulty, {name: record}, refresh=refresh)
         if progress:
             validation = record["validation"]
             progress(f"{env_id} {difficulty} {name}: {record['parameters']} — score {validation['score']:.3f} "
@@ -31,14 +48,15 @@ def tune_baselines(env_id, difficulty, out_dir=DEFAULT_TUNING_OUT, seeds=None, p
                      f"{validation['degraded_per_target']:.3f}) in {record['wall_time_s']:.0f} s")
         return path
 
-    done("best-constant", tune_best_constant(env_id, validation_seeds(count), env_kwargs))
-    done("feedforward", tune_feedforward(env_id, difficulty, count))
-    done("pid", tune_pid(env_id, difficulty, count))
-    done("pid+feedforward", tune_pid_feedforward(env_id, records["feedforward"]["parameters"], difficulty, count))
-    done("ilc", tune_ilc(env_id, records["pid+feedforward"]["parameters"], difficulty, count))
+    done("best-constant", tune_best_constant(env_id, validation_seeds(count), env_kwargs, beds=beds))
+    done("feedforward", tune_feedforward(env_id, difficulty, count, beds=beds))
+    done("pid", tune_pid(env_id, difficulty, count, beds=beds))
+    done("pid+feedforward", tune_pid_feedforward(env_id, records["feedforward"]["parameters"], difficulty, count,
+                                                 beds=beds))
+    done("ilc", tune_ilc(env_id, records["pid+feedforward"]["parameters"], difficulty, count, beds=beds))
     max_power_w = _max_power_w(env_id, env_kwargs)
     start = records["best-constant"]["parameters"]["power_w"] / max_power_w
-    return done("open-loop-cem", tune_open_loop(env_id, difficulty, count, start_share=start))
+    return done("open-loop-cem", tune_open_loop(env_id, difficulty, count, start_share=start, beds=beds))
 
 
 def _max_power_w(env_id, env_kwargs):

@@ -1,0 +1,123 @@
+"""What tuning the baselines elsewhere is worth: a run of the baselines with the
+parameters of another tuned file (``sls-benchmark evaluate --tuned DIR``, e.g. tuned on
+the bed bank's train beds), beside the run of the same test episodes with the shipped
+tuning. Both play the same episodes on the same beds, so every comparison is a paired
+difference on those episodes, from one bootstrap over them
+(:class:`~sls_agents.benchmark.bootstrap.PairedBootstrap`):
+
+- each baseline re-tuned against itself with the shipped tuning, and
+- every agent of both runs (the learned ones as trained, on the shipped tuning) against
+  the re-tuned baseline of the best validation score, as the tuning found it, never
+  chosen on these test episodes.
+
+A re-tuned baseline is named ``<name> (<label>)``, the label saying what it was tuned
+on (:func:`tuning_label`)."""
+
+from sls_env.dem.bed_bank import bank_bed_paths, bed_name
+
+from .arguments import UsageError
+from .bootstrap import BOOTSTRAP_RESAMPLES
+from .claims import agent_order, by_agent, difference_table, paired_differences
+
+
+def tuning_label(header):
+    """``tuned on the train beds`` where every baseline of the run's tuned file was tuned
+    on the bank's train half, ``tuned on <beds>`` on other beds, ``re-tuned`` on the
+    env's own bed."""
+    beds = {tuple(record["beds"]) for record in header["tuned"]["baselines"].values()}
+    if len(beds) != 1 or not next(iter(beds)):
+        return "re-tuned"
+    beds = next(iter(beds))
+    if set(beds) == {bed_name(path) for path in bank_bed_paths("train")}:
+        return "tuned on the train beds"
+    return "tuned on " + ", ".join(beds)
+
+
+def check_retuned(paired, retuned):
+    """The re-tuned run plays the episodes of the run beside it: the same seeds, split and
+    beds, and the same draws; it holds only baselines, each also in the run beside it.
+    Else a UsageError naming what differs."""
+    (paired_dir, paired_header, paired_rows), (retuned_dir, retuned_header, retuned_rows) = paired, retuned
+
+    def refuse(what):
+        raise UsageError(f"run {str(retuned_dir)!r} (baselines of another tuning) and run {str(paired_dir)!r} "
+                         f"must play the same episodes to be compared: {what}")
+
+    for field in ("seeds", "split", "beds"):
+        if paired_header.get(field) != retuned_header.get(field):
+            refuse(f"their {field} differ: {paired_header.get(field)} and {retuned_header.get(field)}")
+    learned = sorted({row["agent"] for row in retuned_rows if row["learned"]})
+    if learned:
+        refuse(f"it holds learned agents ({', '.join(learned)}), which play the shipped tuning whatever the run")
+    missing = sorted({row["agent"] for row in retuned_rows} - {row["agent"] for row in paired_rows})
+    if missing:
+        refuse(f"its baselines {', '.join(missing)} are not in the run beside it")
+    draws = {row["seed"]: row.get("params") for row in paired_rows}
+    for row in retuned_rows:
+        if row.get("params") is not None and draws.get(row["seed"]) not in (None, row["params"]):
+            refuse(f"they drew other parameters for seed {row['seed']}")
+
+
+def renamed(rows, label):
+    return [{**row, "agent": f"{row['agent']} ({label})"} for row in rows]
+
+
+def retuning_gains(paired_rows, retuned_rows, label, resamples=BOOTSTRAP_RESAMPLES):
+    """``[Difference]``: each re-tuned baseline against itself with the shipped tuning."""
+    shipped = by_agent(paired_rows)
+    gains = []
+    for name in agent_order(retuned_rows):
+        rows = shipped[name] + renamed(by_agent(retuned_rows)[name], label)
+        gains += paired_differences(rows, name, resamples=resamples)
+    return gains
+
+
+def retuned_claims(paired_rows, retuned_header, retuned_rows, label, resamples=BOOTSTRAP_RESAMPLES):
+    """``(reference, [Difference])``: every agent of both runs against the re-tuned
+    observation-only baseline of the best validation score (None and [] where none has one)."""
+    validation = {f"{name} ({label})": record["validation_score"]
+                  for name, record in retuned_header["tuned"]["baselines"].items()}
+    rows = renamed(retuned_rows, label)
+    privileged = {row["agent"] for row in rows if row["privileged"]}
+    # in the benchmark's order, so that a tie goes to the first
+    candidates = [name for name in agent_order(rows) if name in validation and name not in privileged]
+    if not candidates:
+        return None, []
+    reference = max(candidates, key=lambda name: validation[name])
+    rows = paired_rows + rows
+    return reference, paired_differences(rows, reference, resamples=resamples)
+
+
+def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, resamples=BOOTSTRAP_RESAMPLES):
+    """The report's lines on each re-tuned run of ``runs_retuned`` beside the run of the
+    same episodes (``runs_on_beds`` where it plays other beds, else ``runs``);
+    ``source(directory, header, what)`` writes a run's source line, ``where(directory)``
+    a run's folder as the page links it. Empty without re-tuned runs."""
+    keys = [key for key in order if key in runs_retuned]
+    if not keys:
+        return []
+    gains, claims, sources = [], [], []
+    for key in keys:
+        task, difficulty = key[0].split("/")[-1], key[1]
+        directory, header, rows = runs_retuned[key]
+        paired = (runs_on_beds if header.get("beds") else runs)[key]
+        label = tuning_label(header)
+        gains.append((task, difficulty, "all test episodes", retuning_gains(paired[2], rows, label, resamples)))
+        reference, differences = retuned_claims(paired[2], header, rows, label, resamples)
+        if reference:
+            claims.append((task, difficulty, "all test episodes", differences))
+        beds = header.get("beds")
+        on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
+        sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
+                       f"`{header['tuned']['file']}`; beside run `{where(paired[0])}`.")
+    lines = ["", "### Baselines tuned on other beds", "",
+             "The baselines of a run beside are played again with parameters tuned elsewhere (`sls-benchmark "
+             "evaluate --tuned DIR`, e.g. `agents/tuned/train-bank`: every baseline tuned by its own procedure on "
+             "the validation seeds, each seed on the bank's train bed it picks), on the same test episodes and beds. "
+             "Each re-tuned baseline against itself with the shipped tuning, paired on those episodes:", "",
+             difference_table(gains), ""]
+    if claims:
+        lines += ["Every agent of both runs (learned ones as trained, on the shipped tuning) against the re-tuned "
+                  "baseline of the best validation score (on the re-tuning's validation episodes, not these):", "",
+                  difference_table(claims), ""]
+    return lines + sources
