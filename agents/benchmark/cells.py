@@ -80,6 +80,8 @@ class Cell:
     """For a baseline tuned elsewhere than the shipped tuned files (``sls-benchmark
     evaluate --tuned DIR``): the bytes of its task's tuned file, which its builder reads
     from the cell's scratch folder; None: the shipped file."""
+    tuned_shown: str = None
+    """Where ``tuned_file`` was read, for the errors its builder raises."""
     interrupted_run: bytes = None
     """For ``training``: the packed folder of this training, interrupted in an earlier run
     (:func:`resumable_training`), to resume rather than train from step 0."""
@@ -264,8 +266,15 @@ def _play(cell, model_path, seeds, bed, tuned_dir=None):
             except ValueError as error:  # name the model where it lies, not its scratch copy
                 raise ValueError(str(error).replace(str(model_path), str(_model_file(cell)))) from None
         else:
-            tuned = {} if tuned_dir is None else {"tuned_dir": tuned_dir}  # a builder of the shipped tuning takes none
-            agent = cell.builder(cell.env_id, cell.difficulty, env, **tuned)
+            if tuned_dir is None:  # a builder of the shipped tuning is given no folder
+                agent = cell.builder(cell.env_id, cell.difficulty, env)
+            else:
+                try:
+                    agent = cell.builder(cell.env_id, cell.difficulty, env, tuned_dir=tuned_dir)
+                except ValueError as error:  # name the tuned file where it lies, not its scratch copy
+                    scratch = str(tuned_dir / tuned_file_name(cell.env_id, cell.difficulty))
+                    raise ValueError(str(error).replace(scratch, cell.tuned_shown)
+                                     .replace(str(tuned_dir), str(Path(cell.tuned_shown).parent))) from None
         return agent, run_episodes(agent, cell.env_id, seeds, env=env)
     finally:
         env.close()

@@ -31,10 +31,10 @@ a controller's share of the gap between doing nothing clever and knowing everyth
 
 import argparse
 import contextlib
-import inspect
 import shlex
 import sys
 from collections.abc import Sequence
+from importlib import resources
 from pathlib import Path
 
 from sls_env.cli.failures import is_interrupt, keep_interrupts
@@ -43,7 +43,7 @@ from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_paths, bed_name
 from sls_env.dem.process_bed import process_bed_box
 from sls_env.tasks.randomization import DIFFICULTIES, SPLITS
 
-from ..common.cli import check_env_id, needs_train_extra, sls_env_ids
+from ..common.cli import check_env_id, needs_train_extra, sls_env_ids, takes_bed
 from ..common.interrupts import report_interrupt, report_write_failure
 from ..common.names import (
     ALGO_NAMES,
@@ -53,14 +53,15 @@ from ..common.names import (
     IMAGE_ALGOS,
     LEARNED_ALGOS,
     PRIVILEGED_REFERENCE,
+    TUNED_BASELINES,
     default_algos,
     reads_image,
 )
 from ..common.ray_session import NothingListening, RayMissing, import_ray, ray_session
 from ..common.seeds import TEST_SEED_BASE
-from ..controllers.tuned import load_tuned, tuned_file_name
+from ..controllers.tuned import TUNED_FOLDER, TunedFile
 from ..learning.image_columns import observes_image
-from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range
+from .arguments import PROG, UsageError, check_out_dir, check_out_file, parse_seed_range, warn
 from .bootstrap import BOOTSTRAP_RESAMPLES
 from .cells import CellInterrupted, file_digest
 from .executors import InProcess, OnRay
@@ -152,11 +153,13 @@ def build_parser():
         f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
         "− degraded_per_target; it is empty when either is missing. Nothing is trained.")
     task_arguments(evaluate)
-    evaluate.add_argument("--tuned", type=Path, metavar="DIR",
-                          help="the baselines with the parameters of DIR/<EnvName>-<difficulty>.json instead of the "
-                          "shipped tuned file: e.g. agents/tuned/train-bank (tuned on the bed bank's train beds) or a "
-                          "re-tuning's runs/tuned; only baselines are evaluated, since a learned residual was trained "
-                          "on the shipped tuning's base (default: the shipped tuned files)")
+    evaluate.add_argument("--tuned", type=Path, metavar="TUNED_DIR",
+                          help="play the tuned baselines with the parameters of TUNED_DIR/<EnvName>-<difficulty>.json "
+                          "instead of the shipped tuned file: e.g. the package's tuned/train-bank folder "
+                          "(agents/tuned/train-bank in a checkout; tuned on the bed bank's train beds) or a "
+                          "re-tuning's runs/tuned. Only the tuned baselines are evaluated: the MPCs tune nothing, and "
+                          "a learned residual was trained on the shipped tuning's base (default: the shipped tuned "
+                          "files)")
 
     run = commands.add_parser(
         "run", help="train the learned agents that are missing, then evaluate",
@@ -248,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             models = committed_models(args.env_id, args.difficulty, args.models_root)
             check_agent_names(args.agents, baselines, models)
             if args.tuned is not None:
-                models = check_tuned(args, models)
+                models, baselines, args.tuned_file = check_tuned(args, models, baselines)
             if models and (args.agents is None or set(args.agents) & set(models)):
                 import stable_baselines3  # noqa: F401  (the learned agents need the train extra: fail before any work)
         else:
@@ -277,7 +280,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
                                         command=command, executor=executor, beds=args.beds,
-                                        tuned_dir=getattr(args, "tuned", None))
+                                        tuned=getattr(args, "tuned_file", None))
     except (KeyboardInterrupt, SystemError) as error:
         if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
             raise
@@ -308,8 +311,8 @@ def run_settings(args):
         settings["without"] = sorted(args.without)
     if args.beds:  # so is a run on the env's own bed
         settings["beds"] = [[bed_name(path), file_digest(path)] for path in args.beds]
-    if getattr(args, "tuned", None) is not None:  # and one of the shipped tuning
-        settings["tuned"] = file_digest(args.tuned / tuned_file_name(args.env_id, args.difficulty))
+    if getattr(args, "tuned_file", None) is not None:  # and one of the shipped tuning
+        settings["tuned"] = args.tuned_file.sha256
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
                         train_args=args.train_args,
@@ -317,19 +320,38 @@ def run_settings(args):
     return settings
 
 
-def check_tuned(args, models):
-    """``--tuned DIR`` holds a tuned file of the task × difficulty and no learned agent is
-    asked for (their residual bases are the shipped tuning's); returns the models to
-    evaluate, none. Else a UsageError naming what is wrong."""
+def check_tuned(args, models, baselines):
+    """``--tuned TUNED_DIR`` holds a tuned file of the task × difficulty that tunes every
+    tuned baseline asked for, and no learned or untuned agent is asked for; returns
+    ``(models, baselines, tuned file)`` to evaluate: no models, the tuned baselines of
+    ``baselines``, the :class:`~sls_agents.controllers.tuned.TunedFile`. Else a UsageError
+    naming what is wrong."""
     try:
-        load_tuned(args.env_id, args.difficulty, args.tuned)
+        tuned = TunedFile.read(args.env_id, args.difficulty, args.tuned)
     except ValueError as error:
         raise UsageError(f"--tuned: {error}") from None
-    learned = sorted(set(args.agents or ()) & set(models))
+    asked = set(args.agents or ())
+    learned = sorted(asked & set(models))
     if learned:
-        raise UsageError(f"--tuned evaluates baselines only (a learned residual was trained on the shipped tuning's "
-                         f"base), but --agents names the learned agent(s) {', '.join(learned)}")
-    return {}
+        raise UsageError(f"--tuned evaluates tuned baselines only (a learned residual was trained on the shipped "
+                         f"tuning's base), but --agents names the learned agent(s) {', '.join(learned)}")
+    untuned = sorted(asked & set(baselines) - set(TUNED_BASELINES))
+    if untuned:
+        raise UsageError(f"--tuned evaluates tuned baselines only ({', '.join(TUNED_BASELINES)}), but --agents names "
+                         f"{', '.join(untuned)}, which tune nothing")
+    tuned_here = {name: builder for name, builder in baselines.items() if name in TUNED_BASELINES}
+    missing = [name for name in (asked or tuned_here) if name in tuned_here and name not in tuned.table["baselines"]]
+    if missing:
+        raise UsageError(f"--tuned: {tuned.shown} tunes no {', '.join(missing)} (it tunes "
+                         f"{', '.join(tuned.table['baselines']) or 'nothing'}); leave them out with --without or "
+                         "--agents, or tune them into it")
+    try:
+        shipped = TunedFile.read(args.env_id, args.difficulty, resources.files("sls_agents").joinpath(TUNED_FOLDER))
+    except ValueError:
+        shipped = None
+    if shipped is not None and shipped.data == tuned.data:
+        warn(f"--tuned: {tuned.shown} is the shipped tuned file itself; its baselines play as they do without --tuned")
+    return {}, tuned_here, tuned
 
 
 def check_beds(env_id, beds, flag="--beds"):
@@ -338,13 +360,6 @@ def check_beds(env_id, beds, flag="--beds"):
     beds = tuple(Path(path) for path in beds)
     if not beds:
         return beds
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
-    def takes_bed(name):
-        spec = gym.spec(name)
-        return "bed_path" in inspect.signature(load_env_creator(spec.vector_entry_point or spec.entry_point)).parameters
-
     if not takes_bed(env_id):
         raise UsageError(f"{flag}: {env_id} plays only its own bed; the envs that take another (a bed_path) are "
                          f"{', '.join(name for name in sls_env_ids() if takes_bed(name))}")

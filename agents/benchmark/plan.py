@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..common.names import BASELINE_NAMES, CONSTANT_REFERENCE, PRIVILEGED_REFERENCE, training_flags
-from ..controllers.tuned import load_tuned, tuned_file_name
+from ..controllers.tuned import load_tuned
 from ..learning.arguments import parse_args
 from ..learning.hyperparams import read_hyperparams
 from .arguments import UsageError, warn
@@ -73,19 +73,19 @@ def plan_entries(names, baselines, models):
     return entries, missing
 
 
-def plan_cells(entries, env_id, difficulty, split, seeds, beds=(), tuned_dir=None):
+def plan_cells(entries, env_id, difficulty, split, seeds, beds=(), tuned=None):
     """One :class:`~sls_agents.benchmark.cells.Cell` per baseline and per learned agent × training
     seed, in the entries' order, each playing ``beds`` (bed files; empty: the env's own),
-    the baselines tuned as in ``tuned_dir`` (None: the shipped tuned files)."""
+    the baselines tuned as in ``tuned`` (a :class:`~sls_agents.controllers.tuned.TunedFile`;
+    None: the shipped tuned files)."""
     seeds = tuple(int(seed) for seed in seeds)
     task = {"env_id": env_id, "difficulty": difficulty, "split": split, "seeds": seeds, "beds": carried_beds(beds)}
-    tuned_file = None if tuned_dir is None else (Path(tuned_dir) / tuned_file_name(env_id, difficulty)).read_bytes()
     cells = []
     for entry in entries:
         if not entry.learned:
             cells.append(Cell(**task, agent=entry.name, builder=entry.builder,
-                              tuned_digest=tuned_digest(env_id, difficulty, entry.name, tuned_dir),
-                              tuned_file=tuned_file))
+                              tuned_digest=tuned_digest(env_id, difficulty, entry.name, tuned),
+                              tuned_file=None if tuned is None else tuned.data, tuned_shown=tuned and tuned.shown))
             continue
         for training_seed, source in entry.models.items():
             if isinstance(source, Training):
@@ -100,11 +100,13 @@ def plan_cells(entries, env_id, difficulty, split, seeds, beds=(), tuned_dir=Non
     return cells
 
 
-def tuned_digest(env_id, difficulty, name, tuned_dir=None):
-    """A digest of a baseline's tuned parameters (None for one without), so that a
+def tuned_digest(env_id, difficulty, name, tuned=None):
+    """A digest of a baseline's tuned parameters (None for one without) in the shipped
+    tuned file or ``tuned`` (a :class:`~sls_agents.controllers.tuned.TunedFile`), so that a
     finished cell is not taken for the same one after re-tuning."""
     try:
-        entry = load_tuned(env_id, difficulty, tuned_dir).get("baselines", {}).get(name)
+        table = load_tuned(env_id, difficulty) if tuned is None else tuned.table
+        entry = table.get("baselines", {}).get(name)
     except (ValueError, OSError):
         return None
     return parameters_digest(entry["parameters"]) if entry else None

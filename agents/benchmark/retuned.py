@@ -77,14 +77,15 @@ def retuned_claims(paired_rows, retuned_header, retuned_rows, label, resamples=B
     observation-only baseline of the best validation score (None and [] where none has one)."""
     validation = {f"{name} ({label})": record["validation_score"]
                   for name, record in retuned_header["tuned"]["baselines"].items()}
-    rows = renamed(retuned_rows, label)
-    privileged = {row["agent"] for row in rows if row["privileged"]}
-    # in the benchmark's order, so that a tie goes to the first
-    candidates = [name for name in agent_order(rows) if name in validation and name not in privileged]
+    privileged = {row["agent"] for row in retuned_rows if row["privileged"]}
+    # in the benchmark's order of their own names, so that a tie goes to the first, as it
+    # does where the report chooses among the shipped tuning's baselines
+    candidates = [f"{name} ({label})" for name in agent_order(retuned_rows) if name not in privileged]
+    candidates = [name for name in candidates if name in validation]
     if not candidates:
         return None, []
     reference = max(candidates, key=lambda name: validation[name])
-    rows = paired_rows + rows
+    rows = paired_rows + renamed(retuned_rows, label)
     return reference, paired_differences(rows, reference, resamples=resamples)
 
 
@@ -110,12 +111,13 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, resa
         on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
         sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
                        f"`{header['tuned']['file']}`; beside run `{where(paired[0])}`.")
-    lines = ["", "### Baselines tuned on other beds", "",
-             "The baselines of a run beside are played again with parameters tuned elsewhere (`sls-benchmark "
-             "evaluate --tuned DIR`, e.g. `agents/tuned/train-bank`: every baseline tuned by its own procedure on "
-             "the validation seeds, each seed on the bank's train bed it picks), on the same test episodes and beds. "
-             "Each re-tuned baseline against itself with the shipped tuning, paired on those episodes:", "",
-             difference_table(gains), ""]
+    on_beds = all(tuning_label(runs_retuned[key][1]) != "re-tuned" for key in keys)
+    lines = ["", "### Baselines tuned on other beds" if on_beds else "### Baselines of another tuning", "",
+             "The tuned baselines of a run beside are played again with the parameters of another tuned file "
+             "(`sls-benchmark evaluate --tuned TUNED_DIR`; `agents/tuned/train-bank`: every baseline tuned by its "
+             "own procedure on the validation seeds, each seed on the bed bank's train bed it picks), on the same "
+             "test episodes and beds; each is named by what it was tuned on. Each against itself with the shipped "
+             "tuning, paired on those episodes:", "", difference_table(gains), ""]
     if claims:
         lines += ["Every agent of both runs (learned ones as trained, on the shipped tuning) against the re-tuned "
                   "baseline of the best validation score (on the re-tuning's validation episodes, not these):", "",

@@ -18,7 +18,6 @@ from sls_env.dem.bed_bank import bed_name
 
 from ..common.atomic import write_text_atomically
 from ..common.names import CONSTANT_REFERENCE, PRIVILEGED_REFERENCE
-from ..controllers.tuned import load_tuned, tuned_file_name
 from .arguments import warn
 from .cells import RunFolder, file_digest
 from .distribution import task_ranges
@@ -144,19 +143,19 @@ def _csv_value(value):
 
 
 def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None, baselines=None, progress=True,
-                  command=None, executor=None, beds=(), tuned_dir=None):
+                  command=None, executor=None, beds=(), tuned=None):
     """Run every cell (each baseline, each learned agent × training seed) with
     ``executor`` (default: in this process), keeping each cell's record under ``out`` as
     it finishes and skipping those an earlier run finished; then write
     ``out/results.csv`` and ``out/benchmark.json``. With ``beds`` (bed files), each
-    episode plays the one its seed picks; with ``tuned_dir``, the baselines are those of its
-    tuned file (:func:`sls_agents.controllers.tuned.load_tuned`). Returns ``(rows, failures)``, the failed cells'
-    outcomes by cell key."""
+    episode plays the one its seed picks; with ``tuned`` (a
+    :class:`~sls_agents.controllers.tuned.TunedFile`), the baselines are those it tunes.
+    Returns ``(rows, failures)``, the failed cells' outcomes by cell key."""
     commit = _commit()  # before the work: a colleague's commit during a long run is not what ran
     baselines = load_baselines() if baselines is None else baselines
     models = committed_models(env_id, difficulty) if models is None else models
     entries, missing = plan_entries(names, baselines, models)
-    cells = plan_cells(entries, env_id, difficulty, split, seeds, beds, tuned_dir)
+    cells = plan_cells(entries, env_id, difficulty, split, seeds, beds, tuned)
     executor = executor or InProcess()
     records, failures = run_sweep(cells, out, executor, progress=progress, announce=announce)
     rows, meta, skipped = collect(entries, cells, records, failures, out, seeds)
@@ -179,8 +178,8 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
     }
     if beds:  # a run on the env's own bed records no beds, as before they could be given
         header["beds"] = [{"name": bed_name(path), "sha256": file_digest(path)} for path in beds]
-    if tuned_dir is not None:  # and one of the shipped tuning records none
-        header["tuned"] = tuned_record(env_id, difficulty, tuned_dir)
+    if tuned is not None:  # and one of the shipped tuning records none
+        header["tuned"] = tuned_record(tuned)
     path = write_results(out, rows, header)
     print(f"wrote {path} ({len(rows)} rows) and {Path(out) / 'benchmark.json'}")
     if failures:
@@ -190,16 +189,17 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
     return rows, failures
 
 
-def tuned_record(env_id, difficulty, tuned_dir):
-    """What a run of baselines tuned as in ``tuned_dir`` records of that tuning: the
-    file, its digest, and each baseline's validation score and the beds it was tuned on
-    (empty: the env's own), which the report chooses its reference by and names."""
-    path = Path(tuned_dir) / tuned_file_name(env_id, difficulty)
-    baselines = load_tuned(env_id, difficulty, tuned_dir).get("baselines", {})
-    return {"file": str(path), "sha256": file_digest(path),
+def tuned_record(tuned):
+    """What a run of the baselines of ``tuned`` (a :class:`~sls_agents.controllers.tuned.TunedFile`)
+    records of that tuning: the file, its digest, and each validated baseline's validation
+    score and the beds it was tuned on (empty: the env's own), which the report chooses its
+    reference by and names."""
+    baselines = tuned.table.get("baselines", {})
+    return {"file": tuned.shown, "sha256": tuned.sha256,
             "baselines": {name: {"validation_score": float(record["validation"]["score"]),
                                  "beds": list(record["validation"].get("beds", []))}
-                          for name, record in baselines.items()}}
+                          for name, record in baselines.items()
+                          if isinstance(record, dict) and "score" in record.get("validation", {})}}
 
 
 def _commit():

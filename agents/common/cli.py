@@ -60,6 +60,17 @@ def sls_env_ids():
     return sorted(name for name in gym.registry if name.startswith("sls_env/"))
 
 
+def takes_bed(env_id):
+    """Whether ``env_id``'s envs stand on a bed of the user's (a ``bed_path``): LayerScan-v1, -v2."""
+    import inspect
+
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    spec = gym.spec(env_id)
+    return "bed_path" in inspect.signature(load_env_creator(spec.vector_entry_point or spec.entry_point)).parameters
+
+
 def check_env_id(env_id, flag="--env-id"):
     """``env_id`` is a registered sls_env id, else a ValueError naming the allowed ones."""
     known = sls_env_ids()

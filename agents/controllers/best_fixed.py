@@ -102,8 +102,8 @@ def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, mem
 
 def tuning_record(parameters, procedure, scores, candidate, started_s, env_kwargs, beds=()):
     """What a tuned file keeps of one baseline (:mod:`sls_agents.controllers.tuned`); a
-    baseline tuned on ``beds`` records their names, in the order seeds pick them."""
-    played = {"beds": [bed_name(bed) for bed in beds]} if beds else {}
+    baseline tuned on ``beds`` records the names of those its seeds played."""
+    played = {"beds": [bed_name(bed) for bed, _ in seed_groups(scores.seeds, beds)]} if beds else {}
     return {
         "parameters": parameters,
         "procedure": procedure,

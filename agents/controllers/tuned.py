@@ -21,7 +21,9 @@ defaults, both write into ``./runs/tuned``, so that tuning never changes an inst
 or dirties a checkout (``runs/`` is git-ignored).
 """
 
+import hashlib
 import json
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -37,9 +39,10 @@ TUNED_FOLDER = "tuned"
 DEFAULT_TUNING_OUT = "runs/tuned"
 """Where re-tuning writes unless told otherwise."""
 
-BANK_TUNED_FOLDER = "tuned/train-bank"
-"""The shipped tuned files' folder inside the package for baselines tuned on the bank's
-train beds (``tune_baselines(..., bed_bank="train")``) rather than the env's own bed."""
+BANK_FOLDER = "train-bank"
+"""The subfolder of tuned files (the shipped :data:`TUNED_FOLDER`'s, and re-tuning's
+default) for baselines tuned on the bed bank's train beds
+(``tune_baselines(..., bed_bank="train")``) rather than the env's own bed."""
 
 def tuned_file_name(env_id, difficulty):
     """``<EnvName>-<difficulty>.json``, e.g. ``ScanTrack-v1-hard.json``."""
@@ -68,12 +71,54 @@ def load_tuned(env_id, difficulty, directory=None):
     source, shown = _tuned_source(env_id, difficulty, directory)
     if not source.is_file():
         raise ValueError(f"no tuned parameters for {env_id!r} at difficulty {difficulty!r}: {shown} does not exist; "
-                         f"tune them with: {tuning_command(env_id, difficulty)}")
-    table = json.loads(source.read_text())
+                         f"tune them with: {_retuning(env_id, difficulty, directory)}")
+    return check_tuned_table(json.loads(source.read_text()), env_id, difficulty, shown, directory)
+
+
+@dataclass(frozen=True)
+class TunedFile:
+    """A task × difficulty's tuned file as read once, so that what is played, identified
+    and recorded of it is the same bytes: where it was read, and its content."""
+
+    shown: str
+    data: bytes
+
+    @classmethod
+    def read(cls, env_id, difficulty, directory):
+        """The tuned file of ``env_id`` at ``difficulty`` in ``directory``; a ValueError as
+        :func:`load_tuned`'s where there is none or it is another task's."""
+        path = Path(directory) / tuned_file_name(env_id, difficulty)
+        if not path.is_file():
+            load_tuned(env_id, difficulty, directory)  # raises, naming the file and the command that writes it
+        data = path.read_bytes()
+        try:
+            table = json.loads(data)
+        except ValueError as error:
+            raise ValueError(f"{path} is not a tuned file (not JSON: {error})") from None
+        check_tuned_table(table, env_id, difficulty, str(path), directory)
+        return cls(str(path), data)
+
+    @property
+    def table(self):
+        return json.loads(self.data)
+
+    @property
+    def sha256(self):
+        return hashlib.sha256(self.data).hexdigest()
+
+
+def check_tuned_table(table, env_id, difficulty, shown, directory=None):
+    """``table`` (a tuned file's content, read from ``shown``) is of ``env_id`` at
+    ``difficulty``, else a ValueError naming what it holds; returns it."""
     if table.get("env_id") != env_id or table.get("difficulty") != difficulty:
         raise ValueError(f"{shown} holds env_id {table.get('env_id')!r} at difficulty {table.get('difficulty')!r}, "
-                         f"not {env_id!r} at {difficulty!r}; re-tune with: {tuning_command(env_id, difficulty)}")
+                         f"not {env_id!r} at {difficulty!r}; re-tune with: {_retuning(env_id, difficulty, directory)}")
     return table
+
+
+def _retuning(env_id, difficulty, directory):
+    """The command that writes the tuned file where it was looked for."""
+    return tuning_command(env_id, difficulty) if directory is None else tuning_command(env_id, difficulty, directory)
 
 
 def validation_scores(env_id, difficulty, directory=None):
@@ -92,7 +137,8 @@ def tuned_parameters(env_id, difficulty, baseline, directory=None):
     if entry is None:
         _, shown = _tuned_source(env_id, difficulty, directory)
         raise ValueError(f"{shown} has no tuned parameters for baseline {baseline!r} (it has "
-                         f"{sorted(table.get('baselines', {}))}); tune them with: {tuning_command(env_id, difficulty)}")
+                         f"{sorted(table.get('baselines', {}))}); tune them with: "
+                         f"{_retuning(env_id, difficulty, directory)}")
     return entry["parameters"]
 
 
@@ -105,6 +151,15 @@ def update_tuned_file(directory, env_id, difficulty, records, refresh=None):
     if table and (table.get("env_id"), table.get("difficulty")) != (env_id, difficulty):
         raise ValueError(f"{path} holds env_id {table.get('env_id')!r} at difficulty {table.get('difficulty')!r}, "
                          f"not {env_id!r} at {difficulty!r}")
+    for name, record in records.items():
+        beds = record.get("validation", {}).get("beds", [])
+        other = {kept: entry for kept, entry in table.get("baselines", {}).items()
+                 if kept not in records and entry.get("validation", {}).get("beds", []) != beds}
+        if other:
+            kept = next(iter(other))
+            raise ValueError(f"{path} holds {kept!r} tuned on beds {other[kept]['validation'].get('beds', [])} (none: "
+                             f"the env's own bed), and {name!r} was tuned on {beds}: one tuned file holds one kind of "
+                             "tuning; write into another folder")
     baselines = {**table.get("baselines", {}), **records}
     table = {"env_id": env_id, "difficulty": difficulty, "split": "train", "objective": OBJECTIVE,
              "refresh": refresh or tuning_command(env_id, difficulty),
