@@ -14,12 +14,19 @@ from .run import physical_score
 
 def agent_order(rows):
     """The agents of ``rows`` in the benchmark's order: the non-learned ones as listed in
-    :data:`BASELINE_NAMES`, then the learned ones by name."""
+    :data:`BASELINE_NAMES`, then the learned ones by name. A baseline of another tuning,
+    ``<name> (<what it was tuned on>)`` (:mod:`.retuned`), follows the shipped ones, in
+    their order."""
     first = {}
     for row in rows:
         first.setdefault(row["agent"], row)
     order = {name: index for index, name in enumerate(BASELINE_NAMES)}
-    return sorted(first, key=lambda name: (first[name]["learned"], order.get(name, len(order)), name))
+
+    def place(name):
+        base, _, tuning = name.partition(" (")
+        return first[name]["learned"], bool(tuning), order.get(base, len(order)), name
+
+    return sorted(first, key=place)
 
 
 def episode_values(agent_rows, metric, seeds):
