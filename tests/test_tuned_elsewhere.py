@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sls_agents.benchmark.cli import main
-from sls_agents.benchmark.retuned import retuned_claims, retuning_gains, tuning_label
+from sls_agents.benchmark.retuned import learned_against_each, retuned_claims, retuning_gains, tuning_label
 from sls_agents.common.rollouts import make_batch_env, run_episodes
 from sls_agents.controllers.best_fixed import physical_score, score_candidates, tune_best_constant
 from sls_agents.controllers.tuned import tuned_file_name, update_tuned_file
@@ -240,6 +240,10 @@ def test_the_reference_is_the_retuned_baseline_of_the_best_validation_score_not_
     assert by_agent["ppo"] == pytest.approx((0.01, 0.01, 0.01), abs=1e-12)
     assert by_agent["pid"] == pytest.approx((-0.02, -0.02, -0.02), abs=1e-12)
     assert by_agent["open-loop-cem (re-tuned)"] == pytest.approx((0.005, 0.005, 0.005), abs=1e-12)
+    against_each = learned_against_each(shipped, retuned, "ppo", label, resamples=2000)
+    assert [(difference.agent, difference.against) for difference in against_each] == [
+        ("ppo", "pid (re-tuned)"), ("ppo", "open-loop-cem (re-tuned)")]
+    assert against_each[1].interval == pytest.approx((0.005, 0.005, 0.005), abs=1e-12)
     gains = {difference.agent: difference.interval for difference in retuning_gains(shipped, retuned, label, 2000)}
     assert sorted(gains) == ["open-loop-cem (re-tuned)", "pid (re-tuned)"]
     assert gains["pid (re-tuned)"] == pytest.approx((0.02, 0.02, 0.02), abs=1e-12)

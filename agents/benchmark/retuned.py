@@ -89,15 +89,27 @@ def retuned_claims(paired_rows, retuned_header, retuned_rows, label, resamples=B
     return reference, paired_differences(rows, reference, resamples=resamples)
 
 
-def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, resamples=BOOTSTRAP_RESAMPLES):
+def learned_against_each(paired_rows, retuned_rows, learned, label, resamples=BOOTSTRAP_RESAMPLES):
+    """``[Difference]``: the learned agent ``learned`` of the run beside against every
+    re-tuned baseline in turn, none chosen, so that no choice of reference on these
+    episodes stands between the reader and the claim."""
+    rows = paired_rows + renamed(retuned_rows, label)
+    return [next(difference for difference in paired_differences(rows, f"{name} ({label})", resamples=resamples)
+                 if difference.agent == learned)
+            for name in agent_order(retuned_rows)]
+
+
+def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best_learned=None,
+                    resamples=BOOTSTRAP_RESAMPLES):
     """The report's lines on each re-tuned run of ``runs_retuned`` beside the run of the
     same episodes (``runs_on_beds`` where it plays other beds, else ``runs``);
     ``source(directory, header, what)`` writes a run's source line, ``where(directory)``
-    a run's folder as the page links it. Empty without re-tuned runs."""
+    a run's folder as the page links it, ``best_learned`` names each task × difficulty's
+    best learned agent (None where it has none). Empty without re-tuned runs."""
     keys = [key for key in order if key in runs_retuned]
     if not keys:
         return []
-    gains, claims, sources = [], [], []
+    gains, claims, against_each, sources = [], [], [], []
     for key in keys:
         task, difficulty = key[0].split("/")[-1], key[1]
         directory, header, rows = runs_retuned[key]
@@ -107,6 +119,10 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, resa
         reference, differences = retuned_claims(paired[2], header, rows, label, resamples)
         if reference:
             claims.append((task, difficulty, "all test episodes", differences))
+        learned = (best_learned or {}).get(key)
+        if learned and any(row["agent"] == learned for row in paired[2]):
+            against_each.append((task, difficulty, "all test episodes",
+                                 learned_against_each(paired[2], rows, learned, label, resamples)))
         beds = header.get("beds")
         on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
         sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
@@ -122,4 +138,7 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, resa
         lines += ["Every agent of both runs (learned ones as trained, on the shipped tuning) against the re-tuned "
                   "baseline of the best validation score (on the re-tuning's validation episodes, not these):", "",
                   difference_table(claims), ""]
+    if against_each:
+        lines += ["The best learned agent against every re-tuned baseline in turn:", "", difference_table(against_each),
+                  ""]
     return lines + sources
