@@ -511,7 +511,9 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     lines += retuned_section(order, runs, runs_on_beds, runs_retuned,
                              lambda directory, header, what: _run_source(directory, header, out, what),
                              lambda directory: _relative(directory, out),
-                             {key: analyses[key][2] for key in analyses}, resamples)
+                             {key: analyses[key][2] for key in analyses},
+                             lambda rows, reference, learned: severity_statement(rows, reference, learned, resamples),
+                             resamples)
     severity_entries = [(key[0].split("/")[-1], key[1], analyses[key][0]) for key in order
                         if recorded_severity(runs[key][2])]
     if severity_entries:

@@ -99,17 +99,19 @@ def learned_against_each(paired_rows, retuned_rows, learned, label, resamples=BO
             for name in agent_order(retuned_rows)]
 
 
-def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best_learned=None,
+def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best_learned=None, severity=None,
                     resamples=BOOTSTRAP_RESAMPLES):
     """The report's lines on each re-tuned run of ``runs_retuned`` beside the run of the
     same episodes (``runs_on_beds`` where it plays other beds, else ``runs``);
     ``source(directory, header, what)`` writes a run's source line, ``where(directory)``
     a run's folder as the page links it, ``best_learned`` names each task × difficulty's
-    best learned agent (None where it has none). Empty without re-tuned runs."""
+    best learned agent (None where it has none), ``severity(rows, reference, learned)``
+    says how the learned agent's overheating compares with the reference's. Empty without
+    re-tuned runs."""
     keys = [key for key in order if key in runs_retuned]
     if not keys:
         return []
-    gains, claims, against_each, sources = [], [], [], []
+    gains, claims, against_each, severities, sources = [], [], [], [], []
     for key in keys:
         task, difficulty = key[0].split("/")[-1], key[1]
         directory, header, rows = runs_retuned[key]
@@ -123,6 +125,9 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
         if learned and any(row["agent"] == learned for row in paired[2]):
             against_each.append((task, difficulty, "all test episodes",
                                  learned_against_each(paired[2], rows, learned, label, resamples)))
+            statement = severity(paired[2] + renamed(rows, label), reference, learned) if severity and reference else ""
+            if statement:
+                severities.append(f"- {task} {difficulty}: {statement}")
         beds = header.get("beds")
         on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
         sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
@@ -141,4 +146,6 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
     if against_each:
         lines += ["The best learned agent against every re-tuned baseline in turn:", "", difference_table(against_each),
                   ""]
+    if severities:
+        lines += [*severities, ""]
     return lines + sources
