@@ -65,12 +65,17 @@ def test_one_tuned_file_holds_one_kind_of_tuning(tmp_path):
     own = {"parameters": {"power_w": 12.0}, "validation": {"score": 0.6}}
     banked = {"parameters": {"power_w": 13.0}, "validation": {"score": 0.6, "beds": ["process_bed_2031"]}}
     update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"best-constant": own})
-    with pytest.raises(ValueError, match=r"holds 'best-constant' tuned on beds \[\].*'pid' was tuned on "
-                                         r"\['process_bed_2031'\]: one tuned file holds one kind of tuning"):
+    update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"feedforward": own})  # the same kind: kept beside it
+    with pytest.raises(ValueError, match=r"holds 'best-constant' tuned on the env's own bed, and 'pid' was tuned on "
+                                         r"the beds process_bed_2031: one tuned file holds one kind of tuning"):
         update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"pid": banked})
-    # a baseline re-tuned on beds replaces its own entry
-    update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"best-constant": banked})
-    update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"pid": banked})
+    # re-tuned on beds, every baseline replaces its own entry; then a tuning on other
+    # beds of the bank (fewer seeds, fewer beds) is the same kind
+    update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"best-constant": banked, "feedforward": banked})
+    two_beds = {**banked, "validation": {"score": 0.6, "beds": ["process_bed_2031", "process_bed_2032"]}}
+    update_tuned_file(tmp_path, ENV_ID, DIFFICULTY, {"pid": two_beds})
+    table = json.loads((tmp_path / tuned_file_name(ENV_ID, DIFFICULTY)).read_text())
+    assert list(table["baselines"]) == ["best-constant", "feedforward", "pid"]
 
 
 def test_a_bank_tuning_of_an_env_that_plays_only_its_own_bed_is_refused_naming_bed_bank(tmp_path):
@@ -138,7 +143,8 @@ def test_a_run_of_another_tuning_plays_its_parameters_and_records_the_file(runs,
     assert scores(retuned, "best-constant") == scores(shipped, "best-constant")
     assert scores(retuned, "pid") != scores(shipped, "pid")
     tuned = header["tuned"]
-    assert tuned["file"] == str(tuned_dir / tuned_file_name(ENV_ID, DIFFICULTY))
+    # a file outside the working folder is recorded by its name alone, naming no folder of this machine
+    assert tuned["file"] == tuned_file_name(ENV_ID, DIFFICULTY)
     assert tuned["baselines"]["pid"]["beds"] == [bed_name(bed) for bed in bank_bed_paths("train")]
     assert tuned["baselines"]["pid"]["validation_score"] == pytest.approx(0.6845, abs=1e-4)
 

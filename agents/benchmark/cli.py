@@ -340,11 +340,12 @@ def check_tuned(args, models, baselines):
         raise UsageError(f"--tuned evaluates tuned baselines only ({', '.join(TUNED_BASELINES)}), but --agents names "
                          f"{', '.join(untuned)}, which tune nothing")
     tuned_here = {name: builder for name, builder in baselines.items() if name in TUNED_BASELINES}
-    missing = [name for name in (asked or tuned_here) if name in tuned_here and name not in tuned.table["baselines"]]
+    tunes = tuned.table.get("baselines") or {}
+    missing = [name for name in (asked or tuned_here) if name in tuned_here and name not in tunes]
     if missing:
         raise UsageError(f"--tuned: {tuned.shown} tunes no {', '.join(missing)} (it tunes "
-                         f"{', '.join(tuned.table['baselines']) or 'nothing'}); leave them out with --without or "
-                         "--agents, or tune them into it")
+                         f"{', '.join(tunes) or 'nothing'}); leave them out with --without or --agents, or tune them "
+                         "into it")
     try:
         shipped = TunedFile.read(args.env_id, args.difficulty, resources.files("sls_agents").joinpath(TUNED_FOLDER))
     except ValueError:

@@ -133,12 +133,13 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
         sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
                        f"`{header['tuned']['file']}`; beside run `{where(paired[0])}`.")
     on_beds = all(tuning_label(runs_retuned[key][1]) != "re-tuned" for key in keys)
+    how = ("; `agents/tuned/train-bank`: every baseline tuned by its own procedure on the validation seeds, each "
+           "seed on the bed bank's train bed it picks" if on_beds else "")
     lines = ["", "### Baselines tuned on other beds" if on_beds else "### Baselines of another tuning", "",
              "The tuned baselines of a run beside are played again with the parameters of another tuned file "
-             "(`sls-benchmark evaluate --tuned TUNED_DIR`; `agents/tuned/train-bank`: every baseline tuned by its "
-             "own procedure on the validation seeds, each seed on the bed bank's train bed it picks), on the same "
-             "test episodes and beds; each is named by what it was tuned on. Each against itself with the shipped "
-             "tuning, paired on those episodes:", "", difference_table(gains), ""]
+             f"(`sls-benchmark evaluate --tuned TUNED_DIR`{how}), on the same test episodes and beds; each is named "
+             "by what it was tuned on. Each against itself with the shipped tuning, paired on those episodes:", "",
+             difference_table(gains), ""]
     if claims:
         lines += ["Every agent of both runs (learned ones as trained, on the shipped tuning) against the re-tuned "
                   "baseline of the best validation score (on the re-tuning's validation episodes, not these):", "",

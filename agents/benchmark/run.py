@@ -195,11 +195,22 @@ def tuned_record(tuned):
     score and the beds it was tuned on (empty: the env's own), which the report chooses its
     reference by and names."""
     baselines = tuned.table.get("baselines", {})
-    return {"file": tuned.shown, "sha256": tuned.sha256,
+    return {"file": _shown(tuned.shown), "sha256": tuned.sha256,
             "baselines": {name: {"validation_score": float(record["validation"]["score"]),
                                  "beds": list(record["validation"].get("beds", []))}
                           for name, record in baselines.items()
                           if isinstance(record, dict) and "score" in record.get("validation", {})}}
+
+
+def _shown(path):
+    """``path`` as a run records it: relative to the working folder where it lies under it
+    (a checkout's ``agents/tuned/train-bank/…``), else its file name alone, so that a
+    record names no folder of the machine it ran on."""
+    path = Path(path)
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.name
 
 
 def _commit():

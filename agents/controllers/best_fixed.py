@@ -81,22 +81,29 @@ def score_candidates(make_agent, candidates, env_id, seeds, env_kwargs=None, mem
     groups = seed_groups(seeds, beds)
     per_batch = max(1, members_per_batch // max(len(indices) for _, indices in groups))
     parts = {key: np.zeros((len(candidates), len(seeds))) for key in ("score", "sintered", "degraded", "returns")}
-    envs = {}
-    for start in range(0, len(candidates), per_batch):
-        chunk = candidates[start:start + per_batch]
-        rows = slice(start, start + len(chunk))
-        for bed, indices in groups:
-            group_seeds = [seeds[index] for index in indices]
-            members = [candidate for candidate in chunk for _ in group_seeds]
-            env = envs.get(bed)
-            if env is None or env.num_envs != len(members):
-                bed_kwargs = {} if bed is None else {"bed_path": str(bed)}
-                env = envs[bed] = make_batch_env(env_id, len(members), **(env_kwargs or {}), **bed_kwargs)
-            records = run_episodes(make_agent(members, env), env_id, group_seeds * len(chunk), env=env)
-            shape = (len(chunk), len(group_seeds))
-            for key, values in (("score", physical_score(records)), ("sintered", records.sintered_without_degradation),
-                                ("degraded", records.degraded_per_target), ("returns", records.returns)):
-                parts[key][rows, indices] = values.reshape(shape)
+    envs = {}  # one batched env per bed, rebuilt only for the last chunk's smaller batch
+    try:
+        for start in range(0, len(candidates), per_batch):
+            chunk = candidates[start:start + per_batch]
+            rows = slice(start, start + len(chunk))
+            for bed, indices in groups:
+                group_seeds = [seeds[index] for index in indices]
+                members = [candidate for candidate in chunk for _ in group_seeds]
+                env = envs.get(bed)
+                if env is None or env.num_envs != len(members):
+                    if env is not None:
+                        env.close()
+                    bed_kwargs = {} if bed is None else {"bed_path": str(bed)}
+                    env = envs[bed] = make_batch_env(env_id, len(members), **(env_kwargs or {}), **bed_kwargs)
+                records = run_episodes(make_agent(members, env), env_id, group_seeds * len(chunk), env=env)
+                shape = (len(chunk), len(group_seeds))
+                for key, values in (("score", physical_score(records)),
+                                    ("sintered", records.sintered_without_degradation),
+                                    ("degraded", records.degraded_per_target), ("returns", records.returns)):
+                    parts[key][rows, indices] = values.reshape(shape)
+    finally:
+        for env in envs.values():
+            env.close()
     return CandidateScores(*(parts[key] for key in ("score", "sintered", "degraded", "returns")), seeds)
 
 

@@ -117,8 +117,12 @@ def check_tuned_table(table, env_id, difficulty, shown, directory=None):
 
 
 def _retuning(env_id, difficulty, directory):
-    """The command that writes the tuned file where it was looked for."""
-    return tuning_command(env_id, difficulty) if directory is None else tuning_command(env_id, difficulty, directory)
+    """The command that writes the tuned file where it was looked for: on the bank's train
+    beds into a folder named for them (:data:`BANK_FOLDER`)."""
+    if directory is None:
+        return tuning_command(env_id, difficulty)
+    bank = "train" if Path(directory).name == BANK_FOLDER else None
+    return tuning_command(env_id, difficulty, directory, bed_bank=bank)
 
 
 def validation_scores(env_id, difficulty, directory=None):
@@ -151,15 +155,19 @@ def update_tuned_file(directory, env_id, difficulty, records, refresh=None):
     if table and (table.get("env_id"), table.get("difficulty")) != (env_id, difficulty):
         raise ValueError(f"{path} holds env_id {table.get('env_id')!r} at difficulty {table.get('difficulty')!r}, "
                          f"not {env_id!r} at {difficulty!r}")
-    for name, record in records.items():
+    def kind(record):
         beds = record.get("validation", {}).get("beds", [])
-        other = {kept: entry for kept, entry in table.get("baselines", {}).items()
-                 if kept not in records and entry.get("validation", {}).get("beds", []) != beds}
+        return f"on the beds {', '.join(beds)}" if beds else "on the env's own bed"
+
+    for name, record in records.items():
+        # one kind: tuned on the env's own bed, or on other beds (however many its seeds played)
+        other = [kept for kept, entry in table.get("baselines", {}).items()
+                 if kept not in records and bool(entry.get("validation", {}).get("beds")) !=
+                 bool(record.get("validation", {}).get("beds"))]
         if other:
-            kept = next(iter(other))
-            raise ValueError(f"{path} holds {kept!r} tuned on beds {other[kept]['validation'].get('beds', [])} (none: "
-                             f"the env's own bed), and {name!r} was tuned on {beds}: one tuned file holds one kind of "
-                             "tuning; write into another folder")
+            kept = table["baselines"][other[0]]
+            raise ValueError(f"{path} holds {other[0]!r} tuned {kind(kept)}, and {name!r} was tuned {kind(record)}: "
+                             "one tuned file holds one kind of tuning; write into another folder")
     baselines = {**table.get("baselines", {}), **records}
     table = {"env_id": env_id, "difficulty": difficulty, "split": "train", "objective": OBJECTIVE,
              "refresh": refresh or tuning_command(env_id, difficulty),
