@@ -68,6 +68,7 @@ from .executors import InProcess, OnRay
 from .models import MODELS_ROOT, committed_models
 from .plan import check_agent_names, check_hyperparams, check_train_args, load_baselines, plan_training
 from .report import build_report, report_figures_dir
+from .retrained import ModelsFolder
 from .run import run_benchmark
 
 DEFAULT_REPORT = Path("runs/benchmark/benchmark.md")
@@ -153,13 +154,20 @@ def build_parser():
         f"at {CONSTANT_REFERENCE}'s mean and 1 at {PRIVILEGED_REFERENCE}'s mean of s = sintered_without_degradation "
         "− degraded_per_target; it is empty when either is missing. Nothing is trained.")
     task_arguments(evaluate)
-    evaluate.add_argument("--tuned", type=Path, metavar="TUNED_DIR",
+    elsewhere = evaluate.add_mutually_exclusive_group()
+    elsewhere.add_argument("--tuned", type=Path, metavar="TUNED_DIR",
                           help="play the tuned baselines with the parameters of TUNED_DIR/<EnvName>-<difficulty>.json "
                           "instead of the shipped tuned file: e.g. the package's tuned/train-bank folder "
                           "(agents/tuned/train-bank in a checkout; tuned on the bed bank's train beds) or a "
                           "re-tuning's runs/tuned. Only the tuned baselines are evaluated: the MPCs tune nothing, and "
                           "a learned residual was trained on the shipped tuning's base (default: the shipped tuned "
                           "files)")
+    elsewhere.add_argument("--models", type=Path, metavar="MODELS_DIR",
+                           help="play the learned agents of MODELS_DIR/<EnvName>/<difficulty>/<algo>/seed<k>.zip, each "
+                           "with the seed<k>.run.json its training wrote, instead of the committed models: e.g. the "
+                           "package's models/train-bank folder (agents/models/train-bank in a checkout; trained on the "
+                           "bed bank's train beds). Only those learned agents are evaluated: the baselines play as "
+                           "they do without it (default: the committed models)")
 
     run = commands.add_parser(
         "run", help="train the learned agents that are missing, then evaluate",
@@ -249,6 +257,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         baselines = {name: builder for name, builder in baselines.items() if name not in args.without}
         if args.command == "evaluate":
             models = committed_models(args.env_id, args.difficulty, args.models_root)
+            if args.models is not None:
+                models, baselines, args.trained = check_models(args, baselines)
             check_agent_names(args.agents, baselines, models)
             if args.tuned is not None:
                 models, baselines, args.tuned_file = check_tuned(args, models, baselines)
@@ -280,7 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _, failures = run_benchmark(args.env_id, args.difficulty, args.split, seeds, args.out, names=args.agents,
                                         models=models, baselines=baselines, progress=not args.no_progress,
                                         command=command, executor=executor, beds=args.beds,
-                                        tuned=getattr(args, "tuned_file", None))
+                                        tuned=getattr(args, "tuned_file", None),
+                                        trained=getattr(args, "trained", None))
     except (KeyboardInterrupt, SystemError) as error:
         if not is_interrupt(error):  # numba raises an interrupt inside a kernel as a SystemError
             raise
@@ -313,6 +324,9 @@ def run_settings(args):
         settings["beds"] = [[bed_name(path), file_digest(path)] for path in args.beds]
     if getattr(args, "tuned_file", None) is not None:  # and one of the shipped tuning
         settings["tuned"] = args.tuned_file.sha256
+    if getattr(args, "trained", None) is not None:  # and one of the committed models
+        settings["models"] = {algo: {str(seed): file_digest(path) for seed, path in seeds.items()}
+                              for algo, seeds in args.trained.models.items()}
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
                         train_args=args.train_args,
@@ -353,6 +367,39 @@ def check_tuned(args, models, baselines):
     if shipped is not None and shipped.data == tuned.data:
         warn(f"--tuned: {tuned.shown} is the shipped tuned file itself; its baselines play as they do without --tuned")
     return {}, tuned_here, tuned
+
+
+def check_models(args, baselines):
+    """``--models MODELS_DIR`` holds models of the task × difficulty, each with a run record
+    of a training on it, and no baseline is asked for; returns ``(models, baselines,
+    trained)`` to evaluate: those models, no baselines, the
+    :class:`~sls_agents.benchmark.retrained.ModelsFolder`. Else a UsageError naming what is
+    wrong."""
+    folder = args.models
+    if not folder.is_dir():
+        raise UsageError(f"--models {str(folder)!r} is not a directory")
+    models = committed_models(args.env_id, args.difficulty, folder)
+    where = folder / args.env_id.split("/")[-1] / args.difficulty
+    if not models:
+        raise UsageError(f"--models: {str(folder)!r} holds no model of {args.env_id} {args.difficulty} (they lie at "
+                         f"{str(where)}/<algo>/seed<k>.zip)")
+    asked = set(args.agents or ())
+    named = sorted(asked & (set(baselines) | set(BASELINE_NAMES)))
+    if named:
+        raise UsageError(f"--models evaluates the learned agents of {str(folder)!r} only (the baselines play as "
+                         f"they do without it), but --agents names the baseline(s) {', '.join(named)}")
+    models = {algo: seeds for algo, seeds in models.items() if not asked or algo in asked}
+    if not models:
+        raise UsageError(f"--models: {str(where)!r} holds none of the agents --agents names ({', '.join(sorted(asked))}"
+                         f"); it holds {', '.join(committed_models(args.env_id, args.difficulty, folder))}")
+    try:
+        trained = ModelsFolder.read(folder, args.env_id, args.difficulty, models)
+    except ValueError as error:
+        raise UsageError(f"--models: {error}") from None
+    if folder.resolve() == Path(args.models_root).resolve():
+        warn(f"--models: {str(folder)!r} is the committed models' folder itself; its agents play as they do without "
+             "--models")
+    return models, {}, trained
 
 
 def check_beds(env_id, beds, flag="--beds"):

@@ -34,6 +34,7 @@ from .claims import (
 )
 from .distribution import split_by_distribution
 from .inputs import FEW_EPISODES, episodes_per_seed, read_run
+from .retrained import check_retrained, retrained_section
 from .retuned import check_retuned, retuned_section
 
 FEEDBACK_THRESHOLD = 0.80
@@ -390,20 +391,22 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     """Write the markdown report and its figures; returns the markdown text."""
     out = Path(out)
     figures_dir = report_figures_dir(out, figures_dir)
-    runs, runs_on_beds, runs_retuned = {}, {}, {}
+    runs, runs_on_beds, runs_retuned, runs_retrained = {}, {}, {}, {}
     for directory in run_dirs:
         header, rows = read_run(directory)
         key = (header.get("env_id"), header.get("difficulty"))
         if header.get("tuned"):
             held, kind = runs_retuned, " of another tuning"
+        elif header.get("models"):
+            held, kind = runs_retrained, " from another models folder"
         elif header.get("beds"):
             held, kind = runs_on_beds, " on other beds"
         else:
             held, kind = runs, ""
         if key in held:
             raise UsageError(f"runs {str(held[key][0])!r} and {str(directory)!r} both hold {key[0]} {key[1]}{kind}; "
-                             "give one run per task × difficulty, at most one more on other beds and one of "
-                             "baselines of another tuning")
+                             "give one run per task × difficulty, at most one more on other beds, one of "
+                             "baselines of another tuning and one of learned agents from another models folder")
         held[key] = (Path(directory), header, rows)
         episodes = episodes_per_seed(header)
         if episodes < FEW_EPISODES:
@@ -421,6 +424,13 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                              "run of the same episodes with the shipped tuning beside it"
                              + (", on the same beds" if header.get("beds") else ""))
         check_retuned(beside[key], runs_retuned[key])
+    for key, (directory, header, _) in runs_retrained.items():
+        beside = runs_on_beds if header.get("beds") else runs
+        if key not in beside:
+            raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s learned agents of another models "
+                             "folder: give the run of the same episodes with the committed models beside it"
+                             + (", on the same beds" if header.get("beds") else ""))
+        check_retrained(beside[key], runs_retrained[key])
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",
@@ -514,6 +524,12 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                              {key: analyses[key][2] for key in analyses},
                              lambda rows, reference, learned: severity_statement(rows, reference, learned, resamples),
                              resamples)
+    lines += retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained,
+                               lambda directory, header, what: _run_source(directory, header, out, what),
+                               lambda directory: _relative(directory, out),
+                               lambda rows, reference, learned: severity_statement(rows, reference, learned,
+                                                                                   resamples),
+                               resamples)
     severity_entries = [(key[0].split("/")[-1], key[1], analyses[key][0]) for key in order
                         if recorded_severity(runs[key][2])]
     if severity_entries:

@@ -143,13 +143,15 @@ def _csv_value(value):
 
 
 def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None, baselines=None, progress=True,
-                  command=None, executor=None, beds=(), tuned=None):
+                  command=None, executor=None, beds=(), tuned=None, trained=None):
     """Run every cell (each baseline, each learned agent × training seed) with
     ``executor`` (default: in this process), keeping each cell's record under ``out`` as
     it finishes and skipping those an earlier run finished; then write
     ``out/results.csv`` and ``out/benchmark.json``. With ``beds`` (bed files), each
     episode plays the one its seed picks; with ``tuned`` (a
-    :class:`~sls_agents.controllers.tuned.TunedFile`), the baselines are those it tunes.
+    :class:`~sls_agents.controllers.tuned.TunedFile`), the baselines are those it tunes;
+    with ``trained`` (a :class:`~sls_agents.benchmark.retrained.ModelsFolder`), ``models``
+    are its models, and the run records what they were trained on.
     Returns ``(rows, failures)``, the failed cells' outcomes by cell key."""
     commit = _commit()  # before the work: a colleague's commit during a long run is not what ran
     baselines = load_baselines() if baselines is None else baselines
@@ -180,6 +182,8 @@ def run_benchmark(env_id, difficulty, split, seeds, out, names=None, models=None
         header["beds"] = [{"name": bed_name(path), "sha256": file_digest(path)} for path in beds]
     if tuned is not None:  # and one of the shipped tuning records none
         header["tuned"] = tuned_record(tuned)
+    if trained is not None:  # and one of the committed models records none
+        header["models"] = trained.record(_shown(trained.folder))
     path = write_results(out, rows, header)
     print(f"wrote {path} ({len(rows)} rows) and {Path(out) / 'benchmark.json'}")
     if failures:
