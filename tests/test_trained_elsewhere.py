@@ -185,3 +185,6 @@ def test_each_retrained_agent_is_set_against_its_committed_self_and_every_baseli
     level = rows_of("ppo", hardness + 0.02, learned=True, training_seeds=(0, 1))
     assert standing(retrained_against_each(beside, level, label, resamples=2000)) == (
         "`ppo (trained on the train beds)` beats 1 of the 2 baselines; not `pid (tuned on the train beds)`.")
+    below = rows_of("ppo", hardness - 0.01, learned=True, training_seeds=(0, 1))
+    assert standing(retrained_against_each(beside, below, label, resamples=2000)) == (
+        "`ppo (trained on the train beds)` beats none of the 2 baselines, no interval above 0.")

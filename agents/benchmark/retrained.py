@@ -156,6 +156,8 @@ def standing(differences):
         unseparated = [difference.against for difference in mine if difference.interval[1] <= 0.0]
         if not unseparated:
             lines.append(f"`{agent}` beats every one of the {len(mine)} baselines, each interval above 0.")
+        elif len(unseparated) == len(mine):
+            lines.append(f"`{agent}` beats none of the {len(mine)} baselines, no interval above 0.")
         else:
             lines.append(f"`{agent}` beats {len(mine) - len(unseparated)} of the {len(mine)} baselines; not "
                          f"{', '.join(f'`{name}`' for name in unseparated)}.")
