@@ -66,11 +66,29 @@ def evaluate(out, *extra, seeds=SEEDS, on_beds=True):
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory, folders):
+def tuned_dir(tmp_path_factory):
+    """The shipped tuned file of LayerScan-v1 easy, said to be tuned on the bank's train beds."""
+    from importlib import resources
+
+    from sls_agents.controllers.tuned import tuned_file_name
+
+    folder = tmp_path_factory.mktemp("tuned")
+    name = tuned_file_name(ENV_ID, DIFFICULTY)
+    table = json.loads(resources.files("sls_agents").joinpath("tuned", name).read_text())
+    for record in table["baselines"].values():
+        record["validation"]["beds"] = TRAIN_BEDS
+    (folder / name).write_text(json.dumps(table))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, folders, tuned_dir):
     root = tmp_path_factory.mktemp("runs")
     beside = ["--models-root", str(folders["committed"]), "--agents", "best-constant", "ppo", *WITHOUT_MPC]
+    retuned = ["--tuned", str(tuned_dir), "--agents", "best-constant", *WITHOUT_MPC]
     return {"own bed": (root / "own-bed", *evaluate(root / "own-bed", *beside, on_beds=False)),
             "beside": (root / "beside", *evaluate(root / "beside", *beside)),
+            "retuned": (root / "retuned", *evaluate(root / "retuned", *retuned)),
             "trained": (root / "trained", *evaluate(root / "trained", "--models", str(folders["trained"])))}
 
 
@@ -97,30 +115,49 @@ def test_a_run_of_another_models_folder_plays_its_models_alone_and_records_their
     ("no record", "seed0.zip' has no run record (seed0.run.json beside it, as sls-train writes run.json): what it "
                   "was trained on is unknown"),
     ("other task", "was trained on sls_env/LayerScan-v1 hard (its run record"),
-    ("mixed beds", "the training seeds of 'ppo' were trained on different beds (seed 0: process_bed_2031, "
-                   "process_bed_2032, process_bed_2033, process_bed_2034; seed 1: the env's own bed): one agent's "
-                   "seeds are one recipe"),
+    ("mixed beds", "its models were trained on different beds (ppo seed 0: process_bed_2031, process_bed_2032, "
+                   "process_bed_2033, process_bed_2034; ppo seed 1: the env's own bed): one models folder holds one "
+                   "kind of training"),
+    ("mixed algos", "(ppo seed 0: process_bed_2031, process_bed_2032, process_bed_2033, process_bed_2034; ppo-stack2 "
+                    "seed 0: the env's own bed)"),
+    ("unfinished", "is of a training that did not finish (its run record"),
+    ("odd bank", "seed0.zip': its bed_bank 'everything' is neither a half of the bank ('test', 'train') nor a list of "
+                 "bed files"),
+    ("test beds", "were trained on process_bed_2027, process_bed_2028, process_bed_2029, process_bed_2030, which this "
+                  "run plays: test episodes are played on beds no agent was trained on"),
+    ("without", "--without leaves out baselines, and --models evaluates learned agents only; give --agents to choose "
+                "among the agents of 'TRAINED', not --without mpc"),
     ("baseline", "--models evaluates the learned agents of 'TRAINED' only (the baselines play as they do without "
                  "it), but --agents names the baseline(s) pid"),
     ("unknown agent", "holds none of the agents --agents names (ppo-lstm); it holds ppo"),
 ])
 def test_a_models_folder_a_run_cannot_play_is_refused_before_any_work(case, needle, folders, tmp_path, capsys):
     trained = folders["trained"]
-    folder = {"missing": tmp_path / "nowhere", "baseline": trained, "unknown agent": trained}.get(case,
-                                                                                               tmp_path / "models")
+    folder = {"missing": tmp_path / "nowhere", "baseline": trained, "unknown agent": trained,
+              "without": trained}.get(case, tmp_path / "models")
     ppo = folder / "LayerScan-v1" / DIFFICULTY / "ppo"
     if case == "empty":
         folder.mkdir()
-    if case in ("no record", "other task", "mixed beds"):
+    own_bed = run_record({"difficulty": DIFFICULTY, "split": "train"})
+    records = {"other task": run_record({"difficulty": "hard", "split": "train"}),
+               "mixed beds": own_bed, "mixed algos": own_bed,
+               "unfinished": {**own_bed, "finished": False},
+               "odd bank": run_record({"difficulty": DIFFICULTY, "split": "train", "bed_bank": "everything"}),
+               "test beds": run_record({"difficulty": DIFFICULTY, "split": "train", "bed_bank": "test"})}
+    if case in ("no record", *records):
         ppo.mkdir(parents=True)
         shutil.copy(trained / "LayerScan-v1" / DIFFICULTY / "ppo" / "seed0.zip", ppo / "seed0.zip")
-    if case == "other task":
-        (ppo / "seed0.run.json").write_text(json.dumps(run_record({"difficulty": "hard", "split": "train"})))
-    if case == "mixed beds":
+    if case in ("mixed beds", "mixed algos"):
+        # seed 0 trained on the train beds, and another model of the folder on the env's own bed
         shutil.copy(trained / "LayerScan-v1" / DIFFICULTY / "ppo" / "seed0.run.json", ppo / "seed0.run.json")
-        shutil.copy(ppo / "seed0.zip", ppo / "seed1.zip")
-        (ppo / "seed1.run.json").write_text(json.dumps(run_record({"difficulty": DIFFICULTY, "split": "train"})))
-    agents = {"baseline": ["--agents", "pid", "ppo"], "unknown agent": ["--agents", "ppo-lstm"]}.get(case, [])
+        other = ppo / "seed1" if case == "mixed beds" else ppo.parent / "ppo-stack2" / "seed0"
+        other.parent.mkdir(exist_ok=True)
+        shutil.copy(ppo / "seed0.zip", other.with_suffix(".zip"))
+        other.with_suffix(".run.json").write_text(json.dumps(records[case]))
+    elif case in records:
+        (ppo / "seed0.run.json").write_text(json.dumps(records[case]))
+    agents = {"baseline": ["--agents", "pid", "ppo"], "unknown agent": ["--agents", "ppo-lstm"],
+              "test beds": ["--bed-bank"], "without": ["--without", "mpc"]}.get(case, [])
     out = tmp_path / "out"
     assert main(["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--out", str(out), "--models",
                  str(folder), *agents]) == 2
@@ -144,12 +181,28 @@ def test_the_report_sets_each_retrained_agent_against_its_committed_self_and_eve
             in capsys.readouterr().err)
     assert main(["report", "--runs", str(runs["own bed"][0]), beside, trained, "--out", str(page_path)]) == 0
     section = page_path.read_text()
-    section = section[section.index("### Learned agents trained on other beds"):]
+    section = section[section.index("### Learned agents trained on other beds"):section.index("## Severity")]
     # the same model as the committed one: the same s on every episode
     assert ("| `ppo (trained on the train beds)` (learned) | `ppo` | 0.0000 [0.0000, 0.0000] | 3 ⚠ | same s on "
             "every episode |") in section
     assert "| `ppo (trained on the train beds)` (learned) | `best-constant` |" in section
     assert "with the models folder `train-bank`; beside run `" in section
+    # a folder other than the shipped one is not described as the shipped one
+    assert "agents/models/train-bank" not in section and "tuned on the train beds" not in section
+    # with the re-tuned baselines of the same episodes beside: against those too, and the
+    # severity against the re-tuned one of the best validation score
+    retuned = str(runs["retuned"][0])
+    assert main(["report", "--runs", str(runs["own bed"][0]), beside, retuned, trained, "--out", str(page_path)]) == 0
+    section = page_path.read_text()
+    section = section[section.index("### Learned agents trained on other beds"):section.index("## Severity")]
+    assert "of the shipped tuning and those tuned on the train beds, none chosen" in section
+    rows = [line for line in section.splitlines() if line.startswith("| LayerScan-v1 | easy |")]
+    assert [line.split(" | ")[4] for line in rows] == ["`ppo`", "`best-constant`",
+                                                       "`best-constant (tuned on the train beds)`"]
+    assert ("Severity of the re-trained agent against the re-tuned baseline of the best validation score, paired on "
+            "the same 3 episodes: `ppo (trained on the train beds)` − `best-constant (tuned on the train beds)` = "
+            in section)
+    assert section.count("; beside run `") == 1 and section.count("` and run `") == 1
 
 
 def test_a_retrained_run_of_other_episodes_is_refused(runs, folders, tmp_path, capsys):
@@ -181,6 +234,17 @@ def test_each_retrained_agent_is_set_against_its_committed_self_and_every_baseli
         ("pid", 0.03), ("pid (tuned on the train beds)", 0.01)]
     assert standing(against) == ("`ppo (trained on the train beds)` beats every one of the 2 baselines, each interval "
                                  "above 0.")
+    # each agent's training seeds are drawn apart: the committed seeds score 0.01 and 0.05
+    # above the PID, the re-trained ones 0.03 and 0.07, so a shared draw would leave the
+    # difference at 0.02 in every resample, and apart draws spread it by the seeds' 0.04
+    seeded = (rows_of("pid", hardness) + rows_of("ppo", hardness + 0.01, learned=True, training_seeds=(0,))
+              + rows_of("ppo", hardness + 0.05, learned=True, training_seeds=(1,)))
+    seeded_trained = (rows_of("ppo", hardness + 0.03, learned=True, training_seeds=(0,))
+                      + rows_of("ppo", hardness + 0.07, learned=True, training_seeds=(1,)))
+    (gain,) = retraining_gains(seeded, seeded_trained, label, resamples=2000)
+    mean, low, high = gain.interval
+    assert mean == pytest.approx(0.02, abs=1e-12)
+    assert low == pytest.approx(-0.02, abs=1e-9) and high == pytest.approx(0.06, abs=1e-9)
     # a learned agent above one baseline and level with another is said to beat the one, not the other
     level = rows_of("ppo", hardness + 0.02, learned=True, training_seeds=(0, 1))
     assert standing(retrained_against_each(beside, level, label, resamples=2000)) == (
@@ -188,3 +252,16 @@ def test_each_retrained_agent_is_set_against_its_committed_self_and_every_baseli
     below = rows_of("ppo", hardness - 0.01, learned=True, training_seeds=(0, 1))
     assert standing(retrained_against_each(beside, below, label, resamples=2000)) == (
         "`ppo (trained on the train beds)` beats none of the 2 baselines, no interval above 0.")
+
+
+def test_a_run_of_a_models_folder_resumes_as_itself_and_no_other_run_takes_its_folder(runs, folders, capsys):
+    out, header, rows = runs["trained"]
+    capsys.readouterr()
+    # the same command again: every cell is kept, the results the same
+    assert evaluate(out, "--models", str(folders["trained"]))[1] == rows
+    assert "1 of 1 cells finished in an earlier run: skipping them" in capsys.readouterr().out
+    # the committed models into the same folder: another run, refused without --force
+    assert main(["evaluate", "--env-id", ENV_ID, "--difficulty", DIFFICULTY, "--seeds", SEEDS, "--out", str(out),
+                 "--beds", *(str(path) for path in bank_bed_paths("test")[:2]), "--agents", "ppo", "--no-progress",
+                 "--models-root", str(folders["committed"])]) == 2
+    assert "give --force" in capsys.readouterr().err

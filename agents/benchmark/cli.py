@@ -325,7 +325,8 @@ def run_settings(args):
     if getattr(args, "tuned_file", None) is not None:  # and one of the shipped tuning
         settings["tuned"] = args.tuned_file.sha256
     if getattr(args, "trained", None) is not None:  # and one of the committed models
-        settings["models"] = {algo: {str(seed): file_digest(path) for seed, path in seeds.items()}
+        settings["models"] = {algo: {str(seed): [file_digest(path), args.trained.records[algo][seed]]
+                                     for seed, path in seeds.items()}
                               for algo, seeds in args.trained.models.items()}
     if args.command == "run":
         settings.update(train_seeds=args.train_seeds, algos=sorted(args.algos), total_timesteps=args.total_timesteps,
@@ -376,6 +377,10 @@ def check_models(args, baselines):
     :class:`~sls_agents.benchmark.retrained.ModelsFolder`. Else a UsageError naming what is
     wrong."""
     folder = args.models
+    if args.without:
+        raise UsageError(f"--without leaves out baselines, and --models evaluates learned agents only; give "
+                         f"--agents to choose among the agents of {str(folder)!r}, not --without "
+                         f"{' '.join(args.without)}")
     if not folder.is_dir():
         raise UsageError(f"--models {str(folder)!r} is not a directory")
     models = committed_models(args.env_id, args.difficulty, folder)
@@ -396,6 +401,11 @@ def check_models(args, baselines):
         trained = ModelsFolder.read(folder, args.env_id, args.difficulty, models)
     except ValueError as error:
         raise UsageError(f"--models: {error}") from None
+    played = sorted(set(trained.beds) & {bed_name(path) for path in args.beds})
+    if played:
+        raise UsageError(f"--models: the agents of {str(folder)!r} were trained on {', '.join(played)}, which this run "
+                         "plays: test episodes are played on beds no agent was trained on (the bank's test beds are "
+                         "held out from training: train on bed_bank='train')")
     if folder.resolve() == Path(args.models_root).resolve():
         warn(f"--models: {str(folder)!r} is the committed models' folder itself; its agents play as they do without "
              "--models")

@@ -186,11 +186,12 @@ def recorded_severity(rows):
     return all(row.get(key) is not None for row in rows for key, *_ in SEVERITY_METRICS)
 
 
-def severity_statement(rows, reference, best_learned, resamples=BOOTSTRAP_RESAMPLES):
+def severity_statement(rows, reference, best_learned, resamples=BOOTSTRAP_RESAMPLES,
+                       subject="Severity of the best learned against the reference"):
     """The best learned agent's severity (degree-seconds above 300 °C) against the
     reference's, paired on the same episodes, so that a claim on s says whether it was
-    bought with worse overheating; empty where the run has no severity columns or no
-    such pair."""
+    bought with worse overheating (``subject`` opens the sentence); empty where the run has
+    no severity columns or no such pair."""
     if not (reference and best_learned and recorded_severity(rows)):
         return ""
     # every agent in the benchmark's order, as for s, so that each agent's training seeds
@@ -203,7 +204,7 @@ def severity_statement(rows, reference, best_learned, resamples=BOOTSTRAP_RESAMP
     def signed(value):
         return f"{value:+.3g}".replace("-", "−")
 
-    return (f"Severity of the best learned against the reference, paired on the same {difference.episodes} episodes: "
+    return (f"{subject}, paired on the same {difference.episodes} episodes: "
             f"`{best_learned}` − `{reference}` = {signed(mean)} [{signed(low)}, {signed(high)}] K·s above 300 °C "
             f"({verdict}).")
 
@@ -527,8 +528,8 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
     lines += retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained,
                                lambda directory, header, what: _run_source(directory, header, out, what),
                                lambda directory: _relative(directory, out),
-                               lambda rows, reference, learned: severity_statement(rows, reference, learned,
-                                                                                   resamples),
+                               lambda rows, reference, learned, subject: severity_statement(rows, reference, learned,
+                                                                                            resamples, subject),
                                resamples)
     severity_entries = [(key[0].split("/")[-1], key[1], analyses[key][0]) for key in order
                         if recorded_severity(runs[key][2])]

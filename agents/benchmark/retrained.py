@@ -19,117 +19,104 @@ from pathlib import Path
 from sls_env.dem.bed_bank import BANK_SEEDS, bank_bed_paths, bed_name
 
 from ..learning.run_records import read_run_record
-from .arguments import UsageError
 from .bootstrap import BOOTSTRAP_RESAMPLES
+from .cells import file_digest
 from .claims import agent_order, by_agent, difference_table, paired_differences
-from .retuned import renamed, retuned_claims, tuning_label
+from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, renamed
+from .retuned import retuned_claims, tuning_label
 
 
 def trained_beds(record):
-    """The names of the beds a run record's training played: the bank half of its
-    ``bed_bank``, its ``bed_path``, or none (the env's own bed)."""
+    """The names of the beds a run record's training played: the bank half or the bed
+    files of its ``bed_bank``, its ``bed_path``, or none (the env's own bed); a ValueError
+    where the record names beds in another form."""
     env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
-    if env_kwargs.get("bed_bank") in BANK_SEEDS:
-        return [bed_name(path) for path in bank_bed_paths(env_kwargs["bed_bank"])]
-    if env_kwargs.get("bed_path"):
-        return [bed_name(env_kwargs["bed_path"])]
-    return []
+    bank, path = env_kwargs.get("bed_bank"), env_kwargs.get("bed_path")
+    if isinstance(bank, str) and bank in BANK_SEEDS:
+        return [bed_name(bed) for bed in bank_bed_paths(bank)]
+    if isinstance(bank, list) and bank and all(isinstance(bed, str) for bed in bank):
+        return [bed_name(bed) for bed in bank]
+    if bank is not None:
+        raise ValueError(f"its bed_bank {bank!r} is neither a half of the bank ({', '.join(map(repr, BANK_SEEDS))}) "
+                         "nor a list of bed files")
+    return [bed_name(path)] if isinstance(path, str) and path else []
 
 
 @dataclass(frozen=True)
 class ModelsFolder:
     """The learned agents a run plays from a models folder of the user's
     (``sls-benchmark evaluate --models DIR``): ``models`` as
-    :func:`~sls_agents.benchmark.models.committed_models` finds them, and the beds each
-    agent was trained on, from its run records."""
+    :func:`~sls_agents.benchmark.models.committed_models` finds them, the beds their
+    training played, from their run records (one kind of training a folder, as one tuned
+    file holds one kind of tuning), and the digests of those records."""
 
     folder: Path
     models: dict
-    beds: dict
-    """``{algo: [bed names]}``; empty: the env's own bed."""
+    beds: list
+    """Bed names; empty: the env's own bed."""
+    records: dict
+    """``{algo: {training seed: sha256 of its run record}}``."""
 
     @classmethod
     def read(cls, folder, env_id, difficulty, models):
-        """Every model of ``models`` has a run record of a training on ``env_id`` at
-        ``difficulty``, and an agent's training seeds played the same beds; else a
-        ValueError naming the model."""
-        beds = {}
+        """Every model of ``models`` has the run record of a finished training on
+        ``env_id`` at ``difficulty``, and all played the same beds; else a ValueError
+        naming the model."""
+        played, records = {}, {}
         for algo, seeds in models.items():
-            played = {}
             for seed, path in seeds.items():
                 found = read_run_record(path)
                 if found is None:
                     raise ValueError(f"{str(path)!r} has no run record ({path.stem}.run.json beside it, as sls-train "
                                      "writes run.json): what it was trained on is unknown")
                 record, record_path = found
+                env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
                 trained = (str(record["args"]["env_id"]),
-                           str((record.get("env_kwargs") or {}).get("difficulty", record["args"].get("difficulty"))))
+                           str(env_kwargs.get("difficulty", record["args"].get("difficulty", "?"))))
                 if trained != (env_id, difficulty):
                     raise ValueError(f"{str(path)!r} was trained on {trained[0]} {trained[1]} (its run record "
                                      f"{str(record_path)!r}), not {env_id} {difficulty}")
-                played[seed] = trained_beds(record)
-            kinds = {tuple(names) for names in played.values()}
-            if len(kinds) > 1:
-                own = "the env's own bed"
-                each = "; ".join(f"seed {seed}: {', '.join(names) or own}" for seed, names in played.items())
-                raise ValueError(f"the training seeds of {algo!r} were trained on different beds ({each}): one "
-                                 "agent's seeds are one recipe")
-            beds[algo] = list(next(iter(kinds)))
-        return cls(Path(folder), dict(models), beds)
+                if record.get("finished") is False:
+                    raise ValueError(f"{str(path)!r} is of a training that did not finish (its run record "
+                                     f"{str(record_path)!r}); finish it with sls-train --resume-from, or leave it out")
+                try:
+                    played[(algo, seed)] = trained_beds(record)
+                except ValueError as error:
+                    raise ValueError(f"{str(path)!r}: {error} (its run record {str(record_path)!r})") from None
+                records.setdefault(algo, {})[seed] = file_digest(record_path)
+        kinds = {tuple(beds) for beds in played.values()}
+        if len(kinds) > 1:
+            own = "the env's own bed"
+            each = "; ".join(f"{algo} seed {seed}: {', '.join(beds) or own}" for (algo, seed), beds in played.items())
+            raise ValueError(f"its models were trained on different beds ({each}): one models folder holds one kind "
+                             "of training")
+        return cls(Path(folder), dict(models), list(next(iter(kinds))), records)
 
     def record(self, shown):
         """What a run records of the folder: ``shown`` (where it lies, as the run names it),
         and each agent's beds and training seeds."""
-        return {"folder": shown, "agents": {algo: {"beds": self.beds[algo], "training_seeds": sorted(seeds)}
+        return {"folder": shown, "agents": {algo: {"beds": self.beds, "training_seeds": sorted(seeds)}
                                             for algo, seeds in self.models.items()}}
 
 
 def training_label(header):
-    """``trained on the train beds`` where every agent of the run's models folder was
-    trained on the bank's train half, ``trained on <beds>`` on other beds, ``from <folder>``
-    on the env's own bed."""
+    """``trained on the train beds`` where the run's models were trained on the bank's
+    train half, ``trained on <beds>`` on other beds, ``from <folder>`` on the env's own bed."""
     beds = {tuple(record["beds"]) for record in header["models"]["agents"].values()}
-    if len(beds) != 1 or not next(iter(beds)):
-        return f"from {header['models']['folder']}"
-    beds = next(iter(beds))
-    if set(beds) == {bed_name(path) for path in bank_bed_paths("train")}:
-        return "trained on the train beds"
-    return "trained on " + ", ".join(beds)
+    fallback = f"from {header['models']['folder']}"
+    return beds_label(next(iter(beds)), "trained", fallback) if len(beds) == 1 else fallback
 
 
 def check_retrained(paired, retrained):
-    """The re-trained run plays the episodes of the run beside it: the same seeds, split and
-    beds, and the same draws; it holds only learned agents, each also in the run beside it.
-    Else a UsageError naming what differs."""
-    (paired_dir, paired_header, paired_rows), (trained_dir, trained_header, trained_rows) = paired, retrained
-
-    def refuse(what):
-        raise UsageError(f"run {str(trained_dir)!r} (learned agents of another models folder) and run "
-                         f"{str(paired_dir)!r} must play the same episodes to be compared: {what}")
-
-    for field in ("seeds", "split", "beds"):
-        if paired_header.get(field) != trained_header.get(field):
-            refuse(f"their {field} differ: {paired_header.get(field)} and {trained_header.get(field)}")
-    baselines = sorted({row["agent"] for row in trained_rows if not row["learned"]})
-    if baselines:
-        refuse(f"it holds baselines ({', '.join(baselines)}), which another models folder does not change")
-    missing = sorted({row["agent"] for row in trained_rows} - {row["agent"] for row in paired_rows})
-    if missing:
-        refuse(f"its learned agents {', '.join(missing)} are not in the run beside it")
-    draws = {row["seed"]: row.get("params") for row in paired_rows}
-    for row in trained_rows:
-        if row.get("params") is not None and draws.get(row["seed"]) not in (None, row["params"]):
-            refuse(f"they drew other parameters for seed {row['seed']}")
+    """The re-trained run plays the episodes of the run beside it and holds only learned
+    agents, each also in the run beside it (:func:`~.paired_runs.check_same_episodes`)."""
+    check_same_episodes(paired, retrained, "learned agents of another models folder", True,
+                        "which another models folder does not change")
 
 
 def retraining_gains(paired_rows, trained_rows, label, resamples=BOOTSTRAP_RESAMPLES):
     """``[Difference]``: each re-trained agent against the committed agent of its name."""
-    committed = by_agent(paired_rows)
-    gains = []
-    for name in agent_order(trained_rows):
-        rows = committed[name] + renamed(by_agent(trained_rows)[name], label)
-        gains += paired_differences(rows, name, resamples=resamples)
-    return gains
+    return gains_against_first(paired_rows, trained_rows, label, resamples)
 
 
 def retrained_against_each(rows, trained_rows, label, resamples=BOOTSTRAP_RESAMPLES):
@@ -168,14 +155,15 @@ def retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained, s
                       resamples=BOOTSTRAP_RESAMPLES):
     """The report's lines on each run of ``runs_retrained`` beside the run of the same
     episodes (``runs_on_beds`` where it plays other beds, else ``runs``) and the re-tuned
-    run of those episodes where ``runs_retuned`` has one; ``source(directory, header, what)``
-    writes a run's source line, ``where(directory)`` a run's folder as the page links it,
-    ``severity(rows, reference, learned)`` says how a learned agent's overheating compares
-    with the reference's. Empty without re-trained runs."""
+    run of those episodes where ``runs_retuned`` has one on the same beds;
+    ``source(directory, header, what)`` writes a run's source line, ``where(directory)`` a
+    run's folder as the page links it, ``severity(rows, reference, learned, subject)`` says
+    how a learned agent's overheating compares with the reference's. Empty without
+    re-trained runs."""
     keys = [key for key in order if key in runs_retrained]
     if not keys:
         return []
-    gains, against_each, severities, sources = [], [], [], []
+    gains, against_each, lines_after, sources, tunings = [], [], [], [], set()
     for key in keys:
         task, difficulty = key[0].split("/")[-1], key[1]
         directory, header, rows = runs_retrained[key]
@@ -184,29 +172,37 @@ def retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained, s
         gains.append((task, difficulty, "all test episodes", retraining_gains(paired[2], rows, label, resamples)))
         beside = paired[2]
         retuned = runs_retuned.get(key)
-        if retuned is not None and retuned[1].get("beds") == header.get("beds"):
-            beside = beside + renamed(retuned[2], tuning_label(retuned[1]))
+        if retuned is not None and retuned[1].get("beds") != header.get("beds"):
+            retuned = None  # played on other beds: other episodes than these
+        if retuned is not None:
+            tuned_label = tuning_label(retuned[1])
+            tunings.add(tuned_label)
+            beside = beside + renamed(retuned[2], tuned_label)
         differences = retrained_against_each(beside, rows, label, resamples)
         against_each.append((task, difficulty, "all test episodes", differences))
-        severities.append(f"- {task} {difficulty}: {standing(differences)}")
+        lines_after.append(f"- {task} {difficulty}: {standing(differences)}")
         if severity and retuned is not None:
-            reference, _ = retuned_claims(paired[2], retuned[1], retuned[2], tuning_label(retuned[1]), resamples)
-            for name in agent_order(rows):
-                statement = severity(beside + renamed(rows, label), reference, f"{name} ({label})") if reference else ""
+            reference, _ = retuned_claims(paired[2], retuned[1], retuned[2], tuned_label, resamples)
+            for name in agent_order(rows) if reference else ():
+                statement = severity(beside + renamed(rows, label), reference, f"{name} ({label})",
+                                     "Severity of the re-trained agent against the re-tuned baseline of the best "
+                                     "validation score")
                 if statement:
-                    severities.append(f"- {task} {difficulty}: {statement}")
-        beds = header.get("beds")
-        on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
-        sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the models folder "
-                       f"`{header['models']['folder']}`; beside run `{where(paired[0])}`"
+                    lines_after.append(f"- {task} {difficulty}: {statement}")
+        sources.append(f"- {task} {difficulty}: {source(directory, header, beds_clause(header))}, with the models "
+                       f"folder `{header['models']['folder']}`; beside run `{where(paired[0])}`"
                        + (f" and run `{where(retuned[0])}`" if retuned is not None else "") + ".")
-    return ["", "### Learned agents trained on other beds", "",
-            "Learned agents of another models folder (`sls-benchmark evaluate --models MODELS_DIR`; "
-            "`agents/models/train-bank`: trained by the committed agents' own recipe, each training episode on a bed "
-            "of the bed bank's train half, validated alike) play the test episodes of a run beside, on the same "
-            "beds; each is named by what it was trained on. Each against the committed agent of its name (trained "
-            "on the env's own bed), paired on those episodes:", "",
+    on_beds = all(training_label(runs_retrained[key][1]).startswith("trained on ") for key in keys)
+    shipped = {runs_retrained[key][1]["models"]["folder"] for key in keys} == {"agents/models/train-bank"}
+    how = ("; `agents/models/train-bank`: trained by the committed agents' own recipe with each training and "
+           "validation episode on a bed of the bed bank's train half" if on_beds and shipped else "")
+    of_tunings = "the shipped tuning" + "".join(f" and those {label}" for label in sorted(tunings))
+    title = "### Learned agents trained on other beds" if on_beds else "### Learned agents of another models folder"
+    return ["", title, "",
+            f"Learned agents of another models folder (`sls-benchmark evaluate --models MODELS_DIR`{how}) play the "
+            "test episodes of a run beside, on the same beds; each is named by what it was trained on. Each against "
+            "the committed agent of its name, paired on those episodes:", "",
             difference_table(gains), "",
-            "Each against every non-learned observation-only baseline in turn, of the shipped tuning and of the "
-            "tuning on the train beds where a run of it is given, none chosen on these episodes:", "",
-            difference_table(against_each), "", *severities, "", *sources]
+            f"Each against every non-learned observation-only baseline in turn, of {of_tunings}, none chosen on "
+            "these episodes:", "",
+            difference_table(against_each), "", *lines_after, "", *sources]

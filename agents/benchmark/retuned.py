@@ -13,11 +13,9 @@ difference on those episodes, from one bootstrap over them
 A re-tuned baseline is named ``<name> (<label>)``, the label saying what it was tuned
 on (:func:`tuning_label`)."""
 
-from sls_env.dem.bed_bank import bank_bed_paths, bed_name
-
-from .arguments import UsageError
 from .bootstrap import BOOTSTRAP_RESAMPLES
-from .claims import agent_order, by_agent, difference_table, paired_differences
+from .claims import agent_order, difference_table, paired_differences
+from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, renamed
 
 
 def tuning_label(header):
@@ -25,51 +23,19 @@ def tuning_label(header):
     on the bank's train half, ``tuned on <beds>`` on other beds, ``re-tuned`` on the
     env's own bed."""
     beds = {tuple(record["beds"]) for record in header["tuned"]["baselines"].values()}
-    if len(beds) != 1 or not next(iter(beds)):
-        return "re-tuned"
-    beds = next(iter(beds))
-    if set(beds) == {bed_name(path) for path in bank_bed_paths("train")}:
-        return "tuned on the train beds"
-    return "tuned on " + ", ".join(beds)
+    return beds_label(next(iter(beds)), "tuned", "re-tuned") if len(beds) == 1 else "re-tuned"
 
 
 def check_retuned(paired, retuned):
-    """The re-tuned run plays the episodes of the run beside it: the same seeds, split and
-    beds, and the same draws; it holds only baselines, each also in the run beside it.
-    Else a UsageError naming what differs."""
-    (paired_dir, paired_header, paired_rows), (retuned_dir, retuned_header, retuned_rows) = paired, retuned
-
-    def refuse(what):
-        raise UsageError(f"run {str(retuned_dir)!r} (baselines of another tuning) and run {str(paired_dir)!r} "
-                         f"must play the same episodes to be compared: {what}")
-
-    for field in ("seeds", "split", "beds"):
-        if paired_header.get(field) != retuned_header.get(field):
-            refuse(f"their {field} differ: {paired_header.get(field)} and {retuned_header.get(field)}")
-    learned = sorted({row["agent"] for row in retuned_rows if row["learned"]})
-    if learned:
-        refuse(f"it holds learned agents ({', '.join(learned)}), which play the shipped tuning whatever the run")
-    missing = sorted({row["agent"] for row in retuned_rows} - {row["agent"] for row in paired_rows})
-    if missing:
-        refuse(f"its baselines {', '.join(missing)} are not in the run beside it")
-    draws = {row["seed"]: row.get("params") for row in paired_rows}
-    for row in retuned_rows:
-        if row.get("params") is not None and draws.get(row["seed"]) not in (None, row["params"]):
-            refuse(f"they drew other parameters for seed {row['seed']}")
-
-
-def renamed(rows, label):
-    return [{**row, "agent": f"{row['agent']} ({label})"} for row in rows]
+    """The re-tuned run plays the episodes of the run beside it and holds only baselines,
+    each also in the run beside it (:func:`~.paired_runs.check_same_episodes`)."""
+    check_same_episodes(paired, retuned, "baselines of another tuning", False,
+                        "which play the shipped tuning whatever the run")
 
 
 def retuning_gains(paired_rows, retuned_rows, label, resamples=BOOTSTRAP_RESAMPLES):
     """``[Difference]``: each re-tuned baseline against itself with the shipped tuning."""
-    shipped = by_agent(paired_rows)
-    gains = []
-    for name in agent_order(retuned_rows):
-        rows = shipped[name] + renamed(by_agent(retuned_rows)[name], label)
-        gains += paired_differences(rows, name, resamples=resamples)
-    return gains
+    return gains_against_first(paired_rows, retuned_rows, label, resamples)
 
 
 def retuned_claims(paired_rows, retuned_header, retuned_rows, label, resamples=BOOTSTRAP_RESAMPLES):
@@ -128,9 +94,7 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
             statement = severity(paired[2] + renamed(rows, label), reference, learned) if severity and reference else ""
             if statement:
                 severities.append(f"- {task} {difficulty}: {statement}")
-        beds = header.get("beds")
-        on = (", on " + ", ".join(f"`{bed['name']}`" for bed in beds)) if beds else ""
-        sources.append(f"- {task} {difficulty}: {source(directory, header, on)}, with the tuned file "
+        sources.append(f"- {task} {difficulty}: {source(directory, header, beds_clause(header))}, with the tuned file "
                        f"`{header['tuned']['file']}`; beside run `{where(paired[0])}`.")
     on_beds = all(tuning_label(runs_retuned[key][1]) != "re-tuned" for key in keys)
     how = ("; `agents/tuned/train-bank`: every baseline tuned by its own procedure on the validation seeds, each "
