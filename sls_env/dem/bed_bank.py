@@ -3,9 +3,10 @@
 own, shipped so that test episodes can play geometry no agent was trained or tuned on,
 and agents can be fitted on more than one packing.
 
-Every learned agent and the shipped tuned baselines were fitted on the shipped bed (seed
-2026); ``sls_agents``' ``tuned/train-bank`` files tune the baselines on the train half
-instead, and its ``models/train-bank`` folder holds PPO trained there. The bank's test beds are held out from all of that. An episode's bed is chosen by its seed
+The committed learned agents and the shipped tuned baselines were fitted on the shipped
+bed (seed 2026); ``sls_agents``' ``tuned/train-bank`` files and ``models/train-bank``
+folder fit baselines and PPO on the train half instead. The bank's test beds are held
+out from all of that. An episode's bed is chosen by its seed
 (:func:`bed_of_episode`), so a benchmark run on the bank spreads its episodes evenly
 over the beds and every agent plays each episode on the same one. The packings differ
 in their solid fraction (0.540 shipped, 0.548–0.559 the test beds, 0.535–0.554 the train beds),
