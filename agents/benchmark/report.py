@@ -418,20 +418,17 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
             raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]} on other beds: give the run of the same "
                              "task × difficulty on the env's own bed beside it, which its claims are compared with")
         check_pair(runs[key], runs_on_beds[key])
-    for key, (directory, header, _) in runs_retuned.items():
-        beside = runs_on_beds if header.get("beds") else runs
-        if key not in beside:
-            raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s baselines of another tuning: give the "
-                             "run of the same episodes with the shipped tuning beside it"
-                             + (", on the same beds" if header.get("beds") else ""))
-        check_retuned(beside[key], runs_retuned[key])
-    for key, (directory, header, _) in runs_retrained.items():
-        beside = runs_on_beds if header.get("beds") else runs
-        if key not in beside:
-            raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s learned agents of another models "
-                             "folder: give the run of the same episodes with the committed models beside it"
-                             + (", on the same beds" if header.get("beds") else ""))
-        check_retrained(beside[key], runs_retrained[key])
+    for remade, what, first, check in ((runs_retuned, "baselines of another tuning", "the shipped tuning",
+                                        check_retuned),
+                                       (runs_retrained, "learned agents of another models folder",
+                                        "the committed models", check_retrained)):
+        for key, (directory, header, _) in remade.items():
+            beside = runs_on_beds if header.get("beds") else runs
+            if key not in beside:
+                same_beds = ", on the same beds" if header.get("beds") else ""
+                raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s {what}: give the run of the same "
+                                 f"episodes with {first} beside it{same_beds}")
+            check(beside[key], remade[key])
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",
