@@ -69,7 +69,12 @@ def trained_for(model: str | Path) -> TrainedFor | None:
     if found is None:
         return None
     record, path = found
+    return TrainedFor(*trained_on(record), path)
+
+
+def trained_on(record):
+    """``(env_id, difficulty)`` a run record's training played: the difficulty its env
+    keywords set, else its arguments', else sls-train's default."""
     args = record["args"]
     env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
-    difficulty = env_kwargs.get("difficulty", args.get("difficulty", DEFAULT_DIFFICULTY))
-    return TrainedFor(str(args["env_id"]), str(difficulty), path)
+    return str(args["env_id"]), str(env_kwargs.get("difficulty", args.get("difficulty", DEFAULT_DIFFICULTY)))

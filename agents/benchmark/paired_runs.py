@@ -37,6 +37,20 @@ def check_same_episodes(paired, other, kind, learned, why):
             refuse(f"they drew other parameters for seed {row['seed']}")
 
 
+def beside(runs, runs_on_beds, header):
+    """The runs a remade run of ``header`` is paired with: those on other beds where it
+    plays other beds, else those on the env's own bed."""
+    return runs_on_beds if header.get("beds") else runs
+
+
+def remade_runs(order, runs, runs_on_beds, remade, label_of):
+    """``[(key, run, paired, label)]`` for each task × difficulty of ``order`` that
+    ``remade`` holds: the remade run, the run of the same episodes it is paired with
+    (:func:`beside`) and the remade run's label, ``label_of(header)``."""
+    return [(key, remade[key], beside(runs, runs_on_beds, remade[key][1])[key], label_of(remade[key][1]))
+            for key in order if key in remade]
+
+
 def renamed(rows, label):
     """``rows`` with each agent named ``<agent> (<label>)``."""
     return [{**row, "agent": f"{row['agent']} ({label})"} for row in rows]

@@ -34,6 +34,7 @@ from .claims import (
 )
 from .distribution import split_by_distribution
 from .inputs import FEW_EPISODES, episodes_per_seed, read_run
+from .paired_runs import beside
 from .retrained import check_retrained, retrained_section
 from .retuned import check_retuned, retuned_section
 
@@ -423,12 +424,12 @@ def build_report(run_dirs, out, figures_dir=None, resamples=BOOTSTRAP_RESAMPLES,
                                        (runs_retrained, "learned agents of another models folder",
                                         "the committed models", check_retrained)):
         for key, (directory, header, _) in remade.items():
-            beside = runs_on_beds if header.get("beds") else runs
-            if key not in beside:
+            paired_with = beside(runs, runs_on_beds, header)
+            if key not in paired_with:
                 same_beds = ", on the same beds" if header.get("beds") else ""
                 raise UsageError(f"run {str(directory)!r} plays {key[0]} {key[1]}'s {what}: give the run of the same "
                                  f"episodes with {first} beside it{same_beds}")
-            check(beside[key], remade[key])
+            check(paired_with[key], remade[key])
     order = sorted(runs, key=lambda key: (_rank(TASK_ORDER, key[0]), _rank(DIFFICULTY_ORDER, key[1]), str(key)))
     lines = [
         "# Benchmark: every committed controller on the test seeds",

@@ -22,7 +22,8 @@ from ..learning.run_records import read_run_record
 from .bootstrap import BOOTSTRAP_RESAMPLES
 from .cells import file_digest
 from .claims import agent_order, by_agent, difference_table, paired_differences
-from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, renamed
+from .models import trained_on
+from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, remade_runs, renamed
 from .retuned import retuned_claims, tuning_label
 
 
@@ -70,9 +71,7 @@ class ModelsFolder:
                     raise ValueError(f"{str(path)!r} has no run record ({path.stem}.run.json beside it, as sls-train "
                                      "writes run.json): what it was trained on is unknown")
                 record, record_path = found
-                env_kwargs = record.get("env_kwargs") if isinstance(record.get("env_kwargs"), dict) else {}
-                trained = (str(record["args"]["env_id"]),
-                           str(env_kwargs.get("difficulty", record["args"].get("difficulty", "?"))))
+                trained = trained_on(record)
                 if trained != (env_id, difficulty):
                     raise ValueError(f"{str(path)!r} was trained on {trained[0]} {trained[1]} (its run record "
                                      f"{str(record_path)!r}), not {env_id} {difficulty}")
@@ -160,15 +159,12 @@ def retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained, s
     run's folder as the page links it, ``severity(rows, reference, learned, subject)`` says
     how a learned agent's overheating compares with the reference's. Empty without
     re-trained runs."""
-    keys = [key for key in order if key in runs_retrained]
-    if not keys:
+    remade = remade_runs(order, runs, runs_on_beds, runs_retrained, training_label)
+    if not remade:
         return []
     gains, against_each, lines_after, sources, tunings = [], [], [], [], set()
-    for key in keys:
+    for key, (directory, header, rows), paired, label in remade:
         task, difficulty = key[0].split("/")[-1], key[1]
-        directory, header, rows = runs_retrained[key]
-        paired = (runs_on_beds if header.get("beds") else runs)[key]
-        label = training_label(header)
         gains.append((task, difficulty, "all test episodes", retraining_gains(paired[2], rows, label, resamples)))
         beside = paired[2]
         retuned = runs_retuned.get(key)
@@ -192,8 +188,8 @@ def retrained_section(order, runs, runs_on_beds, runs_retuned, runs_retrained, s
         sources.append(f"- {task} {difficulty}: {source(directory, header, beds_clause(header))}, with the models "
                        f"folder `{header['models']['folder']}`; beside run `{where(paired[0])}`"
                        + (f" and run `{where(retuned[0])}`" if retuned is not None else "") + ".")
-    on_beds = all(training_label(runs_retrained[key][1]).startswith("trained on ") for key in keys)
-    shipped = {runs_retrained[key][1]["models"]["folder"] for key in keys} == {"agents/models/train-bank"}
+    on_beds = all(label.startswith("trained on ") for *_, label in remade)
+    shipped = {header["models"]["folder"] for _, (_, header, _), _, _ in remade} == {"agents/models/train-bank"}
     how = ("; `agents/models/train-bank`: trained by the committed agents' own recipe with each training and "
            "validation episode on a bed of the bed bank's train half" if on_beds and shipped else "")
     of_tunings = "the shipped tuning" + "".join(f" and those {label}" for label in sorted(tunings))

@@ -15,7 +15,7 @@ on (:func:`tuning_label`)."""
 
 from .bootstrap import BOOTSTRAP_RESAMPLES
 from .claims import agent_order, difference_table, paired_differences
-from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, renamed
+from .paired_runs import beds_clause, beds_label, check_same_episodes, gains_against_first, remade_runs, renamed
 
 
 def tuning_label(header):
@@ -74,15 +74,12 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
     best learned agent (None where it has none), ``severity(rows, reference, learned)``
     says how the learned agent's overheating compares with the reference's. Empty without
     re-tuned runs."""
-    keys = [key for key in order if key in runs_retuned]
-    if not keys:
+    remade = remade_runs(order, runs, runs_on_beds, runs_retuned, tuning_label)
+    if not remade:
         return []
     gains, claims, against_each, severities, sources = [], [], [], [], []
-    for key in keys:
+    for key, (directory, header, rows), paired, label in remade:
         task, difficulty = key[0].split("/")[-1], key[1]
-        directory, header, rows = runs_retuned[key]
-        paired = (runs_on_beds if header.get("beds") else runs)[key]
-        label = tuning_label(header)
         gains.append((task, difficulty, "all test episodes", retuning_gains(paired[2], rows, label, resamples)))
         reference, differences = retuned_claims(paired[2], header, rows, label, resamples)
         if reference:
@@ -96,7 +93,7 @@ def retuned_section(order, runs, runs_on_beds, runs_retuned, source, where, best
                 severities.append(f"- {task} {difficulty}: {statement}")
         sources.append(f"- {task} {difficulty}: {source(directory, header, beds_clause(header))}, with the tuned file "
                        f"`{header['tuned']['file']}`; beside run `{where(paired[0])}`.")
-    on_beds = all(tuning_label(runs_retuned[key][1]) != "re-tuned" for key in keys)
+    on_beds = all(label != "re-tuned" for *_, label in remade)
     how = ("; `agents/tuned/train-bank`: every baseline tuned by its own procedure on the validation seeds, each "
            "seed on the bed bank's train bed it picks" if on_beds else "")
     lines = ["", "### Baselines tuned on other beds" if on_beds else "### Baselines of another tuning", "",
