@@ -23,7 +23,7 @@ import numpy as np
 
 PARTS = (
     ("conduction (RKL2 stages)", ("dem/kernels.py", "dem/integrators.py", "dem/heat.py", "dem/multirate.py")),
-    ("latent heat", ("dem/latent_heat.py",)),
+    ("latent heat", ("dem/latent_heat.py", "dem/melt_lanes.py")),
     ("consolidation", ("dem/consolidation.py",)),
     ("beam-path lookups (resets)", ("dem/absorption.py", "dem/ray_sums.py", "dem/beam_grid.py", "tasks/hatch.py",
                                     "envs/schedule.py")),

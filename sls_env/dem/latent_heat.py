@@ -258,6 +258,8 @@ class MeltState:
         self.front_k = np.ascontiguousarray(np.clip(temperature_k, latent_heat.onset_k, latent_heat.end_k))
         self.fraction = np.ascontiguousarray(latent_heat.melted_fraction(self.front_k))
         self.excess_k = None
+        self._lanes = None
+        self._settle_kernel = settle_melting
         if latent_heat.melt_specific_heat_j_kgk is None:
             self._inverse = enthalpy_inverse_table(self.latent_over_specific_heat_k, *self._curve)
             return
@@ -273,6 +275,13 @@ class MeltState:
         self.excess_k = np.ascontiguousarray(self._excess(self.fraction, np.asarray(temperature_k, dtype=float)))
         self._inverse = mixture_inverse_table(self.latent_over_specific_heat_k, self.capacity_excess,
                                               latent_heat.peak_k, *self._curve)
+        # imported here: the module that compiles PA 2200's tables in reads them from this one
+        from .melt_lanes import lane_scratch, settle_in_lanes, takes_lanes
+
+        self._settle_kernel = settle_melting_mixture
+        if takes_lanes(self._mixture_arguments()):
+            self._lanes = lane_scratch(self.fraction.size)
+            self._settle_kernel = settle_in_lanes
 
     def _excess(self, fraction, temperature_k):
         """e = f (λ + κ (T − T_p)), K: a particle's enthalpy over C beyond T."""
@@ -280,21 +289,27 @@ class MeltState:
                            + self.capacity_excess * (temperature_k - self.latent_heat.peak_k))
 
     def settle(self, temperature_k):
-        """Moves the ``(N, B)`` temperatures an integrator has just advanced (in place) and
-        the melted fractions to the state of the same enthalpy."""
-        mixture, arguments = self.settle_arguments()
-        (settle_melting_mixture if mixture else settle_melting)(temperature_k, *arguments)
+        """Moves the temperatures an integrator has just advanced (``(N, B)``, or its first
+        rows, in place) and the melted fractions to the state of the same enthalpy."""
+        self._settle_kernel(temperature_k, *self.settle_arguments()[1])
 
     def settle_arguments(self):
         """What :meth:`settle` passes its kernel after the temperatures, for a caller that
-        settles inside a compiled call of its own: ``(mixture, arguments)``, ``mixture``
-        whether the kernel is :func:`settle_melting_mixture` (a melt specific heat) or
-        :func:`settle_melting`. The arrays are this state's own, settled in place."""
+        settles inside a compiled call of its own: ``(kind, arguments)``, ``kind`` the
+        kernel's: ``"plain"`` (:func:`settle_melting`),
+        ``"mixture"`` (:func:`settle_melting_mixture`, a melt specific heat) or ``"lanes"``
+        (:func:`~.melt_lanes.settle_in_lanes`, the same settle for PA 2200, whose tables
+        it has compiled in). The arrays are this state's own, settled in place."""
         if self.excess_k is None:
-            return False, (self.fraction, self.front_k, self.latent_over_specific_heat_k, *self._curve,
-                           *self._inverse)
-        return True, (self.fraction, self.front_k, self.excess_k, self.latent_over_specific_heat_k,
-                      self.capacity_excess, self.latent_heat.peak_k, *self._curve, *self._inverse)
+            return "plain", (self.fraction, self.front_k, self.latent_over_specific_heat_k, *self._curve,
+                             *self._inverse)
+        if self._lanes is not None:
+            return "lanes", (self.fraction, self.front_k, self.excess_k, *self._lanes)
+        return "mixture", (self.fraction, self.front_k, self.excess_k, *self._mixture_arguments())
+
+    def _mixture_arguments(self):
+        return (self.latent_over_specific_heat_k, self.capacity_excess, self.latent_heat.peak_k, *self._curve,
+                *self._inverse)
 
     def reset(self, members, temperature_k):
         """Puts the masked batch members' fractions back on the melting curve of their
@@ -572,7 +587,8 @@ def settle_melting_mixture(temperature_k, fraction, front_k, excess_k, latent_k,
     Most entries of a bed under a beam settle at the melted fraction they hold, below
     their melt front: a first pass settles those in plain selects over the flat ``(N·B,)``
     views (:func:`_settle_at_held_fraction`, in vector lanes) and marks the rest, which a
-    second pass solves one by one; the same arithmetic as entry by entry. The second
+    second pass solves one by one; the same arithmetic as entry by entry (for PA 2200,
+    :func:`~.melt_lanes.settle_in_lanes` runs that second pass in vector lanes). The second
     pass is written out here, not in a helper: numba's inlining of a helper that takes
     the arrays counts each of them in and out of its references at every call, which cost
     more than the solve (tried: 3.5× slower)."""

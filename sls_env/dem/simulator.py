@@ -386,7 +386,7 @@ class Simulator:
         heat, melt, consolidation)``, the advance's equal pieces (one refresh of the
         necks each), the RKL2 arguments of a piece
         (:meth:`~sls_env.dem.integrators.RKL2.substep_arguments`), the melt's
-        ``(mixture, arguments)`` (:meth:`~sls_env.dem.latent_heat.MeltState.settle_arguments`)
+        ``(kind, arguments)`` (:meth:`~sls_env.dem.latent_heat.MeltState.settle_arguments`)
         and consolidation's ``(head, tail)``
         (:meth:`~sls_env.dem.consolidation.ConsolidationState.advance_arguments`), each
         None where the scene has no such effect. None where an advance is not made so:
