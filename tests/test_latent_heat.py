@@ -12,7 +12,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 from test_stability import ENERGY_TOLERANCE, heat_then_cool, relative_energy_error
 
-from sls_env.dem import latent_heat
+from sls_env.dem import latent_heat, melt_lanes
 from sls_env.dem.domain import Box
 from sls_env.dem.effects import STATIC_BED_EFFECTS
 from sls_env.dem.heat import ThermalSurroundings
@@ -285,7 +285,8 @@ def test_a_scene_without_latent_heat_never_runs_its_code(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("latent heat code ran")
 
-    monkeypatch.setattr(latent_heat, "settle_melting", refuse)
+    for module, kernel in ((latent_heat, "settle_melting"), (melt_lanes, "settle_plain_in_lanes")):
+        monkeypatch.setattr(module, kernel, refuse)
     simulator = Simulator(paper_scene(), batch_size=2)
     simulator.advance(2e-3, laser_power_w=[1.7, 3.0])
     deposit = LaserDeposit(*simulator.footprint.absorbed_share(np.tile(simulator.scene.laser.center_m, (2, 1))),

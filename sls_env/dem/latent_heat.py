@@ -258,12 +258,23 @@ class MeltState:
         self.front_k = np.ascontiguousarray(np.clip(temperature_k, latent_heat.onset_k, latent_heat.end_k))
         self.fraction = np.ascontiguousarray(latent_heat.melted_fraction(self.front_k))
         self.excess_k = None
-        self._lanes = None
-        self._settle_kernel = settle_melting
-        if latent_heat.melt_specific_heat_j_kgk is None:
+        mixture = latent_heat.melt_specific_heat_j_kgk is not None
+        if not mixture:
             self._inverse = enthalpy_inverse_table(self.latent_over_specific_heat_k, *self._curve)
-            return
-        # the melt's own heat capacity: each particle keeps e = H/C − T (see the module docstring)
+        else:
+            self._take_melt_heat_capacity(latent_heat, masses_kg, specific_heat_j_kgk, temperature_k)
+        # imported here: the module that compiles PA12's tables in reads them from this one
+        from .melt_lanes import lane_kernel, lane_scratch
+
+        lanes = lane_kernel(mixture, self._table_arguments())
+        self._lanes = None if lanes is None else lane_scratch(self.fraction.size)
+        if lanes is None:
+            lanes = settle_melting_mixture if mixture else settle_melting
+        self._settle_kernel = lanes
+
+    def _take_melt_heat_capacity(self, latent_heat, masses_kg, specific_heat_j_kgk, temperature_k):
+        """The melt's own heat capacity: each particle keeps e = H/C − T (see the module
+        docstring)."""
         self.capacity_j_k = np.ascontiguousarray(np.asarray(masses_kg, dtype=float) * specific_heat_j_kgk)
         self.capacity_excess = float(latent_heat.melt_specific_heat_j_kgk / specific_heat_j_kgk - 1.0)
         for edge_k in (latent_heat.onset_k, latent_heat.end_k):
@@ -275,13 +286,6 @@ class MeltState:
         self.excess_k = np.ascontiguousarray(self._excess(self.fraction, np.asarray(temperature_k, dtype=float)))
         self._inverse = mixture_inverse_table(self.latent_over_specific_heat_k, self.capacity_excess,
                                               latent_heat.peak_k, *self._curve)
-        # imported here: the module that compiles PA 2200's tables in reads them from this one
-        from .melt_lanes import lane_scratch, settle_in_lanes, takes_lanes
-
-        self._settle_kernel = settle_melting_mixture
-        if takes_lanes(self._mixture_arguments()):
-            self._lanes = lane_scratch(self.fraction.size)
-            self._settle_kernel = settle_in_lanes
 
     def _excess(self, fraction, temperature_k):
         """e = f (λ + κ (T − T_p)), K: a particle's enthalpy over C beyond T."""
@@ -296,20 +300,21 @@ class MeltState:
     def settle_arguments(self):
         """What :meth:`settle` passes its kernel after the temperatures, for a caller that
         settles inside a compiled call of its own: ``(kind, arguments)``, ``kind`` the
-        kernel's: ``"plain"`` (:func:`settle_melting`),
-        ``"mixture"`` (:func:`settle_melting_mixture`, a melt specific heat) or ``"lanes"``
-        (:func:`~.melt_lanes.settle_in_lanes`, the same settle for PA 2200, whose tables
-        it has compiled in). The arrays are this state's own, settled in place."""
-        if self.excess_k is None:
-            return "plain", (self.fraction, self.front_k, self.latent_over_specific_heat_k, *self._curve,
-                             *self._inverse)
+        kernel's: ``"plain"`` (:func:`settle_melting`), ``"mixture"``
+        (:func:`settle_melting_mixture`, a melt specific heat), or ``"plain lanes"`` and
+        ``"lanes"`` (:func:`~.melt_lanes.settle_plain_in_lanes` and
+        :func:`~.melt_lanes.settle_in_lanes`, the same settles for PA12's melting, whose
+        tables they have compiled in). The arrays are this state's own, settled in place."""
+        state = (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
         if self._lanes is not None:
-            return "lanes", (self.fraction, self.front_k, self.excess_k, *self._lanes)
-        return "mixture", (self.fraction, self.front_k, self.excess_k, *self._mixture_arguments())
+            return ("lanes" if self.excess_k is not None else "plain lanes"), state + self._lanes
+        return ("plain" if self.excess_k is None else "mixture"), state + self._table_arguments()
 
-    def _mixture_arguments(self):
-        return (self.latent_over_specific_heat_k, self.capacity_excess, self.latent_heat.peak_k, *self._curve,
-                *self._inverse)
+    def _table_arguments(self):
+        """What the entry-by-entry kernel takes after the state's arrays: λ, then (with a
+        melt specific heat) κ and T_p, the melting curve's table and the inverse table."""
+        mixture = () if self.excess_k is None else (self.capacity_excess, self.latent_heat.peak_k)
+        return (self.latent_over_specific_heat_k, *mixture, *self._curve, *self._inverse)
 
     def reset(self, members, temperature_k):
         """Puts the masked batch members' fractions back on the melting curve of their

@@ -1,94 +1,236 @@
-"""The melt's settle in vector lanes, for the PA 2200 powder of the physical scene.
+"""The melt's settle in vector lanes, for PA12 powder on its 1.7 kJ/(kg·K) solid.
 
-:func:`~.latent_heat.settle_melting_mixture` settles most entries of a bed in a first
-pass of plain selects, then solves the few thousand a substep that melt further one by
-one, each a look-up of two tables and a Newton step: about 30 ns an entry, 6,000–8,000
-entries a LayerScan substep at eight members. The solve itself is the same arithmetic
-for every entry, so it could run in eight-lane vectors but for one thing: its table
-look-ups are gathers at computed indices, and LLVM's loop vectorizer packs a loop only
-where it can rule out that a store of the loop writes into the arrays it gathers from.
-Tables passed as arguments might be any array, so it keeps the loop scalar ("cannot
-identify array bounds"); tables that are constants of the compiled code cannot be
-written, and the same loop then runs in eight lanes (measured: 5.4 ns an entry).
+:func:`~.latent_heat.settle_melting` and :func:`~.latent_heat.settle_melting_mixture`
+solve the entries of a bed that melt further one by one, each a look-up of two tables
+and a Newton step: about 30 ns an entry, 6,000–8,000 entries a LayerScan substep at
+eight members. The solve is the same arithmetic for every entry, so it could run in
+eight-lane vectors but for one thing: its table look-ups are gathers at computed
+indices, and LLVM's loop vectorizer packs a loop only where it can rule out that a store
+of the loop writes into the arrays it gathers from. Tables passed as arguments might be
+any array, so it keeps the loop scalar ("cannot identify array bounds"); tables that are
+constants of the compiled code cannot be written, and the same loop then runs in eight
+lanes (measured: 5.4 ns an entry).
 
-This module therefore compiles the tables of one material in: the physical scene's PA
-2200 (:data:`~.pa2200.PA2200_MELTING` on the solid heat capacity of
-:data:`~.pa2200.PA2200_PARTICLES`), the material of every LayerScan-v1 and v2 task.
-:func:`takes_lanes` tells whether a melt state's tables are these, to the bit, and
-:class:`~.latent_heat.MeltState` settles through :func:`settle_in_lanes` where they are.
-The settle is :func:`~.latent_heat.settle_melting_mixture`'s, in the same order of the
-same operations, so its results are the same to the bit (tests/test_melt_lanes.py):
-its first pass settles the entries that stay at the melted fraction they hold, the
-entries that melt further are gathered into contiguous rows, polished in lanes from the
-inverse table's guess, and scattered back; the few whose Newton step is not small, or
-that melt through in one advance, are solved one by one as there.
+This module therefore compiles in the tables of the one melting curve the tasks use,
+PA12's (:data:`~.latent_heat.PA12_MELTING`), on the solid heat capacity of
+:data:`~.material.PA12` and :data:`~.pa2200.PA2200_PARTICLES` (both 1.7 kJ/(kg·K)):
+the melt at the solid's heat capacity (LayerScan-v0's) and with PA 2200's own
+(:data:`~.pa2200.PA2200_MELTING`, LayerScan-v1's and v2's). :func:`lane_kernel` tells
+whether a melt state's tables are these, to the bit, and gives the kernel that settles
+it: :func:`settle_plain_in_lanes` or :func:`settle_in_lanes`. Each is its model's
+settle in the same order of the same operations, so its results are the same to the bit
+(tests/test_melt_lanes.py): a first pass of selects marks the entries that melt further
+(and, with a melt specific heat, settles the rest at the fraction they hold), those are
+gathered into contiguous rows, polished in lanes from the inverse table's guess, and
+scattered back; the few whose Newton step is not small, or that melt through in one
+advance, are solved one by one as there.
 """
 
 import numpy as np
 from numba import njit
 
 from .latent_heat import (
+    PA12_MELTING,
     POLISH_LIMIT_K,
+    _enthalpy_root,
     _melted_fraction,
     _mixture_root,
     _settle_at_held_fraction,
+    enthalpy_inverse_table,
     mixture_inverse_table,
 )
+from .material import PA12
 from .pa2200 import PA2200_MELTING, PA2200_PARTICLES
 
 
-def _compiled_material():
-    latent_k = PA2200_MELTING.latent_heat_j_kg / PA2200_PARTICLES.specific_heat_j_kgk
-    excess = PA2200_MELTING.melt_specific_heat_j_kgk / PA2200_PARTICLES.specific_heat_j_kgk - 1.0
-    curve = PA2200_MELTING.curve
-    inverse = mixture_inverse_table(latent_k, excess, PA2200_MELTING.peak_k, *curve)
-    return (float(latent_k), float(excess), float(PA2200_MELTING.peak_k)), curve, inverse
+def _compiled_tables():
+    # one curve for both: PA 2200's melting is PA12's with the melt's specific heat added (a
+    # state on another curve differs from these tables and settles entry by entry)
+    curve = PA12_MELTING.curve
+    plain_latent_k = float(PA12_MELTING.latent_heat_j_kg / PA12.specific_heat_j_kgk)
+    latent_k = float(PA2200_MELTING.latent_heat_j_kg / PA2200_PARTICLES.specific_heat_j_kgk)
+    excess = float(PA2200_MELTING.melt_specific_heat_j_kgk / PA2200_PARTICLES.specific_heat_j_kgk - 1.0)
+    reference_k = float(PA2200_MELTING.peak_k)
+    plain = (plain_latent_k, *curve, *enthalpy_inverse_table(plain_latent_k, *curve))
+    mixture = (latent_k, excess, reference_k, *curve, *mixture_inverse_table(latent_k, excess, reference_k, *curve))
+    return plain, mixture
 
 
-_SCALARS, _CURVE, _INVERSE = _compiled_material()
-LATENT_K, EXCESS, REFERENCE_K = _SCALARS
-"""λ = L/c_s (K), κ = c_m/c_s − 1 and T_p (K) of the compiled material."""
-ONSET_K, END_K, PER_K, VALUES, SLOPES = _CURVE
-"""Its melting curve's table (:attr:`~.latent_heat.LatentHeat.curve`)."""
-LEVEL_LOW_K, LEVEL_PER_K, LEVEL_TEMPERATURE_K, LEVEL_SLOPES = _INVERSE
-"""Its inverse table (:func:`~.latent_heat.mixture_inverse_table`)."""
+PLAIN_TABLES, MIXTURE_TABLES = _compiled_tables()
+"""What :func:`~.latent_heat.settle_melting` and :func:`~.latent_heat.settle_melting_mixture`
+take after the state's arrays, for the compiled material: λ = L/c_s (K), then (with a
+melt specific heat) κ = c_m/c_s − 1 and T_p (K), the melting curve's table
+(:attr:`~.latent_heat.LatentHeat.curve`) and the inverse table."""
+ONSET_K, END_K, PER_K, VALUES, SLOPES = PLAIN_TABLES[1:6]
+PLAIN_LATENT_K = PLAIN_TABLES[0]
+PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES = PLAIN_TABLES[6:]
+LATENT_K, EXCESS, REFERENCE_K = MIXTURE_TABLES[:3]
+LEVEL_LOW_K, LEVEL_PER_K, LEVEL_TEMPERATURE_K, LEVEL_SLOPES = MIXTURE_TABLES[8:]
 INTERVALS = VALUES.shape[0] - 1
+PLAIN_LEVEL_INTERVALS = PLAIN_LEVEL_TEMPERATURE_K.shape[0] - 1
 LEVEL_INTERVALS = LEVEL_TEMPERATURE_K.shape[0] - 1
 HELD_LATENT_K = LATENT_K - EXCESS * REFERENCE_K
 
 
-def takes_lanes(mixture_arguments) -> bool:
-    """Whether the arguments that :func:`~.latent_heat.settle_melting_mixture` takes after
-    the four state arrays (``latent_k, excess, reference_k`` and the two tables' parts)
-    are the compiled material's, every number and table entry equal."""
-    scalars, curve, inverse = mixture_arguments[:3], mixture_arguments[3:8], mixture_arguments[8:]
-    return (tuple(scalars) == _SCALARS and tuple(curve[:3]) == _CURVE[:3] and tuple(inverse[:2]) == _INVERSE[:2]
-            and all(np.array_equal(given, compiled) for given, compiled in
-                    zip(curve[3:] + inverse[2:], _CURVE[3:] + _INVERSE[2:])))
+def _same(given, compiled):
+    return len(given) == len(compiled) and all(
+        np.array_equal(a, b) if isinstance(b, np.ndarray) else (not isinstance(a, np.ndarray) and a == b)
+        for a, b in zip(given, compiled))
+
+
+def lane_kernel(mixture: bool, table_arguments):
+    """The kernel that settles a melt state in lanes, :func:`settle_in_lanes` (``mixture``:
+    a melt specific heat) or :func:`settle_plain_in_lanes`, where ``table_arguments``,
+    what its entry-by-entry kernel takes after the state's arrays, are the compiled
+    material's, every number and table entry equal; else None."""
+    if mixture:
+        return settle_in_lanes if _same(table_arguments, MIXTURE_TABLES) else None
+    return settle_plain_in_lanes if _same(table_arguments, PLAIN_TABLES) else None
 
 
 def lane_scratch(entries: int):
-    """The work arrays :func:`settle_in_lanes` takes for up to ``entries`` entries: a flag
-    and an index per entry, and four rows of gathered values."""
+    """The work arrays the lanes' kernels take for up to ``entries`` entries: a flag and
+    an index per entry, and four rows of gathered values."""
     return np.empty(entries, dtype=np.bool_), np.empty(entries, dtype=np.int64), np.empty((4, entries))
 
 
 @njit(cache=True, nogil=True)
+def _listed(melting, indices):
+    """The flagged entries' indices into ``indices``, in order; returns how many."""
+    count = 0
+    for k in range(melting.shape[0]):
+        # no branch: the flag decides whether the next index overwrites this one
+        indices[count] = k
+        count += melting[k]
+    return count
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _melting_further(temperature, front_k, melting):
+    """The plain settle's first pass: marks the entries above the onset and their melt
+    front whose front is short of the melt's end; every other entry stays as it is. A
+    NaN is never marked."""
+    for k in range(temperature.shape[0]):
+        raw, front = temperature[k], front_k[k]
+        melting[k] = (raw > ONSET_K) & (raw > front) & (front < END_K)
+
+
+@njit(cache=True, nogil=True)
+def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, work):
+    """:func:`~.latent_heat.settle_melting` for the compiled material, in place on the
+    state's arrays (any shape, C order), through the work arrays of :func:`lane_scratch`
+    (at least as many entries as the temperatures)."""
+    temperature, held_fraction, fronts = temperature_k.reshape(-1), fraction.reshape(-1), front_k.reshape(-1)
+    entries = temperature.shape[0]
+    melting = melting[:entries]
+    _melting_further(temperature, fronts, melting)
+    count = _listed(melting, indices)
+    raw_of, old_of, front_of, done_of = work[0, :count], work[1, :count], work[2, :count], work[3, :count]
+    for c in range(count):
+        k = indices[c]
+        raw_of[c] = temperature[k]
+        old_of[c] = held_fraction[k]
+        front_of[c] = fronts[k]
+    _polish_plain_in_lanes(raw_of, old_of, front_of, done_of)
+    latent_k = PLAIN_LATENT_K
+    for c in range(count):
+        k = indices[c]
+        if done_of[c] != 0.0:
+            temperature[k] = raw_of[c]
+            held_fraction[k] = old_of[c]
+            fronts[k] = front_of[c]
+            continue
+        raw, old = temperature[k], held_fraction[k]
+        all_melted = raw - latent_k * (1.0 - old)
+        if all_melted >= END_K:
+            temperature[k] = all_melted
+            held_fraction[k] = 1.0
+            fronts[k] = END_K
+            continue
+        level = raw + latent_k * old
+        low = max(fronts[k], all_melted)
+        guess = _inverse_guess(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS,
+                               PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
+        current = _enthalpy_root(level, low, raw, min(max(guess, low), raw), latent_k, ONSET_K, END_K, PER_K, VALUES,
+                                 SLOPES)
+        melted = _melted_fraction(current, ONSET_K, END_K, PER_K, VALUES, SLOPES)
+        if not melted > old:
+            continue
+        melted = min(melted, 1.0)
+        temperature[k] = raw - latent_k * (melted - old)
+        held_fraction[k] = melted
+        fronts[k] = current
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _inverse_guess(level, low_k, per_k, intervals, temperature_k, slopes):
+    """An inverse table's cubic Hermite value at ``level``: the root's first guess."""
+    position = (level - low_k) * per_k
+    node = min(max(int(position), 0), intervals - 1)
+    t = position - node
+    t2 = t * t
+    t3 = t2 * t
+    return ((2.0 * t3 - 3.0 * t2 + 1.0) * temperature_k[node] + (t3 - 2.0 * t2 + t) * slopes[node]
+            + (3.0 * t2 - 2.0 * t3) * temperature_k[node + 1] + (t3 - t2) * slopes[node + 1])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _fraction_and_rate_in_lanes(current):
+    """F and F' at ``current`` from the melting curve's table, in selects."""
+    position = (current - ONSET_K) * PER_K
+    node = min(max(int(position), 0), INTERVALS - 1)
+    t = position - node
+    t2 = t * t
+    t3 = t2 * t
+    on_curve = ((2.0 * t3 - 3.0 * t2 + 1.0) * VALUES[node] + (t3 - 2.0 * t2 + t) * SLOPES[node]
+                + (3.0 * t2 - 2.0 * t3) * VALUES[node + 1] + (t3 - t2) * SLOPES[node + 1])
+    slope_on_curve = PER_K * ((6.0 * t2 - 6.0 * t) * (VALUES[node] - VALUES[node + 1])
+                              + (3.0 * t2 - 4.0 * t + 1.0) * SLOPES[node] + (3.0 * t2 - 2.0 * t) * SLOPES[node + 1])
+    below, above = current <= ONSET_K, current >= END_K
+    return 0.0 if below else (1.0 if above else on_curve), 0.0 if below | above else slope_on_curve
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _polish_plain_in_lanes(raw_of, old_of, front_of, done_of):
+    """The plain settle's entries that melt further, gathered: each raw temperature (K),
+    held fraction and melt front becomes, where it settles here, the temperature,
+    fraction and front it settles at, and ``done_of`` 1; 0 where the Newton step from the
+    inverse table's guess is not small or the whole melt fits below T_end (the caller
+    solves those). The look-ups and the Newton step of :func:`~.latent_heat.settle_melting`,
+    written out as selects."""
+    latent_k = PLAIN_LATENT_K
+    for c in range(raw_of.shape[0]):
+        raw, old, front = raw_of[c], old_of[c], front_of[c]
+        all_melted = raw - latent_k * (1.0 - old)
+        level = raw + latent_k * old
+        low = max(front, all_melted)
+        guess = _inverse_guess(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS,
+                               PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
+        current = min(max(guess, low), raw)
+        melted, rate = _fraction_and_rate_in_lanes(current)
+        step = (current + latent_k * melted - level) / (1.0 + latent_k * rate)
+        polished = current - step
+        melted -= rate * step
+        further = melted > old
+        melted = min(melted, 1.0)
+        raw_of[c] = raw - latent_k * (melted - old) if further else raw
+        old_of[c] = melted if further else old
+        front_of[c] = polished if further else front
+        done_of[c] = 1.0 if (abs(step) <= POLISH_LIMIT_K) & (all_melted < END_K) else 0.0
+
+
+@njit(cache=True, nogil=True)
 def settle_in_lanes(temperature_k, fraction, front_k, excess_k, melting, indices, work):
-    """:func:`~.latent_heat.settle_melting_mixture` for the compiled material, in place on
-    the state's arrays (any shape, C order), through the work arrays of
-    :func:`lane_scratch` (at least as many entries as the temperatures)."""
+    """:func:`~.latent_heat.settle_melting_mixture` for the compiled material (PA 2200's
+    melt specific heat), in place on the state's arrays (any shape, C order), through the
+    work arrays of :func:`lane_scratch` (at least as many entries as the temperatures)."""
     temperature, held_fraction = temperature_k.reshape(-1), fraction.reshape(-1)
     fronts, excesses = front_k.reshape(-1), excess_k.reshape(-1)
     entries = temperature.shape[0]
     melting = melting[:entries]
     _settle_at_held_fraction(temperature, held_fraction, fronts, excesses, HELD_LATENT_K, EXCESS, ONSET_K, END_K,
                              melting)
-    count = 0
-    for k in range(entries):
-        # no branch: the flag decides whether the next index overwrites this one
-        indices[count] = k
-        count += melting[k]
+    count = _listed(melting, indices)
     level_of, old_of, front_of, done_of = work[0, :count], work[1, :count], work[2, :count], work[3, :count]
     for c in range(count):
         k = indices[c]
@@ -139,26 +281,9 @@ def _polish_in_lanes(level_of, old_of, front_of, done_of):
         level, old, front = level_of[c], old_of[c], front_of[c]
         held = (level - old * HELD_LATENT_K) / (1.0 + EXCESS * old)
         all_melted = (level - LATENT_K + EXCESS * REFERENCE_K) / (1.0 + EXCESS)
-        position = (level - LEVEL_LOW_K) * LEVEL_PER_K
-        node = min(max(int(position), 0), LEVEL_INTERVALS - 1)
-        t = position - node
-        t2 = t * t
-        t3 = t2 * t
-        guess = ((2.0 * t3 - 3.0 * t2 + 1.0) * LEVEL_TEMPERATURE_K[node] + (t3 - 2.0 * t2 + t) * LEVEL_SLOPES[node]
-                 + (3.0 * t2 - 2.0 * t3) * LEVEL_TEMPERATURE_K[node + 1] + (t3 - t2) * LEVEL_SLOPES[node + 1])
+        guess = _inverse_guess(level, LEVEL_LOW_K, LEVEL_PER_K, LEVEL_INTERVALS, LEVEL_TEMPERATURE_K, LEVEL_SLOPES)
         current = min(max(guess, front), min(held, END_K))
-        position = (current - ONSET_K) * PER_K
-        node = min(max(int(position), 0), INTERVALS - 1)
-        t = position - node
-        t2 = t * t
-        t3 = t2 * t
-        on_curve = ((2.0 * t3 - 3.0 * t2 + 1.0) * VALUES[node] + (t3 - 2.0 * t2 + t) * SLOPES[node]
-                    + (3.0 * t2 - 2.0 * t3) * VALUES[node + 1] + (t3 - t2) * SLOPES[node + 1])
-        slope_on_curve = PER_K * ((6.0 * t2 - 6.0 * t) * (VALUES[node] - VALUES[node + 1])
-                                  + (3.0 * t2 - 4.0 * t + 1.0) * SLOPES[node] + (3.0 * t2 - 2.0 * t) * SLOPES[node + 1])
-        below, above = current <= ONSET_K, current >= END_K
-        melted = 0.0 if below else (1.0 if above else on_curve)
-        rate = 0.0 if below | above else slope_on_curve
+        melted, rate = _fraction_and_rate_in_lanes(current)
         latent = LATENT_K + EXCESS * (current - REFERENCE_K)
         step = (current + melted * latent - level) / (1.0 + rate * latent + EXCESS * melted)
         polished = current - step

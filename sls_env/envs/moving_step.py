@@ -36,7 +36,7 @@ from ..dem.consolidation import REBUILT, consolidate
 from ..dem.integrators import NON_FINITE_TEMPERATURE
 from ..dem.kernels import HeatOperator, rkl2_advance
 from ..dem.latent_heat import settle_melting, settle_melting_mixture
-from ..dem.melt_lanes import settle_in_lanes
+from ..dem.melt_lanes import settle_in_lanes, settle_plain_in_lanes
 from .tracking import track_dose, track_dose_eight
 
 NUMBER_NAMES = ("count", "step_s", "safety", "minimum_stages", "tolerance_k", "substep_s", "piece_s", "pieces",
@@ -63,20 +63,27 @@ conductances and that moved the operator's base."""
 SUBSTEPS, PASSES, ROUNDS, REFRESHES, REBUILDS = range(len(OUTCOME_NAMES))
 
 
+MELT_KINDS = ("lanes", "plain lanes", "mixture", "plain")
+"""The melt settles :func:`moving_substeps` takes arguments for, in its order, by the
+kinds of :meth:`~sls_env.dem.latent_heat.MeltState.settle_arguments`."""
+
+
 @njit(cache=True, nogil=True)
 def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets, particle, share, remainder,
                     beam_remainder_j, work, flows, threaded, neighbour_index, neighbour_w_k, inverse_capacity,
                     boundary_slot, boundary_coefficient, radiation_index, stability_rates, scalars, row_start,
-                    row_column, row_w_k, member_conduction, melt_lanes, melt_mixture, melt_plain, consolidation_head,
-                    consolidation_tail, masks, particles, report, constants, eight, outcome):
+                    row_column, row_w_k, member_conduction, melt_lanes, melt_plain_lanes, melt_mixture, melt_plain,
+                    consolidation_head, consolidation_tail, masks, particles, report, constants, eight, outcome):
     """The control step's pieces from flat index ``start`` on (beam substep, its
     integration substeps, their pieces: ``(beam · substeps_per_beam + substep) · pieces +
     piece``; ``numbers``: :data:`NUMBER_NAMES`): at each beam substep the deposit of
     member b's row ``columns[beam, b]`` of the beam share's tables (``offsets``,
     ``particle``, ``share``; :func:`~sls_env.dem.beam_share.gather_deposit`) at
     ``absorbed[b] · lit[beam, b]`` W; at each piece :func:`~sls_env.dem.kernels.rkl2_advance`
-    into a fresh array, then the melt's settle (``melt_lanes``, ``melt_mixture`` or
-    ``melt_plain``, the arguments of :func:`~sls_env.dem.melt_lanes.settle_in_lanes`,
+    into a fresh array, then the melt's settle (``melt_lanes``, ``melt_plain_lanes``,
+    ``melt_mixture`` or ``melt_plain``, the arguments of
+    :func:`~sls_env.dem.melt_lanes.settle_in_lanes`,
+    :func:`~sls_env.dem.melt_lanes.settle_plain_in_lanes`,
     :func:`~sls_env.dem.latent_heat.settle_melting_mixture` or
     :func:`~sls_env.dem.latent_heat.settle_melting` after the temperatures, the others
     None) and consolidation's advance (``consolidation_head`` and ``_tail``, the
@@ -113,6 +120,8 @@ def moving_substeps(temperature, start, numbers, columns, lit, absorbed, offsets
         temperature = advanced
         if melt_lanes is not None:
             settle_in_lanes(temperature, *melt_lanes)
+        elif melt_plain_lanes is not None:
+            settle_plain_in_lanes(temperature, *melt_plain_lanes)
         elif melt_mixture is not None:
             settle_melting_mixture(temperature, *melt_mixture)
         elif melt_plain is not None:
@@ -188,13 +197,12 @@ class MovingStep:
             numbers[:] = (count, step_s, safety, minimum_stages, tolerance_k, self._substep_s, piece_s, pieces,
                           self._substeps_per_beam)
             kind, melt_arguments = (None, None) if melt is None else melt
+            melts = tuple(melt_arguments if kind == taken_by else None for taken_by in MELT_KINDS)
             head, tail = (None, None) if consolidation is None else consolidation
             temperature_k, start, stop = moving_substeps(
                 temperature_k, start, numbers, columns, lit, absorbed, offsets, particle, share, remainder,
                 simulator.ledger.beam_remainder_j, work, flows, threaded, *operator,
-                *(melt_arguments if kind == taken_by else None for taken_by in ("lanes", "mixture", "plain")), head,
-                tail, masks,
-                particles, report, constants, eight, outcome)
+                *melts, head, tail, masks, particles, report, constants, eight, outcome)
             simulator.adopt_advanced(temperature_k, self._substep_s, int(outcome[SUBSTEPS]) - taken)
             taken = int(outcome[SUBSTEPS])
             if stop & REBUILD:
