@@ -3,11 +3,14 @@ settles it replaces for PA12's melting, with and without PA 2200's melt specific
 the same numbers to the bit over every kind of entry, taken where the tables are the
 compiled ones and only there."""
 
+import warnings
 from dataclasses import replace
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import sls_env  # noqa: F401  (registers the envs)
 from sls_env.dem import melt_lanes
 from sls_env.dem.latent_heat import (
     PA12_MELTING,
@@ -64,7 +67,17 @@ def test_pa12s_melt_states_settle_in_lanes(melting, kind, arrays):
     state, _ = melt_state(rows=10, members=2, melting=melting)
     taken, arguments = state.settle_arguments()
     assert taken == kind
-    assert len(arguments) == arrays + 3  # the state's arrays and the three of its scratch
+    assert len(arguments) == arrays + 4  # the state's arrays, the three of its scratch and the tables' digest
+
+
+@pytest.mark.parametrize(("env_id", "kind"), [
+    ("sls_env/LayerScan-v0", "plain lanes"), ("sls_env/LayerScan-v1", "lanes"), ("sls_env/LayerScan-v2", "lanes")])
+def test_the_layer_scan_envs_settle_in_lanes(env_id, kind):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # v0 and v1 are out of date
+        env = gym.make(env_id)
+    assert env.unwrapped._batch.simulator._melt.settle_arguments()[0] == kind
+    env.close()
 
 
 @pytest.mark.parametrize("change", [
@@ -167,3 +180,59 @@ def test_a_settle_of_the_first_rows_leaves_the_others():
     assert np.array_equal(state.fraction[:120], fraction)
     for now, was in zip((state.fraction, state.front_k, state.excess_k), before):
         assert np.array_equal(now[120:], was[120:])
+
+
+@pytest.mark.parametrize("melting", [PA2200_MELTING, PA12_MELTING])
+def test_entries_that_melt_through_at_the_melts_end_are_solved_as_there(melting):
+    """An advance whose whole remaining melt ends within a micro-kelvin above T_end is the
+    closed form's, not the polish's: the band where the two differ in their last bits."""
+    state, _ = melt_state(rows=400, members=4, seed=7, melting=melting)
+    state.front_k[:] = np.clip(state.front_k, melting.onset_k, melting.end_k - 1.0)
+    state.fraction[:] = melting.melted_fraction(state.front_k)
+    band_k = melting.end_k + np.random.default_rng(8).uniform(0.0, 1e-6, state.fraction.shape)
+    latent_k = state.latent_over_specific_heat_k
+    if state.excess_k is None:
+        raw_k = band_k + latent_k * (1.0 - state.fraction)
+    else:
+        state.excess_k[:] = state._excess(state.fraction, state.front_k)
+        excess, peak_k = state.capacity_excess, melting.peak_k
+        raw_k = band_k * (1.0 + excess) + latent_k - excess * peak_k - state.excess_k
+    for got, expected in zip(*settle_both(state, raw_k)):
+        assert np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("melting", [PA2200_MELTING, PA12_MELTING])
+@pytest.mark.parametrize(("rows", "members"), [(0, 8), (1, 1), (7, 3), (50, 16)])
+def test_non_finite_and_odd_shaped_states_settle_as_entry_by_entry(melting, rows, members):
+    state, raw_k = melt_state(rows=rows, members=members, seed=rows + members, melting=melting)
+    flat = raw_k.reshape(-1)
+    flat[::5] = np.nan
+    flat[1::7] = np.inf
+    flat[2::11] = -np.inf
+    for got, expected in zip(*settle_both(state, raw_k)):
+        assert np.array_equal(got, expected, equal_nan=True)
+
+
+def test_kernels_compiled_with_other_tables_refuse_to_run():
+    """The digest a caller passes is this import's; kernels whose frozen tables are another
+    material's (a stale on-disk cache) hold another and stop, saying what to clear."""
+    state, raw_k = melt_state(rows=20, members=2)
+    melting, indices, work, fingerprint = lane_scratch(raw_k.size)
+    with pytest.raises(RuntimeError, match="__pycache__"):
+        settle_in_lanes(raw_k.copy(), state.fraction, state.front_k, state.excess_k, melting, indices, work,
+                        fingerprint + 1.0)
+
+
+def test_a_scratch_smaller_than_the_temperatures_is_refused():
+    state, raw_k = melt_state(rows=20, members=2, melting=PA12_MELTING)
+    with pytest.raises(ValueError, match="scratch"):
+        settle_plain_in_lanes(raw_k.copy(), state.fraction, state.front_k, *lane_scratch(raw_k.size - 1))
+
+
+def test_temperatures_in_another_layout_settle_entry_by_entry():
+    state, raw_k = melt_state(rows=300, members=4, seed=9, melting=PA12_MELTING)
+    lanes = settle_both(state, raw_k)[0]
+    strided = np.asfortranarray(raw_k)
+    state.settle(strided)
+    assert np.array_equal(strided, lanes[0])
+    assert np.array_equal(state.fraction, lanes[1])

@@ -295,6 +295,12 @@ class MeltState:
     def settle(self, temperature_k):
         """Moves the temperatures an integrator has just advanced (``(N, B)``, or its first
         rows, in place) and the melted fractions to the state of the same enthalpy."""
+        if self._lanes is not None and not temperature_k.flags.c_contiguous:
+            # the lanes run over flat views; the entry-by-entry settle takes any layout
+            state = (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
+            kernel = settle_melting if self.excess_k is None else settle_melting_mixture
+            kernel(temperature_k, *state, *self._table_arguments())
+            return
         self._settle_kernel(temperature_k, *self.settle_arguments()[1])
 
     def settle_arguments(self):

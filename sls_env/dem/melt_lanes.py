@@ -2,14 +2,14 @@
 
 :func:`~.latent_heat.settle_melting` and :func:`~.latent_heat.settle_melting_mixture`
 solve the entries of a bed that melt further one by one, each a look-up of two tables
-and a Newton step: about 30 ns an entry, 6,000–8,000 entries a LayerScan substep at
+and a Newton step: 20–36 ns an entry, 6,000–8,000 entries a LayerScan substep at
 eight members. The solve is the same arithmetic for every entry, so it could run in
 eight-lane vectors but for one thing: its table look-ups are gathers at computed
 indices, and LLVM's loop vectorizer packs a loop only where it can rule out that a store
 of the loop writes into the arrays it gathers from. Tables passed as arguments might be
 any array, so it keeps the loop scalar ("cannot identify array bounds"); tables that are
 constants of the compiled code cannot be written, and the same loop then runs in eight
-lanes (measured: 5.4 ns an entry).
+lanes (measured: 5.4–5.9 ns an entry).
 
 This module therefore compiles in the tables of the one melting curve the tasks use,
 PA12's (:data:`~.latent_heat.PA12_MELTING`), on the solid heat capacity of
@@ -25,6 +25,8 @@ gathered into contiguous rows, polished in lanes from the inverse table's guess,
 scattered back; the few whose Newton step is not small, or that melt through in one
 advance, are solved one by one as there.
 """
+
+import hashlib
 
 import numpy as np
 from numba import njit
@@ -72,6 +74,25 @@ LEVEL_INTERVALS = LEVEL_TEMPERATURE_K.shape[0] - 1
 HELD_LATENT_K = LATENT_K - EXCESS * REFERENCE_K
 
 
+def _fingerprint(tables):
+    digest = hashlib.sha256()
+    for part in tables:
+        digest.update(np.ascontiguousarray(part, dtype=float).tobytes())
+    return float(int.from_bytes(digest.digest()[:6], "big"))  # 48 bits: exact in a float
+
+
+TABLES_FINGERPRINT = _fingerprint(PLAIN_TABLES + MIXTURE_TABLES)
+"""A digest of every compiled number and table entry. numba caches these kernels on disk
+with the tables frozen in, and renews the cache only when this file changes (or, for a
+kernel that calls them from another file, that file), not when the material records the
+tables come from do: the kernels compare the digest frozen with them against the one a
+caller passes, this import's, and refuse to run on tables of another material."""
+
+STALE_TABLES = ("the melt settle's compiled PA12 tables are not those of this import's material records (numba's "
+                "on-disk cache holds kernels compiled before they changed): delete the __pycache__ folders of "
+                "sls_env/dem and sls_env/envs")
+
+
 def _same(given, compiled):
     return len(given) == len(compiled) and all(
         np.array_equal(a, b) if isinstance(b, np.ndarray) else (not isinstance(a, np.ndarray) and a == b)
@@ -89,9 +110,19 @@ def lane_kernel(mixture: bool, table_arguments):
 
 
 def lane_scratch(entries: int):
-    """The work arrays the lanes' kernels take for up to ``entries`` entries: a flag and
-    an index per entry, and four rows of gathered values."""
-    return np.empty(entries, dtype=np.bool_), np.empty(entries, dtype=np.int64), np.empty((4, entries))
+    """What the lanes' kernels take after the state's arrays, for up to ``entries``
+    entries: a flag and an index per entry, four rows of gathered values, and
+    :data:`TABLES_FINGERPRINT`."""
+    return (np.empty(entries, dtype=np.bool_), np.empty(entries, dtype=np.int64), np.empty((4, entries)),
+            TABLES_FINGERPRINT)
+
+
+@njit(cache=True, nogil=True)
+def _check_call(entries, melting, fingerprint):
+    if fingerprint != TABLES_FINGERPRINT:
+        raise RuntimeError(STALE_TABLES)
+    if melting.shape[0] < entries:
+        raise ValueError("the melt settle's scratch holds fewer entries than the temperatures it is given")
 
 
 @njit(cache=True, nogil=True)
@@ -116,12 +147,13 @@ def _melting_further(temperature, front_k, melting):
 
 
 @njit(cache=True, nogil=True)
-def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, work):
+def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, work, fingerprint):
     """:func:`~.latent_heat.settle_melting` for the compiled material, in place on the
     state's arrays (any shape, C order), through the work arrays of :func:`lane_scratch`
     (at least as many entries as the temperatures)."""
     temperature, held_fraction, fronts = temperature_k.reshape(-1), fraction.reshape(-1), front_k.reshape(-1)
     entries = temperature.shape[0]
+    _check_call(entries, melting, fingerprint)
     melting = melting[:entries]
     _melting_further(temperature, fronts, melting)
     count = _listed(melting, indices)
@@ -162,6 +194,9 @@ def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, wo
         fronts[k] = current
 
 
+# The two look-ups below are latent_heat's _interval with _hermite and _fraction_and_rate,
+# written again as selects over the compiled tables: the same operations in the same
+# order, which the results' equality to the bit depends on (tests/test_melt_lanes.py).
 @njit(cache=True, nogil=True, inline="always")
 def _inverse_guess(level, low_k, per_k, intervals, temperature_k, slopes):
     """An inverse table's cubic Hermite value at ``level``: the root's first guess."""
@@ -197,7 +232,7 @@ def _polish_plain_in_lanes(raw_of, old_of, front_of, done_of):
     fraction and front it settles at, and ``done_of`` 1; 0 where the Newton step from the
     inverse table's guess is not small or the whole melt fits below T_end (the caller
     solves those). The look-ups and the Newton step of :func:`~.latent_heat.settle_melting`,
-    written out as selects."""
+    written out as selects (``done_of``, a row of the float work array, holds 1.0 or 0.0)."""
     latent_k = PLAIN_LATENT_K
     for c in range(raw_of.shape[0]):
         raw, old, front = raw_of[c], old_of[c], front_of[c]
@@ -220,13 +255,14 @@ def _polish_plain_in_lanes(raw_of, old_of, front_of, done_of):
 
 
 @njit(cache=True, nogil=True)
-def settle_in_lanes(temperature_k, fraction, front_k, excess_k, melting, indices, work):
+def settle_in_lanes(temperature_k, fraction, front_k, excess_k, melting, indices, work, fingerprint):
     """:func:`~.latent_heat.settle_melting_mixture` for the compiled material (PA 2200's
     melt specific heat), in place on the state's arrays (any shape, C order), through the
     work arrays of :func:`lane_scratch` (at least as many entries as the temperatures)."""
     temperature, held_fraction = temperature_k.reshape(-1), fraction.reshape(-1)
     fronts, excesses = front_k.reshape(-1), excess_k.reshape(-1)
     entries = temperature.shape[0]
+    _check_call(entries, melting, fingerprint)
     melting = melting[:entries]
     _settle_at_held_fraction(temperature, held_fraction, fronts, excesses, HELD_LATENT_K, EXCESS, ONSET_K, END_K,
                              melting)
@@ -276,7 +312,8 @@ def _polish_in_lanes(level_of, old_of, front_of, done_of):
     front it settles at, and ``done_of`` 1; 0 where the Newton step from the inverse
     table's guess is not small or the whole melt fits below T_end (the caller solves
     those). The table look-ups and the Newton step of
-    :func:`~.latent_heat.settle_melting_mixture`, written out as selects."""
+    :func:`~.latent_heat.settle_melting_mixture`, written out as selects (``done_of``, a
+    row of the float work array, holds 1.0 or 0.0)."""
     for c in range(level_of.shape[0]):
         level, old, front = level_of[c], old_of[c], front_of[c]
         held = (level - old * HELD_LATENT_K) / (1.0 + EXCESS * old)

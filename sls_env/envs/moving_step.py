@@ -197,6 +197,7 @@ class MovingStep:
             numbers[:] = (count, step_s, safety, minimum_stages, tolerance_k, self._substep_s, piece_s, pieces,
                           self._substeps_per_beam)
             kind, melt_arguments = (None, None) if melt is None else melt
+            assert kind is None or kind in MELT_KINDS, kind
             melts = tuple(melt_arguments if kind == taken_by else None for taken_by in MELT_KINDS)
             head, tail = (None, None) if consolidation is None else consolidation
             temperature_k, start, stop = moving_substeps(
