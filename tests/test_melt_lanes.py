@@ -25,6 +25,7 @@ from sls_env.dem.melt_lanes import (
     _polish_in_lanes,
     _polish_plain_in_lanes,
     lane_scratch,
+    lanes_for,
     settle_in_lanes,
     settle_plain_in_lanes,
 )
@@ -41,7 +42,7 @@ def melt_state(rows=4000, members=8, seed=0, melting=PA2200_MELTING):
     rng = np.random.default_rng(seed)
     masses = rng.uniform(0.5e-10, 2e-10, rows)
     start_k = rng.uniform(PA2200_MELTING.onset_k - 10.0, PA2200_MELTING.end_k + 5.0, (rows, members))
-    state = MeltState(melting, masses, SOLID_SPECIFIC_HEAT, start_k)
+    state = MeltState(melting, masses, SOLID_SPECIFIC_HEAT, start_k, lanes=lanes_for)
     # raw temperatures: cooled, held, warmed a little, and heated through the whole melt in one advance
     change_k = rng.choice([-5.0, 0.0, 0.5, 3.0, 20.0, 120.0], (rows, members))
     raw_k = start_k + change_k * rng.uniform(0, 1, (rows, members))
@@ -87,20 +88,20 @@ def test_the_layer_scan_envs_settle_in_lanes(env_id, kind):
 ])
 def test_another_material_settles_entry_by_entry(change):
     state = MeltState(replace(PA2200_MELTING, **change), np.full(3, 1e-10), SOLID_SPECIFIC_HEAT,
-                      np.full((3, 2), 450.0))
+                      np.full((3, 2), 450.0), lanes=lanes_for)
     assert state.settle_arguments()[0] == "mixture"
 
 
 @pytest.mark.parametrize("change", [dict(width_k=3.0), dict(onset_k=449.0)])
 def test_another_curve_without_a_melt_specific_heat_settles_entry_by_entry(change):
     state = MeltState(replace(PA12_MELTING, **change), np.full(3, 1e-10), PA12.specific_heat_j_kgk,
-                      np.full((3, 2), 450.0))
+                      np.full((3, 2), 450.0), lanes=lanes_for)
     assert state.settle_arguments()[0] == "plain"
 
 
 @pytest.mark.parametrize(("melting", "kind"), [(PA2200_MELTING, "mixture"), (PA12_MELTING, "plain")])
 def test_another_solid_heat_capacity_settles_entry_by_entry(melting, kind):
-    state = MeltState(melting, np.full(3, 1e-10), 1800.0, np.full((3, 2), 450.0))
+    state = MeltState(melting, np.full(3, 1e-10), 1800.0, np.full((3, 2), 450.0), lanes=lanes_for)
     assert state.settle_arguments()[0] == kind
 
 

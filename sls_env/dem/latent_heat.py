@@ -248,9 +248,11 @@ class MeltState:
     correction that keeps Σ C_i T_i + Σ m_i L f_i what the integrator's heat flows make
     it, for particles of heat capacity C_i = m_i c_p. ``fraction`` starts (and restarts
     at a reset) on the melting curve, F(T); ``front_k`` is the temperature on the melting
-    curve a particle's melt has reached, F(front) = f, clipped to [T_on, T_end]."""
+    curve a particle's melt has reached, F(front) = f, clipped to [T_on, T_end].
+    ``lanes`` (:func:`~.melt_lanes.lanes_for`, or None: entry by entry) offers the kernel
+    that settles this material in vector lanes, where there is one."""
 
-    def __init__(self, latent_heat, masses_kg, specific_heat_j_kgk, temperature_k):
+    def __init__(self, latent_heat, masses_kg, specific_heat_j_kgk, temperature_k, lanes=None):
         self.latent_heat = latent_heat
         self.latent_j = np.ascontiguousarray(np.asarray(masses_kg, dtype=float) * latent_heat.latent_heat_j_kg)
         self.latent_over_specific_heat_k = float(latent_heat.latent_heat_j_kg / specific_heat_j_kgk)
@@ -263,14 +265,11 @@ class MeltState:
             self._inverse = enthalpy_inverse_table(self.latent_over_specific_heat_k, *self._curve)
         else:
             self._take_melt_heat_capacity(latent_heat, masses_kg, specific_heat_j_kgk, temperature_k)
-        # imported here: the module that compiles PA12's tables in reads them from this one
-        from .melt_lanes import lane_kernel, lane_scratch
-
-        lanes = lane_kernel(mixture, self._table_arguments())
-        self._lanes = None if lanes is None else lane_scratch(self.fraction.size)
-        if lanes is None:
-            lanes = settle_melting_mixture if mixture else settle_melting
-        self._settle_kernel = lanes
+        found = None if lanes is None else lanes(mixture, self._table_arguments(), self.fraction.size)
+        if found is None:
+            self._settle_kernel, self._lanes = (settle_melting_mixture if mixture else settle_melting), None
+        else:
+            self._settle_kernel, self._lanes = found
 
     def _take_melt_heat_capacity(self, latent_heat, masses_kg, specific_heat_j_kgk, temperature_k):
         """The melt's own heat capacity: each particle keeps e = H/C − T (see the module

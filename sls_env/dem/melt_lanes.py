@@ -15,7 +15,7 @@ This module therefore compiles in the tables of the one melting curve the tasks 
 PA12's (:data:`~.latent_heat.PA12_MELTING`), on the solid heat capacity of
 :data:`~.material.PA12` and :data:`~.pa2200.PA2200_PARTICLES` (both 1.7 kJ/(kg·K)):
 the melt at the solid's heat capacity (LayerScan-v0's) and with PA 2200's own
-(:data:`~.pa2200.PA2200_MELTING`, LayerScan-v1's and v2's). :func:`lane_kernel` tells
+(:data:`~.pa2200.PA2200_MELTING`, LayerScan-v1's and v2's). :func:`lanes_for` tells
 whether a melt state's tables are these, to the bit, and gives the kernel that settles
 it: :func:`settle_plain_in_lanes` or :func:`settle_in_lanes`. Each is its model's
 settle in the same order of the same operations, so its results are the same to the bit
@@ -99,14 +99,15 @@ def _same(given, compiled):
         for a, b in zip(given, compiled))
 
 
-def lane_kernel(mixture: bool, table_arguments):
-    """The kernel that settles a melt state in lanes, :func:`settle_in_lanes` (``mixture``:
-    a melt specific heat) or :func:`settle_plain_in_lanes`, where ``table_arguments``,
-    what its entry-by-entry kernel takes after the state's arrays, are the compiled
-    material's, every number and table entry equal; else None."""
-    if mixture:
-        return settle_in_lanes if _same(table_arguments, MIXTURE_TABLES) else None
-    return settle_plain_in_lanes if _same(table_arguments, PLAIN_TABLES) else None
+def lanes_for(mixture: bool, table_arguments, entries: int):
+    """``(kernel, arguments after the state's arrays)`` that settle a melt state of
+    ``entries`` entries in lanes, :func:`settle_in_lanes` (``mixture``: a melt specific
+    heat) or :func:`settle_plain_in_lanes`, where ``table_arguments``, what its
+    entry-by-entry kernel takes after the state's arrays, are the compiled material's,
+    every number and table entry equal; else None. The ``lanes`` of
+    :class:`~.latent_heat.MeltState`."""
+    kernel, compiled = (settle_in_lanes, MIXTURE_TABLES) if mixture else (settle_plain_in_lanes, PLAIN_TABLES)
+    return (kernel, lane_scratch(entries)) if _same(table_arguments, compiled) else None
 
 
 def lane_scratch(entries: int):

@@ -30,6 +30,7 @@ from .heat import BACKENDS, HeatModel
 from .integrators import equal_steps, finite_or_raise, make_integrator
 from .laser import BeamFootprint, LaserDeposit
 from .latent_heat import MeltState
+from .melt_lanes import lanes_for
 from .units import kelvin_to_celsius
 from .validation import require_choice, require_positive
 
@@ -82,7 +83,7 @@ class Simulator:
         self._melt = None  # the melted fractions, kept only where the scene calls for latent heat
         if "latent_heat" in self.effects:
             self._melt = MeltState(scene.latent_heat, self.particles.masses_kg, scene.material.specific_heat_j_kgk,
-                                   self._temperature_k)
+                                   self._temperature_k, lanes=lanes_for)
         self.ledger = EnergyLedger(self._members, self.heat_capacity_j_k, self._temperature_k, self._melt)
 
         self._visible_fraction = self._find_visible_fraction()
