@@ -636,15 +636,22 @@ def settle_melting_mixture(temperature_k, fraction, front_k, excess_k, latent_k,
             current = _mixture_root(level, front, high, latent_k, excess, reference_k, onset_k, end_k, per_k, values,
                                     slopes)
             melted = _melted_fraction(current, onset_k, end_k, per_k, values, slopes)
-        melted = min(melted, 1.0)
-        if not melted > old:
-            temperature[k] = held
-            excesses[k] = level - held
-            continue
-        temperature[k] = current
-        held_fraction[k] = melted
-        fronts[k] = current
-        excesses[k] = level - current
+        temperature[k], held_fraction[k], fronts[k], excesses[k] = mixture_outcome(level, old, held, front, current,
+                                                                                  melted)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def mixture_outcome(level, old, held, front, root, melted):
+    """(T, f, front, e) of an entry of enthalpy ``level`` (T_raw + e_old, K) that held the
+    fraction ``old``, given its root on the melting curve and the share melted there: at
+    the root where that share is more than it held, else at ``held``, the temperature of
+    its enthalpy at the fraction it holds. Scalars in and out, so that a kernel's loop
+    calls it at no cost (a helper taking the arrays would count each of them in and out
+    of its references at every call)."""
+    melted = min(melted, 1.0)
+    if not melted > old:
+        return held, old, front, level - held
+    return root, melted, root, level - root
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

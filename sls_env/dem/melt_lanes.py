@@ -40,6 +40,7 @@ from .latent_heat import (
     _settle_at_held_fraction,
     enthalpy_inverse_table,
     mixture_inverse_table,
+    mixture_outcome,
 )
 from .material import PA12
 from .pa2200 import PA2200_MELTING, PA2200_PARTICLES
@@ -293,17 +294,12 @@ def settle_in_lanes(temperature_k, fraction, front_k, excess_k, melting, indices
             fronts[k] = END_K
             excesses[k] = level - all_melted
             continue
-        current = _mixture_root(level, fronts[k], min(held, END_K), LATENT_K, EXCESS, REFERENCE_K, ONSET_K, END_K,
-                                PER_K, VALUES, SLOPES)
-        melted = min(_melted_fraction(current, ONSET_K, END_K, PER_K, VALUES, SLOPES), 1.0)
-        if not melted > old:
-            temperature[k] = held
-            excesses[k] = level - held
-            continue
-        temperature[k] = current
-        held_fraction[k] = melted
-        fronts[k] = current
-        excesses[k] = level - current
+        front = fronts[k]
+        current = _mixture_root(level, front, min(held, END_K), LATENT_K, EXCESS, REFERENCE_K, ONSET_K, END_K, PER_K,
+                                VALUES, SLOPES)
+        melted = _melted_fraction(current, ONSET_K, END_K, PER_K, VALUES, SLOPES)
+        temperature[k], held_fraction[k], fronts[k], excesses[k] = mixture_outcome(level, old, held, front, current,
+                                                                                  melted)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
