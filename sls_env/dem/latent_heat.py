@@ -295,7 +295,8 @@ class MeltState:
         """Moves the temperatures an integrator has just advanced (``(N, B)``, or its first
         rows, in place) and the melted fractions to the state of the same enthalpy."""
         if self._lanes is not None and not temperature_k.flags.c_contiguous:
-            # the lanes run over flat views; the entry-by-entry settle takes any layout
+            # the lanes run over flat views; the plain entry-by-entry settle takes any
+            # layout (the mixture's runs over flat views too, and refuses one, as before)
             state = (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
             kernel = settle_melting if self.excess_k is None else settle_melting_mixture
             kernel(temperature_k, *state, *self._table_arguments())
