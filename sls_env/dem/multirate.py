@@ -248,15 +248,29 @@ class _Part:
                           *_unpadded(index, weight))
 
 
+@njit(cache=True, nogil=True)
 def _unpadded(index, weight):
     """The padded slots ``(W, N)`` as the kernels' unpadded rows ``(start, column, value)``,
     each row's entries in slot order: a padding slot holds weight 0, and leaving it out
-    leaves every sum as it was (it adds an exact zero)."""
-    real = weight.T != 0.0
-    start = np.zeros(weight.shape[1] + 1, dtype=np.uint32)
-    np.cumsum(real.sum(axis=1), out=start[1:])
-    return (start, np.ascontiguousarray(index.T[real], dtype=np.uint32),
-            np.ascontiguousarray(weight.T[real], dtype=float))
+    leaves every sum as it was (it adds an exact zero). Compiled: the far set's rows are
+    most of the bed, and numpy's masks and gathers over them took 0.3 ms a control step."""
+    width, size = weight.shape
+    start = np.zeros(size + 1, dtype=np.uint32)
+    total = 0
+    for k in range(size):
+        for s in range(width):
+            total += weight[s, k] != 0.0
+        start[k + 1] = total
+    column = np.empty(total, dtype=np.uint32)
+    value = np.empty(total)
+    entry = 0
+    for k in range(size):
+        for s in range(width):
+            if weight[s, k] != 0.0:
+                column[entry] = index[s, k]
+                value[entry] = weight[s, k]
+                entry += 1
+    return start, column, value
 
 
 class MultirateStep:
