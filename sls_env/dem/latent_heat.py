@@ -265,11 +265,9 @@ class MeltState:
             self._inverse = enthalpy_inverse_table(self.latent_over_specific_heat_k, *self._curve)
         else:
             self._take_melt_heat_capacity(latent_heat, masses_kg, specific_heat_j_kgk, temperature_k)
+        self._entry_by_entry = settle_melting_mixture if mixture else settle_melting
         found = None if lanes is None else lanes(mixture, self._table_arguments(), self.fraction.size)
-        if found is None:
-            self._settle_kernel, self._lanes = (settle_melting_mixture if mixture else settle_melting), None
-        else:
-            self._settle_kernel, self._lanes = found
+        self._settle_kernel, self._lanes = (self._entry_by_entry, None) if found is None else found
 
     def _take_melt_heat_capacity(self, latent_heat, masses_kg, specific_heat_j_kgk, temperature_k):
         """The melt's own heat capacity: each particle keeps e = H/C − T (see the module
@@ -297,9 +295,7 @@ class MeltState:
         if self._lanes is not None and not temperature_k.flags.c_contiguous:
             # the lanes run over flat views; the plain entry-by-entry settle takes any
             # layout (the mixture's runs over flat views too, and refuses one, as before)
-            state = (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
-            kernel = settle_melting if self.excess_k is None else settle_melting_mixture
-            kernel(temperature_k, *state, *self._table_arguments())
+            self._entry_by_entry(temperature_k, *self._arrays(), *self._table_arguments())
             return
         self._settle_kernel(temperature_k, *self.settle_arguments()[1])
 
@@ -311,10 +307,13 @@ class MeltState:
         ``"lanes"`` (:func:`~.melt_lanes.settle_plain_in_lanes` and
         :func:`~.melt_lanes.settle_in_lanes`, the same settles for PA12's melting, whose
         tables they have compiled in). The arrays are this state's own, settled in place."""
-        state = (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
         if self._lanes is not None:
-            return ("lanes" if self.excess_k is not None else "plain lanes"), state + self._lanes
-        return ("plain" if self.excess_k is None else "mixture"), state + self._table_arguments()
+            return ("lanes" if self.excess_k is not None else "plain lanes"), self._arrays() + self._lanes
+        return ("plain" if self.excess_k is None else "mixture"), self._arrays() + self._table_arguments()
+
+    def _arrays(self):
+        """The arrays a settle moves: fractions, fronts and (with a melt specific heat) excesses."""
+        return (self.fraction, self.front_k) + (() if self.excess_k is None else (self.excess_k,))
 
     def _table_arguments(self):
         """What the entry-by-entry kernel takes after the state's arrays: λ, then (with a
@@ -405,16 +404,17 @@ def _melted_fraction(temperature_k, onset_k, end_k, per_k, values, slopes):
 
 @njit(cache=True, nogil=True)
 def _fraction_and_rate(temperature_k, onset_k, end_k, per_k, values, slopes):
-    """(F(T), F'(T)) from one look-up of the table; F' is the derivative of the cubic."""
-    if temperature_k <= onset_k:
-        return 0.0, 0.0
-    if temperature_k >= end_k:
-        return 1.0, 0.0
+    """(F(T), F'(T)) from one look-up of the table; F' is the derivative of the cubic.
+    Selects, not branches (the look-up is clamped to the table, and outside the range its
+    values are not taken), so that a loop over entries of compiled-in tables runs in
+    vector lanes (:mod:`.melt_lanes`)."""
     k, t = _interval(temperature_k, onset_k, per_k, values.shape[0] - 1)
     t2 = t * t
+    on_curve = _hermite(k, t, values, slopes)
     rate = per_k * ((6.0 * t2 - 6.0 * t) * (values[k] - values[k + 1]) + (3.0 * t2 - 4.0 * t + 1.0) * slopes[k]
                     + (3.0 * t2 - 2.0 * t) * slopes[k + 1])
-    return _hermite(k, t, values, slopes), rate
+    below, above = temperature_k <= onset_k, temperature_k >= end_k
+    return 0.0 if below else (1.0 if above else on_curve), 0.0 if below | above else rate
 
 
 @njit(cache=True, nogil=True)

@@ -35,6 +35,9 @@ from .latent_heat import (
     PA12_MELTING,
     POLISH_LIMIT_K,
     _enthalpy_root,
+    _fraction_and_rate,
+    _hermite,
+    _interval,
     _melted_fraction,
     _mixture_root,
     _settle_at_held_fraction,
@@ -183,8 +186,8 @@ def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, wo
             continue
         level = raw + latent_k * old
         low = max(fronts[k], all_melted)
-        guess = _inverse_guess(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS,
-                               PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
+        guess = _hermite(*_interval(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS),
+                         PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
         current = _enthalpy_root(level, low, raw, min(max(guess, low), raw), latent_k, ONSET_K, END_K, PER_K, VALUES,
                                  SLOPES)
         melted = _melted_fraction(current, ONSET_K, END_K, PER_K, VALUES, SLOPES)
@@ -194,37 +197,6 @@ def settle_plain_in_lanes(temperature_k, fraction, front_k, melting, indices, wo
         temperature[k] = raw - latent_k * (melted - old)
         held_fraction[k] = melted
         fronts[k] = current
-
-
-# The two look-ups below are latent_heat's _interval with _hermite and _fraction_and_rate,
-# written again as selects over the compiled tables: the same operations in the same
-# order, which the results' equality to the bit depends on (tests/test_melt_lanes.py).
-@njit(cache=True, nogil=True, inline="always")
-def _inverse_guess(level, low_k, per_k, intervals, temperature_k, slopes):
-    """An inverse table's cubic Hermite value at ``level``: the root's first guess."""
-    position = (level - low_k) * per_k
-    node = min(max(int(position), 0), intervals - 1)
-    t = position - node
-    t2 = t * t
-    t3 = t2 * t
-    return ((2.0 * t3 - 3.0 * t2 + 1.0) * temperature_k[node] + (t3 - 2.0 * t2 + t) * slopes[node]
-            + (3.0 * t2 - 2.0 * t3) * temperature_k[node + 1] + (t3 - t2) * slopes[node + 1])
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _fraction_and_rate_in_lanes(current):
-    """F and F' at ``current`` from the melting curve's table, in selects."""
-    position = (current - ONSET_K) * PER_K
-    node = min(max(int(position), 0), INTERVALS - 1)
-    t = position - node
-    t2 = t * t
-    t3 = t2 * t
-    on_curve = ((2.0 * t3 - 3.0 * t2 + 1.0) * VALUES[node] + (t3 - 2.0 * t2 + t) * SLOPES[node]
-                + (3.0 * t2 - 2.0 * t3) * VALUES[node + 1] + (t3 - t2) * SLOPES[node + 1])
-    slope_on_curve = PER_K * ((6.0 * t2 - 6.0 * t) * (VALUES[node] - VALUES[node + 1])
-                              + (3.0 * t2 - 4.0 * t + 1.0) * SLOPES[node] + (3.0 * t2 - 2.0 * t) * SLOPES[node + 1])
-    below, above = current <= ONSET_K, current >= END_K
-    return 0.0 if below else (1.0 if above else on_curve), 0.0 if below | above else slope_on_curve
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -241,10 +213,10 @@ def _polish_plain_in_lanes(raw_of, old_of, front_of, done_of):
         all_melted = raw - latent_k * (1.0 - old)
         level = raw + latent_k * old
         low = max(front, all_melted)
-        guess = _inverse_guess(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS,
-                               PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
+        guess = _hermite(*_interval(level, PLAIN_LEVEL_LOW_K, PLAIN_LEVEL_PER_K, PLAIN_LEVEL_INTERVALS),
+                         PLAIN_LEVEL_TEMPERATURE_K, PLAIN_LEVEL_SLOPES)
         current = min(max(guess, low), raw)
-        melted, rate = _fraction_and_rate_in_lanes(current)
+        melted, rate = _fraction_and_rate(current, ONSET_K, END_K, PER_K, VALUES, SLOPES)
         step = (current + latent_k * melted - level) / (1.0 + latent_k * rate)
         polished = current - step
         melted -= rate * step
@@ -315,9 +287,10 @@ def _polish_in_lanes(level_of, old_of, front_of, done_of):
         level, old, front = level_of[c], old_of[c], front_of[c]
         held = (level - old * HELD_LATENT_K) / (1.0 + EXCESS * old)
         all_melted = (level - LATENT_K + EXCESS * REFERENCE_K) / (1.0 + EXCESS)
-        guess = _inverse_guess(level, LEVEL_LOW_K, LEVEL_PER_K, LEVEL_INTERVALS, LEVEL_TEMPERATURE_K, LEVEL_SLOPES)
+        guess = _hermite(*_interval(level, LEVEL_LOW_K, LEVEL_PER_K, LEVEL_INTERVALS), LEVEL_TEMPERATURE_K,
+                         LEVEL_SLOPES)
         current = min(max(guess, front), min(held, END_K))
-        melted, rate = _fraction_and_rate_in_lanes(current)
+        melted, rate = _fraction_and_rate(current, ONSET_K, END_K, PER_K, VALUES, SLOPES)
         latent = LATENT_K + EXCESS * (current - REFERENCE_K)
         step = (current + melted * latent - level) / (1.0 + rate * latent + EXCESS * melted)
         polished = current - step
