@@ -82,6 +82,27 @@ def check_seeds(seed: Any, num_envs: int) -> list[int | None] | None:
     return seeds
 
 
+def check_reset_mask(options: Mapping[str, Any] | None, num_envs: int) -> np.ndarray | None:
+    """A vector env's ``options["reset_mask"]`` (a copy), or None where the options hold
+    none: a numpy bool array of shape ``(num_envs,)`` that masks at least one env.
+    Anything else raises ValueError before anything changes."""
+    if not options or "reset_mask" not in options:
+        return None
+    mask = options["reset_mask"]
+    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (num_envs,):
+        raise ValueError(f"options['reset_mask'] must be a numpy bool array of shape ({num_envs},), "
+                         f"got {_describe(mask)}")
+    if not mask.any():
+        raise ValueError(f"options['reset_mask'] must mask at least one env, got {mask!r}")
+    return mask.copy()
+
+
+def ended_refusal(ended: np.ndarray) -> str:
+    """Why a DISABLED-autoreset vector env whose envs ``ended`` (a mask) cannot step."""
+    return (f"the episodes of envs {np.flatnonzero(ended).tolist()} have ended and autoreset_mode is "
+            f"DISABLED: call reset(options={{'reset_mask': mask}}) for them first")
+
+
 def single_action_to_power_w(action: np.ndarray, max_power_w: float) -> np.ndarray:
     """P = max_power_w · (a + 1) / 2 with a clipped to [−1, 1], for a single env's action:
     a floating-point array of shape (1,). Anything else, and a NaN or infinite action,
@@ -432,7 +453,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[Observation, dict[str, Any]]:
-        mask = self._reset_mask(options)
+        mask = check_reset_mask(options, self.num_envs)
         if mask is not None and self._needs_reset:
             raise gym.error.ResetNeeded("reset(options={'reset_mask': ...}) needs a full reset() first")
         seeds = check_seeds(seed, self.num_envs)
@@ -462,17 +483,6 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
             self._show_all()
         return observation, info
 
-    def _reset_mask(self, options):
-        if not options or "reset_mask" not in options:
-            return None
-        mask = options["reset_mask"]
-        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must be a numpy bool array of shape ({self.num_envs},), "
-                             f"got {_describe(mask)}")
-        if not mask.any():
-            raise ValueError(f"options['reset_mask'] must mask at least one env, got {mask!r}")
-        return mask.copy()
-
     def step(self, actions: np.ndarray) -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
@@ -480,9 +490,7 @@ class SinterVectorEnv(_BatchBacked, VectorEnv):
         mode = self.autoreset_mode
         pending = self._ended if mode is AutoresetMode.NEXT_STEP and self._ended.any() else None
         if mode is AutoresetMode.DISABLED and self._ended.any():
-            raise gym.error.ResetNeeded(
-                f"the episodes of envs {np.flatnonzero(self._ended).tolist()} have ended and autoreset_mode is "
-                f"DISABLED: call reset(options={{'reset_mask': mask}}) for them first")
+            raise gym.error.ResetNeeded(ended_refusal(self._ended))
         if pending is not None:
             power[pending] = 0.0  # they are reset below, not stepped: their action does nothing
         reward, _, terminated, truncated = self._batch.step(power)
