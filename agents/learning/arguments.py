@@ -60,6 +60,12 @@ class Args:
     and k + 1 then share all but one stream)."""
     num_envs: int = 16
     """Episodes stepped together in the native vector env."""
+    member_blocks: int = 1
+    """Native vector envs the --num-envs training envs (and the --eval-episodes) are cut into, each block stepped on
+    a thread of its own (sls_env.envs.member_blocks): 2 trains LayerScan on its 16 envs 1.7× as fast on two cores
+    (blocks of 8; blocks of 4 are slower than one batch of 8; docs/performance.md, "Member blocks on threads"); 1 is
+    one batch, as the committed models were trained. The members of a block share its bed's conduction operator, so
+    another cut trains another (equally valid) run; threads never change it."""
     n_steps: int = 128
     """Rollout length per env between updates."""
     batch_size: int = 256
@@ -107,12 +113,16 @@ RECURRENT_FIELDS = ("recurrent", "lstm_hidden_size")
 IMAGE_FIELDS = ("image_policy",)
 """The arguments that exist since sls-train trains policies that read the thermal image."""
 
+MEMBER_BLOCK_FIELDS = ("member_blocks",)
+"""The arguments that exist since sls-train steps its envs in member blocks."""
+
 
 def defining_settings(args):
     """What decides the model a run trains: every argument but where it is written, whether a bar is shown, which
     file the hyperparameters came from and --force; and of a feed-forward run not :data:`RECURRENT_FIELDS`, nor of
-    a run on the flat observation :data:`IMAGE_FIELDS`, which decide nothing of it, so that a folder or a benchmark
-    cell of such a run kept before they existed reads as the same run."""
+    a run on the flat observation :data:`IMAGE_FIELDS`, nor of a run in one batch :data:`MEMBER_BLOCK_FIELDS`,
+    which decide nothing of it, so that a folder or a benchmark cell of such a run kept before they existed reads as
+    the same run."""
     settings = asdict(args)
     for incidental in ("out", "progress_bar", "hyperparams", "force"):
         settings.pop(incidental, None)
@@ -121,6 +131,9 @@ def defining_settings(args):
             settings.pop(name)
     if not settings["image_policy"]:
         for name in IMAGE_FIELDS:
+            settings.pop(name)
+    if settings["member_blocks"] == 1:
+        for name in MEMBER_BLOCK_FIELDS:
             settings.pop(name)
     return settings
 
@@ -224,6 +237,7 @@ NUMERIC_LIMITS = {
     "total_timesteps": (1, None, False, False),
     "seed": (0, None, False, False),
     "num_envs": (1, None, False, False),
+    "member_blocks": (1, None, False, False),
     "n_steps": (1, None, False, False),
     "batch_size": (2, None, False, False),  # SB3 normalises advantages over the minibatch
     "n_epochs": (1, None, False, False),
@@ -267,6 +281,9 @@ def check_args(args):
     if args.n_steps * args.num_envs < 2:
         raise ValueError(f"--n-steps × --num-envs must be at least 2 (one rollout's transitions), got "
                          f"{args.n_steps} × {args.num_envs}")
+    if args.member_blocks > min(args.num_envs, args.eval_episodes):
+        raise ValueError(f"--member-blocks must be at most --num-envs ({args.num_envs}) and --eval-episodes "
+                         f"({args.eval_episodes}), one member a block at least, got {args.member_blocks}")
     if args.env_streams not in ENV_STREAMS:
         raise ValueError(f"--env-streams must be one of {', '.join(ENV_STREAMS)}, got {args.env_streams!r}")
     if args.env_streams == "disjoint" and args.num_envs > TRAIN_SEED_STRIDE:
@@ -283,7 +300,10 @@ def check_args(args):
         check_observes_image(args.env_id)
     if args.difficulty not in DIFFICULTIES:
         raise ValueError(f"--difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}")
-    env_settings(args)
+    settings = env_settings(args)
+    if args.member_blocks > 1 and settings.get("bed_bank") is not None:
+        raise ValueError(f"--member-blocks must be 1 with a bed_bank in --env-kwargs (a bed drawn per episode needs "
+                         f"single envs, and member blocks are native vector envs), got {args.member_blocks}")
     return args
 
 
