@@ -10,7 +10,7 @@ from sls_env.dem.simulator import Simulator
 def test_bench_quick_run_prints_every_ratio(capsys):
     assert main(["--quick"]) == 0
     table = capsys.readouterr().out
-    for key in ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j", "k", "order", "kernels", "region"]:
+    for key in ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j", "k", "l", "order", "kernels", "region"]:
         assert re.search(rf"^\| {key} \|", table, re.MULTILINE), f"row {key} missing"
 
 

@@ -15,7 +15,9 @@ g. the ScanTrack-v1 vector env with 64 envs ÷ CartPoleVectorEnv with 64 envs;
 h. LayerScan-v0 single-env steps/s ÷ Pendulum-v1 steps/s;
 i. the LayerScan-v0 vector env with 8 envs ÷ CartPoleVectorEnv with 8 envs;
 j. the LayerScan-v1 vector env with 8 envs, env-steps/s ÷ Pendulum-v1's single-env steps/s;
-k. the same under the multirate preset (``fidelity="multirate"``, within 1 K of the exact path).
+k. the same under the multirate preset (``fidelity="multirate"``, within 1 K of the exact path);
+l. LayerScan-v1's 16 training envs as two member blocks of 8 on two threads, and on one, ÷ the
+   same 16 envs in one batch, at easy and hard (sls_env.envs.member_blocks; no target).
 
 More rows measure design choices, with no target: a bed in cell order against the same
 bed numbered at random ("order"), the compiled kernels against the numpy path
@@ -96,12 +98,18 @@ def single_env_steps(env_id, steps):
     return work
 
 
-def vector_env_steps(env_id, num_envs, steps, **env_keywords):
+def vector_env_steps(env_id, num_envs, steps, blocks=None, threads=1, **env_keywords):
+    """A workload of ``steps`` steps of the native vector env of ``num_envs`` envs, or, with
+    ``blocks``, of that many member blocks on ``threads`` threads."""
     import gymnasium as gym
 
     import sls_env  # noqa: F401
+    from sls_env.envs.member_blocks import make_member_blocks
 
-    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_keywords)
+    if blocks is None:
+        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_keywords)
+    else:
+        env = make_member_blocks(env_id, num_envs, threads=threads, blocks=blocks, **env_keywords)
     env.reset(seed=0)
     actions = env.action_space.sample()
     if env_id.startswith("CartPole"):
@@ -375,7 +383,7 @@ def backend_speedups(repeats, large_bed=(50, 40)):
 
 
 # ---------------------------------------------------------------------------- report
-GROUPS = ("a", "b", "c", "d", "order", "kernels", "e", "f", "g", "h", "i", "j", "k", "region")
+GROUPS = ("a", "b", "c", "d", "order", "kernels", "e", "f", "g", "h", "i", "j", "k", "l", "region")
 """The row groups ``--rows`` may pick, in the order a run measures them."""
 
 
@@ -441,8 +449,27 @@ def run(quick=False, repeats=5, groups=GROUPS):
                                    "Pendulum-v1": single_env_steps("Pendulum-v1", layer_steps * 400)}, repeats)
         rows.append(Row("k", f"LayerScan-v1 vector env ({layer_envs}), multirate preset, env-steps/s", rates["ours"],
                         rates["Pendulum-v1"], "Pendulum-v1 single env", PHYSICAL_VECTOR_MULTIRATE))
+    if "l" in groups:
+        rows += member_block_rows(quick, repeats)
     if "region" in groups:
         rows += region_rows(quick)
+    return rows
+
+
+def member_block_rows(quick, repeats):
+    """Row l: the training recipe's 16 LayerScan-v1 envs as two member blocks on two threads
+    and on one, against one batch of 16, interleaved, at easy and hard."""
+    envs, steps = (4, 2) if quick else (16, 30)
+    rows = []
+    for difficulty in ("easy",) if quick else ("easy", "hard"):
+        rates = interleaved_rates({
+            "one batch": vector_env_steps("sls_env/LayerScan-v1", envs, steps, difficulty=difficulty),
+            "two threads": vector_env_steps("sls_env/LayerScan-v1", envs, steps, 2, 2, difficulty=difficulty),
+            "one thread": vector_env_steps("sls_env/LayerScan-v1", envs, steps, 2, 1, difficulty=difficulty)},
+            repeats)
+        for threads in ("two threads", "one thread"):
+            rows.append(Row("l", f"LayerScan-v1 {difficulty}, {envs} envs as 2 member blocks on {threads}, "
+                            "env-steps/s", rates[threads], rates["one batch"], f"one batch of {envs}"))
     return rows
 
 
