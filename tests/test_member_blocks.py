@@ -77,13 +77,10 @@ def run_side_by_side(env_id, kwargs, mode, threads, steps=30, seed=7):
     return ends_in_one_block_only
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("mode", list(AutoresetMode))
-def test_members_are_their_blocks_bit_for_bit_in_every_autoreset_mode(mode):
-    assert run_side_by_side(*ENDS_APART, mode, threads=2) > 0  # the one-block-only fill is exercised
-
-
-def test_one_thread_steps_the_same_numbers():
-    assert run_side_by_side(*ENDS_APART, AutoresetMode.SAME_STEP, threads=1) > 0
+def test_members_are_their_blocks_bit_for_bit_in_every_autoreset_mode(mode, threads):
+    assert run_side_by_side(*ENDS_APART, mode, threads=threads) > 0  # the one-block-only fill is exercised
 
 
 def test_layer_scan_blocks_on_threads_are_their_blocks_alone():
@@ -168,15 +165,41 @@ def test_spaces_and_the_task_are_the_blocks():
     blocked.close()
 
 
-def test_a_blocked_env_pickles_and_steps_on():
+def test_a_blocked_env_pickles_with_its_threads_up():
     blocked = make_member_blocks("sls_env/StaticSpot-v1", 4, threads=2)
     blocked.reset(seed=1)
     blocked.step(np.zeros((4, 1), np.float32))  # the pool is up
-    copy = pickle.loads(pickle.dumps(blocked))
-    actions = np.full((4, 1), 0.5, np.float32)
-    np.testing.assert_array_equal(copy.step(actions)[0], blocked.step(actions)[0])
+    copy = pickle.loads(pickle.dumps(blocked))  # exact copies go through sls_agents' env_state (its tests)
+    assert copy.step(np.zeros((4, 1), np.float32))[0].shape == (4, *copy.single_observation_space.shape)
     copy.close()
     blocked.close()
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_failed_block_step_asks_for_a_reset_and_names_every_failure(threads, monkeypatch):
+    blocked, alone = blocks_and_alone(*ENDS_APART, threads=threads)
+    blocked.reset(seed=2)
+    actions = np.zeros((5, 1), np.float32)
+
+    def broken(block):
+        def step(actions):
+            raise RuntimeError(f"block of {block.num_envs} broke")
+        return step
+
+    monkeypatch.setattr(blocked.blocks[0], "step", broken(blocked.blocks[0]))
+    monkeypatch.setattr(blocked.blocks[1], "step", broken(blocked.blocks[1]))
+    with pytest.raises(RuntimeError, match="block of 3 broke") as failure:
+        blocked.step(actions)
+    assert any("block 1 failed too" in note and "block of 2 broke" in note for note in failure.value.__notes__)
+    monkeypatch.undo()
+    with pytest.raises(gym.error.ResetNeeded):
+        blocked.step(actions)
+    observation, _ = blocked.reset(seed=2)
+    expected = np.concatenate([env.reset(seed=2 + start)[0] for env, start in zip(alone, (0, 3))])
+    np.testing.assert_array_equal(observation, expected)
+    blocked.close()
+    with pytest.raises(gym.error.ClosedEnvironmentError):
+        blocked.step(actions)
 
 
 def test_block_sizes_cut_evenly_larger_first():
@@ -199,10 +222,18 @@ def test_refusals_name_what_is_wrong():
     same_step = gym.make_vec("sls_env/StaticSpot-v1", num_envs=1, vectorization_mode="vector_entry_point")
     next_step = gym.make_vec("sls_env/StaticSpot-v1", num_envs=1, vectorization_mode="vector_entry_point",
                              autoreset_mode="NextStep")
-    with pytest.raises(ValueError, match="one env class, autoreset mode"):
+    with pytest.raises(ValueError, match="share their env class, task, autoreset mode"):
         MemberBlocksVectorEnv([same_step, next_step])
+    stronger = gym.make_vec("sls_env/StaticSpot-v1", num_envs=1, vectorization_mode="vector_entry_point",
+                            max_power_w=3.0)
+    with pytest.raises(ValueError, match="max_power_w=3.0"):
+        MemberBlocksVectorEnv([same_step, stronger])
+    with pytest.raises(ValueError, match="distinct envs"):
+        MemberBlocksVectorEnv([same_step, same_step])
     with pytest.raises(ValueError, match="render_mode 'human'"):
         make_member_blocks("sls_env/StaticSpot-v1", 2, render_mode="human")
+    with pytest.raises(ValueError, match=r"threads must be at most num_envs \(1\).*got 2"):
+        make_member_blocks("sls_env/StaticSpot-v1", 1, threads=2)
 
 
 def test_an_unreported_key_is_filled_as_gymnasium_fills_it():
@@ -211,6 +242,11 @@ def test_an_unreported_key_is_filled_as_gymnasium_fills_it():
     np.testing.assert_array_equal(merged["a"], [1, 1, 0])
     np.testing.assert_array_equal(merged["_a"], [True, True, False])
     assert merged["nested"]["b"].shape == (3, 3) and not merged["nested"]["b"][2].any()
+    np.testing.assert_array_equal(merged["_nested"], [True, True, False])  # made where no block gave one
+    assert "_b" not in merged["nested"]  # the dict's mask says where its entries are
+    unmasked = concatenate_infos([{"a": np.ones(1)}, {"a": np.ones(2), "_a": np.array([True, False])}], [1, 2])
+    np.testing.assert_array_equal(unmasked["_a"], [True, True, False])
+    assert "_a" not in concatenate_infos([{"a": np.ones(1)}, {"a": np.ones(2)}], [1, 2])
     with pytest.raises(TypeError, match="info\\['c'\\] must be an array"):
         concatenate_infos([{"c": 1.0}], [1])
 
