@@ -17,7 +17,8 @@ i. the LayerScan-v0 vector env with 8 envs ÷ CartPoleVectorEnv with 8 envs;
 j. the LayerScan-v1 vector env with 8 envs, env-steps/s ÷ Pendulum-v1's single-env steps/s;
 k. the same under the multirate preset (``fidelity="multirate"``, within 1 K of the exact path);
 l. LayerScan-v1's 16 training envs as two member blocks of 8 on two threads, and on one, ÷ the
-   same 16 envs in one batch, at easy and hard (sls_env.envs.member_blocks; no target).
+   same 16 envs in one batch, and row j's 8 envs as two blocks of 4 on two threads ÷ one batch
+   of 8, at easy and hard (sls_env.envs.member_blocks; no target).
 
 More rows measure design choices, with no target: a bed in cell order against the same
 bed numbered at random ("order"), the compiled kernels against the numpy path
@@ -458,8 +459,9 @@ def run(quick=False, repeats=5, groups=GROUPS):
 
 def member_block_rows(quick, repeats):
     """Row l: the training recipe's 16 LayerScan-v1 envs as two member blocks on two threads
-    and on one, against one batch of 16, interleaved, at easy and hard."""
-    envs, steps = (4, 2) if quick else (16, 30)
+    and on one, against one batch of 16, and row j's 8 envs as two blocks on two threads
+    against one batch of 8, interleaved, at easy and hard."""
+    (envs, steps), (few, few_steps) = ((4, 2), (2, 2)) if quick else ((16, 30), (8, 40))
     rows = []
     for difficulty in ("easy",) if quick else ("easy", "hard"):
         rates = interleaved_rates({
@@ -470,6 +472,12 @@ def member_block_rows(quick, repeats):
         for threads in ("two threads", "one thread"):
             rows.append(Row("l", f"LayerScan-v1 {difficulty}, {envs} envs as 2 member blocks on {threads}, "
                             "env-steps/s", rates[threads], rates["one batch"], f"one batch of {envs}"))
+        rates = interleaved_rates({
+            "one batch": vector_env_steps("sls_env/LayerScan-v1", few, few_steps, difficulty=difficulty),
+            "two threads": vector_env_steps("sls_env/LayerScan-v1", few, few_steps, 2, 2, difficulty=difficulty)},
+            repeats)
+        rows.append(Row("l", f"LayerScan-v1 {difficulty}, {few} envs as 2 member blocks on two threads, "
+                        "env-steps/s", rates["two threads"], rates["one batch"], f"one batch of {few}"))
     return rows
 
 

@@ -260,7 +260,7 @@ def make_member_blocks(env_id: str, num_envs: int, threads: int = 2, blocks: int
     """``num_envs`` members of the registered ``env_id`` as ``blocks`` native vector envs
     (default: one a thread) built with ``env_kwargs``, stepped on ``threads`` threads:
     ``make_member_blocks("sls_env/LayerScan-v1", 16, threads=2)`` is two blocks of 8, which
-    step 1.6–1.9× as fast as one batch of 16 on two cores. Keep LayerScan's blocks at 8
+    step 1.5–2.2× as fast as one batch of 16 on two cores. Keep LayerScan's blocks at 8
     members: its kernels run eight members in vector lanes, and 8 members in two blocks of
     4 step slower than one batch of 8 (docs/performance.md, "Member blocks on threads")."""
     threads = require_count("threads", threads)
