@@ -79,3 +79,24 @@ def test_a_saved_training_env_of_blocks_takes_up_where_it_stopped():
         np.testing.assert_array_equal(copy.step(actions)[0], venv.step(actions)[0])
     copy.close()
     venv.close()
+
+
+def test_observation_baselines_build_on_blocks_and_the_mpc_refuses_them():
+    import gymnasium as gym
+
+    from sls_agents.controllers.registry import BASELINES
+    from sls_env.envs.member_blocks import make_member_blocks
+
+    env_id = "sls_env/ScanTrack-v1"
+    blocked = make_member_blocks(env_id, 4, threads=2, difficulty="hard")
+    batch = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point", difficulty="hard")
+    observation, _ = blocked.reset(seed=3)
+    for name in ("pid", "pid+feedforward", "ilc"):
+        on_blocks, on_batch = BASELINES[name](env_id, "hard", blocked), BASELINES[name](env_id, "hard", batch)
+        on_blocks.reset(4)
+        on_batch.reset(4)
+        np.testing.assert_array_equal(on_blocks.act(observation), on_batch.act(observation))
+    with pytest.raises(ValueError, match="member blocks have one view a block"):
+        BASELINES["mpc"](env_id, "hard", blocked)
+    blocked.close()
+    batch.close()

@@ -150,7 +150,8 @@ class MPCAgent:
         """The agent for ``env`` (single or vector, wrapped or not)."""
         physics = getattr(env.unwrapped, "physics", None)
         if physics is None:
-            raise ValueError(f"env {env!r} has no physics view (env.unwrapped.physics); the MPC needs the v1 envs")
+            raise ValueError(f"env {env!r} has no physics view (env.unwrapped.physics), which the MPC plans on: give "
+                             "it one sls_env env or native vector env (member blocks have one view a block)")
         return cls(physics, settings, **overrides)
 
     def reset(self, num_envs=1):
