@@ -5,8 +5,8 @@ Each env of a batch draws its episodes from its own generator seeded ``base + i`
 Training envs: training seed k's env i draws from seed
 ``DISJOINT_TRAIN_SEED_BASE + k · TRAIN_SEED_STRIDE + i`` (``env_streams = "disjoint"``,
 sls-train's default), so that no two training seeds share an episode stream and none
-meets the validation or test seeds. Runs trained before this (every committed model:
-their run.json has no ``env_streams``) used ``TRAIN_SEED_BASE + k + i``
+meets the validation or test seeds. Runs trained before this (the models committed
+before the setting existed: their run.json has no ``env_streams``) used ``TRAIN_SEED_BASE + k + i``
 (``"overlapping"``): seeds k and k + 1 of a 16-env run then share 15 of their 16 streams,
 so their training runs are less independent than their count says. ``--env-streams
 overlapping`` trains that way again, to reproduce such a run.
