@@ -25,11 +25,11 @@ def parameters(path):
     return [tensor.detach().numpy().copy() for tensor in model.policy.parameters()]
 
 
-def test_member_blocks_train_the_same_model_twice_and_record_the_setting(tmp_path):
+def test_member_blocks_train_the_same_model_on_two_threads_or_one_and_record_the_setting(tmp_path):
     runs = []
-    for name in ("first", "second"):
+    for name, threads in (("two threads", []), ("one thread", ["--block-threads", "1"])):
         out = tmp_path / name
-        assert train_ppo.main([*TINY, "--member-blocks", "2", "--out", str(out)]) == 0
+        assert train_ppo.main([*TINY, "--member-blocks", "2", *threads, "--out", str(out)]) == 0
         record = json.loads((out / "run.json").read_text())
         assert record["args"]["member_blocks"] == 2
         assert "--member-blocks 2" in record["command"]
@@ -44,6 +44,9 @@ def test_the_training_env_is_its_blocks():
     assert isinstance(vector, MemberBlocksVectorEnv) and vector.sizes == [3, 2] and vector.threads == 2
     assert venv.reset().shape == (5, *vector.single_observation_space.shape)
     venv.close()
+    one_thread = train_ppo.make_vec_env(ENV_ID, 5, 0, {"difficulty": "hard"}, member_blocks=2, block_threads=1)
+    assert one_thread.venv.vector_env.threads == 1 and one_thread.venv.vector_env.sizes == [3, 2]
+    one_thread.close()
 
 
 def test_a_run_in_one_batch_reads_as_recorded_before_the_setting():
@@ -51,6 +54,8 @@ def test_a_run_in_one_batch_reads_as_recorded_before_the_setting():
     recorded.pop("member_blocks")  # as run.json was written before the setting existed
     assert defining_settings(recorded_args(recorded)) == defining_settings(Args(env_id=ENV_ID))
     assert defining_settings(Args(env_id=ENV_ID, member_blocks=2)) != defining_settings(Args(env_id=ENV_ID))
+    assert (defining_settings(Args(env_id=ENV_ID, member_blocks=2, block_threads=1))
+            == defining_settings(Args(env_id=ENV_ID, member_blocks=2)))  # threads never change the run
 
 
 def test_member_blocks_refuse_what_they_cannot_cut():
@@ -59,6 +64,10 @@ def test_member_blocks_refuse_what_they_cannot_cut():
         check_args(Args(env_id=ENV_ID, num_envs=4, member_blocks=5))
     with pytest.raises(ValueError, match="--member-blocks"):
         check_args(Args(env_id=ENV_ID, member_blocks=0))
+    with pytest.raises(ValueError, match=r"--block-threads must be at most --member-blocks \(2\).*got 3"):
+        check_args(Args(env_id=ENV_ID, member_blocks=2, block_threads=3))
+    with pytest.raises(ValueError, match="--block-threads"):
+        check_args(Args(env_id=ENV_ID, member_blocks=2, block_threads=0))
     with pytest.raises(ValueError, match="--member-blocks must be 1 with a bed_bank"):
         check_args(Args(env_id="sls_env/LayerScan-v1", member_blocks=2, env_kwargs='{"bed_bank": "train"}'))
     with pytest.raises(ValueError, match="member blocks are native vector envs"):

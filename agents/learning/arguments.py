@@ -66,6 +66,10 @@ class Args:
     (blocks of 8; blocks of 4 are slower than one batch of 8; docs/performance.md, "Member blocks on threads"); 1 is
     one batch, as the committed models were trained. The members of a block share its bed's conduction operator, so
     another cut trains another (equally valid) run; threads never change it."""
+    block_threads: int = None
+    """Threads that step the --member-blocks (default: one a block). 1 steps them one after the other, which still
+    pays at LayerScan's hard level where two seeds train side by side on the two cores: two blocks of 8 on one thread
+    step 1.4–1.6× as fast as one batch of 16, but not at easy (docs/performance.md). Threads never change the run."""
     n_steps: int = 128
     """Rollout length per env between updates."""
     batch_size: int = 256
@@ -119,12 +123,12 @@ MEMBER_BLOCK_FIELDS = ("member_blocks",)
 
 def defining_settings(args):
     """What decides the model a run trains: every argument but where it is written, whether a bar is shown, which
-    file the hyperparameters came from and --force; and of a feed-forward run not :data:`RECURRENT_FIELDS`, nor of
+    file the hyperparameters came from, --force and --block-threads; and of a feed-forward run not :data:`RECURRENT_FIELDS`, nor of
     a run on the flat observation :data:`IMAGE_FIELDS`, nor of a run in one batch :data:`MEMBER_BLOCK_FIELDS`,
     which decide nothing of it, so that a folder or a benchmark cell of such a run kept before they existed reads as
     the same run."""
     settings = asdict(args)
-    for incidental in ("out", "progress_bar", "hyperparams", "force"):
+    for incidental in ("out", "progress_bar", "hyperparams", "force", "block_threads"):
         settings.pop(incidental, None)
     if not settings["recurrent"]:
         for name in RECURRENT_FIELDS:
@@ -238,6 +242,7 @@ NUMERIC_LIMITS = {
     "seed": (0, None, False, False),
     "num_envs": (1, None, False, False),
     "member_blocks": (1, None, False, False),
+    "block_threads": (1, None, False, False),  # None: one a block
     "n_steps": (1, None, False, False),
     "batch_size": (2, None, False, False),  # SB3 normalises advantages over the minibatch
     "n_epochs": (1, None, False, False),
@@ -284,6 +289,9 @@ def check_args(args):
     if args.member_blocks > min(args.num_envs, args.eval_episodes):
         raise ValueError(f"--member-blocks must be at most --num-envs ({args.num_envs}) and --eval-episodes "
                          f"({args.eval_episodes}), one member a block at least, got {args.member_blocks}")
+    if args.block_threads is not None and args.block_threads > args.member_blocks:
+        raise ValueError(f"--block-threads must be at most --member-blocks ({args.member_blocks}): a thread steps one "
+                         f"block at a time, got {args.block_threads}")
     if args.env_streams not in ENV_STREAMS:
         raise ValueError(f"--env-streams must be one of {', '.join(ENV_STREAMS)}, got {args.env_streams!r}")
     if args.env_streams == "disjoint" and args.num_envs > TRAIN_SEED_STRIDE:

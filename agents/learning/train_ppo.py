@@ -50,9 +50,11 @@ from .resume import RESUME_FILE, load_resume_state, restore_callbacks, save_resu
 from .threads import one_torch_thread
 
 
-def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False, member_blocks=1):
-    """The native vector env behind SB3's VecEnv interface (``member_blocks`` of them, each on a
-    thread of its own, :mod:`sls_env.envs.member_blocks`, where more than 1; single envs vectorised in this
+def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False, member_blocks=1,
+                 block_threads=None):
+    """The native vector env behind SB3's VecEnv interface (``member_blocks`` of them, on
+    ``block_threads`` threads, one a block by default, :mod:`sls_env.envs.member_blocks`, where more than 1; single
+    envs vectorised in this
     process where ``env_kwargs`` draws a bed per episode, ``bed_bank``), with episode statistics,
     if ``residual`` as a residual policy meets it (:func:`~sls_agents.learning.residual.residual_vec_env`
     on the tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last
@@ -69,7 +71,8 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residua
     if (env_kwargs or {}).get("bed_bank") is None and member_blocks > 1:
         from sls_env.envs.member_blocks import make_member_blocks
 
-        vector = make_member_blocks(env_id, num_envs, threads=member_blocks, **(env_kwargs or {}))
+        vector = make_member_blocks(env_id, num_envs, threads=block_threads or member_blocks, blocks=member_blocks,
+                                    **(env_kwargs or {}))
     elif (env_kwargs or {}).get("bed_bank") is None:
         vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     elif member_blocks > 1:
@@ -365,13 +368,13 @@ def _new_envs(args, settings):
     """A run's training and evaluation vector envs."""
     try:
         venv = make_vec_env(args.env_id, args.num_envs, train_env_seed(args.seed, args.env_streams), settings,
-                            args.frame_stack, args.residual, args.member_blocks)
+                            args.frame_stack, args.residual, args.member_blocks, args.block_threads)
     except TypeError as error:  # a keyword the env does not take
         if not args.env_kwargs:
             raise
         raise ValueError(f"--env-kwargs {args.env_kwargs!r} is not accepted by {args.env_id} ({error})") from None
     eval_venv = make_vec_env(args.env_id, args.eval_episodes, VALIDATION_SEED_BASE, settings, args.frame_stack,
-                             args.residual, args.member_blocks)
+                             args.residual, args.member_blocks, args.block_threads)
     return venv, eval_venv
 
 
