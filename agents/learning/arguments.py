@@ -125,9 +125,8 @@ def defining_settings(args):
     """What decides the model a run trains: every argument but where it is written, whether a bar is shown, which
     file the hyperparameters came from, --force and --block-threads; and of a feed-forward run not
     :data:`RECURRENT_FIELDS`, nor of a run on the flat observation :data:`IMAGE_FIELDS`, nor of a run in one batch
-    :data:`MEMBER_BLOCK_FIELDS`,
-    which decide nothing of it, so that a folder or a benchmark cell of such a run kept before they existed reads as
-    the same run."""
+    :data:`MEMBER_BLOCK_FIELDS`, which decide nothing of it, so that a folder or a benchmark cell of such a run kept
+    before they existed reads as the same run."""
     settings = asdict(args)
     for incidental in ("out", "progress_bar", "hyperparams", "force", "block_threads"):
         settings.pop(incidental, None)

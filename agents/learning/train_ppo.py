@@ -52,13 +52,13 @@ from .threads import one_torch_thread
 
 def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residual=False, member_blocks=1,
                  block_threads=None):
-    """The native vector env behind SB3's VecEnv interface (``member_blocks`` of them, on
-    ``block_threads`` threads, one a block by default, :mod:`sls_env.envs.member_blocks`, where more than 1; single
-    envs vectorised in this
-    process where ``env_kwargs`` draws a bed per episode, ``bed_bank``), with episode statistics,
-    if ``residual`` as a residual policy meets it (:func:`~sls_agents.learning.residual.residual_vec_env`
-    on the tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last
-    ``frame_stack`` observations stacked."""
+    """The native vector env behind SB3's VecEnv interface, with episode statistics: as
+    ``member_blocks`` native vector envs on ``block_threads`` threads (one a block by default,
+    :mod:`sls_env.envs.member_blocks`) where more than 1, and as single envs vectorised in this
+    process where ``env_kwargs`` draws a bed per episode (``bed_bank``); if ``residual`` as a
+    residual policy meets it (:func:`~sls_agents.learning.residual.residual_vec_env` on the
+    tuned base of the env's difficulty) and, if ``frame_stack`` > 1, the last ``frame_stack``
+    observations stacked."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
@@ -68,28 +68,30 @@ def make_vec_env(env_id, num_envs, seed, env_kwargs=None, frame_stack=1, residua
 
     if int(frame_stack) != frame_stack or frame_stack < 1:
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
-    if (env_kwargs or {}).get("bed_bank") is None and member_blocks > 1:
+    env_kwargs = dict(env_kwargs or {})
+    bank = env_kwargs.get("bed_bank")
+    if bank is not None:
+        # a bed drawn per episode needs single envs (a native vector env's members share one bed)
+        if member_blocks > 1:
+            raise ValueError(f"member blocks are native vector envs, whose members share one bed; "
+                             f"bed_bank={bank!r} draws a bed per episode in single envs: leave member_blocks at 1, "
+                             f"got {member_blocks}")
+        if residual:
+            raise ValueError(f"a residual policy's base runs on the native vector env, whose members share one bed; "
+                             f"bed_bank={bank!r} draws a bed per episode: train a plain policy on the bank, or a "
+                             "residual on one bed_path")
+        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync",
+                              vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}, **env_kwargs)
+    elif member_blocks > 1:
         from sls_env.envs.member_blocks import make_member_blocks
 
         vector = make_member_blocks(env_id, num_envs, threads=block_threads or member_blocks, blocks=member_blocks,
-                                    **(env_kwargs or {}))
-    elif (env_kwargs or {}).get("bed_bank") is None:
-        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-    elif member_blocks > 1:
-        raise ValueError(f"member blocks are native vector envs, whose members share one bed; "
-                         f"bed_bank={env_kwargs['bed_bank']!r} draws a bed per episode in single envs: leave "
-                         f"member_blocks at 1, got {member_blocks}")
+                                    **env_kwargs)
     else:
-        # a bed drawn per episode needs single envs (a native vector env's members share one bed)
-        if residual:
-            raise ValueError(f"a residual policy's base runs on the native vector env, whose members share one bed; "
-                             f"bed_bank={env_kwargs['bed_bank']!r} draws a bed per episode: train a plain policy on "
-                             "the bank, or a residual on one bed_path")
-        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync",
-                              vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}, **env_kwargs)
+        vector = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     venv = VecMonitor(SB3VecEnv(vector))
     if residual:
-        venv = residual_vec_env(venv, build_base(env_id, (env_kwargs or {}).get("difficulty", "easy"), vector))
+        venv = residual_vec_env(venv, build_base(env_id, env_kwargs.get("difficulty", "easy"), vector))
     if frame_stack > 1:
         venv = VecFrameStack(venv, n_stack=int(frame_stack))
     venv.seed(seed)

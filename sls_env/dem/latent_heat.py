@@ -616,12 +616,9 @@ def settle_melting_mixture(temperature_k, fraction, front_k, excess_k, latent_k,
         level = temperature[k] + excesses[k]
         held = (level - old * (latent_k - excess * reference_k)) / (1.0 + excess * old)
         front = fronts[k]
-        all_melted = (level - latent_k + excess * reference_k) / (1.0 + excess)
+        all_melted = mixture_all_melted_k(level, latent_k, excess, reference_k)
         if all_melted >= end_k:
-            temperature[k] = all_melted
-            held_fraction[k] = 1.0
-            fronts[k] = end_k
-            excesses[k] = level - all_melted
+            temperature[k], held_fraction[k], fronts[k], excesses[k] = melted_through_outcome(level, all_melted, end_k)
             continue
         high = min(held, end_k)
         interval, t = _interval(level, level_low_k, level_per_k, level_intervals)
@@ -639,6 +636,22 @@ def settle_melting_mixture(temperature_k, fraction, front_k, excess_k, latent_k,
             melted = _melted_fraction(current, onset_k, end_k, per_k, values, slopes)
         temperature[k], held_fraction[k], fronts[k], excesses[k] = mixture_outcome(level, old, held, front, current,
                                                                                   melted)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def mixture_all_melted_k(level, latent_k, excess, reference_k):
+    """The temperature (K) of a mixture entry of enthalpy ``level`` (T_raw + e_old, K) were
+    all of it melted: its latent heat ``latent_k`` (K, at ``reference_k``) paid, with the
+    melt's specific heat ``excess`` (relative) above the solid's."""
+    return (level - latent_k + excess * reference_k) / (1.0 + excess)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def melted_through_outcome(level, all_melted, end_k):
+    """(T, f, front, e) of a mixture entry of enthalpy ``level`` that melts through in one
+    advance: at its all-melted temperature (:func:`mixture_all_melted_k`, at or above the
+    melt's end ``end_k``), wholly molten, its front at the end."""
+    return all_melted, 1.0, end_k, level - all_melted
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -42,6 +42,8 @@ from .latent_heat import (
     _mixture_root,
     _settle_at_held_fraction,
     enthalpy_inverse_table,
+    melted_through_outcome,
+    mixture_all_melted_k,
     mixture_inverse_table,
     mixture_outcome,
 )
@@ -259,12 +261,9 @@ def settle_in_lanes(temperature_k, fraction, front_k, excess_k, melting, indices
             continue
         old = held_fraction[k]
         held = (level - old * HELD_LATENT_K) / (1.0 + EXCESS * old)
-        all_melted = (level - LATENT_K + EXCESS * REFERENCE_K) / (1.0 + EXCESS)
+        all_melted = mixture_all_melted_k(level, LATENT_K, EXCESS, REFERENCE_K)
         if all_melted >= END_K:
-            temperature[k] = all_melted
-            held_fraction[k] = 1.0
-            fronts[k] = END_K
-            excesses[k] = level - all_melted
+            temperature[k], held_fraction[k], fronts[k], excesses[k] = melted_through_outcome(level, all_melted, END_K)
             continue
         front = fronts[k]
         current = _mixture_root(level, front, min(held, END_K), LATENT_K, EXCESS, REFERENCE_K, ONSET_K, END_K, PER_K,
@@ -286,7 +285,7 @@ def _polish_in_lanes(level_of, old_of, front_of, done_of):
     for c in range(level_of.shape[0]):
         level, old, front = level_of[c], old_of[c], front_of[c]
         held = (level - old * HELD_LATENT_K) / (1.0 + EXCESS * old)
-        all_melted = (level - LATENT_K + EXCESS * REFERENCE_K) / (1.0 + EXCESS)
+        all_melted = mixture_all_melted_k(level, LATENT_K, EXCESS, REFERENCE_K)
         guess = _hermite(*_interval(level, LEVEL_LOW_K, LEVEL_PER_K, LEVEL_INTERVALS), LEVEL_TEMPERATURE_K,
                          LEVEL_SLOPES)
         current = min(max(guess, front), min(held, END_K))

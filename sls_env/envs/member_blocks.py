@@ -236,7 +236,7 @@ class MemberBlocksVectorEnv(VectorEnv):
             except BaseException:
                 wait(futures)  # an interrupt while the blocks step: let them finish, so none is left mid-step
                 raise
-            outcomes = [(None, future.exception()) if future.exception() is not None else (future.result(), None)
+            outcomes = [(None, error) if (error := future.exception()) is not None else (future.result(), None)
                         for future in futures]
         errors = [(index, error) for index, (_, error) in zip(indices, outcomes, strict=True) if error is not None]
         if errors:
