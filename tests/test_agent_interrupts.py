@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from sls_env.cli.run_folder import OWNER_FILE
+from test_env_interrupts import default_interrupt
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
@@ -52,7 +53,7 @@ def interrupted(prog, argv, out, begun):
     """Run ``prog`` into ``out``, send SIGINT once ``begun(lines printed so far)`` holds, and
     return ``(status, stdout lines, stderr lines)``."""
     process = subprocess.Popen([str(BIN / prog), *argv, "--out", str(out)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, env=ENV)
+                               stderr=subprocess.PIPE, text=True, env=ENV, preexec_fn=default_interrupt)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
     reader.start()

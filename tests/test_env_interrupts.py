@@ -31,9 +31,17 @@ def command(prog, *argv):
     return [str(BIN / prog), *map(str, argv)]
 
 
+def default_interrupt():
+    """Run in the child before exec: Ctrl-C as a terminal delivers it, whatever the suite
+    inherited (a shell's background job starts with SIGINT ignored, which exec keeps, and
+    Python then never raises KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(words):
     environment = {**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
-    return subprocess.Popen(words, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+    return subprocess.Popen(words, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment,
+                            preexec_fn=default_interrupt)
 
 
 def interrupt(words, first_line, claimed=None):
