@@ -468,7 +468,7 @@ class ConsolidationState:
         if grown is not None:  # its flags of what is due replace the whole step's growth's
             self.put_rows(*grown)
             grew = bool(self._due.any())
-        return self._refresh() if grew else False
+        return self._refresh_due() if grew else False
 
     def reset(self, members, temperature_k, melted_fraction=None):
         """Return the masked members to loose powder at ``temperature_k``: C = 0, M the
@@ -496,6 +496,15 @@ class ConsolidationState:
                                     self._due, *self._refresh_arguments())
         self.rebuilds += rebuild
         return rebuild
+
+    def _refresh_due(self):
+        """:meth:`_refresh` through the due particles' contacts alone (:func:`_refresh_within`:
+        the same values): a control step's growth of the bed outside a multirate near set
+        leaves a few dozen particles of 5000 due, and the pass over every contact took
+        0.7 ms of a 7 ms LayerScan vector step."""
+        particles, contacts_of_due = _due_contacts(self._due, self._touch_start, self._touch_contact, self._touched,
+                                                   self._touching, self._due_rows)
+        return self.refresh_within(self._due_rows[:particles], self._touching[:contacts_of_due])
 
     def _refresh_arguments(self):
         params = self.params
