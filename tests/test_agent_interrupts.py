@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_env_interrupts import default_interrupt
 
 from sls_env.cli.run_folder import OWNER_FILE
-from test_env_interrupts import default_interrupt
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")

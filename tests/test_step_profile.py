@@ -3,7 +3,14 @@ step are where its time goes, and bad arguments are refused in one line."""
 
 import pytest
 
-from sls_env.accuracy.step_profile import BETWEEN, PARTS, format_profile, profile_steps
+from sls_env.accuracy.step_profile import (
+    BETWEEN,
+    MULTIRATE_PHASES,
+    MULTIRATE_REST,
+    PARTS,
+    format_profile,
+    profile_steps,
+)
 from sls_env.cli import study
 
 
@@ -28,10 +35,24 @@ def test_a_drawn_path_spends_its_resets_in_the_beam_lookups():
     assert "LayerScan-v1 hard, 1-member vector env" in format_profile(profile)
 
 
+def test_the_multirate_split_s_phases_add_up_to_its_step():
+    profile = profile_steps("sls_env/LayerScan-v1", num_envs=2, steps=12, warm_steps=2, fidelity="multirate")
+    phases = {row.part: row.share for row in profile.phases}
+    assert list(phases) == [phase for phase, _ in MULTIRATE_PHASES] + [MULTIRATE_REST]
+    assert sum(phases.values()) == pytest.approx(1.0, abs=1e-12)
+    # every control step splits the bed, substeps the near set and steps the far field
+    assert all(share > 0.0 for share in phases.values()), phases
+    assert profile.fused_ms_per_step is None  # the split runs its substeps from Python
+    table = format_profile(profile)
+    assert "fidelity 'multirate'" in table and "| phase | share |" in table
+    assert profile_steps("sls_env/LayerScan-v1", num_envs=1, steps=2, warm_steps=1).phases is None
+
+
 @pytest.mark.parametrize("argv, words", [(["--env-id", "CartPole-v1"], ["--env-id", "'CartPole-v1'"]),
                                          (["--num-envs", "0"], ["--num-envs", "at least 1", "0"]),
                                          (["--steps", "-3"], ["--steps", "-3"]),
-                                         (["--difficulty", "extreme"], ["--difficulty", "'extreme'", "easy"])])
+                                         (["--difficulty", "extreme"], ["--difficulty", "'extreme'", "easy"]),
+                                         (["--fidelity", "exact"], ["--fidelity", "'exact'", "'multirate'"])])
 def test_bad_arguments_are_refused_in_one_line(argv, words, capsys):
     assert study.main(["profile", *argv]) == 2
     error = capsys.readouterr().err.strip()

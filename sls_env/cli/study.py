@@ -22,7 +22,7 @@ from ..accuracy.report import format_ms, plot, write_csv, write_report
 from ..accuracy.runs import REFERENCE_STEP_S, ScenarioStudy
 from ..accuracy.scenarios import scenarios
 from ..accuracy.settings import QUICK_SWEEPS, SWEEPS, preset_setting, settings_matrix
-from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER
+from ..dem.fidelity import FIDELITY_PRESETS, LEGACY_EULER, fidelity_preset
 from ..tasks.randomization import DIFFICULTIES
 from .checks import refuse_unwritable
 from .failures import one_line_stops
@@ -183,6 +183,10 @@ def build_parser():
     profile.add_argument("--difficulty", default=None,
                          help="randomisation preset: easy, medium or hard (default: the env's own, easy); hard "
                               "draws a new path every episode, so its resets look the beam up")
+    profile.add_argument("--fidelity", default=None,
+                         help="fidelity preset of the env (default: the env's own, 'fast'); 'multirate' adds a "
+                              "table of the split step's phases: the split, the near set's substeps, the far "
+                              "field's step and the rest")
     return parser
 
 
@@ -208,9 +212,14 @@ def run_profile(args):
         print(f"{prog}: error: --difficulty must be one of {', '.join(DIFFICULTIES)}, got {args.difficulty!r}",
               file=sys.stderr)
         return 2
+    try:
+        fidelity_preset(args.fidelity if args.fidelity is not None else "fast")
+    except ValueError as refusal:
+        print(f"{prog}: error: --{refusal}", file=sys.stderr)
+        return 2
     with one_line_stops(prog, []) as stop:
         print(format_profile(profile_steps(args.env_id, args.num_envs, args.steps, seed=args.seed,
-                                           difficulty=args.difficulty)))
+                                           difficulty=args.difficulty, fidelity=args.fidelity)))
         return 0
     return stop.status
 

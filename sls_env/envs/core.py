@@ -344,6 +344,12 @@ class EpisodeBatch:
         (:class:`~sls_env.envs.moving_step.MovingStep`)."""
         return self._moving_step is not None
 
+    @property
+    def splits_multirate(self) -> bool:
+        """Whether a step splits the bed under the multirate preset
+        (:class:`~sls_env.dem.multirate.MultirateStep`)."""
+        return self._multirate is not None
+
     def unfuse_substeps(self) -> None:
         """From here on, run a step's substeps as separate compiled calls from Python: the
         same numbers, to the bit, at the cost of the Python between the calls; what a
