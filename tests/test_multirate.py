@@ -78,3 +78,70 @@ def test_multirate_is_a_preset_by_name_and_on_a_still_beam_or_a_monolayer_is_the
     for power in (0.3, 1.0, 0.0, 0.7):
         observations = [env.step(np.array([power], dtype=np.float32))[0] for env in envs]
         np.testing.assert_array_equal(observations[0], observations[1])
+
+
+@pytest.mark.parametrize("members", [MEMBERS, 16])  # the heat pass's unpadded rows, and its padded ones
+def test_the_far_field_s_held_rows_advance_the_kept_rows_as_their_compact_system_does(members):
+    """The far field's step on the whole bed with the near rows held (held_operator) is,
+    row for row and bit for bit, the step of the compact system of the kept rows and their
+    held neighbours (compact_operator), from a hot, uneven state."""
+    from sls_env.dem import kernels
+    from sls_env.dem.multirate import (
+        _unpadded,
+        compact_operator,
+        held_operator,
+        interface_heat_j,
+        interface_heat_rows_j,
+    )
+
+    env = gym.make_vec("sls_env/LayerScan-v1", num_envs=members, vectorization_mode="vector_entry_point")
+    env.reset(seed=2)
+    simulator = env.unwrapped._batch.simulator
+    operator = simulator.heat_model.kernel_operator()
+    rng = np.random.default_rng(2)
+    count = simulator.particles.count
+    temperature = simulator.temperatures_k_view() + rng.uniform(0.0, 400.0, (count, members))
+    held = np.zeros(count, dtype=bool)
+    held[1000:1600] = True  # the bed is in cell order: a compact block, whose inner rows touch no kept one
+    kept = np.flatnonzero(~held)
+    position = np.full(count, -1, dtype=np.int64)
+    position[operator.radiation_index.astype(np.int64)] = np.arange(len(operator.radiation_index))
+
+    def advance(fields, start):
+        out, flows = np.empty_like(start), np.zeros((4, members))
+        kernels.rkl2_advance_spread(*fields, None, np.empty((2, 0), dtype=np.int64), np.empty(0),
+                                    np.zeros(members), start, 1, 1e-4, 0.9, 0, 1.0, out,
+                                    np.empty((5, *start.shape)), flows, None)
+        return out, flows
+
+    compact_of = np.full(count, -1, dtype=np.int64)
+    rows, index, weight, inverse, slot, radiation, rates, wall, convection, to_ghosts = compact_operator(
+        kept, compact_of, operator.neighbour_index, operator.neighbour_w_k, operator.inverse_capacity,
+        operator.boundary_slot, operator.boundary_coefficient, position, operator.stability_rates)
+    scalars = operator.scalars.copy()
+    scalars[kernels.WALL_SUM], scalars[kernels.CONVECTION_SUM] = wall, convection
+    compact_start = np.ascontiguousarray(temperature[rows])
+    compact_end, compact_flows = advance((index, weight, inverse, slot, operator.boundary_coefficient, radiation,
+                                          rates, scalars, *_unpadded(index, weight)), compact_start)
+    compact_heat = np.zeros(members)
+    interface_heat_j(compact_start, compact_end, inverse, len(kept), compact_flows, compact_heat)
+
+    (weight, inverse, slot, radiation, rates, wall, convection, start, column, value, to_held,
+     isolated) = held_operator(held, operator.neighbour_index, operator.neighbour_w_k, operator.inverse_capacity,
+                               operator.boundary_slot, operator.boundary_coefficient, operator.radiation_index,
+                               operator.stability_rates, operator.row_start, operator.row_column, operator.row_w_k)
+    scalars = operator.scalars.copy()
+    scalars[kernels.WALL_SUM], scalars[kernels.CONVECTION_SUM] = wall, convection
+    whole = temperature.copy()
+    whole[isolated] = whole[kept[0]]
+    end, flows = advance((operator.neighbour_index, weight, inverse, slot, operator.boundary_coefficient, radiation,
+                          rates, scalars, start, column, value), whole)
+    heat = np.zeros(members)
+    interface_heat_rows_j(whole, end, inverse, kept, flows, heat)
+    env.close()
+
+    assert 0 < len(isolated) < held.sum()  # some held rows touch the kept ones, some do not
+    assert np.array_equal(end[kept], compact_end[:len(kept)])
+    assert np.array_equal(flows, compact_flows) and np.array_equal(heat, compact_heat)
+    assert np.array_equal(to_held[kept], to_ghosts)
+    assert not np.array_equal(end[kept], temperature[kept])  # it did advance

@@ -199,6 +199,87 @@ def compact_operator(own, compact_of, neighbour_index, neighbour_w_k, inverse_ca
 
 
 @njit(cache=True, nogil=True)
+def held_operator(held, neighbour_index, neighbour_w_k, inverse_capacity, boundary_slot, boundary_coefficient,
+                  radiation_index, stability_rates, row_start, row_column, row_w_k):
+    """The heat operator of the whole bed with the rows ``held`` ``(N,)`` marks holding
+    their temperature (no weights, no boundary term, no capacity, not radiating), in the
+    bed's own numbering: the far field's system, whose rows are every particle, so that
+    nothing is renumbered or gathered (what :func:`compact_operator` builds for it, the
+    same numbers: each kept row's entries in the same order). Returns the padded weights,
+    1/C, the boundary slots, the kept radiating rows and their stability rates, Σg and
+    ΣhA over the kept rows, the unpadded rows ``(start, column, value)``, each kept row's
+    conductance into the held rows (W/K), and the held rows no kept row conducts to
+    (they take part in nothing)."""
+    width, count = neighbour_w_k.shape
+    weight = neighbour_w_k.copy()
+    inverse = inverse_capacity.copy()
+    slot = boundary_slot.copy()
+    to_held = np.zeros(count)
+    touched = np.zeros(count, dtype=np.bool_)
+    wall, convection = 0.0, 0.0
+    start = np.empty(count + 1, dtype=np.uint32)
+    column = np.empty(row_column.shape[0], dtype=np.uint32)
+    value = np.empty(row_column.shape[0])
+    start[0] = 0
+    entries = 0
+    # the kept rows read through the unpadded rows: the slots' (W, N) planes are W strided
+    # streams, which took 0.47 ms a control step where these take a fraction
+    for i in range(count):
+        if held[i]:
+            for s in range(width):
+                weight[s, i] = 0.0
+            inverse[i] = 0.0
+            slot[i] = kernels.NO_BOUNDARY_SLOT
+        else:
+            for q in range(row_start[i], row_start[i + 1]):
+                j, w = row_column[q], row_w_k[q]
+                if w != 0.0 and held[j]:
+                    to_held[i] += w
+                    touched[j] = True
+                column[entries] = j
+                value[entries] = w
+                entries += 1
+            if boundary_slot[i] != kernels.NO_BOUNDARY_SLOT:
+                wall += boundary_coefficient[boundary_slot[i], 1]
+                convection += boundary_coefficient[boundary_slot[i], 2]
+        start[i + 1] = entries
+    column, value = column[:entries], value[:entries]
+    radiating = 0
+    for r in range(radiation_index.shape[0]):
+        radiating += not held[radiation_index[r]]
+    kept_radiation = np.empty(radiating, dtype=np.uint32)
+    rates = np.empty((stability_rates.shape[0], radiating))
+    k = 0
+    for r in range(radiation_index.shape[0]):
+        if not held[radiation_index[r]]:
+            kept_radiation[k] = radiation_index[r]
+            for q in range(stability_rates.shape[0]):
+                rates[q, k] = stability_rates[q, r]
+            k += 1
+    isolated = np.empty(count, dtype=np.int64)
+    alone = 0
+    for i in range(count):
+        if held[i] and not touched[i]:
+            isolated[alone] = i
+            alone += 1
+    return weight, inverse, slot, kept_radiation, rates, wall, convection, start, column, value, to_held, \
+        isolated[:alone].copy()
+
+
+@njit(cache=True, nogil=True)
+def interface_heat_rows_j(before, after, inverse_capacity, rows, flows, heat):
+    """:func:`interface_heat_j` over the rows ``rows`` of the bed's own numbering."""
+    for b in range(before.shape[1]):
+        total = 0.0
+        for k in range(rows.shape[0]):
+            i = rows[k]
+            total += (after[i, b] - before[i, b]) / inverse_capacity[i]
+        for e in range(flows.shape[0]):
+            total -= flows[e, b]
+        heat[b] += total
+
+
+@njit(cache=True, nogil=True)
 def remap_laser_rows(laser_rows, compact_of):
     """A deposit's (particle, member) rows with the particles as compact rows."""
     out = np.empty_like(laser_rows)
@@ -294,7 +375,6 @@ class MultirateStep:
         count = simulator.particles.count
         members = simulator.temperatures_k_view().shape[1]
         self._near_of = np.full(count, -1, dtype=np.int64)
-        self._far_of = np.full(count, -1, dtype=np.int64)
         self._mask = np.zeros(count, dtype=np.bool_)
         self._radiation_for = None
         self._near = None
@@ -489,32 +569,43 @@ class MultirateStep:
             if melt.excess_k is not None:
                 melt.excess_k[own] = self._melt.excess_k
         mask = self._mask
-        far = self._part(operator, np.flatnonzero(~mask), self._far_of)
-        self._far_of[far.rows] = -1
-        start = np.ascontiguousarray(temperature[far.rows])
-        # the near particles the far set touches, at their time averages over the substeps
-        mean_k = self._mean_k / duration_s
-        ghosts = far.rows[far.kept:]
-        start[far.kept:] = mean_k[self._position_in_near(ghosts)]
+        # the far field's system is the bed's with the near set's rows held: those the far
+        # set touches at their time averages over the substeps; the others take part in
+        # nothing, and hold a far particle's temperature so that no extreme moves
+        (weight, inverse, slot, radiation_index, rates, wall, convection, row_start, row_column, row_w_k, to_near,
+         isolated) = held_operator(mask, operator.neighbour_index, operator.neighbour_w_k, operator.inverse_capacity,
+                                   operator.boundary_slot, operator.boundary_coefficient, operator.radiation_index,
+                                   operator.stability_rates, operator.row_start, operator.row_column,
+                                   operator.row_w_k)
+        scalars = operator.scalars.copy()
+        scalars[_WALL_SUM], scalars[_CONVECTION_SUM] = wall, convection
+        far_rows = np.flatnonzero(~mask)
+        start = temperature.copy()
+        start[near.own] = self._mean_k / duration_s
+        if far_rows.size:
+            start[isolated] = start[far_rows[0]]
         out = np.empty_like(start)
         flows = self._flows
         flows[:] = 0.0
         no_rows, no_share = np.empty((2, 0), dtype=np.int64), np.empty(0)
-        kernels.rkl2_advance_spread(*far.arguments, model.member_conduction, no_rows, no_share,
-                                    np.zeros(start.shape[1]), start, 1, float(duration_s), STABILITY_SAFETY, 0,
-                                    self.tolerance_k, out, np.empty((5, *start.shape)), flows, None)
+        kernels.rkl2_advance_spread(operator.neighbour_index, weight, inverse, slot, operator.boundary_coefficient,
+                                    radiation_index, rates, scalars, row_start, row_column, row_w_k,
+                                    model.member_conduction, no_rows, no_share, np.zeros(start.shape[1]), start, 1,
+                                    float(duration_s), STABILITY_SAFETY, 0, self.tolerance_k, out,
+                                    np.empty((5, *start.shape)), flows, None)
         far_in = np.zeros(start.shape[1])
-        interface_heat_j(start, out, far.inverse_capacity, far.kept, flows, far_in)
+        interface_heat_rows_j(start, out, inverse, far_rows, flows, far_in)
         book = simulator.ledger.open_flow_rows(model.booked_rows)
         book += flows
         # what the far set must give is what the near set took: the difference is taken
         # from the far particles at the interface, by their conductance into the near set
         imbalance = -(self._heat_in_j + far_in)
-        weight = far.to_ghosts
-        total = weight.sum()
+        far_start, far_end = start[far_rows], out[far_rows]
+        into_near = to_near[far_rows]
+        total = into_near.sum()
         if total > 0.0:
-            out[:far.kept] += (weight * far.inverse_capacity[:far.kept] / total)[:, None] * imbalance[None, :]
-        temperature[far.own] = out[:far.kept]
+            far_end += (into_near * inverse[far_rows] / total)[:, None] * imbalance[None, :]
+        temperature[far_rows] = far_end
         if simulator._melt is not None:
             simulator._melt.settle(temperature)
         consolidation = simulator._consolidation
@@ -524,13 +615,9 @@ class MultirateStep:
             simulator._build_heat_model()
         finite_or_raise(temperature, compiled=True)
         if self._dose is not None or self._severity is not None:  # at the temperatures the caller's close tracks
-            end = np.ascontiguousarray(temperature[far.own])
+            end = np.ascontiguousarray(temperature[far_rows])
             if self._dose is not None:
-                self._complete_far_dose(far.own, start[:far.kept], end)
+                self._complete_far_dose(far_rows, far_start, end)
             if self._severity is not None:
-                self._complete_far_severity(far.own, start[:far.kept], end)
+                self._complete_far_severity(far_rows, far_start, end)
         self._near = None
-
-    def _position_in_near(self, particles):
-        """Each of ``particles`` (near particles) as its row of the near set's own rows."""
-        return np.searchsorted(self._near.own, particles)
