@@ -180,11 +180,16 @@ def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
 def _rerun_after_interrupt(name, tmp_path):
     build, prog, prints, compare, _ = COMMANDS[name]
     interrupted, fresh = tmp_path / "interrupted", tmp_path / "fresh"
-    status, stderr = interrupt(build(interrupted, long=True), first_line=prints,
-                               claimed=claimed(name, interrupted))
+    folder = claimed(name, interrupted)
+    status, stderr = interrupt(build(interrupted, long=True), first_line=prints, claimed=folder)
     assert status == 130, stderr
     rerun = build(interrupted)
-    if name != "sls-rollout":
+    # an interrupt that lands before the run has written a file (its kernels compiling on
+    # a cold cache) leaves no run in the folder: it is gone, and the rerun is a fresh one
+    nothing_kept = folder is not None and not (folder / OWNER_FILE).exists()
+    if nothing_kept:
+        assert "nothing" in assert_one_line(stderr, f"{prog}: interrupted; ", status), stderr
+    if name != "sls-rollout" and not nothing_kept:
         # the interrupted run is a full one, the rerun a quick one: another run, which the
         # folder's owner refuses unless --force replaces it (a rollout's series is defined
         # by its power and step, which the two share)
