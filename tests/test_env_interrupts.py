@@ -167,28 +167,35 @@ def claimed(name, out):
     return None if name not in CLAIMED else out / CLAIMED[name]
 
 
-@pytest.mark.parametrize("name", COMMANDS)
-def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
+def _stopped_in_one_line(name, out):
+    """Interrupt the long run of ``name`` into ``out``: one line on stderr that says what
+    it kept, exit status 130, no partial file left; returns the line."""
     build, prog, prints, _, _ = COMMANDS[name]
-    status, stderr = interrupt(build(tmp_path, long=True), first_line=prints, claimed=claimed(name, tmp_path))
+    status, stderr = interrupt(build(out, long=True), first_line=prints, claimed=claimed(name, out))
     line = assert_one_line(stderr, f"{prog}: interrupted; ", status)
     assert status == 130, stderr
     assert "kept" in line or "nothing" in line
-    assert not [path for path in tmp_path.rglob(".*partial*")], "a partial file was left"
+    assert not [path for path in out.rglob(".*partial*")], "a partial file was left"
+    return line
+
+
+@pytest.mark.parametrize("name", [name for name, (*_, slow) in COMMANDS.items() if slow])
+def test_ctrl_c_stops_a_command_in_one_line_with_status_130(name, tmp_path):
+    # the other commands' Ctrl-C is the first half of their rerun test below
+    _stopped_in_one_line(name, tmp_path)
 
 
 def _rerun_after_interrupt(name, tmp_path):
     build, prog, prints, compare, _ = COMMANDS[name]
     interrupted, fresh = tmp_path / "interrupted", tmp_path / "fresh"
     folder = claimed(name, interrupted)
-    status, stderr = interrupt(build(interrupted, long=True), first_line=prints, claimed=folder)
-    assert status == 130, stderr
+    line = _stopped_in_one_line(name, interrupted)
     rerun = build(interrupted)
     # an interrupt that lands before the run has written a file (its kernels compiling on
     # a cold cache) leaves no run in the folder: it is gone, and the rerun is a fresh one
     nothing_kept = folder is not None and not (folder / OWNER_FILE).exists()
     if nothing_kept:
-        assert "nothing" in assert_one_line(stderr, f"{prog}: interrupted; ", status), stderr
+        assert "nothing" in line, line
     if name != "sls-rollout" and not nothing_kept:
         # the interrupted run is a full one, the rerun a quick one: another run, which the
         # folder's owner refuses unless --force replaces it (a rollout's series is defined
@@ -204,7 +211,7 @@ def _rerun_after_interrupt(name, tmp_path):
 
 
 @pytest.mark.parametrize("name", [name for name, (*_, slow) in COMMANDS.items() if not slow])
-def test_a_rerun_after_an_interrupt_writes_what_an_uninterrupted_run_writes(name, tmp_path):
+def test_ctrl_c_stops_in_one_line_and_a_rerun_writes_what_an_uninterrupted_run_writes(name, tmp_path):
     _rerun_after_interrupt(name, tmp_path)
 
 
