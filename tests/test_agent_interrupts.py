@@ -64,7 +64,7 @@ def interrupted(prog, argv, out, begun):
     process.send_signal(signal.SIGINT)
     stderr = process.communicate(timeout=120)[1]
     reader.join(timeout=10)
-    return process.returncode, lines, without_worker_teardown(without_warnings(stderr))
+    return process.returncode, lines, without_worker_teardown(without_ray_notices(without_warnings(stderr)))
 
 
 PYTHON_WARNING = re.compile(r"\.py:\d+: \w*Warning: ")
@@ -87,6 +87,19 @@ def without_warnings(stderr):
         if ": warning:" not in line:
             kept.append(line)
     return kept
+
+
+RAY_NOTICE = re.compile(r"^\[\d{4}-\d\d-\d\d [\d:,]+ I \d+ \d+\] \w+\.cc:\d+: ")
+"""A notice (level I) Ray's core logs straight to standard error: the first local Ray
+started under a home folder logs one as it writes its authentication token
+(``authentication_token_loader.cc``: "Generated new authentication token and saved to
+..."), on a fresh machine in the first test that starts a command on Ray."""
+
+
+def without_ray_notices(lines):
+    """``lines`` but Ray's own notices (:data:`RAY_NOTICE`); its warnings and errors
+    (levels W and E) still count."""
+    return [line for line in lines if not RAY_NOTICE.match(line)]
 
 
 RAY_WORKER_LINE = re.compile(r"^(?:\x1b\[\d+m)?\((?P<worker>[\w.-]+ pid=\d+)\)")
