@@ -1,10 +1,14 @@
 """A Ctrl-C that lands inside a ctypes callback (numba's LLVM hook, while the kernels
 compile) is not lost: Python cannot propagate it out of the callback and only prints
-"Exception ignored", so the commands raise it again from ordinary code a moment later.
+"Exception ignored", so the commands raise it again from ordinary code a moment later;
+and one that arrives while a kernel compiles waits for the compile to end, so that it
+never lands there at all.
 
 Each case runs in a new interpreter: the guard is process-wide, and the test process's
 own hooks (pytest's among them) must not decide the outcome."""
 
+import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -57,3 +61,71 @@ def test_it_installs_once_and_undoes_cleanly():
     """)
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
+
+
+INTERRUPTED_WHILE_COMPILING = textwrap.dedent("""
+    import os, signal, sys
+    from numba import njit
+    from numba.core import event
+    from sls_env.cli.failures import keep_interrupts
+    keep_interrupts()
+
+    class Interrupt(event.Listener):  # Ctrl-C as the compile starts
+        def on_start(self, compile_event):
+            os.kill(os.getpid(), signal.SIGINT)
+        def on_end(self, compile_event):
+            pass
+
+    @njit
+    def kernel(x):
+        return x * x + 1.0
+
+    event.register("numba:compile", Interrupt())
+    try:
+        kernel(2.0)
+    except KeyboardInterrupt:
+        print("interrupted; compiled:", len(kernel.overloads))
+        sys.exit(130)
+    print("not interrupted")
+""")
+
+
+def test_an_interrupt_while_a_kernel_compiles_is_taken_once_the_compile_is_done():
+    """A Ctrl-C that arrives while LLVM generates code would land in numba's cache
+    callback and leave the kernel without its object ("no compiled object yet", a
+    traceback); the commands hold it until the compile has ended, then raise it."""
+    result = subprocess.run([sys.executable, "-c", INTERRUPTED_WHILE_COMPILING], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 130, result.stderr
+    assert result.stdout.strip() == "interrupted; compiled: 1" and "Exception ignored" not in result.stderr
+
+
+CTRL_C_IN_THE_CACHE_CALLBACK = textwrap.dedent("""
+    import os, signal, sys
+    from numba.core import codegen
+    kept = codegen.JITCodeLibrary._object_compiled_hook.__func__
+    armed = []
+
+    def compiled_hook(cls, ll_module, buf):  # what LLVM calls back once it has generated a kernel's code
+        if armed:
+            armed.clear()
+            os.kill(os.getpid(), signal.SIGINT)  # Python takes it at its next bytecode: in this callback
+        return kept(cls, ll_module, buf)
+
+    codegen.JITCodeLibrary._object_compiled_hook = classmethod(compiled_hook)
+    from sls_env.cli import rollout  # its import compiles some kernels, not interrupted
+    armed.append(True)
+    sys.exit(rollout.main(["--duration-ms", "1"]))
+""")
+
+
+def test_a_command_interrupted_while_its_kernels_compile_stops_in_one_line(tmp_path):
+    """sls-rollout from an empty kernel cache, its Ctrl-C arriving as LLVM hands a kernel's
+    code to numba's cache callback (where a Ctrl-C pressed during code generation lands):
+    one line and status 130, and no numba traceback ("no compiled object yet")."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PYTHONWARNINGS": "ignore"}
+    result = subprocess.run([sys.executable, "-c", CTRL_C_IN_THE_CACHE_CALLBACK], capture_output=True, text=True,
+                            env=env, timeout=180, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert result.returncode == 130, result.stderr
+    assert result.stderr.splitlines() == ["sls-rollout: interrupted; nothing was written"], result.stderr
+    assert "1.00" not in result.stdout  # stopped before its first report

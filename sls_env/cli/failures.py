@@ -9,6 +9,7 @@ output folder that cannot be written at all is refused before any work, with sta
 :func:`~sls_env.cli.checks.check_out_dir`.
 """
 
+import atexit
 import contextlib
 import os
 import signal
@@ -38,12 +39,21 @@ _KEEPS = "_sls_env_keeps_interrupts"
 
 
 def keep_interrupts():
-    """Make sure a Ctrl-C is never lost: a KeyboardInterrupt raised inside a ctypes
-    callback (numba's LLVM hook that caches compiled objects, while the kernels compile)
-    cannot propagate, Python prints it as "Exception ignored" and the command would run
-    on as if never interrupted. Such an interrupt is raised again, from ordinary code, a
-    moment later. Installs process-wide, once, from the main thread; returns a function
-    that undoes it (None where nothing was installed)."""
+    """Make sure a Ctrl-C is never lost and never breaks a kernel's compile.
+
+    numba hands LLVM a ctypes callback that keeps each compiled object for the disk cache.
+    A SIGINT that arrives while LLVM generates code (most of a compile's time) is taken by
+    Python at its next bytecode, which is that callback's first: the KeyboardInterrupt
+    cannot propagate out of it, Python prints it as "Exception ignored", the object is not
+    kept, and numba's cache then fails with "no compiled object yet" (a traceback and
+    exit status 1 where the command should have said it was interrupted). So while a
+    kernel compiles on the main thread (numba's ``numba:compile`` events), a SIGINT is
+    only noted, and the handler it was meant for gets it once the outermost compile ends
+    (the kernel whole, in this process; its disk cache entry is then left for the next
+    run). Any interrupt still raised inside a callback (the cache's load, which no event
+    brackets) is raised again from ordinary code a moment later. Installs process-wide,
+    once, from the main thread; returns a function that undoes it (None where nothing was
+    installed)."""
     if threading.current_thread() is not threading.main_thread() or getattr(sys.unraisablehook, _KEEPS, False):
         return None
     previous_hook = sys.unraisablehook
@@ -60,13 +70,69 @@ def keep_interrupts():
     setattr(unraisable, _KEEPS, True)
     previous_alarm = signal.signal(signal.SIGALRM, raise_again)
     sys.unraisablehook = unraisable
+    from numba.core import event  # here, not at the top: a command's --help need not import numba
+
+    deferral = _compile_deferral(event)
+    event.register("numba:compile", deferral)
+    # an alarm still set when the interpreter restores its default handlers would end it with SIGALRM
+    atexit.register(_disarm)
 
     def undo():
-        signal.setitimer(signal.ITIMER_REAL, 0)
+        _disarm()
         signal.signal(signal.SIGALRM, previous_alarm)
         sys.unraisablehook = previous_hook
+        event.unregister("numba:compile", deferral)
+        atexit.unregister(_disarm)
 
     return undo
+
+
+def _disarm():
+    signal.setitimer(signal.ITIMER_REAL, 0)
+
+
+def _compile_deferral(event):
+    """A numba ``event.Listener`` that holds a SIGINT arriving while a kernel compiles on
+    the main thread and hands it to the handler it was meant for once the outermost
+    compile has ended (a handler set outside Python, which cannot be put back, is left
+    alone)."""
+
+    class CompileDeferral(event.Listener):
+        def __init__(self):
+            self.depth = 0
+            self.meant_for = None
+            self.noted = None
+
+        def on_start(self, compile_event):
+            if threading.current_thread() is not threading.main_thread():
+                return
+            self.depth += 1
+            if self.depth == 1:
+                self.noted = None
+                self.meant_for = signal.getsignal(signal.SIGINT)
+                if self.meant_for is not None:
+                    signal.signal(signal.SIGINT, self.note)
+
+        def on_end(self, compile_event):
+            if threading.current_thread() is not threading.main_thread() or self.depth == 0:
+                return
+            self.depth -= 1
+            if self.depth > 0 or self.meant_for is None:
+                return
+            meant_for, noted = self.meant_for, self.noted
+            self.meant_for = self.noted = None
+            signal.signal(signal.SIGINT, meant_for)
+            if noted is None:
+                return
+            if callable(meant_for):
+                meant_for(*noted)  # Python's default raises KeyboardInterrupt here, after the compile
+            elif meant_for == signal.SIG_DFL:
+                signal.raise_signal(signal.SIGINT)
+
+        def note(self, signum, frame):
+            self.noted = (signum, frame)
+
+    return CompileDeferral()
 
 
 class Stop:
