@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode
 
 import sls_env  # noqa: F401  (registers the ids)
 from sls_env.envs.member_blocks import MemberBlocksVectorEnv, block_sizes, concatenate_infos, make_member_blocks
+from sls_env.envs.still_step import still_step
 
 # ScanTrack's hard scans (one short vector of a drawn length and speed) end after different
 # numbers of steps, so an episode ends in one block while the other's go on
@@ -169,8 +170,10 @@ def test_a_blocked_env_pickles_with_its_threads_up():
     blocked = make_member_blocks("sls_env/StaticSpot-v1", 4, threads=2)
     blocked.reset(seed=1)
     blocked.step(np.zeros((4, 1), np.float32))  # the pool is up
+    compiled = len(still_step.signatures)
     copy = pickle.loads(pickle.dumps(blocked))  # exact copies go through sls_agents' env_state (its tests)
     assert copy.step(np.zeros((4, 1), np.float32))[0].shape == (4, *copy.single_observation_space.shape)
+    assert len(still_step.signatures) == compiled  # the copy's arrays are typed as the original's: nothing compiled
     copy.close()
     blocked.close()
 

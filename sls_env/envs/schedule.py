@@ -330,6 +330,8 @@ class BeamSchedule:
         """The camera patch's particles of every member after ``step_count`` steps,
         ``(B, P²)`` (read-only; a still beam's are the same at every step)."""
         if not self.beam_moves:
+            # an unpickled schedule's copy comes back writable: to numba another type to compile for (14 s)
+            self._still_patch.flags.writeable = False
             return self._still_patch
         steps = np.minimum(step_count, self.patch_particles.shape[1] - 1)
         patch = self.patch_particles[self._members, steps]

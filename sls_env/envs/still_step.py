@@ -87,6 +87,11 @@ class StillStep:
         self._operator = None
         self._arguments = None
 
+    def __getstate__(self):
+        # the gathered arguments are a cache of the batch's arrays: a copy gathers its own, since
+        # unpickled arrays come back writable, to numba other types to compile for (14 s)
+        return {**self.__dict__, "_operator": None, "_arguments": None}
+
     @staticmethod
     def fits(simulator: Simulator, beam_moves: bool, tracked_substeps: int) -> bool:
         """Whether a step of a batch on ``simulator`` is what :func:`still_step`
