@@ -25,25 +25,27 @@ WARMED_TASKS = (("sls_env/ScanTrack-v1", "hard"), ("sls_env/StaticSpot-v1", "eas
 
 @pytest.fixture(scope="session", autouse=True)
 def compiled_kernels():
-    """Each test process compiles the engine's kernels for those tasks, single and batched,
-    before its first test, so that they are in numba's cache by the time a subprocess
-    needs them: from an empty cache (a fresh clone) a command started by a test otherwise
-    compiles them again itself, inside the test's time limits. With a warm cache this
-    only loads them.
+    """The test processes compile the engine's kernels for those tasks, single and
+    batched, before their first tests, so that they are in numba's cache by the time a
+    subprocess needs them: from an empty cache (a fresh clone) a command started by a test
+    otherwise compiles them again itself, inside the test's time limits. With a warm cache
+    this only loads them.
 
-    Every other worker warms them in the opposite order: numba looks in its disk cache
-    before it compiles a signature, so two workers starting on an empty cache each compile
-    what the other has not written yet, where in the same order both compiled everything
-    (two workers' warm-up 73 s → 55–60 s of wall, two alternated rounds)."""
+    The workers share the tasks out (worker i warms every n-th from the i-th), since the
+    cache is on one disk: numba looks in it before it compiles a signature, but two
+    workers starting on an empty cache each compile what the other has not written yet.
+    When each warmed both tasks, in opposite orders, both still compiled one signature of
+    18 s (a fresh clone's suite, counted by a compile listener)."""
     import gymnasium as gym
     import numpy as np
 
     import sls_env  # noqa: F401 (registers the envs)
 
-    runs = [(env_id, difficulty, members) for env_id, difficulty in WARMED_TASKS for members in (1, 2, None)]
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    if worker[2:].isdigit() and int(worker[2:]) % 2:
-        runs.reverse()
+    index = int(worker[2:]) if worker[2:].isdigit() else 0
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    runs = [(env_id, difficulty, members) for env_id, difficulty in WARMED_TASKS[index::workers]
+            for members in (1, 2, None)]
     for env_id, difficulty, members in runs:
         if members is None:
             single = gym.make(env_id, difficulty=difficulty)

@@ -8,6 +8,10 @@ from sls_env.accuracy import beam_substeps
 from sls_env.cli import study
 from sls_env.tasks.layer_scan import LAYER_SUBSTEP_TRAVEL_M
 
+pytestmark = pytest.mark.xdist_group("beam_substeps")
+"""One worker for these tests: they share kernel signatures that compile for seconds each,
+which two workers starting them at once on an empty cache would both compile."""
+
 
 def test_the_deviation_from_a_finer_split_shrinks_as_the_substeps_do():
     result = beam_substeps.run_study("easy", seeds=(0,), travels_m=(200e-6, 60e-6, LAYER_SUBSTEP_TRAVEL_M),

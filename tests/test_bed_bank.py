@@ -19,6 +19,10 @@ from sls_env.dem.beds import PA12_MEDIAN_DIAMETER_M
 from sls_env.dem.process_bed import bulk_solid_fraction, process_bed
 from sls_env.envs.fixed_power import FixedPowerAgent
 
+pytestmark = pytest.mark.xdist_group("bed_bank")
+"""One worker for these tests: they share kernel signatures that compile for seconds each,
+which two workers starting them at once on an empty cache would both compile."""
+
 SHIPPED_SOLID_FRACTION = 0.540
 """The shipped bed's bulk solid fraction (docs/physics.md); a packing of the same recipe
 lands within a few hundredths of it."""

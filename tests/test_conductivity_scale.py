@@ -16,6 +16,10 @@ from sls_env.dem.particles import Particles
 from sls_env.dem.scene import Scene
 from sls_env.dem.simulator import Simulator
 
+pytestmark = pytest.mark.xdist_group("conductivity_scale")
+"""One worker for these tests: they share kernel signatures that compile for seconds each,
+which two workers starting them at once on an empty cache would both compile."""
+
 SCHEMES = {  # options, control interval (s), steps: a few ms of heating, kept short for the slow schemes
     "explicit_euler": ({}, None, 8),
     "substepped_euler": ({"max_step_s": 2.5e-4}, 1e-3, 4),

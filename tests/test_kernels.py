@@ -12,6 +12,10 @@ from sls_env.dem.integrators import RKL2, ExplicitEuler, SubsteppedEuler
 from sls_env.dem.paper import paper_scene
 from sls_env.dem.simulator import Simulator
 
+pytestmark = pytest.mark.xdist_group("kernels")
+"""One worker for these tests: they share kernel signatures that compile for seconds each,
+which two workers starting them at once on an empty cache would both compile."""
+
 SCHEMES = {
     "explicit_euler": (ExplicitEuler, 5e-4),
     "substepped_euler": (lambda: SubsteppedEuler(max_step_s=2.5e-4), 1e-3),
