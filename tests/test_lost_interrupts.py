@@ -129,3 +129,26 @@ def test_a_command_interrupted_while_its_kernels_compile_stops_in_one_line(tmp_p
     assert result.returncode == 130, result.stderr
     assert result.stderr.splitlines() == ["sls-rollout: interrupted; nothing was written"], result.stderr
     assert "1.00" not in result.stdout  # stopped before its first report
+
+
+HELD_IN_A_BLOCK = textwrap.dedent("""
+    import os, signal, sys
+    from sls_env.cli.failures import held_interrupts
+    steps = []
+    try:
+        with held_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            steps.append("after the signal")  # still in the block: not raised here
+        steps.append("after the block")
+    except KeyboardInterrupt:
+        print(steps, signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+        sys.exit(130)
+""")
+
+
+def test_an_interrupt_held_for_a_block_is_raised_once_the_block_ends():
+    """What torch's work runs under in the commands: a Ctrl-C there would land in Python
+    that torch's C++ calls, and abort the process."""
+    result = subprocess.run([sys.executable, "-c", HELD_IN_A_BLOCK], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 130, result.stderr
+    assert result.stdout.strip() == "['after the signal'] True"

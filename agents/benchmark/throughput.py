@@ -6,6 +6,7 @@ and so never imports the agents, and loads them only where the train extra is in
 
 import sls_env  # noqa: F401  (registers the env ids)
 from sls_env.accuracy.timing import interleaved_rates
+from sls_env.cli.failures import held_interrupts
 
 from ..learning.threads import one_torch_thread
 
@@ -18,21 +19,27 @@ def _training_work(model, timesteps):
     one rollout and update outside the timing, as the other rows warm up: the first learn()
     also builds SB3's logger and buffers and resets the envs."""
     def work():
-        model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
+        with held_interrupts():
+            model.learn(total_timesteps=timesteps, reset_num_timesteps=False)
         return timesteps
 
-    model.learn(total_timesteps=PPO_SETTINGS["n_steps"] * model.n_envs)
+    with held_interrupts():
+        model.learn(total_timesteps=PPO_SETTINGS["n_steps"] * model.n_envs)
     return work
 
 
 def pendulum_ppo_training(timesteps):
     """The baseline of rows e and f as a workload: SB3 PPO on Pendulum-v1 through SB3's own
-    vector env, ``timesteps`` steps a call (torch on one thread, as every training here)."""
+    vector env, ``timesteps`` steps a call (torch on one thread, as every training here).
+    A Ctrl-C while torch builds or trains the model takes effect once it has returned
+    (:func:`~sls_env.cli.failures.held_interrupts`)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
     one_torch_thread()
-    return _training_work(PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **PPO_SETTINGS), timesteps)
+    with held_interrupts():
+        model = PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=8, seed=0), **PPO_SETTINGS)
+    return _training_work(model, timesteps)
 
 
 def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
@@ -46,7 +53,10 @@ def ppo_steps_per_s(repeats, timesteps, env_ids=("sls_env/StaticSpot-v1",)):
     from ..learning.sb3_vec_env import SB3VecEnv  # imports SB3 too
 
     one_torch_thread()
-    ours = {env_id.split("/")[-1]: _training_work(
-        PPO("MlpPolicy", SB3VecEnv(gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point")),
-            **PPO_SETTINGS), timesteps) for env_id in env_ids}
+    ours = {}
+    for env_id in env_ids:
+        with held_interrupts():
+            vector_env = gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point")
+            model = PPO("MlpPolicy", SB3VecEnv(vector_env), **PPO_SETTINGS)
+        ours[env_id.split("/")[-1]] = _training_work(model, timesteps)
     return interleaved_rates({**ours, "Pendulum-v1": pendulum_ppo_training(timesteps)}, repeats)

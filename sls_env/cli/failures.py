@@ -121,18 +121,46 @@ def _compile_deferral(event):
                 return
             meant_for, noted = self.meant_for, self.noted
             self.meant_for = self.noted = None
-            signal.signal(signal.SIGINT, meant_for)
-            if noted is None:
-                return
-            if callable(meant_for):
-                meant_for(*noted)  # Python's default raises KeyboardInterrupt here, after the compile
-            elif meant_for == signal.SIG_DFL:
-                signal.raise_signal(signal.SIGINT)
+            _hand_on(meant_for, noted)  # Python's default raises KeyboardInterrupt here, after the compile
 
         def note(self, signum, frame):
             self.noted = (signum, frame)
 
     return CompileDeferral()
+
+
+def _hand_on(meant_for, noted):
+    """Put ``meant_for`` back as SIGINT's handler and give it the SIGINT ``noted``
+    ``(signum, frame)`` while it was held, if one was (a handler set outside Python,
+    ``None``, was never replaced)."""
+    signal.signal(signal.SIGINT, meant_for)
+    if noted is None:
+        return
+    if callable(meant_for):
+        meant_for(*noted)
+    elif meant_for == signal.SIG_DFL:
+        signal.raise_signal(signal.SIGINT)
+
+
+@contextlib.contextmanager
+def held_interrupts():
+    """Hold a Ctrl-C for the ``with`` block and give it to SIGINT's handler once the
+    block has ended. For work in a library that runs Python from its C++ and cannot pass
+    an exception back through it: torch, building and training SB3's PPO, aborts the
+    process ("terminate called after throwing an instance of
+    'pybind11::error_already_set' ... KeyboardInterrupt", status -6) when the interrupt
+    lands there. Off the main thread, or where SIGINT's handler was set outside Python,
+    the block runs as it is."""
+    meant_for = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or meant_for is None:
+        yield
+        return
+    noted = []
+    signal.signal(signal.SIGINT, lambda signum, frame: noted.append((signum, frame)))
+    try:
+        yield
+    finally:
+        _hand_on(meant_for, noted[0] if noted else None)
 
 
 class Stop:
