@@ -91,7 +91,6 @@ def test_the_far_field_s_held_rows_advance_the_kept_rows_as_their_compact_system
         compact_operator,
         held_operator,
         interface_heat_j,
-        interface_heat_rows_j,
     )
 
     env = gym.make_vec("sls_env/LayerScan-v1", num_envs=members, vectorization_mode="vector_entry_point")
@@ -124,7 +123,7 @@ def test_the_far_field_s_held_rows_advance_the_kept_rows_as_their_compact_system
     compact_end, compact_flows = advance((index, weight, inverse, slot, operator.boundary_coefficient, radiation,
                                           rates, scalars, *_unpadded(index, weight)), compact_start)
     compact_heat = np.zeros(members)
-    interface_heat_j(compact_start, compact_end, inverse, len(kept), compact_flows, compact_heat)
+    interface_heat_j(compact_start, compact_end, inverse, np.arange(len(kept)), compact_flows, compact_heat)
 
     (weight, inverse, slot, radiation, rates, wall, convection, start, column, value, to_held,
      isolated) = held_operator(held, operator.neighbour_index, operator.neighbour_w_k, operator.inverse_capacity,
@@ -137,7 +136,7 @@ def test_the_far_field_s_held_rows_advance_the_kept_rows_as_their_compact_system
     end, flows = advance((operator.neighbour_index, weight, inverse, slot, operator.boundary_coefficient, radiation,
                           rates, scalars, start, column, value), whole)
     heat = np.zeros(members)
-    interface_heat_rows_j(whole, end, inverse, kept, flows, heat)
+    interface_heat_j(whole, end, inverse, kept, flows, heat)
     env.close()
 
     assert 0 < len(isolated) < held.sum()  # some held rows touch the kept ones, some do not

@@ -92,39 +92,29 @@ def _disarm():
 
 
 def _compile_deferral(event):
-    """A numba ``event.Listener`` that holds a SIGINT arriving while a kernel compiles on
-    the main thread and hands it to the handler it was meant for once the outermost
-    compile has ended (a handler set outside Python, which cannot be put back, is left
-    alone)."""
+    """A numba ``event.Listener`` that holds SIGINT (:func:`held_interrupts`) from the
+    start of a compile on the main thread to the end of the outermost one."""
 
     class CompileDeferral(event.Listener):
         def __init__(self):
             self.depth = 0
-            self.meant_for = None
-            self.noted = None
+            self.held = None
 
         def on_start(self, compile_event):
             if threading.current_thread() is not threading.main_thread():
                 return
             self.depth += 1
             if self.depth == 1:
-                self.noted = None
-                self.meant_for = signal.getsignal(signal.SIGINT)
-                if self.meant_for is not None:
-                    signal.signal(signal.SIGINT, self.note)
+                self.held = held_interrupts()
+                self.held.__enter__()
 
         def on_end(self, compile_event):
             if threading.current_thread() is not threading.main_thread() or self.depth == 0:
                 return
             self.depth -= 1
-            if self.depth > 0 or self.meant_for is None:
-                return
-            meant_for, noted = self.meant_for, self.noted
-            self.meant_for = self.noted = None
-            _hand_on(meant_for, noted)  # Python's default raises KeyboardInterrupt here, after the compile
-
-        def note(self, signum, frame):
-            self.noted = (signum, frame)
+            if self.depth == 0:
+                held, self.held = self.held, None
+                held.__exit__(None, None, None)  # Python's default raises KeyboardInterrupt here, after the compile
 
     return CompileDeferral()
 

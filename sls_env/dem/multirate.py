@@ -267,19 +267,6 @@ def held_operator(held, neighbour_index, neighbour_w_k, inverse_capacity, bounda
 
 
 @njit(cache=True, nogil=True)
-def interface_heat_rows_j(before, after, inverse_capacity, rows, flows, heat):
-    """:func:`interface_heat_j` over the rows ``rows`` of the bed's own numbering."""
-    for b in range(before.shape[1]):
-        total = 0.0
-        for k in range(rows.shape[0]):
-            i = rows[k]
-            total += (after[i, b] - before[i, b]) / inverse_capacity[i]
-        for e in range(flows.shape[0]):
-            total -= flows[e, b]
-        heat[b] += total
-
-
-@njit(cache=True, nogil=True)
 def remap_laser_rows(laser_rows, compact_of):
     """A deposit's (particle, member) rows with the particles as compact rows."""
     out = np.empty_like(laser_rows)
@@ -290,13 +277,15 @@ def remap_laser_rows(laser_rows, compact_of):
 
 
 @njit(cache=True, nogil=True)
-def interface_heat_j(before, after, inverse_capacity, kept, flows, heat):
-    """``heat[b] +=`` Σ C ΔT over the first ``kept`` rows of member b less the heat its
-    own boundary terms and the laser booked (``flows``): what came in through the ghosts."""
+def interface_heat_j(before, after, inverse_capacity, rows, flows, heat):
+    """``heat[b] +=`` Σ C ΔT over the rows ``rows`` of member b less the heat its own
+    boundary terms and the laser booked (``flows``): what came in through the rows held
+    (the near set's ghosts, or the far field's held near rows)."""
     for b in range(before.shape[1]):
         total = 0.0
-        for k in range(kept):
-            total += (after[k, b] - before[k, b]) / inverse_capacity[k]
+        for k in range(rows.shape[0]):
+            i = rows[k]
+            total += (after[i, b] - before[i, b]) / inverse_capacity[i]
         for e in range(flows.shape[0]):
             total -= flows[e, b]
         heat[b] += total
@@ -508,7 +497,7 @@ class MultirateStep:
         kernels.rkl2_advance_spread(*near.arguments, model.member_conduction, laser_rows, deposit.share,
                                     deposit.power_w, before, 1, float(duration_s), STABILITY_SAFETY, 0,
                                     self.tolerance_k, out, self._work, flows, None)
-        interface_heat_j(before, out, near.inverse_capacity, near.kept, flows, self._heat_in_j)
+        interface_heat_j(before, out, near.inverse_capacity, np.arange(near.kept), flows, self._heat_in_j)
         book = simulator.ledger.open_flow_rows(model.booked_rows_with_laser)
         book += flows
         kept = near.kept
@@ -594,7 +583,7 @@ class MultirateStep:
                                     float(duration_s), STABILITY_SAFETY, 0, self.tolerance_k, out,
                                     np.empty((5, *start.shape)), flows, None)
         far_in = np.zeros(start.shape[1])
-        interface_heat_rows_j(start, out, inverse, far_rows, flows, far_in)
+        interface_heat_j(start, out, inverse, far_rows, flows, far_in)
         book = simulator.ledger.open_flow_rows(model.booked_rows)
         book += flows
         # what the far set must give is what the near set took: the difference is taken
