@@ -8,11 +8,12 @@ Each case runs in a new interpreter: the guard is process-wide, and the test pro
 own hooks (pytest's among them) must not decide the outcome."""
 
 import os
-import signal
 import subprocess
 import sys
 import textwrap
 import time
+
+from test_env_interrupts import default_interrupt
 
 INTERRUPTED_IN_A_CALLBACK = textwrap.dedent("""
     import ctypes, sys, time
@@ -95,7 +96,7 @@ def test_an_interrupt_while_a_kernel_compiles_is_taken_once_the_compile_is_done(
     callback and leave the kernel without its object ("no compiled object yet", a
     traceback); the commands hold it until the compile has ended, then raise it."""
     result = subprocess.run([sys.executable, "-c", INTERRUPTED_WHILE_COMPILING], capture_output=True, text=True,
-                            timeout=120)
+                            timeout=120, preexec_fn=default_interrupt)
     assert result.returncode == 130, result.stderr
     assert result.stdout.strip() == "interrupted; compiled: 1" and "Exception ignored" not in result.stderr
 
@@ -125,7 +126,7 @@ def test_a_command_interrupted_while_its_kernels_compile_stops_in_one_line(tmp_p
     one line and status 130, and no numba traceback ("no compiled object yet")."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PYTHONWARNINGS": "ignore"}
     result = subprocess.run([sys.executable, "-c", CTRL_C_IN_THE_CACHE_CALLBACK], capture_output=True, text=True,
-                            env=env, timeout=180, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            env=env, timeout=180, preexec_fn=default_interrupt)
     assert result.returncode == 130, result.stderr
     assert result.stderr.splitlines() == ["sls-rollout: interrupted; nothing was written"], result.stderr
     assert "1.00" not in result.stdout  # stopped before its first report
@@ -149,6 +150,7 @@ HELD_IN_A_BLOCK = textwrap.dedent("""
 def test_an_interrupt_held_for_a_block_is_raised_once_the_block_ends():
     """What torch's work runs under in the commands: a Ctrl-C there would land in Python
     that torch's C++ calls, and abort the process."""
-    result = subprocess.run([sys.executable, "-c", HELD_IN_A_BLOCK], capture_output=True, text=True, timeout=60)
+    result = subprocess.run([sys.executable, "-c", HELD_IN_A_BLOCK], capture_output=True, text=True, timeout=60,
+                            preexec_fn=default_interrupt)
     assert result.returncode == 130, result.stderr
     assert result.stdout.strip() == "['after the signal'] True"
